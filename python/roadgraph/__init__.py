@@ -1,0 +1,48 @@
+"""roadgraph: bird's-eye-view road layout images -> road graphs.
+
+The public surface (loaded lazily, so ``import roadgraph`` stays cheap and never imports
+torch until a model is used):
+
+- :class:`Graph` — the one graph type (:mod:`roadgraph.graph`)
+- :func:`parse`, :func:`parse_batch` — mask(s) -> Graph (:mod:`roadgraph.parse`)
+- :func:`thin`, :func:`thin_batch`, :func:`normalize_width` — Rust thinning (:mod:`roadgraph.imaging`)
+- :mod:`roadgraph.synth` — synthetic layouts, :mod:`roadgraph.topology`, :mod:`roadgraph.metrics`
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from .graph import Graph
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "parse": ("roadgraph.parse", "parse"),
+    "parse_batch": ("roadgraph.parse", "parse_batch"),
+    "thin": ("roadgraph.imaging", "thin"),
+    "thin_batch": ("roadgraph.imaging", "thin_batch"),
+    "normalize_width": ("roadgraph.imaging", "normalize_width"),
+    "draw_graph": ("roadgraph.imaging", "draw_graph"),
+    "topology_label": ("roadgraph.topology", "topology_label"),
+    "topology_labels": ("roadgraph.topology", "topology_labels"),
+}
+_SUBMODULES = {"synth", "metrics", "map_metrics", "topology", "imaging", "data", "model", "train", "classic", "maps", "osm"}
+
+__all__ = ["Graph", "__version__", *_LAZY, *sorted(_SUBMODULES)]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        mod, attr = _LAZY[name]
+        value = getattr(importlib.import_module(mod), attr)
+        globals()[name] = value
+        return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f"roadgraph.{name}")
+    raise AttributeError(f"module 'roadgraph' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

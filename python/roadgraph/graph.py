@@ -1,0 +1,232 @@
+"""The one road graph type used everywhere in roadgraph.
+
+Coordinates are pixels of the graph's image: x to the right, y down, pixel centres at
+integers (pixel ``(col, row)`` has centre ``x = col, y = row``), as in OpenCV and
+scikit-image. *Normalised* coordinates map pixel centres into (0, 1) the way
+``torch.nn.functional.grid_sample(align_corners=False)`` does::
+
+    u = (x + 0.5) / width,   v = (y + 0.5) / height
+
+so every module that speaks normalised coordinates (synthetic batches, the model) agrees
+with :meth:`Graph.normalized_nodes` / :meth:`Graph.from_normalized`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = ["Graph"]
+
+
+def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
+    edges = np.asarray(edges)
+    if edges.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    if edges.ndim != 2 or edges.shape[1] != 2:
+        raise ValueError(f"edges: expected shape (E, 2), got {edges.shape}")
+    if not np.issubdtype(edges.dtype, np.integer):
+        if not np.all(np.equal(np.mod(edges, 1), 0)):
+            raise TypeError(f"edges: expected integer node indices, got dtype {edges.dtype}")
+    e = edges.astype(np.int64)
+    if e.min() < 0 or e.max() >= num_nodes:
+        bad = e[(e < 0).any(1) | (e >= num_nodes).any(1)][0]
+        raise ValueError(
+            f"edges: edge ({bad[0]}, {bad[1]}) points at a missing node (graph has {num_nodes} nodes)"
+        )
+    e = np.sort(e, axis=1)
+    e = e[e[:, 0] != e[:, 1]]
+    if len(e) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    return np.unique(e, axis=0)
+
+
+@dataclass(eq=False)
+class Graph:
+    """An undirected road graph in the pixel frame of a ``width`` x ``height`` image.
+
+    Parameters
+    ----------
+    nodes : array_like, shape (N, 2), float
+        Node positions ``(x, y)`` in pixels (x right, y down).
+    edges : array_like, shape (E, 2), int
+        Undirected edges as node index pairs. Stored canonically: ``i < j``, unique,
+        sorted, self edges dropped.
+    width, height : int
+        Size of the image the graph lives in, in pixels.
+
+    Examples
+    --------
+    >>> g = Graph([[64, 127], [64, 0]], [[0, 1]], width=128, height=128)
+    >>> g.num_nodes, g.num_edges
+    (2, 1)
+    """
+
+    nodes: np.ndarray
+    edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    width: int = 128
+    height: int = 128
+
+    def __post_init__(self) -> None:
+        nodes = np.asarray(self.nodes, dtype=np.float64)
+        if nodes.size == 0:
+            nodes = np.zeros((0, 2), dtype=np.float64)
+        if nodes.ndim != 2 or nodes.shape[1] != 2:
+            raise ValueError(f"nodes: expected shape (N, 2), got {np.asarray(self.nodes).shape}")
+        if not np.all(np.isfinite(nodes)):
+            raise ValueError("nodes: coordinates must be finite")
+        self.nodes = nodes.astype(np.float32)
+        self.edges = _canonical_edges(self.edges, len(self.nodes))
+        if int(self.width) <= 0 or int(self.height) <= 0:
+            raise ValueError(f"width/height: must be positive, got {self.width} x {self.height}")
+        self.width, self.height = int(self.width), int(self.height)
+
+    # ------------------------------------------------------------------ basics
+    @property
+    def num_nodes(self) -> int:
+        return int(len(self.nodes))
+
+    @property
+    def num_edges(self) -> int:
+        return int(len(self.edges))
+
+    def degrees(self) -> np.ndarray:
+        """Node degrees, shape (N,), int64."""
+        return np.bincount(self.edges.ravel(), minlength=self.num_nodes).astype(np.int64)
+
+    def __repr__(self) -> str:
+        return f"Graph(num_nodes={self.num_nodes}, num_edges={self.num_edges}, size={self.width}x{self.height})"
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Graph):
+            return NotImplemented
+        return (
+            self.width == other.width
+            and self.height == other.height
+            and self.nodes.shape == other.nodes.shape
+            and np.array_equal(self.nodes, other.nodes)
+            and np.array_equal(self.edges, other.edges)
+        )
+
+    def copy(self) -> "Graph":
+        return Graph(self.nodes.copy(), self.edges.copy(), self.width, self.height)
+
+    # ------------------------------------------------------- normalised coords
+    def normalized_nodes(self) -> np.ndarray:
+        """Nodes as ``((x + 0.5) / width, (y + 0.5) / height)``, shape (N, 2), float32."""
+        scale = np.array([self.width, self.height], dtype=np.float32)
+        return ((self.nodes + 0.5) / scale).astype(np.float32)
+
+    @classmethod
+    def from_normalized(cls, nodes: Any, edges: Any, width: int, height: int) -> "Graph":
+        """Build from normalised ``(u, v)`` nodes (see module docstring)."""
+        nodes = np.asarray(nodes, dtype=np.float64).reshape(-1, 2)
+        px = nodes * np.array([width, height], dtype=np.float64) - 0.5
+        return cls(px, edges, width, height)
+
+    # --------------------------------------------------------------- adjacency
+    def to_adjacency(self) -> np.ndarray:
+        """Symmetric adjacency matrix, shape (N, N), bool, no self edges."""
+        a = np.zeros((self.num_nodes, self.num_nodes), dtype=bool)
+        if self.num_edges:
+            a[self.edges[:, 0], self.edges[:, 1]] = True
+            a[self.edges[:, 1], self.edges[:, 0]] = True
+        return a
+
+    @classmethod
+    def from_adjacency(
+        cls, nodes: Any, adjacency: Any, width: int, height: int, *, normalized: bool = False
+    ) -> "Graph":
+        """Build from nodes and an (N, N) adjacency (bool or scores > 0.5; upper triangle used
+        where it is not symmetric, OR-ed with the lower one)."""
+        adj = np.asarray(adjacency)
+        n = len(np.asarray(nodes).reshape(-1, 2))
+        if adj.shape != (n, n):
+            raise ValueError(f"adjacency: expected shape ({n}, {n}), got {adj.shape}")
+        a = adj > 0.5 if adj.dtype != bool else adj
+        a = a | a.T
+        i, j = np.nonzero(np.triu(a, 1))
+        edges = np.stack([i, j], axis=1)
+        if normalized:
+            return cls.from_normalized(nodes, edges, width, height)
+        return cls(nodes, edges, width, height)
+
+    # ---------------------------------------------------------------- networkx
+    def to_networkx(self) -> "Any":
+        """A ``networkx.Graph``; node ``i`` has attributes ``x`` and ``y`` (pixels)."""
+        import networkx as nx
+
+        g = nx.Graph(width=self.width, height=self.height)
+        for i, (x, y) in enumerate(self.nodes.tolist()):
+            g.add_node(i, x=x, y=y)
+        g.add_edges_from(self.edges.tolist())
+        return g
+
+    @classmethod
+    def from_networkx(cls, g: "Any", width: int | None = None, height: int | None = None) -> "Graph":
+        """From a networkx graph whose nodes carry ``x`` and ``y`` attributes."""
+        order = list(g.nodes)
+        index = {k: i for i, k in enumerate(order)}
+        nodes = [[g.nodes[k]["x"], g.nodes[k]["y"]] for k in order]
+        edges = [[index[a], index[b]] for a, b in g.edges]
+        w = width if width is not None else g.graph.get("width")
+        h = height if height is not None else g.graph.get("height")
+        if w is None or h is None:
+            raise ValueError("width/height: not given and not stored on the networkx graph")
+        return cls(nodes, edges, w, h)
+
+    # -------------------------------------------------------------------- JSON
+    def to_dict(self) -> dict:
+        """``{"width", "height", "nodes": [[x, y]], "edges": [[i, j]]}``."""
+        return {
+            "width": self.width,
+            "height": self.height,
+            "nodes": [[float(x), float(y)] for x, y in self.nodes.tolist()],
+            "edges": [[int(i), int(j)] for i, j in self.edges.tolist()],
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Graph":
+        if not isinstance(d, Mapping):
+            raise ValueError(f"graph JSON: expected an object, got {type(d).__name__}")
+        missing = [k for k in ("width", "height", "nodes", "edges") if k not in d]
+        if missing:
+            raise ValueError(f"graph JSON: missing key(s) {', '.join(missing)}")
+        try:
+            nodes = np.asarray(d["nodes"], dtype=np.float64).reshape(-1, 2)
+            edges = np.asarray(d["edges"], dtype=np.int64).reshape(-1, 2)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"graph JSON: nodes must be [[x, y], ...] and edges [[i, j], ...] ({e})") from None
+        return cls(nodes, edges, int(d["width"]), int(d["height"]))
+
+    def to_json(self, **kwargs: Any) -> str:
+        return json.dumps(self.to_dict(), **kwargs)
+
+    @classmethod
+    def from_json(cls, text: str) -> "Graph":
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"graph JSON: not valid JSON ({e})") from None
+        return cls.from_dict(d)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the JSON form atomically (temporary file + rename)."""
+        path = os.fspath(path)
+        tmp = f"{path}.tmp{os.getpid()}"
+        with open(tmp, "w") as f:
+            f.write(self.to_json())
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Graph":
+        with open(path) as f:
+            text = f.read()
+        try:
+            return cls.from_json(text)
+        except ValueError as e:
+            raise ValueError(f"{os.fspath(path)}: {e}") from None

@@ -1,0 +1,24 @@
+//! roadgraph-core: the pure-Rust engine of roadgraph (no Python types here).
+//!
+//! Modules, one job each:
+//! - [`graph`]: the core road graph type (nodes in pixel coordinates, undirected edges).
+//! - [`raster`]: thick segments, polylines, discs; drawing a graph into an image.
+//! - [`synth`]: seeded synthetic road layouts with exact ground-truth graphs (rayon batches).
+//! - [`thin`]: topology-preserving thinning and width normalisation.
+//! - [`skeleton`]: the classic parser (skeleton -> pixel graph -> road-joint graph).
+//! - [`topology`]: the road topology rule engine (9 classes).
+//! - [`tiles`]: splitting large maps into tiles, merging tile graphs.
+//! - [`osm`]: OpenStreetMap reading, drivable filter, projection, ego patches.
+
+pub mod error;
+pub mod graph;
+pub mod osm;
+pub mod raster;
+pub mod skeleton;
+pub mod synth;
+pub mod thin;
+pub mod tiles;
+pub mod topology;
+
+pub use error::{Error, Result};
+pub use graph::Graph;

@@ -1,0 +1,29 @@
+//! Thin pyo3 binding of roadgraph-core, exposed to Python as `roadgraph._native`.
+//!
+//! One file per concept; each has `register(m)` adding its functions. This crate only
+//! converts numpy arrays <-> core types, maps core errors to Python exceptions
+//! (see [`errors`]) and releases the GIL (`py.detach`) around heavy work.
+
+use pyo3::prelude::*;
+
+mod errors;
+mod osm;
+mod parse;
+mod raster;
+mod synth;
+mod thin;
+mod tiles;
+mod topology;
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    raster::register(m)?;
+    synth::register(m)?;
+    thin::register(m)?;
+    parse::register(m)?;
+    topology::register(m)?;
+    tiles::register(m)?;
+    osm::register(m)?;
+    Ok(())
+}
