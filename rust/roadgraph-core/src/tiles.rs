@@ -1,1 +1,925 @@
-//! TODO: see lib.rs for this module's job.
+//! Large maps: splitting a map into overlapping tiles, and merging the tile graphs back into
+//! one map graph.
+//!
+//! # Tiling
+//! A [`TileGrid`] places `tile` x `tile` tiles with stride `tile - overlap` along each axis;
+//! the last tile of a row / column is aligned to the map border, so every tile is full size
+//! and every pixel is covered. Origins are `(x0, y0)` (column, row of the tile's top-left
+//! pixel), row-major.
+//!
+//! # Merging
+//! Every tile *owns* a core rectangle: the map is cut in the middle of each overlap, so the
+//! cores partition the map (half-open, in continuous pixel coordinates where pixel centres
+//! are integers) and each keeps the part of its tile farthest from the tile's own borders,
+//! where a parser sees the most context. [`merge_tiles`] then
+//! 1. shifts each tile graph into map coordinates and clips its edges to the tile's core
+//!    (rayon, one task per tile); an edge leaving the core ends in a *cut node* on the cut
+//!    line;
+//! 2. joins roads across cuts: a cut node is fused with its mutually nearest cut node of
+//!    another tile within `join_radius`;
+//! 3. fuses any two nodes within `fuse_radius` (union-find; the fused position is the mean
+//!    of the non-cut members, or of all members where all are cut nodes);
+//! 4. removes redundant degree-2 nodes: each chain of degree-2 nodes between two other nodes
+//!    is simplified by Douglas-Peucker with tolerance `simplify_tol` (parallel chains and
+//!    cycles keep enough nodes to stay distinct).
+//!
+//! Neighbour search is by spatial hashing (points sorted by grid cell, 3 x 3 cell lookups),
+//! never all pairs. Results do not depend on the thread count.
+
+use rayon::prelude::*;
+
+use crate::{Error, Graph, Result};
+
+/// The tile layout of a `width` x `height` map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TileGrid {
+    pub width: u32,
+    pub height: u32,
+    pub tile: u32,
+    pub overlap: u32,
+    /// Tile start columns.
+    pub xs: Vec<u32>,
+    /// Tile start rows.
+    pub ys: Vec<u32>,
+}
+
+fn axis_starts(len: u32, tile: u32, stride: u32) -> Vec<u32> {
+    let mut v = Vec::new();
+    let mut s = 0u32;
+    loop {
+        if s as u64 + tile as u64 >= len as u64 {
+            v.push(len - tile);
+            break;
+        }
+        v.push(s);
+        s += stride;
+    }
+    v
+}
+
+/// Cut positions of one axis: `cuts[i]..cuts[i + 1]` is tile `i`'s core (continuous coords).
+fn axis_cuts(starts: &[u32], tile: u32) -> Vec<f32> {
+    let n = starts.len();
+    let mut c = Vec::with_capacity(n + 1);
+    c.push(f32::NEG_INFINITY);
+    for i in 1..n {
+        // Middle of the overlap of tiles i-1 and i: [s_i - 0.5, s_{i-1} + tile - 0.5].
+        c.push((starts[i] as f64 + starts[i - 1] as f64 + tile as f64 - 1.0) as f32 * 0.5);
+    }
+    c.push(f32::INFINITY);
+    c
+}
+
+impl TileGrid {
+    /// The grid for a map of `width` x `height` pixels.
+    ///
+    /// Errors: an empty map, `tile == 0`, `overlap >= tile`, a map smaller than one tile.
+    pub fn new(width: u32, height: u32, tile: u32, overlap: u32) -> Result<Self> {
+        if width == 0 || height == 0 {
+            return Err(Error::InvalidData(format!("map is empty ({width} x {height} pixels)")));
+        }
+        if tile == 0 {
+            return Err(Error::arg("tile", "must be at least 1 pixel"));
+        }
+        if overlap >= tile {
+            return Err(Error::arg("overlap", format!("must be smaller than the tile size {tile}, got {overlap}")));
+        }
+        if width < tile || height < tile {
+            return Err(Error::arg(
+                "tile",
+                format!("map of {width} x {height} pixels is smaller than one {tile} x {tile} tile"),
+            ));
+        }
+        let stride = tile - overlap;
+        Ok(TileGrid {
+            width,
+            height,
+            tile,
+            overlap,
+            xs: axis_starts(width, tile, stride),
+            ys: axis_starts(height, tile, stride),
+        })
+    }
+
+    /// Number of tiles.
+    pub fn len(&self) -> usize {
+        self.xs.len() * self.ys.len()
+    }
+
+    /// Always false (a grid has at least one tile).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Tile origins `(x0, y0)`, row-major.
+    pub fn origins(&self) -> Vec<[u32; 2]> {
+        let mut v = Vec::with_capacity(self.len());
+        for &y in &self.ys {
+            for &x in &self.xs {
+                v.push([x, y]);
+            }
+        }
+        v
+    }
+
+    /// Grid indices `(ix, iy)` of a tile origin, or `None` where it is not on the grid.
+    pub fn index_of(&self, origin: [u32; 2]) -> Option<(usize, usize)> {
+        let ix = self.xs.binary_search(&origin[0]).ok()?;
+        let iy = self.ys.binary_search(&origin[1]).ok()?;
+        Some((ix, iy))
+    }
+
+    /// Core rectangle `[x_lo, x_hi, y_lo, y_hi]` of tile `(ix, iy)`: the half-open region
+    /// `x_lo <= x < x_hi, y_lo <= y < y_hi` it owns (infinite at the map borders).
+    pub fn core(&self, ix: usize, iy: usize) -> [f32; 4] {
+        let cx = axis_cuts(&self.xs, self.tile);
+        let cy = axis_cuts(&self.ys, self.tile);
+        [cx[ix], cx[ix + 1], cy[iy], cy[iy + 1]]
+    }
+}
+
+/// Copy tiles out of a row-major `width` x `height` map into `out` (`origins.len()` tiles of
+/// `tile * tile` bytes each, row-major), binarised: 1 where the map is nonzero, else 0.
+pub fn extract_tiles(
+    map: &[u8],
+    width: u32,
+    height: u32,
+    origins: &[[u32; 2]],
+    tile: u32,
+    out: &mut [u8],
+) -> Result<()> {
+    let (w, h, t) = (width as usize, height as usize, tile as usize);
+    if map.len() != w * h {
+        return Err(Error::arg("map", format!("expected {w} x {h} = {} bytes, got {}", w * h, map.len())));
+    }
+    if out.len() != origins.len() * t * t {
+        return Err(Error::arg("out", format!("expected {} bytes, got {}", origins.len() * t * t, out.len())));
+    }
+    if t == 0 {
+        return Err(Error::arg("tile", "must be at least 1 pixel"));
+    }
+    for (k, o) in origins.iter().enumerate() {
+        if o[0] as usize + t > w || o[1] as usize + t > h {
+            return Err(Error::arg(
+                "origins",
+                format!("tile {k} at ({}, {}) does not fit in the {w} x {h} map", o[0], o[1]),
+            ));
+        }
+    }
+    out.par_chunks_mut(t * t).zip(origins.par_iter()).for_each(|(dst, o)| {
+        let (x0, y0) = (o[0] as usize, o[1] as usize);
+        for r in 0..t {
+            let src = &map[(y0 + r) * w + x0..(y0 + r) * w + x0 + t];
+            for (d, s) in dst[r * t..(r + 1) * t].iter_mut().zip(src) {
+                *d = (*s != 0) as u8;
+            }
+        }
+    });
+    Ok(())
+}
+
+/// Parameters of [`merge_tiles`], in pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MergeParams {
+    /// Any two nodes closer than this are fused.
+    pub fuse_radius: f32,
+    /// Cut nodes of different tiles closer than this (mutually nearest) are joined.
+    pub join_radius: f32,
+    /// Douglas-Peucker tolerance for removing degree-2 nodes (0: only exactly straight runs).
+    pub simplify_tol: f32,
+}
+
+impl Default for MergeParams {
+    fn default() -> Self {
+        MergeParams { fuse_radius: 2.0, join_radius: 6.0, simplify_tol: 1.0 }
+    }
+}
+
+impl MergeParams {
+    fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("fuse_radius", self.fuse_radius),
+            ("join_radius", self.join_radius),
+            ("simplify_tol", self.simplify_tol),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::arg(name, format!("must be a finite number >= 0, got {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Tile graphs in tile coordinates, concatenated: tile `k` has nodes
+/// `nodes[node_offsets[k]..node_offsets[k + 1]]` and edges (indices local to the tile)
+/// `edges[edge_offsets[k]..edge_offsets[k + 1]]`, and its top-left pixel at `origins[k]`.
+#[derive(Debug, Clone, Copy)]
+pub struct TileGraphs<'a> {
+    pub origins: &'a [[u32; 2]],
+    pub nodes: &'a [[f32; 2]],
+    pub edges: &'a [[u32; 2]],
+    pub node_offsets: &'a [usize],
+    pub edge_offsets: &'a [usize],
+}
+
+impl TileGraphs<'_> {
+    fn validate(&self, grid: &TileGrid) -> Result<()> {
+        let t = self.origins.len();
+        for (name, off, total) in [
+            ("node_offsets", self.node_offsets, self.nodes.len()),
+            ("edge_offsets", self.edge_offsets, self.edges.len()),
+        ] {
+            if off.len() != t + 1 || off[0] != 0 || off[t] != total || off.windows(2).any(|w| w[0] > w[1]) {
+                return Err(Error::arg(name, format!("must be {} non-decreasing offsets from 0 to {total}", t + 1)));
+            }
+        }
+        for (k, o) in self.origins.iter().enumerate() {
+            if grid.index_of(*o).is_none() {
+                return Err(Error::arg("origins", format!("tile {k} at ({}, {}) is not on the tile grid", o[0], o[1])));
+            }
+            let n = (self.node_offsets[k + 1] - self.node_offsets[k]) as u32;
+            for e in &self.edges[self.edge_offsets[k]..self.edge_offsets[k + 1]] {
+                if e[0] >= n || e[1] >= n {
+                    return Err(Error::InvalidData(format!(
+                        "tile {k}: edge ({}, {}) points at a missing node (tile graph has {n} nodes)",
+                        e[0], e[1]
+                    )));
+                }
+            }
+        }
+        if let Some(p) = self.nodes.iter().find(|p| !(p[0].is_finite() && p[1].is_finite())) {
+            return Err(Error::InvalidData(format!("tile graph node ({}, {}) is not finite", p[0], p[1])));
+        }
+        Ok(())
+    }
+}
+
+/// Clip segment `p + t (q - p)`, `t in [0, 1]`, to the closed rectangle
+/// `[x_lo, x_hi] x [y_lo, y_hi]` (Liang-Barsky). Returns `(t0, t1)` or `None`.
+fn clip_segment(p: [f32; 2], q: [f32; 2], r: [f32; 4]) -> Option<(f32, f32)> {
+    let d = [q[0] - p[0], q[1] - p[1]];
+    let (mut t0, mut t1) = (0.0f32, 1.0f32);
+    for (pk, qk) in [
+        (-d[0], p[0] - r[0]),
+        (d[0], r[1] - p[0]),
+        (-d[1], p[1] - r[2]),
+        (d[1], r[3] - p[1]),
+    ] {
+        if pk == 0.0 {
+            if qk < 0.0 {
+                return None;
+            }
+        } else {
+            let t = qk / pk;
+            if pk < 0.0 {
+                if t > t1 {
+                    return None;
+                }
+                if t > t0 {
+                    t0 = t;
+                }
+            } else {
+                if t < t0 {
+                    return None;
+                }
+                if t < t1 {
+                    t1 = t;
+                }
+            }
+        }
+    }
+    Some((t0, t1))
+}
+
+#[inline]
+fn inside(p: [f32; 2], r: [f32; 4]) -> bool {
+    p[0] >= r[0] && p[0] < r[1] && p[1] >= r[2] && p[1] < r[3]
+}
+
+/// One tile's contribution in map coordinates.
+#[derive(Default)]
+struct Piece {
+    nodes: Vec<[f32; 2]>,
+    cut: Vec<bool>,
+    edges: Vec<[u32; 2]>,
+}
+
+fn clip_tile(nodes: &[[f32; 2]], edges: &[[u32; 2]], origin: [u32; 2], core: [f32; 4]) -> Piece {
+    let (ox, oy) = (origin[0] as f32, origin[1] as f32);
+    let shifted: Vec<[f32; 2]> = nodes.iter().map(|p| [p[0] + ox, p[1] + oy]).collect();
+    let mut piece = Piece::default();
+    let mut idx = vec![u32::MAX; nodes.len()];
+    for (i, p) in shifted.iter().enumerate() {
+        if inside(*p, core) {
+            idx[i] = piece.nodes.len() as u32;
+            piece.nodes.push(*p);
+            piece.cut.push(false);
+        }
+    }
+    for e in edges {
+        let (a, b) = (e[0] as usize, e[1] as usize);
+        if a == b {
+            continue;
+        }
+        if idx[a] != u32::MAX && idx[b] != u32::MAX {
+            piece.edges.push([idx[a], idx[b]]);
+            continue;
+        }
+        let (p, q) = (shifted[a], shifted[b]);
+        let Some((t0, t1)) = clip_segment(p, q, core) else { continue };
+        let len = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+        if (t1 - t0) * len <= 1e-4 {
+            continue;
+        }
+        let mut end = |t: f32, own: u32, at_end: bool| -> u32 {
+            if own != u32::MAX && ((at_end && t >= 1.0) || (!at_end && t <= 0.0)) {
+                return own;
+            }
+            piece.nodes.push([p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])]);
+            piece.cut.push(true);
+            (piece.nodes.len() - 1) as u32
+        };
+        let i0 = end(t0, idx[a], false);
+        let i1 = end(t1, idx[b], true);
+        if i0 != i1 {
+            piece.edges.push([i0, i1]);
+        }
+    }
+    piece
+}
+
+struct UnionFind(Vec<u32>);
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        UnionFind((0..n as u32).collect())
+    }
+    fn find(&mut self, mut i: u32) -> u32 {
+        while self.0[i as usize] != i {
+            let g = self.0[self.0[i as usize] as usize];
+            self.0[i as usize] = g;
+            i = g;
+        }
+        i
+    }
+    fn union(&mut self, a: u32, b: u32) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        // Smaller index becomes the root: deterministic.
+        if ra < rb {
+            self.0[rb as usize] = ra;
+        } else if rb < ra {
+            self.0[ra as usize] = rb;
+        }
+    }
+}
+
+/// Points sorted by grid cell, for radius queries without all pairs.
+struct SpatialHash {
+    cell: f32,
+    keys: Vec<(u64, u32)>,
+}
+
+impl SpatialHash {
+    fn cell_of(&self, p: [f32; 2]) -> (i64, i64) {
+        ((p[0] / self.cell).floor() as i64, (p[1] / self.cell).floor() as i64)
+    }
+    fn key(cx: i64, cy: i64) -> u64 {
+        (((cx + (1 << 31)) as u64) << 32) | ((cy + (1 << 31)) as u64 & 0xffff_ffff)
+    }
+    fn new(points: &[[f32; 2]], cell: f32) -> Self {
+        let mut h = SpatialHash { cell, keys: Vec::new() };
+        let mut keys: Vec<(u64, u32)> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let (cx, cy) = h.cell_of(*p);
+                (Self::key(cx, cy), i as u32)
+            })
+            .collect();
+        keys.par_sort_unstable();
+        h.keys = keys;
+        h
+    }
+    /// Indices of points in the 3 x 3 cells around `p`.
+    fn for_neighbours(&self, p: [f32; 2], mut f: impl FnMut(u32)) {
+        let (cx, cy) = self.cell_of(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                let k = Self::key(cx + dx, cy + dy);
+                let start = self.keys.partition_point(|e| e.0 < k);
+                for e in &self.keys[start..] {
+                    if e.0 != k {
+                        break;
+                    }
+                    f(e.1);
+                }
+            }
+        }
+    }
+}
+
+fn seg_dist2(p: [f32; 2], a: [f32; 2], b: [f32; 2]) -> f32 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let l2 = d[0] * d[0] + d[1] * d[1];
+    let t = if l2 > 0.0 { (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let (x, y) = (a[0] + t * d[0] - p[0], a[1] + t * d[1] - p[1]);
+    x * x + y * y
+}
+
+/// Douglas-Peucker on `chain` (node indices); marks kept interior points in `keep`.
+/// With `min_one`, keeps at least the farthest interior point (if there is one).
+fn douglas_peucker(chain: &[u32], pts: &[[f32; 2]], tol2: f32, min_one: bool, keep: &mut [bool]) {
+    let mut stack = vec![(0usize, chain.len() - 1, min_one)];
+    while let Some((i, j, force)) = stack.pop() {
+        if j <= i + 1 {
+            continue;
+        }
+        let (a, b) = (pts[chain[i] as usize], pts[chain[j] as usize]);
+        let (mut best, mut bd) = (i + 1, -1.0f32);
+        for k in i + 1..j {
+            let d = seg_dist2(pts[chain[k] as usize], a, b);
+            if d > bd {
+                bd = d;
+                best = k;
+            }
+        }
+        if bd > tol2 || force {
+            keep[chain[best] as usize] = true;
+            stack.push((i, best, false));
+            stack.push((best, j, false));
+        }
+    }
+}
+
+/// Remove redundant degree-2 nodes (see the module docs). Returns the simplified graph.
+pub fn simplify(nodes: &[[f32; 2]], edges: &[[u32; 2]], tol: f32) -> (Vec<[f32; 2]>, Vec<[u32; 2]>) {
+    let n = nodes.len();
+    // CSR adjacency.
+    let mut deg = vec![0u32; n + 1];
+    for e in edges {
+        deg[e[0] as usize] += 1;
+        deg[e[1] as usize] += 1;
+    }
+    let mut start = vec![0usize; n + 1];
+    for i in 0..n {
+        start[i + 1] = start[i] + deg[i] as usize;
+    }
+    let mut fill = start.clone();
+    let mut adj = vec![(0u32, 0u32); start[n]]; // (neighbour, edge id)
+    for (k, e) in edges.iter().enumerate() {
+        adj[fill[e[0] as usize]] = (e[1], k as u32);
+        fill[e[0] as usize] += 1;
+        adj[fill[e[1] as usize]] = (e[0], k as u32);
+        fill[e[1] as usize] += 1;
+    }
+    let mut keep: Vec<bool> = (0..n).map(|i| deg[i] != 2).collect();
+    let mut used = vec![false; edges.len()];
+    let tol2 = tol * tol;
+    let mut out_edges: Vec<[u32; 2]> = Vec::with_capacity(edges.len());
+    let mut direct: std::collections::HashSet<(u32, u32)> = Default::default();
+    let mut chain: Vec<u32> = Vec::new();
+
+    let walk = |s: u32, first: (u32, u32), used: &mut [bool], chain: &mut Vec<u32>| {
+        chain.clear();
+        chain.push(s);
+        let (mut prev, mut cur) = (s, first.0);
+        used[first.1 as usize] = true;
+        chain.push(cur);
+        while deg[cur as usize] == 2 && cur != s {
+            let nb = &adj[start[cur as usize]..start[cur as usize + 1]];
+            let next = if !used[nb[0].1 as usize] { nb[0] } else if !used[nb[1].1 as usize] { nb[1] } else { break };
+            used[next.1 as usize] = true;
+            prev = cur;
+            cur = next.0;
+            chain.push(cur);
+        }
+        let _ = prev;
+    };
+
+    let mut emit = |chain: &[u32], keep: &mut [bool], out: &mut Vec<[u32; 2]>| {
+        let (s, e) = (chain[0], *chain.last().unwrap());
+        let closed = s == e;
+        if chain.len() > 2 {
+            if closed {
+                // Split at the interior point farthest from s; keep one more in each half.
+                let ps = nodes[s as usize];
+                let far = (1..chain.len() - 1)
+                    .max_by(|&a, &b| {
+                        let da = seg_dist2(nodes[chain[a] as usize], ps, ps);
+                        let db = seg_dist2(nodes[chain[b] as usize], ps, ps);
+                        da.partial_cmp(&db).unwrap().then(b.cmp(&a))
+                    })
+                    .unwrap();
+                keep[chain[far] as usize] = true;
+                douglas_peucker(&chain[..=far], nodes, tol2, true, keep);
+                douglas_peucker(&chain[far..], nodes, tol2, false, keep);
+            } else {
+                let key = (s.min(e), s.max(e));
+                douglas_peucker(chain, nodes, tol2, false, keep);
+                let any_inner = chain[1..chain.len() - 1].iter().any(|&v| keep[v as usize]);
+                if !any_inner && !direct.insert(key) {
+                    // A parallel chain already joins s and e directly: keep this one distinct.
+                    douglas_peucker(chain, nodes, f32::INFINITY, true, keep);
+                }
+            }
+        } else if !closed {
+            direct.insert((s.min(e), s.max(e)));
+        }
+        let mut last = s;
+        for &v in &chain[1..] {
+            if keep[v as usize] || v == e {
+                if v != last {
+                    out.push([last.min(v), last.max(v)]);
+                }
+                last = v;
+            }
+        }
+    };
+
+    // Chains starting at nodes of degree != 2.
+    for s in 0..n as u32 {
+        if deg[s as usize] == 2 {
+            continue;
+        }
+        for k in start[s as usize]..start[s as usize + 1] {
+            let nb = adj[k];
+            if used[nb.1 as usize] {
+                continue;
+            }
+            walk(s, nb, &mut used, &mut chain);
+            emit(&chain, &mut keep, &mut out_edges);
+        }
+    }
+    // Pure cycles of degree-2 nodes.
+    for s in 0..n as u32 {
+        if deg[s as usize] != 2 {
+            continue;
+        }
+        let k = start[s as usize];
+        if used[adj[k].1 as usize] {
+            continue;
+        }
+        keep[s as usize] = true;
+        walk(s, adj[k], &mut used, &mut chain);
+        emit(&chain, &mut keep, &mut out_edges);
+    }
+    // Re-index the kept nodes.
+    let mut new_idx = vec![u32::MAX; n];
+    let mut out_nodes = Vec::new();
+    for i in 0..n {
+        if keep[i] {
+            new_idx[i] = out_nodes.len() as u32;
+            out_nodes.push(nodes[i]);
+        }
+    }
+    let mut out: Vec<[u32; 2]> = out_edges
+        .iter()
+        .map(|e| {
+            let (a, b) = (new_idx[e[0] as usize], new_idx[e[1] as usize]);
+            [a.min(b), a.max(b)]
+        })
+        .filter(|e| e[0] != e[1])
+        .collect();
+    out.sort_unstable();
+    out.dedup();
+    (out_nodes, out)
+}
+
+/// Fuse nodes: any two within `fuse_radius`, and mutually nearest cut nodes of different tiles
+/// within `join_radius`. Returns the fused nodes and the edges remapped (canonical, unique).
+fn fuse(
+    nodes: &[[f32; 2]],
+    cut: &[bool],
+    tile_of: &[u32],
+    edges: &[[u32; 2]],
+    fuse_radius: f32,
+    join_radius: f32,
+) -> (Vec<[f32; 2]>, Vec<[u32; 2]>) {
+    let n = nodes.len();
+    let mut uf = UnionFind::new(n);
+    let cell = fuse_radius.max(join_radius);
+    if cell > 0.0 && n > 1 {
+        let hash = SpatialHash::new(nodes, cell);
+        let (f2, j2) = (fuse_radius * fuse_radius, join_radius * join_radius);
+        // Per node: pairs within fuse radius (j > i) and the nearest cut partner. Parallel,
+        // results collected in node order.
+        let found: Vec<(Vec<u32>, Option<(f32, u32)>)> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let p = nodes[i];
+                let mut close = Vec::new();
+                let mut best: Option<(f32, u32)> = None;
+                hash.for_neighbours(p, |j| {
+                    let ju = j as usize;
+                    if ju == i {
+                        return;
+                    }
+                    let q = nodes[ju];
+                    let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+                    if d2 <= f2 && ju > i {
+                        close.push(j);
+                    }
+                    if cut[i] && cut[ju] && tile_of[i] != tile_of[ju] && d2 <= j2 {
+                        let better = match best {
+                            None => true,
+                            Some((bd, bj)) => d2 < bd || (d2 == bd && j < bj),
+                        };
+                        if better {
+                            best = Some((d2, j));
+                        }
+                    }
+                });
+                (close, best)
+            })
+            .collect();
+        for (i, (close, best)) in found.iter().enumerate() {
+            for &j in close {
+                uf.union(i as u32, j);
+            }
+            if let Some((_, j)) = best {
+                if *j as usize > i && found[*j as usize].1.map(|b| b.1) == Some(i as u32) {
+                    uf.union(i as u32, *j);
+                }
+            }
+        }
+    }
+    // Fused positions: mean of non-cut members, else of all members.
+    let mut root_idx = vec![u32::MAX; n];
+    let mut sums: Vec<[f64; 4]> = Vec::new(); // sum non-cut x, y, count non-cut; count all
+    let mut sums_cut: Vec<[f64; 2]> = Vec::new();
+    let mut map = vec![0u32; n];
+    for i in 0..n {
+        let r = uf.find(i as u32) as usize;
+        if root_idx[r] == u32::MAX {
+            root_idx[r] = sums.len() as u32;
+            sums.push([0.0; 4]);
+            sums_cut.push([0.0; 2]);
+        }
+        let k = root_idx[r] as usize;
+        map[i] = k as u32;
+        let p = nodes[i];
+        if cut[i] {
+            sums_cut[k][0] += p[0] as f64;
+            sums_cut[k][1] += p[1] as f64;
+        } else {
+            sums[k][0] += p[0] as f64;
+            sums[k][1] += p[1] as f64;
+            sums[k][2] += 1.0;
+        }
+        sums[k][3] += 1.0;
+    }
+    let out_nodes: Vec<[f32; 2]> = sums
+        .iter()
+        .zip(&sums_cut)
+        .map(|(s, c)| {
+            if s[2] > 0.0 {
+                [(s[0] / s[2]) as f32, (s[1] / s[2]) as f32]
+            } else {
+                [(c[0] / s[3]) as f32, (c[1] / s[3]) as f32]
+            }
+        })
+        .collect();
+    let mut out_edges: Vec<[u32; 2]> = edges
+        .iter()
+        .map(|e| {
+            let (a, b) = (map[e[0] as usize], map[e[1] as usize]);
+            [a.min(b), a.max(b)]
+        })
+        .filter(|e| e[0] != e[1])
+        .collect();
+    out_edges.par_sort_unstable();
+    out_edges.dedup();
+    (out_nodes, out_edges)
+}
+
+/// Merge tile graphs (in tile coordinates) into one graph of the `width` x `height` map laid
+/// out by `grid` (see the module docs for the steps).
+pub fn merge_tiles(grid: &TileGrid, tiles: TileGraphs<'_>, params: MergeParams) -> Result<Graph> {
+    params.validate()?;
+    tiles.validate(grid)?;
+    let cx = axis_cuts(&grid.xs, grid.tile);
+    let cy = axis_cuts(&grid.ys, grid.tile);
+    let pieces: Vec<Piece> = (0..tiles.origins.len())
+        .into_par_iter()
+        .map(|k| {
+            let o = tiles.origins[k];
+            let (ix, iy) = grid.index_of(o).expect("validated");
+            let core = [cx[ix], cx[ix + 1], cy[iy], cy[iy + 1]];
+            let nodes = &tiles.nodes[tiles.node_offsets[k]..tiles.node_offsets[k + 1]];
+            let edges = &tiles.edges[tiles.edge_offsets[k]..tiles.edge_offsets[k + 1]];
+            clip_tile(nodes, edges, o, core)
+        })
+        .collect();
+    let total_n: usize = pieces.iter().map(|p| p.nodes.len()).sum();
+    let total_e: usize = pieces.iter().map(|p| p.edges.len()).sum();
+    let mut nodes = Vec::with_capacity(total_n);
+    let mut cut = Vec::with_capacity(total_n);
+    let mut tile_of = Vec::with_capacity(total_n);
+    let mut edges = Vec::with_capacity(total_e);
+    for (k, p) in pieces.iter().enumerate() {
+        let off = nodes.len() as u32;
+        nodes.extend_from_slice(&p.nodes);
+        cut.extend_from_slice(&p.cut);
+        tile_of.extend(std::iter::repeat(k as u32).take(p.nodes.len()));
+        edges.extend(p.edges.iter().map(|e| [e[0] + off, e[1] + off]));
+    }
+    drop(pieces);
+    let (fn_, fe) = fuse(&nodes, &cut, &tile_of, &edges, params.fuse_radius, params.join_radius);
+    let (sn, se) = simplify(&fn_, &fe, params.simplify_tol);
+    let mut g = Graph { nodes: sn, edges: se, width: grid.width, height: grid.height };
+    g.canonicalize();
+    Ok(g)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn total_length(g: &Graph) -> f64 {
+        g.edges
+            .iter()
+            .map(|e| {
+                let (a, b) = (g.nodes[e[0] as usize], g.nodes[e[1] as usize]);
+                (((a[0] - b[0]) as f64).powi(2) + ((a[1] - b[1]) as f64).powi(2)).sqrt()
+            })
+            .sum()
+    }
+
+    fn components(n: usize, edges: &[[u32; 2]]) -> usize {
+        let mut uf = UnionFind::new(n);
+        for e in edges {
+            uf.union(e[0], e[1]);
+        }
+        (0..n as u32).filter(|&i| uf.find(i) == i).count()
+    }
+
+    /// A perfect parser: the map graph clipped to each tile's full extent, in tile coords.
+    fn perfect_tiles(g: &Graph, grid: &TileGrid) -> (Vec<[u32; 2]>, Vec<[f32; 2]>, Vec<[u32; 2]>, Vec<usize>, Vec<usize>) {
+        let origins = grid.origins();
+        let (mut nodes, mut edges, mut no, mut eo) = (Vec::new(), Vec::new(), vec![0], vec![0]);
+        let t = grid.tile as f32;
+        for o in &origins {
+            let (ox, oy) = (o[0] as f32, o[1] as f32);
+            let local: Vec<[f32; 2]> = g.nodes.iter().map(|p| [p[0] - ox, p[1] - oy]).collect();
+            let r0 = [-0.5, t - 0.5, -0.5, t - 0.5];
+            // Reuse clip_tile with the tile's own extent (treating every node as in-tile).
+            let piece = clip_tile(&local, &g.edges, [0, 0], r0);
+            nodes.extend_from_slice(&piece.nodes);
+            edges.extend_from_slice(&piece.edges);
+            no.push(nodes.len());
+            eo.push(edges.len());
+        }
+        (origins, nodes, edges, no, eo)
+    }
+
+    #[test]
+    fn grid_basic() {
+        let g = TileGrid::new(300, 128, 128, 16).unwrap();
+        assert_eq!(g.xs, vec![0, 112, 172]);
+        assert_eq!(g.ys, vec![0]);
+        assert_eq!(g.len(), 3);
+        let c = g.core(1, 0);
+        assert_eq!(c[0], (112.0 + 0.0 + 127.0) / 2.0);
+        assert_eq!(c[1], (172.0 + 112.0 + 127.0) / 2.0);
+        assert!(c[2].is_infinite() && c[3].is_infinite());
+        assert_eq!(TileGrid::new(128, 128, 128, 0).unwrap().len(), 1);
+    }
+
+    #[test]
+    fn grid_errors() {
+        assert!(TileGrid::new(0, 10, 4, 1).is_err());
+        assert!(TileGrid::new(100, 100, 0, 0).is_err());
+        assert!(TileGrid::new(100, 100, 16, 16).is_err());
+        assert!(TileGrid::new(100, 50, 64, 8).is_err());
+    }
+
+    #[test]
+    fn extract_binarises() {
+        let (w, h) = (6u32, 5u32);
+        let map: Vec<u8> = (0..w * h).map(|i| if i % 3 == 0 { 7 } else { 0 }).collect();
+        let mut out = vec![0u8; 2 * 4];
+        extract_tiles(&map, w, h, &[[0, 0], [4, 3]], 2, &mut out).unwrap();
+        assert_eq!(&out[..4], &[1, 0, 0, 1]);
+        assert_eq!(&out[4..], &[(map[22] != 0) as u8, (map[23] != 0) as u8, (map[28] != 0) as u8, (map[29] != 0) as u8]);
+        assert!(extract_tiles(&map, w, h, &[[5, 0]], 2, &mut out[..4]).is_err());
+    }
+
+    #[test]
+    fn road_across_border_is_joined() {
+        // A horizontal road through a 2-tile map, seen by both tiles in their own coordinates.
+        let grid = TileGrid::new(240, 128, 128, 16).unwrap();
+        assert_eq!(grid.xs, vec![0, 112]);
+        let origins = vec![[0, 0], [112, 0]];
+        let nodes = vec![[5.0, 60.0], [127.0, 60.5], [0.0, 60.5], [120.0, 61.0]];
+        let edges = vec![[0, 1], [0, 1]];
+        let tiles = TileGraphs { origins: &origins, nodes: &nodes, edges: &edges, node_offsets: &[0, 2, 4], edge_offsets: &[0, 1, 2] };
+        let g = merge_tiles(&grid, tiles, MergeParams::default()).unwrap();
+        assert_eq!(g.nodes.len(), 2, "{g:?}");
+        assert_eq!(g.edges, vec![[0, 1]]);
+        assert!((g.nodes[0][0] - 5.0).abs() < 1e-4 && (g.nodes[1][0] - 232.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn fuse_duplicates_and_simplify_straight() {
+        let nodes = vec![[0.0, 0.0], [10.0, 0.1], [20.0, 0.0], [20.5, 0.5], [30.0, 10.0]];
+        let edges = vec![[0, 1], [1, 2], [3, 4]];
+        let cut = vec![false; 5];
+        let tile_of = vec![0; 5];
+        let (fnodes, fedges) = fuse(&nodes, &cut, &tile_of, &edges, 1.0, 0.0);
+        assert_eq!(fnodes.len(), 4);
+        assert_eq!(fedges.len(), 3);
+        let (sn, se) = simplify(&fnodes, &fedges, 0.5);
+        assert_eq!(sn.len(), 3);
+        assert_eq!(se.len(), 2);
+    }
+
+    #[test]
+    fn simplify_keeps_cycles_and_parallel_chains() {
+        // Square cycle of 4 collinear-ish points, plus two parallel straight chains a-b.
+        let nodes = vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        let edges = vec![[0, 1], [1, 2], [2, 3], [0, 3]];
+        let (sn, se) = simplify(&nodes, &edges, 100.0);
+        assert_eq!(sn.len(), 3);
+        assert_eq!(se.len(), 3);
+        let nodes = vec![[0.0, 0.0], [5.0, 0.1], [10.0, 0.0], [5.0, -0.1], [-5.0, 0.0], [15.0, 0.0]];
+        let edges = vec![[0, 1], [1, 2], [2, 3], [0, 3], [0, 4], [2, 5]];
+        let (sn, se) = simplify(&nodes, &edges, 1.0);
+        assert_eq!(components(sn.len(), &se), 1);
+        assert_eq!(se.len(), 4, "{sn:?} {se:?}");
+    }
+
+    #[test]
+    fn bad_tile_graphs_are_errors() {
+        let grid = TileGrid::new(128, 128, 128, 16).unwrap();
+        let nodes = vec![[1.0, 1.0]];
+        let edges = vec![[0, 3]];
+        let t = TileGraphs { origins: &[[0, 0]], nodes: &nodes, edges: &edges, node_offsets: &[0, 1], edge_offsets: &[0, 1] };
+        assert!(merge_tiles(&grid, t, MergeParams::default()).is_err());
+        let t = TileGraphs { origins: &[[3, 0]], nodes: &nodes, edges: &[], node_offsets: &[0, 1], edge_offsets: &[0, 0] };
+        assert!(merge_tiles(&grid, t, MergeParams::default()).is_err());
+        let t = TileGraphs { origins: &[[0, 0]], nodes: &nodes, edges: &[], node_offsets: &[0, 2], edge_offsets: &[0, 0] };
+        assert!(merge_tiles(&grid, t, MergeParams::default()).is_err());
+        let bad = MergeParams { fuse_radius: f32::NAN, ..Default::default() };
+        let t = TileGraphs { origins: &[[0, 0]], nodes: &nodes, edges: &[], node_offsets: &[0, 1], edge_offsets: &[0, 0] };
+        assert!(merge_tiles(&grid, t, bad).is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        #[test]
+        fn cores_partition_the_map(w in 1u32..400, h in 1u32..400, tile in 1u32..130, ov in 0u32..64) {
+            match TileGrid::new(w, h, tile, ov) {
+                Err(_) => prop_assert!(w < tile || h < tile || ov >= tile),
+                Ok(g) => {
+                    for &x in &g.xs { prop_assert!(x + tile <= w); }
+                    prop_assert_eq!(*g.xs.last().unwrap() + tile, w);
+                    let cx = axis_cuts(&g.xs, tile);
+                    for px in 0..w {
+                        let owners = (0..g.xs.len()).filter(|&i| (px as f32) >= cx[i] && (px as f32) < cx[i + 1]).count();
+                        prop_assert_eq!(owners, 1);
+                        let i = (0..g.xs.len()).find(|&i| (px as f32) >= cx[i] && (px as f32) < cx[i + 1]).unwrap();
+                        prop_assert!(px >= g.xs[i] && px < g.xs[i] + tile, "pixel {} owned by tile {} not covering it", px, i);
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn perfect_tiles_merge_back(seed in 0u64..10_000, ov in 0u32..24, tile in 40u32..90) {
+            // Jittered lattice, random subset of 4-neighbour edges.
+            let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 11) as f64 / (1u64 << 53) as f64 };
+            let (cols, rows, sp) = (9usize, 7usize, 24.0f32);
+            let mut nodes = Vec::new();
+            for r in 0..rows { for c in 0..cols {
+                nodes.push([8.0 + c as f32 * sp + (rnd() as f32 - 0.5) * 6.0, 8.0 + r as f32 * sp + (rnd() as f32 - 0.5) * 6.0]);
+            }}
+            let mut edges = Vec::new();
+            for r in 0..rows { for c in 0..cols {
+                let i = (r * cols + c) as u32;
+                if c + 1 < cols && rnd() < 0.7 { edges.push([i, i + 1]); }
+                if r + 1 < rows && rnd() < 0.7 { edges.push([i, i + cols as u32]); }
+            }}
+            let (w, h) = (cols as u32 * 24 + 8, rows as u32 * 24 + 8);
+            let gt = Graph { nodes, edges, width: w, height: h };
+            let grid = TileGrid::new(w, h, tile, ov.min(tile - 1)).unwrap();
+            let (o, n, e, no, eo) = perfect_tiles(&gt, &grid);
+            let tiles = TileGraphs { origins: &o, nodes: &n, edges: &e, node_offsets: &no, edge_offsets: &eo };
+            let params = MergeParams { fuse_radius: 0.5, join_radius: 1.0, simplify_tol: 1e-3 };
+            let g = merge_tiles(&grid, tiles, params).unwrap();
+            g.validate().unwrap();
+            let (l0, l1) = (total_length(&gt), total_length(&g));
+            prop_assert!((l0 - l1).abs() < 1e-3 * l0 + 1.0, "length {} -> {}", l0, l1);
+            // Components among nodes with edges, plus isolated ones.
+            prop_assert_eq!(components(g.nodes.len(), &g.edges), components(gt.nodes.len(), &gt.edges));
+            let deg_gt = |gr: &Graph| { let mut d = vec![0; gr.nodes.len()]; for e in &gr.edges { d[e[0] as usize] += 1; d[e[1] as usize] += 1; } d.iter().filter(|&&x| x != 2).count() };
+            prop_assert_eq!(deg_gt(&g), deg_gt(&gt));
+            // Same result whatever the thread count.
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+            let g1 = pool.install(|| merge_tiles(&grid, tiles, params).unwrap());
+            prop_assert_eq!(g1, g);
+        }
+    }
+}
