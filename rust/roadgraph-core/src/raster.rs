@@ -1,1 +1,441 @@
-//! TODO: see lib.rs for this module's job.
+//! Rasterisation: thick line segments and polylines (round caps), discs, whole graphs.
+//!
+//! Geometry convention (the project's): pixel `(col, row)` has its centre at `x = col,
+//! y = row` (x right, y down). A thick segment of width `w` from `a` to `b` covers exactly
+//! the pixels whose centre lies within `w / 2` of the segment (a *capsule*: the segment
+//! swept by a disc). Caps are round, so the segments of a polyline, or the edges of a graph
+//! meeting at a node, join seamlessly. A disc of radius `r` covers the pixel centres within
+//! `r` of its centre. For `w >= 1` a segment is always 8-connected.
+//!
+//! The work is done one image row at a time: the capsule meets a row in one interval
+//! ([`Capsule::row_span`]), filled with a `memset`; nothing is done per pixel.
+//!
+//! ```
+//! use roadgraph_core::raster::Canvas;
+//! let mut img = vec![0u8; 16 * 8];
+//! let mut c = Canvas::new(&mut img, 16, 8).unwrap();
+//! c.segment([2.0, 3.0], [13.0, 3.0], 3.0, 1);
+//! assert_eq!(img.iter().filter(|&&v| v == 1).count(), 3 * 12 + 2 * 3); // body + round caps
+//! ```
+
+use crate::{Error, Graph, Result};
+
+/// Largest side accepted for an image built here (pixels).
+pub const MAX_SIDE: usize = 1 << 20;
+/// Largest pixel count accepted for an image built here (64 Gi pixels).
+pub const MAX_PIXELS: usize = 1 << 36;
+
+/// Check `width` x `height` against [`MAX_SIDE`] / [`MAX_PIXELS`]; return the pixel count.
+/// `what` names the argument in the error.
+pub fn check_size(what: &'static str, width: usize, height: usize) -> Result<usize> {
+    if width == 0 || height == 0 {
+        return Err(Error::arg(what, format!("image size must be positive, got {width} x {height}")));
+    }
+    if width > MAX_SIDE || height > MAX_SIDE {
+        return Err(Error::arg(what, format!("image side too large: {width} x {height} (max {MAX_SIDE})")));
+    }
+    let n = width.checked_mul(height).filter(|&n| n <= MAX_PIXELS).ok_or_else(|| {
+        Error::arg(what, format!("image too large: {width} x {height} pixels (max {MAX_PIXELS})"))
+    })?;
+    Ok(n)
+}
+
+/// Allocate a zeroed image of `n` bytes, returning an error (not aborting) when memory is short.
+pub fn try_zeroed(what: &'static str, n: usize) -> Result<Vec<u8>> {
+    let mut v: Vec<u8> = Vec::new();
+    v.try_reserve_exact(n)
+        .map_err(|_| Error::arg(what, format!("cannot allocate an image of {n} bytes")))?;
+    v.resize(n, 0);
+    Ok(v)
+}
+
+/// A thick segment (capsule) prepared for fast row-by-row rasterisation.
+#[derive(Debug, Clone, Copy)]
+pub struct Capsule {
+    ax: f64,
+    ay: f64,
+    bx: f64,
+    by: f64,
+    r2: f64,
+    r: f64,
+    /// Slab (body) kind: 0 = none (degenerate), 1 = horizontal, 2 = vertical, 3 = general.
+    kind: u8,
+    // general slab: x range from the along-segment constraint is
+    // [ax + (y-ay)*k1 + t0, ax + (y-ay)*k1 + t1]; from the distance constraint
+    // [ax + (y-ay)*k2 - h2, ax + (y-ay)*k2 + h2].
+    k1: f64,
+    t0: f64,
+    t1: f64,
+    k2: f64,
+    h2: f64,
+}
+
+impl Capsule {
+    /// The capsule of the segment `a`-`b` with full width `width` (radius `width / 2`).
+    /// Non-finite input or a negative width gives an empty capsule.
+    pub fn new(a: [f32; 2], b: [f32; 2], width: f32) -> Self {
+        Self::new_f64([a[0] as f64, a[1] as f64], [b[0] as f64, b[1] as f64], width as f64 * 0.5)
+    }
+
+    /// The capsule around segment `a`-`b` with radius `r` (f64 coordinates).
+    pub fn new_f64(a: [f64; 2], b: [f64; 2], r: f64) -> Self {
+        let ok = a.iter().chain(b.iter()).all(|v| v.is_finite()) && r.is_finite() && r >= 0.0;
+        let r = if ok { r } else { -1.0 };
+        let (ax, ay, bx, by) = (a[0], a[1], b[0], b[1]);
+        let (dx, dy) = (bx - ax, by - ay);
+        let l2 = dx * dx + dy * dy;
+        let mut c = Capsule { ax, ay, bx, by, r2: r * r, r, kind: 0, k1: 0.0, t0: 0.0, t1: 0.0, k2: 0.0, h2: 0.0 };
+        if !ok || l2 < 1e-18 {
+            return c;
+        }
+        let l = l2.sqrt();
+        if dy == 0.0 {
+            c.kind = 1;
+        } else if dx == 0.0 {
+            c.kind = 2;
+        } else {
+            c.kind = 3;
+            // along: 0 <= (x-ax)dx + (y-ay)dy <= l2
+            c.k1 = -dy / dx;
+            let (p, q) = (0.0f64, l2 / dx);
+            c.t0 = p.min(q);
+            c.t1 = p.max(q);
+            // distance: |dx(y-ay) - dy(x-ax)| <= r l
+            c.k2 = dx / dy;
+            c.h2 = r * l / dy.abs();
+        }
+        c
+    }
+
+    /// Rows (inclusive) the capsule may touch, unclipped; `None` when empty.
+    pub fn row_range(&self) -> Option<(i64, i64)> {
+        if self.r < 0.0 {
+            return None;
+        }
+        let lo = (self.ay.min(self.by) - self.r).ceil();
+        let hi = (self.ay.max(self.by) + self.r).floor();
+        if lo > hi || !lo.is_finite() || !hi.is_finite() {
+            return None;
+        }
+        Some((lo.max(i64::MIN as f64 / 4.0) as i64, hi.min(i64::MAX as f64 / 4.0) as i64))
+    }
+
+    /// The x interval `[lo, hi]` of points within the capsule on the horizontal line `y`,
+    /// or `None` when the line misses it.
+    #[inline]
+    pub fn row_span(&self, y: f64) -> Option<(f64, f64)> {
+        if self.r < 0.0 {
+            return None;
+        }
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        let da = y - self.ay;
+        let d2 = self.r2 - da * da;
+        if d2 >= 0.0 {
+            let h = d2.sqrt();
+            lo = self.ax - h;
+            hi = self.ax + h;
+        }
+        let db = y - self.by;
+        let d2 = self.r2 - db * db;
+        if d2 >= 0.0 {
+            let h = d2.sqrt();
+            lo = lo.min(self.bx - h);
+            hi = hi.max(self.bx + h);
+        }
+        match self.kind {
+            1 => {
+                if da.abs() <= self.r {
+                    lo = lo.min(self.ax.min(self.bx));
+                    hi = hi.max(self.ax.max(self.bx));
+                }
+            }
+            2 => {
+                if y >= self.ay.min(self.by) && y <= self.ay.max(self.by) {
+                    lo = lo.min(self.ax - self.r);
+                    hi = hi.max(self.ax + self.r);
+                }
+            }
+            3 => {
+                let c1 = self.ax + da * self.k1;
+                let c2 = self.ax + da * self.k2;
+                let l = (c1 + self.t0).max(c2 - self.h2);
+                let h = (c1 + self.t1).min(c2 + self.h2);
+                if l <= h {
+                    lo = lo.min(l);
+                    hi = hi.max(h);
+                }
+            }
+            _ => {}
+        }
+        if lo <= hi {
+            Some((lo, hi))
+        } else {
+            None
+        }
+    }
+
+    /// Column range `[c0, c1)` covered on row `row` of an image `width` wide (clipped).
+    #[inline]
+    pub fn row_cols(&self, row: i64, width: usize) -> Option<(usize, usize)> {
+        let (lo, hi) = self.row_span(row as f64)?;
+        clip_cols(lo, hi, width)
+    }
+}
+
+/// Pixel columns whose centre lies in `[lo, hi]`, clipped to `[0, width)`, as `[c0, c1)`.
+#[inline]
+pub fn clip_cols(lo: f64, hi: f64, width: usize) -> Option<(usize, usize)> {
+    let c0 = lo.ceil().max(0.0);
+    let c1 = (hi.floor() + 1.0).min(width as f64);
+    if c0 < c1 {
+        Some((c0 as usize, c1 as usize))
+    } else {
+        None
+    }
+}
+
+/// A mutable view of a row-major 8-bit image of `width` x `height` pixels.
+pub struct Canvas<'a> {
+    data: &'a mut [u8],
+    width: usize,
+    height: usize,
+}
+
+impl<'a> Canvas<'a> {
+    /// Wrap `data` (row-major, `width * height` bytes). Errors when the length does not match.
+    pub fn new(data: &'a mut [u8], width: usize, height: usize) -> Result<Self> {
+        if width.checked_mul(height) != Some(data.len()) {
+            return Err(Error::arg(
+                "image",
+                format!("buffer of {} bytes does not hold {width} x {height} pixels", data.len()),
+            ));
+        }
+        Ok(Canvas { data, width, height })
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+    pub fn height(&self) -> usize {
+        self.height
+    }
+    pub fn data(&self) -> &[u8] {
+        self.data
+    }
+    pub fn data_mut(&mut self) -> &mut [u8] {
+        self.data
+    }
+
+    /// Draw a prepared capsule with `value`.
+    pub fn capsule(&mut self, c: &Capsule, value: u8) {
+        let Some((r0, r1)) = c.row_range() else { return };
+        let r0 = r0.max(0);
+        let r1 = r1.min(self.height as i64 - 1);
+        for row in r0..=r1 {
+            if let Some((c0, c1)) = c.row_cols(row, self.width) {
+                let off = row as usize * self.width;
+                self.data[off + c0..off + c1].fill(value);
+            }
+        }
+    }
+
+    /// Thick segment from `a` to `b` (pixel coordinates), full width `width` px, round caps.
+    pub fn segment(&mut self, a: [f32; 2], b: [f32; 2], width: f32, value: u8) {
+        self.capsule(&Capsule::new(a, b, width), value);
+    }
+
+    /// Thick polyline through `points` (round joints and caps). One point draws a disc.
+    pub fn polyline(&mut self, points: &[[f32; 2]], width: f32, value: u8) {
+        match points.len() {
+            0 => {}
+            1 => self.disc(points[0], width * 0.5, value),
+            _ => {
+                for w in points.windows(2) {
+                    self.segment(w[0], w[1], width, value);
+                }
+            }
+        }
+    }
+
+    /// Filled disc: pixel centres within `radius` of `c`.
+    pub fn disc(&mut self, c: [f32; 2], radius: f32, value: u8) {
+        self.segment(c, c, radius * 2.0, value);
+    }
+}
+
+/// Draw `graph` into `canvas`: every edge as a thick segment of `width` px, every isolated
+/// node (degree 0) as a disc of diameter `width`. Edges pointing at missing nodes are skipped
+/// (call [`Graph::validate`] first to reject them).
+pub fn draw_graph_into(graph: &Graph, width: f32, canvas: &mut Canvas<'_>, value: u8) {
+    let n = graph.nodes.len();
+    let mut used = vec![false; n];
+    for e in &graph.edges {
+        let (i, j) = (e[0] as usize, e[1] as usize);
+        if i >= n || j >= n {
+            continue;
+        }
+        used[i] = true;
+        used[j] = true;
+        canvas.segment(graph.nodes[i], graph.nodes[j], width, value);
+    }
+    for (k, p) in graph.nodes.iter().enumerate() {
+        if !used[k] {
+            canvas.disc(*p, width * 0.5, value);
+        }
+    }
+}
+
+/// Rasterise `graph` into a new `graph.height` x `graph.width` image of 0/1 (row-major).
+///
+/// Errors: invalid graph (see [`Graph::validate`]), non-positive / too large size,
+/// non-finite or negative `width`.
+pub fn draw_graph(graph: &Graph, width: f32) -> Result<Vec<u8>> {
+    graph.validate()?;
+    if !width.is_finite() || width < 0.0 {
+        return Err(Error::arg("width", format!("line width must be finite and >= 0, got {width}")));
+    }
+    let (w, h) = (graph.width as usize, graph.height as usize);
+    let n = check_size("graph", w, h)?;
+    let mut img = try_zeroed("graph", n)?;
+    let mut c = Canvas::new(&mut img, w, h)?;
+    draw_graph_into(graph, width, &mut c, 1);
+    Ok(img)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Brute force: every pixel centre tested against the distance to the segment.
+    fn brute(a: [f32; 2], b: [f32; 2], width: f32, w: usize, h: usize) -> Vec<u8> {
+        let (ax, ay, bx, by) = (a[0] as f64, a[1] as f64, b[0] as f64, b[1] as f64);
+        let r = width as f64 / 2.0;
+        let mut img = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let (px, py) = (x as f64, y as f64);
+                let (dx, dy) = (bx - ax, by - ay);
+                let l2 = dx * dx + dy * dy;
+                let t = if l2 > 0.0 { (((px - ax) * dx + (py - ay) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+                let (qx, qy) = (ax + t * dx, ay + t * dy);
+                let d2 = (px - qx).powi(2) + (py - qy).powi(2);
+                if d2 <= r * r {
+                    img[y * w + x] = 1;
+                }
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn horizontal_and_vertical() {
+        let mut img = vec![0u8; 20 * 10];
+        let mut c = Canvas::new(&mut img, 20, 10).unwrap();
+        c.segment([2.0, 5.0], [17.0, 5.0], 5.0, 1);
+        // rows 3..=7 fully between x = 2 and 17, plus caps
+        for row in 3..=7 {
+            for col in 2..=17 {
+                assert_eq!(img[row * 20 + col], 1);
+            }
+        }
+        assert_eq!(img[2 * 20 + 10], 0);
+        assert_eq!(img[8 * 20 + 10], 0);
+        let mut img2 = vec![0u8; 10 * 20];
+        Canvas::new(&mut img2, 10, 20).unwrap().segment([5.0, 2.0], [5.0, 17.0], 5.0, 1);
+        for y in 0..20 {
+            for x in 0..10 {
+                assert_eq!(img2[y * 10 + x], img[x * 20 + y]);
+            }
+        }
+    }
+
+    #[test]
+    fn disc_area() {
+        let mut img = vec![0u8; 64 * 64];
+        Canvas::new(&mut img, 64, 64).unwrap().disc([32.0, 32.0], 10.0, 1);
+        let n = img.iter().map(|&v| v as usize).sum::<usize>() as f64;
+        assert!((n - std::f64::consts::PI * 100.0).abs() < 15.0, "{n}");
+    }
+
+    #[test]
+    fn graph_errors() {
+        let g = Graph { nodes: vec![[0.0, 0.0]], edges: vec![[0, 1]], width: 8, height: 8 };
+        assert!(draw_graph(&g, 3.0).is_err());
+        let g = Graph::new(0, 8);
+        assert!(draw_graph(&g, 3.0).is_err());
+        let g = Graph::new(8, 8);
+        assert!(draw_graph(&g, f32::NAN).is_err());
+        assert!(Canvas::new(&mut [0u8; 10], 3, 3).is_err());
+    }
+
+    #[test]
+    fn graph_draws() {
+        let g = Graph { nodes: vec![[64.0, 127.0], [64.0, 64.0], [0.0, 64.0], [100.0, 10.0]], edges: vec![[0, 1], [1, 2]], width: 128, height: 128 };
+        let img = draw_graph(&g, 5.0).unwrap();
+        assert_eq!(img[127 * 128 + 64], 1);
+        assert_eq!(img[64 * 128 + 1], 1);
+        assert_eq!(img[10 * 128 + 100], 1); // isolated node disc
+        assert_eq!(img[10 * 128 + 10], 0);
+    }
+
+    #[test]
+    fn far_outside_and_nonfinite_do_not_panic() {
+        let mut img = vec![0u8; 16 * 16];
+        let mut c = Canvas::new(&mut img, 16, 16).unwrap();
+        c.segment([-1e30, -1e30], [1e30, 1e30], 3.0, 1);
+        c.segment([f32::NAN, 0.0], [3.0, 3.0], 3.0, 1);
+        c.segment([-100.0, 8.0], [100.0, 8.0], 1e9, 1);
+        c.polyline(&[], 3.0, 1);
+    }
+
+    proptest! {
+        #[test]
+        fn matches_brute_force(ax in -5.0f32..37.0, ay in -5.0f32..29.0, bx in -5.0f32..37.0, by in -5.0f32..29.0, width in 0.0f32..9.0) {
+            let (w, h) = (32usize, 24usize);
+            let mut img = vec![0u8; w * h];
+            Canvas::new(&mut img, w, h).unwrap().segment([ax, ay], [bx, by], width, 1);
+            let want = brute([ax, ay], [bx, by], width, w, h);
+            // allow disagreement only on pixels lying (numerically) on the capsule boundary
+            for y in 0..h { for x in 0..w {
+                if img[y*w+x] != want[y*w+x] {
+                    let r = width as f64 / 2.0;
+                    let (ax, ay, bx, by) = (ax as f64, ay as f64, bx as f64, by as f64);
+                    let (dx, dy) = (bx-ax, by-ay);
+                    let l2 = dx*dx+dy*dy;
+                    let t = if l2 > 0.0 { (((x as f64-ax)*dx+(y as f64-ay)*dy)/l2).clamp(0.0,1.0) } else { 0.0 };
+                    let d = ((x as f64-ax-t*dx).powi(2)+(y as f64-ay-t*dy).powi(2)).sqrt();
+                    prop_assert!((d - r).abs() < 1e-4, "pixel ({x},{y}) d={d} r={r}");
+                }
+            }}
+        }
+
+        #[test]
+        fn width_one_is_8_connected(ax in 0.0f32..31.0, ay in 0.0f32..31.0, bx in 0.0f32..31.0, by in 0.0f32..31.0) {
+            let w = 32usize;
+            let mut img = vec![0u8; w * w];
+            Canvas::new(&mut img, w, w).unwrap().segment([ax, ay], [bx, by], 1.0, 1);
+            // flood fill from the first set pixel; all set pixels must be reached
+            let start = img.iter().position(|&v| v == 1);
+            if let Some(s) = start {
+                let mut seen = vec![false; w * w];
+                let mut stack = vec![s];
+                seen[s] = true;
+                let mut count = 0;
+                while let Some(p) = stack.pop() {
+                    count += 1;
+                    let (x, y) = ((p % w) as i64, (p / w) as i64);
+                    for dy in -1..=1 { for dx in -1..=1 {
+                        let (nx, ny) = (x+dx, y+dy);
+                        if nx >= 0 && ny >= 0 && nx < w as i64 && ny < w as i64 {
+                            let q = ny as usize * w + nx as usize;
+                            if img[q] == 1 && !seen[q] { seen[q] = true; stack.push(q); }
+                        }
+                    }}
+                }
+                prop_assert_eq!(count, img.iter().filter(|&&v| v == 1).count());
+            }
+        }
+    }
+}

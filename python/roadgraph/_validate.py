@@ -1,0 +1,101 @@
+"""Input validation shared by the array-taking functions of roadgraph.
+
+What a *mask* is, everywhere in roadgraph: a numeric array where road pixels are
+
+- ``True`` for ``bool``,
+- nonzero for any integer dtype (so 0/1 and 0/255 masks both work),
+- ``>= 0.5`` for floating dtypes (0/1 and 0/255 masks, and probability maps; NaN rejected).
+
+:func:`as_mask` turns such an array into the form the Rust core takes: C-contiguous
+``uint8`` with road = nonzero. A C-contiguous ``uint8`` input is returned as is (no copy);
+anything else (other dtypes, non-contiguous views) is converted once.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ["as_mask", "check_int", "check_float"]
+
+_NDIM_WORDS = {2: "(h, w)", 3: "(n, h, w)"}
+
+
+def _shape_words(ndim: Sequence[int]) -> str:
+    return " or ".join(f"{d}-D {_NDIM_WORDS.get(d, '')}".strip() for d in ndim)
+
+
+def as_mask(arr: Any, name: str, ndim: Sequence[int] = (2,)) -> np.ndarray:
+    """Validate a road mask and return it as C-contiguous ``uint8`` (road = nonzero).
+
+    Parameters
+    ----------
+    arr : array_like
+        ``bool``, any integer or floating dtype (see the module docstring for what counts as
+        road). Any strides.
+    name : str
+        The argument's name, used in error messages.
+    ndim : sequence of int
+        Accepted numbers of dimensions.
+
+    Raises
+    ------
+    TypeError
+        Not an array of numbers (object, string, complex dtypes, ragged lists).
+    ValueError
+        Wrong number of dimensions, an empty dimension, or NaN in a float mask.
+    """
+    if isinstance(arr, np.ndarray):
+        a = arr
+    else:
+        try:
+            a = np.asarray(arr)
+        except (ValueError, TypeError) as e:
+            raise TypeError(f"{name}: expected an array of numbers, got {type(arr).__name__} ({e})") from None
+    kind = a.dtype.kind
+    if kind not in "biuf":
+        raise TypeError(
+            f"{name}: expected a bool, integer or float mask, got dtype {a.dtype}"
+            + (f" ({type(arr).__name__})" if not isinstance(arr, np.ndarray) else "")
+        )
+    if a.ndim not in tuple(ndim):
+        raise ValueError(f"{name}: expected a {_shape_words(ndim)} array, got shape {a.shape}")
+    if a.size == 0:
+        raise ValueError(f"{name}: empty array (shape {a.shape})")
+    if kind == "u" and a.itemsize == 1:
+        return np.ascontiguousarray(a)
+    if kind == "b" or (kind == "i" and a.itemsize == 1):
+        return np.ascontiguousarray(a).view(np.uint8)
+    if kind == "f":
+        if np.isnan(a).any():
+            raise ValueError(f"{name}: float mask contains NaN")
+        return np.ascontiguousarray(a >= 0.5).view(np.uint8)
+    return np.ascontiguousarray(a != 0).view(np.uint8)
+
+
+def check_int(value: Any, name: str, *, min: int | None = None, max: int | None = None) -> int:
+    """An integer argument (bool rejected; numpy integers accepted), within ``[min, max]``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name}: expected an integer, got {type(value).__name__} {value!r}")
+    v = int(value)
+    if min is not None and v < min:
+        raise ValueError(f"{name}: must be >= {min}, got {v}")
+    if max is not None and v > max:
+        raise ValueError(f"{name}: must be <= {max}, got {v}")
+    return v
+
+
+def check_float(value: Any, name: str, *, min: float | None = None, max: float | None = None) -> float:
+    """A finite real argument within ``[min, max]``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
+    v = float(value)
+    if not np.isfinite(v):
+        raise ValueError(f"{name}: must be finite, got {v}")
+    if min is not None and v < min:
+        raise ValueError(f"{name}: must be >= {min}, got {v}")
+    if max is not None and v > max:
+        raise ValueError(f"{name}: must be <= {max}, got {v}")
+    return v
