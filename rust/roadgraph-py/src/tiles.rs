@@ -1,5 +1,131 @@
-use pyo3::prelude::*;
+//! Binding of `roadgraph_core::tiles`: tile grids, tile extraction, merging tile graphs.
+//!
+//! Tile graphs cross as one packed batch: all nodes stacked (N, 2) float32 in tile
+//! coordinates, per-tile node offsets (T + 1) int64, all edges stacked (E, 2) int64 with
+//! tile-local indices, per-tile edge offsets (T + 1) int64, and origins (T, 2) int64 `(x0, y0)`.
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use roadgraph_core::tiles::{self, MergeParams, TileGraphs, TileGrid};
+
+use crate::errors::IntoPyResult;
+
+fn to_u32(name: &str, v: i64) -> PyResult<u32> {
+    u32::try_from(v).map_err(|_| PyValueError::new_err(format!("{name}: must be in 0..2^32, got {v}")))
+}
+
+fn origins_of(origins: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<[u32; 2]>> {
+    let o = origins.as_array();
+    if o.ncols() != 2 {
+        return Err(PyValueError::new_err(format!("origins: expected shape (T, 2), got {:?}", o.shape())));
+    }
+    o.rows().into_iter().map(|r| Ok([to_u32("origins", r[0])?, to_u32("origins", r[1])?])).collect()
+}
+
+fn offsets_of(name: &str, o: &PyReadonlyArray1<'_, i64>) -> PyResult<Vec<usize>> {
+    o.as_array()
+        .iter()
+        .map(|&v| usize::try_from(v).map_err(|_| PyValueError::new_err(format!("{name}: negative offset {v}"))))
+        .collect()
+}
+
+/// Tile origins `(x0, y0)` (int64, shape (T, 2), row-major) of a `width` x `height` map.
+#[pyfunction]
+fn tile_origins<'py>(
+    py: Python<'py>,
+    width: i64,
+    height: i64,
+    tile: i64,
+    overlap: i64,
+) -> PyResult<Bound<'py, PyArray2<i64>>> {
+    let grid = TileGrid::new(to_u32("width", width)?, to_u32("height", height)?, to_u32("tile", tile)?, to_u32("overlap", overlap)?).py()?;
+    let o = grid.origins();
+    let flat: Vec<i64> = o.iter().flat_map(|p| [p[0] as i64, p[1] as i64]).collect();
+    Ok(Array2::from_shape_vec((o.len(), 2), flat).expect("shape").into_pyarray(py))
+}
+
+/// Tiles (uint8 0/1, shape (T, tile, tile)) cut out of a C-contiguous uint8 map (h, w).
+#[pyfunction]
+fn extract_tiles<'py>(
+    py: Python<'py>,
+    map: PyReadonlyArray2<'py, u8>,
+    origins: PyReadonlyArray2<'py, i64>,
+    tile: i64,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let (h, w) = map.as_array().dim();
+    let tile = to_u32("tile", tile)?;
+    let o = origins_of(&origins)?;
+    let src = map.as_slice().map_err(|_| PyValueError::new_err("map: must be C-contiguous"))?;
+    let t = tile as usize;
+    let mut out = vec![0u8; o.len() * t * t];
+    py.detach(|| tiles::extract_tiles(src, w as u32, h as u32, &o, tile, &mut out)).py()?;
+    Ok(Array3::from_shape_vec((o.len(), t, t), out).expect("shape").into_pyarray(py))
+}
+
+/// Merge packed tile graphs (see the module docs) into one map graph; returns
+/// `(nodes float32 (M, 2), edges int64 (K, 2))` in map pixel coordinates.
+#[pyfunction]
+#[pyo3(signature = (nodes, node_offsets, edges, edge_offsets, origins, width, height, tile, overlap,
+                    fuse_radius = 2.0, join_radius = 6.0, simplify_tol = 1.0))]
+#[allow(clippy::too_many_arguments)]
+fn merge_tiles<'py>(
+    py: Python<'py>,
+    nodes: PyReadonlyArray2<'py, f32>,
+    node_offsets: PyReadonlyArray1<'py, i64>,
+    edges: PyReadonlyArray2<'py, i64>,
+    edge_offsets: PyReadonlyArray1<'py, i64>,
+    origins: PyReadonlyArray2<'py, i64>,
+    width: i64,
+    height: i64,
+    tile: i64,
+    overlap: i64,
+    fuse_radius: f32,
+    join_radius: f32,
+    simplify_tol: f32,
+) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i64>>)> {
+    let grid = TileGrid::new(to_u32("width", width)?, to_u32("height", height)?, to_u32("tile", tile)?, to_u32("overlap", overlap)?).py()?;
+    let na = nodes.as_array();
+    let ea = edges.as_array();
+    if na.ncols() != 2 || ea.ncols() != 2 {
+        return Err(PyValueError::new_err("nodes and edges: expected shapes (N, 2) and (E, 2)"));
+    }
+    let ns: Vec<[f32; 2]> = na.rows().into_iter().map(|r| [r[0], r[1]]).collect();
+    let es: Vec<[u32; 2]> = ea
+        .rows()
+        .into_iter()
+        .map(|r| {
+            if r[0] < 0 || r[1] < 0 || r[0] > u32::MAX as i64 || r[1] > u32::MAX as i64 {
+                Err(PyValueError::new_err(format!("edges: edge ({}, {}) points at a missing node", r[0], r[1])))
+            } else {
+                Ok([r[0] as u32, r[1] as u32])
+            }
+        })
+        .collect::<PyResult<_>>()?;
+    let o = origins_of(&origins)?;
+    let no = offsets_of("node_offsets", &node_offsets)?;
+    let eo = offsets_of("edge_offsets", &edge_offsets)?;
+    let params = MergeParams { fuse_radius, join_radius, simplify_tol };
+    let g = py
+        .detach(|| {
+            let t = TileGraphs { origins: &o, nodes: &ns, edges: &es, node_offsets: &no, edge_offsets: &eo };
+            tiles::merge_tiles(&grid, t, params)
+        })
+        .py()?;
+    let n = g.nodes.len();
+    let k = g.edges.len();
+    let nf: Vec<f32> = g.nodes.iter().flat_map(|p| [p[0], p[1]]).collect();
+    let ef: Vec<i64> = g.edges.iter().flat_map(|e| [e[0] as i64, e[1] as i64]).collect();
+    Ok((
+        Array2::from_shape_vec((n, 2), nf).expect("shape").into_pyarray(py),
+        Array2::from_shape_vec((k, 2), ef).expect("shape").into_pyarray(py),
+    ))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(tile_origins, m)?)?;
+    m.add_function(wrap_pyfunction!(extract_tiles, m)?)?;
+    m.add_function(wrap_pyfunction!(merge_tiles, m)?)?;
     Ok(())
 }
