@@ -1,0 +1,293 @@
+"""Large maps: parse a road map of any size by tiles and merge the tile graphs into one graph.
+
+The flow (the heavy steps in the Rust core, :mod:`roadgraph_core::tiles`)::
+
+    map (PNG / TIFF / array) -> tile grid -> tiles, streamed in batches
+        -> roadgraph.parse_batch(tiles, method) -> tile graphs (tile pixel coordinates)
+        -> merge: shift into map coordinates, clip each tile graph to the core it owns,
+           join roads across the cuts, fuse duplicate nodes (spatial hashing),
+           drop redundant degree-2 nodes on straight runs -> one Graph of the map
+
+Tiles are ``tile`` x ``tile`` with stride ``tile - overlap``; the last row / column of tiles
+is aligned to the map border. Every tile owns the part of the map nearest to it (the map is
+cut in the middle of each overlap), so each road is taken from the tile that sees it with the
+most context. Tiles without any road pixel are not parsed at all.
+
+Memory: the map is held once as ``uint8``; tiles are cut out ``batch_size`` at a time, so a
+16384 x 16384 map needs about 270 MB for the map plus the batch and the graphs.
+
+Examples
+--------
+>>> import numpy as np
+>>> from roadgraph.maps import parse_map
+>>> m = np.zeros((300, 300), np.uint8); m[148:153, :] = 1       # one horizontal road
+>>> g = parse_map(m, method="classic", tile=128, overlap=16)   # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Callable, Iterator, Sequence, Union
+
+import numpy as np
+
+from ._validate import as_mask, check_float, check_int
+from .graph import Graph
+
+__all__ = ["load_map", "tile_origins", "iter_tiles", "merge_tile_graphs", "parse_map", "Parser"]
+
+#: A tile parser: ``(n, tile, tile)`` bool masks -> ``n`` graphs in tile pixel coordinates.
+Parser = Callable[[np.ndarray], Sequence[Graph]]
+
+MapLike = Union[str, "os.PathLike[str]", np.ndarray]
+
+
+def _native():
+    from . import _native as n
+
+    return n
+
+
+def load_map(src: Any) -> np.ndarray:
+    """A road map as a C-contiguous ``uint8`` array (h, w), road = nonzero.
+
+    Parameters
+    ----------
+    src : str, path-like or array_like
+        A PNG / TIFF (any image OpenCV reads; colour images: road where any colour channel
+        is nonzero; an alpha channel is ignored), or a 2-D mask (see :mod:`roadgraph._validate`).
+    """
+    if isinstance(src, (str, os.PathLike)):
+        path = os.fspath(src)
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"{path}: no such map file")
+        os.environ.setdefault("OPENCV_IO_MAX_IMAGE_PIXELS", str(1 << 34))
+        import cv2
+
+        img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise ValueError(f"{path}: not an image OpenCV can read (PNG, TIFF, ...)")
+        if img.ndim == 3:
+            img = img[..., : min(3, img.shape[2])].max(axis=2)
+        return as_mask(img, "map", ndim=(2,))
+    return as_mask(src, "map", ndim=(2,))
+
+
+def _check_tiling(tile: Any, overlap: Any) -> tuple[int, int]:
+    t = check_int(tile, "tile", min=8)
+    o = check_int(overlap, "overlap", min=0)
+    if o >= t:
+        raise ValueError(f"overlap: must be smaller than the tile size {t}, got {o}")
+    return t, o
+
+
+def tile_origins(width: int, height: int, tile: int = 128, overlap: int = 16) -> np.ndarray:
+    """Tile origins ``(x0, y0)`` of a ``width`` x ``height`` map, int64 (T, 2), row-major."""
+    t, o = _check_tiling(tile, overlap)
+    w = check_int(width, "width", min=1)
+    h = check_int(height, "height", min=1)
+    return _native().tile_origins(w, h, t, o)
+
+
+def iter_tiles(
+    mask: np.ndarray, tile: int = 128, overlap: int = 16, batch_size: int = 256
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Yield ``(origins (b, 2) int64, tiles (b, tile, tile) uint8 0/1)`` batches of a map."""
+    m = load_map(mask) if not (isinstance(mask, np.ndarray) and mask.dtype == np.uint8 and mask.flags.c_contiguous) else mask
+    if m.ndim != 2:
+        raise ValueError(f"map: expected a 2-D array, got shape {m.shape}")
+    bs = check_int(batch_size, "batch_size", min=1)
+    origins = tile_origins(m.shape[1], m.shape[0], tile, overlap)
+    for s in range(0, len(origins), bs):
+        o = np.ascontiguousarray(origins[s : s + bs])
+        yield o, _native().extract_tiles(m, o, int(tile))
+
+
+def _pack(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    nn = np.fromiter((g.num_nodes for g in graphs), dtype=np.int64, count=len(graphs))
+    ne = np.fromiter((g.num_edges for g in graphs), dtype=np.int64, count=len(graphs))
+    nodes = (
+        np.concatenate([g.nodes for g in graphs]).astype(np.float32, copy=False)
+        if nn.sum()
+        else np.zeros((0, 2), np.float32)
+    )
+    edges = np.concatenate([g.edges for g in graphs]).astype(np.int64, copy=False) if ne.sum() else np.zeros((0, 2), np.int64)
+    return nodes.reshape(-1, 2), nn, edges.reshape(-1, 2), ne
+
+
+def _offsets(counts: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=out[1:])
+    return out
+
+
+class _Collector:
+    """Accumulates packed tile graphs batch by batch."""
+
+    def __init__(self) -> None:
+        self.parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def add(self, origins: np.ndarray, graphs: Sequence[Graph]) -> None:
+        if len(graphs) != len(origins):
+            raise ValueError(f"parser returned {len(graphs)} graphs for {len(origins)} tiles")
+        for g in graphs:
+            if not isinstance(g, Graph):
+                raise TypeError(f"parser must return roadgraph.Graph objects, got {type(g).__name__}")
+        self.parts.append((np.asarray(origins, np.int64).reshape(-1, 2), *_pack(graphs)))
+
+    def merge(self, width: int, height: int, tile: int, overlap: int, **params: float) -> Graph:
+        if self.parts:
+            origins = np.concatenate([p[0] for p in self.parts])
+            nodes = np.concatenate([p[1] for p in self.parts])
+            nn = np.concatenate([p[2] for p in self.parts])
+            edges = np.concatenate([p[3] for p in self.parts])
+            ne = np.concatenate([p[4] for p in self.parts])
+        else:
+            origins = np.zeros((0, 2), np.int64)
+            nodes, nn = np.zeros((0, 2), np.float32), np.zeros(0, np.int64)
+            edges, ne = np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
+        n, e = _native().merge_tiles(
+            np.ascontiguousarray(nodes, np.float32),
+            _offsets(nn),
+            np.ascontiguousarray(edges, np.int64),
+            _offsets(ne),
+            np.ascontiguousarray(origins, np.int64),
+            int(width),
+            int(height),
+            int(tile),
+            int(overlap),
+            **params,
+        )
+        return Graph(n, e, width, height)
+
+
+def _merge_params(fuse_radius: Any, join_radius: Any, simplify_tol: Any) -> dict[str, float]:
+    return {
+        "fuse_radius": check_float(fuse_radius, "fuse_radius", min=0.0),
+        "join_radius": check_float(join_radius, "join_radius", min=0.0),
+        "simplify_tol": check_float(simplify_tol, "simplify_tol", min=0.0),
+    }
+
+
+def merge_tile_graphs(
+    graphs: Sequence[Graph],
+    origins: Any,
+    width: int,
+    height: int,
+    tile: int = 128,
+    overlap: int = 16,
+    *,
+    fuse_radius: float = 2.0,
+    join_radius: float = 6.0,
+    simplify_tol: float = 1.0,
+) -> Graph:
+    """Merge tile graphs (tile pixel coordinates) into one graph of the map.
+
+    Parameters
+    ----------
+    graphs : sequence of Graph
+        One per tile, in that tile's pixel coordinates.
+    origins : array_like, shape (T, 2), int
+        Each tile's top-left pixel ``(x0, y0)``; must lie on the grid of
+        :func:`tile_origins` (any subset of it, any order).
+    width, height, tile, overlap : int
+        The map size and its tiling.
+    fuse_radius : float
+        Nodes closer than this (pixels) are fused into one.
+    join_radius : float
+        A road cut at a tile border is joined to the mutually nearest cut road end of the
+        neighbouring tile within this distance (pixels).
+    simplify_tol : float
+        Degree-2 nodes within this distance (pixels) of the straight line through their
+        chain's kept nodes are removed (Douglas-Peucker).
+    """
+    t, o = _check_tiling(tile, overlap)
+    origins = np.asarray(origins, dtype=np.int64).reshape(-1, 2)
+    c = _Collector()
+    c.add(origins, list(graphs))
+    return c.merge(
+        check_int(width, "width", min=1), check_int(height, "height", min=1), t, o,
+        **_merge_params(fuse_radius, join_radius, simplify_tol),
+    )
+
+
+def parse_map(
+    map: Any,
+    method: Union[str, Parser] = "classic",
+    tile: int = 128,
+    overlap: int = 16,
+    *,
+    batch_size: int = 256,
+    fuse_radius: float = 2.0,
+    join_radius: float = 6.0,
+    simplify_tol: float = 1.0,
+    progress: Callable[[int, int], None] | None = None,
+    **parse_kwargs: Any,
+) -> Graph:
+    """Parse a large road map by tiles into one :class:`Graph` in map pixel coordinates.
+
+    Parameters
+    ----------
+    map : str, path-like or array_like, shape (h, w)
+        A PNG / TIFF path or a mask (see :func:`load_map`). At least one tile in each
+        dimension.
+    method : str or callable
+        A method of :func:`roadgraph.parse_batch` (``"classic"``, ``"ae"``, ``"supervised"``),
+        or a callable taking ``(n, tile, tile)`` bool masks and returning ``n`` graphs.
+    tile, overlap : int
+        Tile size (>= 8) and overlap of neighbouring tiles (0 <= overlap < tile), pixels.
+    batch_size : int
+        Tiles cut out and parsed at a time (the neural parser's batch).
+    fuse_radius, join_radius, simplify_tol : float
+        Merging parameters, pixels (see :func:`merge_tile_graphs`).
+    progress : callable, optional
+        Called as ``progress(tiles_done, tiles_total)`` after each batch.
+    **parse_kwargs
+        Passed to the parser (e.g. ``checkpoint=`` for ``"ae"``).
+
+    Returns
+    -------
+    Graph
+        ``width`` / ``height`` are the map's.
+
+    Raises
+    ------
+    ValueError
+        An empty map, a map smaller than one tile, a nonsensical tile size or overlap.
+    """
+    t, o = _check_tiling(tile, overlap)
+    params = _merge_params(fuse_radius, join_radius, simplify_tol)
+    if isinstance(method, str):
+        from .parse import _check_method, parse_batch
+
+        _check_method(method)
+
+        def parser(tiles: np.ndarray) -> Sequence[Graph]:
+            return parse_batch(tiles, method=method, **parse_kwargs)
+
+    elif callable(method):
+        parser = method  # type: ignore[assignment]
+    else:
+        raise TypeError(f"method: expected a method name or a callable, got {type(method).__name__}")
+
+    m = load_map(map)
+    h, w = m.shape
+    total = len(tile_origins(w, h, t, o))
+    done = 0
+    col = _Collector()
+    empty = Graph(np.zeros((0, 2)), np.zeros((0, 2), np.int64), t, t)
+    for origins, tiles in iter_tiles(m, t, o, batch_size):
+        has_road = tiles.reshape(len(tiles), -1).any(axis=1)
+        graphs: list[Graph] = [empty] * len(tiles)
+        idx = np.flatnonzero(has_road)
+        if len(idx):
+            parsed = list(parser(tiles[idx].view(bool)))
+            if len(parsed) != len(idx):
+                raise ValueError(f"parser returned {len(parsed)} graphs for {len(idx)} tiles")
+            for k, g in zip(idx.tolist(), parsed):
+                graphs[k] = g
+        col.add(origins, graphs)
+        done += len(tiles)
+        if progress is not None:
+            progress(done, total)
+    return col.merge(w, h, t, o, **params)
