@@ -1,0 +1,122 @@
+//! The whole region as one binary map, with its ground-truth graph in pixel coordinates and
+//! the pixel <-> metre transform (for large-map parsing and its metrics).
+//!
+//! Pixel `(x, y)` (x right, y down, pixel centres at integers) is at local metres
+//! `east = x0_m + x * mpp`, `north = y0_m - y * mpp` of the network's [`Projection`].
+
+use super::network::RoadNetwork;
+use super::patch::{simplify, Local};
+use super::project::Projection;
+use crate::raster::{check_size, try_zeroed, Canvas, Capsule};
+use crate::{Error, Graph, Result};
+
+/// Settings of [`rasterize_region`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegionConfig {
+    /// Metres per pixel (projected metres, true at the region's centre latitude).
+    pub mpp: f64,
+    /// Drawn road width, pixels.
+    pub width_px: f32,
+    /// Empty border around the roads, pixels.
+    pub margin_px: u32,
+    /// Douglas-Peucker tolerance for bend nodes, pixels.
+    pub simplify_px: f64,
+    /// Nodes closer than this are merged, pixels.
+    pub merge_px: f64,
+    /// Refuse maps with more pixels than this.
+    pub max_pixels: u64,
+}
+
+impl Default for RegionConfig {
+    fn default() -> Self {
+        RegionConfig { mpp: 0.3125, width_px: 7.0, margin_px: 16, simplify_px: 1.5, merge_px: 2.0, max_pixels: 1 << 32 }
+    }
+}
+
+/// A rasterised region.
+#[derive(Debug, Clone)]
+pub struct RegionRaster {
+    /// `width * height` bytes, row-major, road 255.
+    pub image: Vec<u8>,
+    pub width: u32,
+    pub height: u32,
+    /// Ground truth: junctions, dead ends, bends; in pixels of `image`.
+    pub graph: Graph,
+    pub mpp: f64,
+    /// Local metres of the centre of pixel (0, 0).
+    pub x0_m: f64,
+    pub y0_m: f64,
+    pub projection: Projection,
+}
+
+impl RegionRaster {
+    /// Pixel -> (lat, lon) degrees.
+    pub fn pixel_to_latlon(&self, x: f64, y: f64) -> (f64, f64) {
+        self.projection.inverse(self.x0_m + x * self.mpp, self.y0_m - y * self.mpp)
+    }
+}
+
+/// Rasterise the whole network (see the module docs).
+pub fn rasterize_region(net: &RoadNetwork, cfg: &RegionConfig) -> Result<RegionRaster> {
+    if !(cfg.mpp.is_finite() && cfg.mpp > 0.0) {
+        return Err(Error::arg("mpp", format!("must be > 0, got {}", cfg.mpp)));
+    }
+    if !(cfg.width_px.is_finite() && cfg.width_px > 0.0 && cfg.width_px <= 1000.0) {
+        return Err(Error::arg("width", format!("must be in (0, 1000] px, got {}", cfg.width_px)));
+    }
+    let b = net.bounds();
+    let m = cfg.margin_px as f64;
+    let wf = ((b[2] - b[0]) / cfg.mpp).ceil() + 1.0 + 2.0 * m;
+    let hf = ((b[3] - b[1]) / cfg.mpp).ceil() + 1.0 + 2.0 * m;
+    if !(wf * hf <= cfg.max_pixels as f64) {
+        return Err(Error::arg(
+            "mpp",
+            format!("the map would be {wf} x {hf} px (more than {} pixels); use a larger --mpp", cfg.max_pixels),
+        ));
+    }
+    let (w, h) = (wf as usize, hf as usize);
+    let n = check_size("map", w, h)?;
+    let mut image = try_zeroed("map", n)?;
+    let x0_m = b[0] - m * cfg.mpp;
+    let y0_m = b[3] + m * cfg.mpp;
+    let to_px = |p: [f64; 2]| [(p[0] - x0_m) / cfg.mpp, (y0_m - p[1]) / cfg.mpp];
+    let mut l = Local::default();
+    l.pts = net.nodes.iter().map(|&p| to_px(p)).collect();
+    l.border = vec![false; l.pts.len()];
+    let mut edges: Vec<[u32; 2]> = net.edges.iter().map(|e| if e.a < e.b { [e.a, e.b] } else { [e.b, e.a] }).collect();
+    edges.sort_unstable();
+    edges.dedup();
+    {
+        let mut canvas = Canvas::new(&mut image, w, h)?;
+        let r = cfg.width_px as f64 / 2.0;
+        for e in &edges {
+            canvas.capsule(&Capsule::new_f64(l.pts[e[0] as usize], l.pts[e[1] as usize], r), 255);
+        }
+    }
+    l.edges = edges;
+    let graph = simplify(&l, w as u32, h as u32, cfg.simplify_px, cfg.merge_px);
+    Ok(RegionRaster { image, width: w as u32, height: h as u32, graph, mpp: cfg.mpp, x0_m, y0_m, projection: net.projection })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::osm::network::tests::cross;
+
+    #[test]
+    fn cross_region() {
+        let net = cross();
+        let r = rasterize_region(&net, &RegionConfig { mpp: 1.0, ..RegionConfig::default() }).unwrap();
+        assert_eq!((r.width, r.height), (233, 233));
+        // a plus: centre junction + 4 ends
+        assert_eq!(r.graph.nodes.len(), 5);
+        assert_eq!(r.graph.edges.len(), 4);
+        let c = r.graph.nodes.iter().position(|p| (p[0] - 116.0).abs() < 1e-3 && (p[1] - 116.0).abs() < 1e-3).unwrap();
+        assert_eq!(r.image[116 * 233 + 116], 255);
+        let (lat, lon) = r.pixel_to_latlon(r.graph.nodes[c][0] as f64, r.graph.nodes[c][1] as f64);
+        let [x, y] = net.projection.forward(lat, lon);
+        assert!(x.abs() < 1e-6 && y.abs() < 1e-6);
+        assert!(rasterize_region(&net, &RegionConfig { mpp: 0.0, ..RegionConfig::default() }).is_err());
+        assert!(rasterize_region(&net, &RegionConfig { mpp: 1e-4, ..RegionConfig::default() }).is_err());
+    }
+}
