@@ -1,0 +1,141 @@
+"""``roadgraph parse-map`` / ``roadgraph eval-map``."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from roadgraph.cli import main
+from roadgraph.graph import Graph
+
+sys.path.insert(0, __file__.rsplit("/", 1)[0])
+from test_tiles import pixel_parser  # noqa: E402
+
+PLUS = Graph([[100, 100], [0, 100], [200, 100], [100, 0], [100, 200]], [[0, 1], [0, 2], [0, 3], [0, 4]], 300, 300)
+
+
+def _write(path, obj):
+    path.write_text(json.dumps(obj))
+    return str(path)
+
+
+def _last_json(out: str) -> dict:
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def test_eval_map_json(tmp_path, capsys):
+    gt = _write(tmp_path / "gt.json", {**PLUS.to_dict(), "metres_per_pixel": 1.0})
+    pred = Graph(PLUS.nodes, [[0, 1], [0, 2], [0, 3]], 300, 300)
+    p = _write(tmp_path / "pred.json", pred.to_dict())
+    assert main(["eval-map", p, gt, "--json", "--spacing-m", "20"]) == 0
+    s = _last_json(capsys.readouterr().out)
+    for k in ("junction_precision", "junction_recall", "junction_f1", "apls", "length_ratio"):
+        assert k in s
+    c = 1 - 90 / 210
+    assert s["apls"] == pytest.approx(2 * c / (1 + c), abs=1e-6)
+    assert s["length_ratio"] == pytest.approx(0.75)
+
+
+def test_eval_map_scale_from_transform(tmp_path, capsys):
+    # 0.5 m/px from a GDAL geotransform in the GT: the 8 px offset is 4 m < 5 m.
+    gt = _write(tmp_path / "gt.json", {**Graph([[10, 10]], [], 50, 50).to_dict(), "transform": [0, 0.5, 0, 0, 0, -0.5]})
+    p = _write(tmp_path / "pred.json", Graph([[18, 10]], [], 50, 50).to_dict())
+    assert main(["eval-map", p, gt, "--json"]) == 0
+    assert _last_json(capsys.readouterr().out)["junction_f1"] == 1.0
+    assert main(["eval-map", p, gt, "--json", "--metres-per-pixel", "1"]) == 0
+    assert _last_json(capsys.readouterr().out)["junction_f1"] == 0.0
+
+
+@pytest.mark.parametrize(
+    "content,match",
+    [
+        ("{not json", "not valid JSON"),
+        ('{"width": 10, "height": 10, "nodes": [[1, 1]], "edges": [[0, 5]]}', "missing node"),
+        ('{"width": 10, "nodes": [], "edges": []}', "missing key"),
+        ("[1, 2]", "expected an object"),
+    ],
+)
+def test_eval_map_bad_json_is_one_line_exit_2(tmp_path, capsys, content, match):
+    bad = tmp_path / "bad.json"
+    bad.write_text(content)
+    good = _write(tmp_path / "gt.json", PLUS.to_dict())
+    assert main(["eval-map", str(bad), good]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and match in err and "bad.json" in err
+
+
+def test_eval_map_other_errors(tmp_path, capsys):
+    good = _write(tmp_path / "gt.json", PLUS.to_dict())
+    other = _write(tmp_path / "o.json", Graph([[1, 1]], [], 20, 20).to_dict())
+    assert main(["eval-map", str(tmp_path / "missing.json"), good]) == 2
+    assert main(["eval-map", other, good]) == 2
+    assert "same pixel frame" in capsys.readouterr().err
+    assert main(["eval-map", good, good, "--radius-m", "0"]) == 2
+
+
+@pytest.fixture
+def toy_classic(monkeypatch):
+    import roadgraph.parse
+
+    monkeypatch.setattr(roadgraph.parse, "parse_batch", lambda tiles, method="classic", **kw: pixel_parser(tiles))
+
+
+def test_parse_map_writes_graph_and_geojson(tmp_path, capsys, toy_classic):
+    import cv2
+
+    m = np.zeros((300, 400), np.uint8)
+    m[148:153, :] = 255
+    m[:, 200:205] = 255
+    mp = tmp_path / "map.png"
+    cv2.imwrite(str(mp), m)
+    out, gj = tmp_path / "g.json", tmp_path / "g.geojson"
+    rc = main(["parse-map", str(mp), "--method", "classic", "--out", str(out), "--fuse-radius", "0.5",
+               "--join-radius", "2", "--simplify-tol", "1.5", "--geojson", str(gj),
+               "--transform", "1000,0.5,0,2000,0,-0.5", "--json", "--no-progress"])
+    assert rc == 0
+    summary = _last_json(capsys.readouterr().out)
+    g = Graph.load(out)
+    assert (g.width, g.height) == (400, 300) and summary["nodes"] == g.num_nodes
+    doc = json.loads(out.read_text())
+    assert doc["metres_per_pixel"] == pytest.approx(0.5)
+    fc = json.loads(gj.read_text())
+    lines = [f for f in fc["features"] if f["geometry"]["type"] == "LineString"]
+    assert len(lines) == g.num_edges
+    x, y = lines[0]["geometry"]["coordinates"][0]
+    assert 1000 <= x <= 1200 and 1850 <= y <= 2000
+    # The written graph evaluates against itself perfectly.
+    assert main(["eval-map", str(out), str(out), "--json"]) == 0
+    assert _last_json(capsys.readouterr().out)["junction_f1"] == 1.0
+
+
+@pytest.mark.parametrize(
+    "extra,shape,match",
+    [
+        (["--tile", "128", "--overlap", "128"], (300, 300), "overlap"),
+        (["--tile", "512"], (300, 300), "smaller than one"),
+        (["--method", "magic"], (300, 300), "--method"),
+        (["--transform", "1,2,3"], (300, 300), "--transform"),
+    ],
+)
+def test_parse_map_bad_args_exit_2(tmp_path, capsys, toy_classic, extra, shape, match):
+    mp = tmp_path / "m.npy"
+    np.save(mp, np.ones(shape, np.uint8))
+    assert main(["parse-map", str(mp), "--out", str(tmp_path / "g.json"), "--no-progress", *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and match in err
+
+
+def test_parse_map_bad_files_exit_2(tmp_path, capsys):
+    assert main(["parse-map", str(tmp_path / "none.png"), "--out", str(tmp_path / "g.json")]) == 2
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"\x89PNG broken")
+    assert main(["parse-map", str(bad), "--out", str(tmp_path / "g.json")]) == 2
+    empty = tmp_path / "e.npy"
+    np.save(empty, np.zeros((0, 0), np.uint8))
+    assert main(["parse-map", str(empty), "--out", str(tmp_path / "g.json")]) == 2
+    assert main(["parse-map", str(empty), "--out", str(tmp_path / "nodir" / "g.json")]) == 2
+    err = capsys.readouterr().err
+    assert all(line.startswith("roadgraph parse-map: error:") for line in err.strip().splitlines())
