@@ -1,5 +1,81 @@
-"""CLI commands of this group (not written yet)."""
+"""``roadgraph train``: train the graph auto-encoder (or, with ``--supervised``, the
+fully-supervised baseline)."""
+
+from __future__ import annotations
+
+import argparse
+import os
 
 
 def register(sub) -> None:  # noqa: ANN001
-    pass
+    p = sub.add_parser(
+        "train",
+        help="train the self-supervised graph auto-encoder (or the supervised baseline)",
+        description="Train the image-graph-image auto-encoder on mixed synthetic + real batches. "
+        "Writes OUT/last.safetensors (resumable), OUT/best.safetensors, OUT/model_<step>.safetensors "
+        "(weights + config) and OUT/metrics.csv.",
+    )
+    p.add_argument("--out", default="runs/ae", help="output folder (default: runs/ae)")
+    p.add_argument("--real", metavar="DIR", help="folder of real road masks (PNG, any size); omit for synthetic-only")
+    p.add_argument("--synthetic-ratio", type=float, default=0.75, help="share of synthetic layouts per batch (default 0.75)")
+    p.add_argument("--iterations", type=int, default=3000)
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--lr", type=float, default=5e-4)
+    p.add_argument("--betas", type=float, nargs=2, default=(0.6, 0.9))
+    p.add_argument("--weight-decay", type=float, default=1e-4)
+    p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (default)")
+    p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
+    p.add_argument("--supervised", action="store_true", help="fully-supervised baseline on synthetic ground truth")
+    p.add_argument("--node-steps", type=int, help="supervised: node attention alone for this many steps (default: a quarter)")
+    p.add_argument("--val-every", type=int, default=250)
+    p.add_argument("--val-synthetic", type=int, default=200, help="synthetic validation layouts (triplet F1)")
+    p.add_argument("--val-labelled", metavar="DIR", help="folder with labels.csv for topology accuracy (evaluation only)")
+    p.add_argument("--checkpoint-every", type=int, default=50)
+    p.add_argument("--teacher-nodes", type=int, default=7, help="K, the teacher's node count (new runs)")
+    p.add_argument("--resume", action="store_true", help="continue OUT/last.safetensors exactly")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # shared CPUs: do not spin
+    from ._common import CLIError, print_json
+
+    if args.iterations < 1 or args.batch_size < 1:
+        raise CLIError("--iterations and --batch-size must be >= 1")
+    if not 0.0 <= args.synthetic_ratio <= 1.0:
+        raise CLIError("--synthetic-ratio must lie in [0, 1]")
+    if args.real and not os.path.isdir(args.real):
+        raise CLIError(f"{args.real}: no such folder")
+    if args.val_labelled and not os.path.isfile(os.path.join(args.val_labelled, "labels.csv")):
+        raise CLIError(f"{args.val_labelled}: no labels.csv")
+    if args.resume and not os.path.isfile(os.path.join(args.out, "last.safetensors")):
+        raise CLIError(f"{args.out}: no last.safetensors to resume")
+    if not args.resume and os.path.isfile(os.path.join(args.out, "last.safetensors")):
+        raise CLIError(f"{args.out}: holds a run already (pass --resume, or another --out)")
+    if args.supervised and args.real:
+        raise CLIError("--supervised trains on synthetic ground truth only; drop --real")
+
+    import torch
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    from ..model.config import ModelConfig
+    from ..train.loop import TrainConfig, train
+
+    cfg = TrainConfig(
+        out_dir=args.out, iterations=args.iterations, batch_size=args.batch_size,
+        synthetic_ratio=1.0 if args.supervised else args.synthetic_ratio, real_dir=args.real,
+        lr=args.lr, betas=tuple(args.betas), weight_decay=args.weight_decay, lr_schedule=args.lr_schedule,
+        seed=args.seed, device=args.device, supervised=args.supervised, supervised_node_steps=args.node_steps,
+        val_every=args.val_every, val_synthetic=args.val_synthetic, val_labelled=args.val_labelled,
+        checkpoint_every=args.checkpoint_every, progress=not args.no_progress,
+    )
+    try:
+        res = train(cfg, ModelConfig(num_teacher_nodes=args.teacher_nodes), resume=args.resume)
+    except (ValueError, FileNotFoundError, RuntimeError) as e:
+        raise CLIError(str(e)) from None
+    print_json({"step": res["step"], "out": args.out, **{k: v for k, v in res["val"].items()}})
+    return 0

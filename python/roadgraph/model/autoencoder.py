@@ -1,0 +1,142 @@
+"""The image -> graph -> image auto-encoder."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .config import ModelConfig
+from .decoder import Decoder
+from .encoder import RelationClassifier, StudentHead, TeacherHead, Trunk, detect_peaks, pair_index
+from .losses import ms_ssim, node_map, student_loss, student_target
+
+__all__ = ["GraphAutoEncoder", "TrainOutput", "Prediction"]
+
+
+@dataclass
+class TrainOutput:
+    loss: torch.Tensor
+    terms: dict  # name -> float
+    nodes: torch.Tensor  # (B, K, 2) teacher nodes
+    weights: torch.Tensor  # (B, P) pair connectivity
+    coarse: torch.Tensor
+    refined: torch.Tensor
+
+
+@dataclass
+class Prediction:
+    nodes: torch.Tensor  # (B, M, 2) normalised
+    valid: torch.Tensor  # (B, M) bool
+    adjacency: torch.Tensor  # (B, M, M) bool, symmetric, only between valid nodes
+    scores: torch.Tensor  # (B, M) node scores
+    edge_prob: torch.Tensor  # (B, M, M)
+
+
+class GraphAutoEncoder(nn.Module):
+    """Encoder (trunk + teacher + student + relation classifier) and decoder (drawing + refine).
+
+    Inputs are road masks (B, 1, S, S) float in [0, 1].
+    """
+
+    def __init__(self, cfg: ModelConfig | None = None) -> None:
+        super().__init__()
+        self.cfg = cfg or ModelConfig()
+        self.grid = self.cfg.size // 4
+        self.trunk = Trunk(self.cfg)
+        self.teacher = TeacherHead(self.cfg)
+        self.student = StudentHead(self.cfg)
+        self.relation = RelationClassifier(self.cfg)
+        self.decoder = Decoder(self.cfg)
+        ia, ib = pair_index(self.cfg.num_teacher_nodes)
+        self.register_buffer("ia", ia, persistent=False)
+        self.register_buffer("ib", ib, persistent=False)
+
+    # ----------------------------------------------------------------- training
+    def forward_train(
+        self, x: torch.Tensor, generator: torch.Generator | None = None, student_weight: float = 1.0,
+        coarse_weight: float = 0.1,
+    ) -> TrainOutput:
+        """Self-supervised step: loss = (1 - MS-SSIM(refined, x)) + BCE(student, teacher)
+        + coarse_weight (1 - MS-SSIM(coarse, x))."""
+        feats = self.trunk(x)
+        probs, nodes = self.teacher(feats, x)
+        if self.cfg.teacher_jitter > 0:
+            j = torch.rand(nodes.shape, generator=generator, device=nodes.device, dtype=nodes.dtype)
+            nodes = nodes + (2 * j - 1) * self.cfg.teacher_jitter
+        a, b = nodes[:, self.ia], nodes[:, self.ib]
+        w = torch.sigmoid(self.relation(x, a, b))
+        coarse, refined = self.decoder(a, b, w)
+        rec = (1 - ms_ssim(refined, x)).mean()
+        rec_c = (1 - ms_ssim(coarse, x)).mean()
+        st = student_loss(self.student(feats), student_target(probs, self.grid))
+        loss = rec + student_weight * st + coarse_weight * rec_c
+        terms = {"rec": rec.item(), "coarse": rec_c.item(), "student": st.item()}
+        return TrainOutput(loss, terms, nodes, w, coarse, refined)
+
+    def forward_supervised(
+        self, x: torch.Tensor, gt_nodes: torch.Tensor, gt_valid: torch.Tensor, gt_adj: torch.Tensor,
+        generator: torch.Generator | None = None, relation_weight: float = 1.0,
+    ) -> tuple[torch.Tensor, dict]:
+        """Fully-supervised baseline: BCE of the student map against the ground-truth node map,
+        and BCE of the relation classifier on every pair of (jittered) ground-truth nodes."""
+        feats = self.trunk(x)
+        target = node_map(gt_nodes, gt_valid, self.grid)
+        st = student_loss(self.student(feats), target)
+        terms = {"student": st.item()}
+        loss = st
+        if relation_weight > 0:
+            n = gt_nodes.shape[1]
+            ia, ib = pair_index(n, x.device)
+            j = torch.rand(gt_nodes.shape, generator=generator, device=x.device, dtype=x.dtype)
+            nodes = gt_nodes + (2 * j - 1) * self.cfg.teacher_jitter
+            logits = self.relation(x, nodes[:, ia], nodes[:, ib])
+            tgt = gt_adj[:, ia, ib].to(x.dtype)
+            mask = (gt_valid[:, ia] & gt_valid[:, ib]).to(x.dtype)
+            rel = (F.binary_cross_entropy_with_logits(logits, tgt, reduction="none") * mask).sum() / mask.sum().clamp_min(1)
+            loss = loss + relation_weight * rel
+            terms["relation"] = rel.item()
+        return loss, terms
+
+    # ---------------------------------------------------------------- inference
+    @torch.no_grad()
+    def predict(self, x: torch.Tensor, **overrides) -> Prediction:
+        """Student nodes + relation classifier -> graph tensors (vectorised over the batch)."""
+        cfg = self.cfg
+        thr = overrides.get("node_threshold", cfg.node_threshold)
+        adj_thr = overrides.get("adj_threshold", cfg.adj_threshold)
+        nms_box = overrides.get("nms_box", cfg.nms_box)
+        max_nodes = overrides.get("max_nodes", cfg.max_nodes)
+        prune = overrides.get("prune_collinear", cfg.prune_collinear)
+        drop_isolated = overrides.get("drop_isolated", cfg.drop_isolated)
+        feats = self.trunk(x)
+        prob = torch.sigmoid(self.student(feats))
+        nodes, valid, scores = detect_peaks(prob, thr, max_nodes, nms_box)
+        m = nodes.shape[1]
+        ia, ib = pair_index(m, x.device)
+        p = torch.sigmoid(self.relation(x, nodes[:, ia], nodes[:, ib]))
+        bsz = x.shape[0]
+        edge_prob = torch.zeros(bsz, m, m, dtype=p.dtype, device=x.device)
+        edge_prob[:, ia, ib] = p
+        edge_prob = edge_prob + edge_prob.transpose(1, 2)
+        vv = valid[:, :, None] & valid[:, None, :]
+        adj = (edge_prob > adj_thr) & vv
+        if prune is not None and prune > 0:
+            adj = prune_collinear_edges(nodes, adj, prune)
+        if drop_isolated:
+            valid = valid & adj.any(dim=2)
+        return Prediction(nodes, valid, adj, scores, edge_prob)
+
+
+def prune_collinear_edges(nodes: torch.Tensor, adj: torch.Tensor, cos_limit: float) -> torch.Tensor:
+    """Drop edge i-k when some j has edges i-j and j-k and lies between them (the angle i-j-k has
+    cosine <= -cos_limit): the long edge is implied by the path. nodes (B, M, 2), adj (B, M, M)."""
+    d = nodes[:, None, :, :] - nodes[:, :, None, :]  # d[b, j, i] = nodes[i] - nodes[j]
+    d = d / d.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+    # cos[b, j, i, k] = <n_i - n_j, n_k - n_j>
+    cos = torch.einsum("bjid,bjkd->bjik", d, d)
+    path = adj[:, :, :, None] & adj[:, :, None, :]  # path[b, j, i, k] = adj[j, i] & adj[j, k]
+    implied = (path & (cos <= -cos_limit)).any(dim=1)  # (B, i, k)
+    return adj & ~implied

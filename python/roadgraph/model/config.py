@@ -1,0 +1,59 @@
+"""Model configuration: everything needed to rebuild a model from a checkpoint."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Mapping
+
+__all__ = ["ModelConfig"]
+
+
+@dataclass
+class ModelConfig:
+    """Hyper-parameters of :class:`~roadgraph.model.autoencoder.GraphAutoEncoder`.
+
+    Sizes are for 128 x 128 inputs; the encoder works on a ``size // 4`` feature grid.
+    """
+
+    size: int = 128
+    channels: tuple = (24, 24, 48)  # input conv (1/4), main grid (1/4), context grid (1/8)
+    num_teacher_nodes: int = 7  # K
+    teacher_jitter: float = 0.015  # uniform +- in normalised units, training only
+    roi_size: int = 16  # relation classifier ROI (along x across)
+    roi_halfwidth_px: float = 6.0  # ROI half width across the segment, pixels
+    roi_margin: float = 0.1  # ROI extends beyond both nodes by this fraction of the length
+    relation_channels: int = 8
+    road_halfwidth_px: float = 2.5  # drawing template half width, pixels
+    draw_size: int = 64  # the coarse image is drawn at this size and upsampled
+    refine_channels: int = 32
+    # inference
+    node_threshold: float = 0.5
+    nms_box: float = 0.2  # boxes this wide (normalised) suppress each other
+    max_nodes: int = 12
+    adj_threshold: float = 0.5
+    prune_collinear: float = 0.97  # drop edge i-k when i-j-k is a path with cos(angle) <= -this
+    drop_isolated: bool = True
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["channels"] = list(self.channels)
+        return d
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "ModelConfig":
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"model config: unknown key(s) {', '.join(sorted(unknown))}")
+        kw = dict(d)
+        if "channels" in kw:
+            kw["channels"] = tuple(int(c) for c in kw["channels"])
+        return cls(**kw)
+
+    @classmethod
+    def from_json(cls, text: str) -> "ModelConfig":
+        return cls.from_dict(json.loads(text))

@@ -1,0 +1,126 @@
+"""Batched inference: road masks -> :class:`roadgraph.Graph` with the auto-encoder's encoder
+(student heat map -> nodes -> relation classifier on every node pair)."""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..graph import Graph
+
+__all__ = ["parse_batch_ae", "resolve_checkpoint", "get_model", "prepare_images", "predictions_to_graphs"]
+
+_WEIGHTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "weights")
+_NAMED = {"ae": "ae.safetensors", "default": "ae.safetensors", "supervised": "supervised.safetensors"}
+
+
+def resolve_checkpoint(checkpoint: str | None) -> str:
+    """``None`` / ``"ae"`` -> the shipped model; ``"supervised"`` -> the shipped baseline;
+    anything else is a path."""
+    name = "ae" if checkpoint is None else str(checkpoint)
+    if name in _NAMED:
+        path = os.path.join(_WEIGHTS, _NAMED[name])
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"no shipped {name!r} model in {_WEIGHTS} (train one with `roadgraph train`)")
+        return path
+    if not os.path.isfile(name):
+        raise FileNotFoundError(f"{name}: no such checkpoint")
+    return name
+
+
+@lru_cache(maxsize=4)
+def _cached(path: str, mtime: float, device: str) -> torch.nn.Module:
+    from .checkpoint import load_model
+
+    return load_model(path, device)
+
+
+def get_model(checkpoint: Any = None, device: str = "cpu") -> torch.nn.Module:
+    """A loaded model (cached per path); a ``GraphAutoEncoder`` instance is passed through."""
+    if isinstance(checkpoint, torch.nn.Module):
+        return checkpoint
+    path = resolve_checkpoint(checkpoint)
+    return _cached(os.path.abspath(path), os.path.getmtime(path), str(device))
+
+
+def prepare_images(images: Any, size: int) -> tuple[torch.Tensor, list[tuple[int, int]]]:
+    """(n, h, w) masks (road = nonzero) -> (n, 1, size, size) float in {0, 1} (resized with
+    area interpolation when h, w differ from size, then binarised at 0.5) and the original sizes."""
+    if isinstance(images, (list, tuple)):
+        arrs = [np.asarray(a) for a in images]
+    else:
+        arr = np.asarray(images)
+        if arr.ndim == 2:
+            arr = arr[None]
+        if arr.ndim != 3:
+            raise ValueError(f"images: expected (n, h, w) masks, got shape {arr.shape}")
+        arrs = list(arr) if arr.shape[1:] != (size, size) else None
+        if arrs is None:
+            t = torch.from_numpy(np.ascontiguousarray(arr != 0)).to(torch.float32)[:, None]
+            return t, [(size, size)] * len(arr)
+    sizes, out = [], []
+    for a in arrs:
+        if a.ndim != 2:
+            raise ValueError(f"images: expected 2-D masks, got shape {a.shape}")
+        sizes.append(a.shape)
+        t = torch.from_numpy(np.ascontiguousarray(a != 0)).to(torch.float32)[None, None]
+        if a.shape != (size, size):
+            t = (F.interpolate(t, size=(size, size), mode="area") >= 0.5).to(torch.float32)
+        out.append(t)
+    if not out:
+        return torch.zeros(0, 1, size, size), []
+    return torch.cat(out), sizes
+
+
+def predictions_to_graphs(pred, sizes: list[tuple[int, int]]) -> list[Graph]:
+    """Prediction tensors -> one Graph per image, pixel coordinates of each original image."""
+    nodes = pred.nodes.cpu().numpy()
+    valid = pred.valid.cpu().numpy()
+    adj = pred.adjacency.cpu().numpy()
+    graphs = []
+    for i, (h, w) in enumerate(sizes):
+        keep = np.nonzero(valid[i])[0]
+        a = adj[i][np.ix_(keep, keep)]
+        graphs.append(Graph.from_adjacency(nodes[i, keep], a, w, h, normalized=True))
+    return graphs
+
+
+def parse_batch_ae(
+    images: Any, checkpoint: Any = None, *, batch_size: int = 256, device: str = "cpu", **overrides: Any
+) -> list[Graph]:
+    """Parse road masks with the graph auto-encoder.
+
+    Parameters
+    ----------
+    images : array_like (n, h, w) or a list of 2-D masks
+        Road = nonzero. Masks of another size are resized to the model's input size (128);
+        the graphs come back in each image's own pixel frame.
+    checkpoint : None, "ae", "supervised", a path, or a GraphAutoEncoder
+        None = the shipped self-supervised model.
+    **overrides
+        Inference settings of :class:`~roadgraph.model.config.ModelConfig` (``node_threshold``,
+        ``adj_threshold``, ``nms_box``, ``max_nodes``, ``prune_collinear``, ``drop_isolated``).
+
+    Returns
+    -------
+    list of Graph (pixel coordinates, x right, y down).
+    """
+    model = get_model(checkpoint, device)
+    x, sizes = prepare_images(images, model.cfg.size)
+    graphs: list[Graph] = []
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.inference_mode():
+            for s in range(0, len(x), batch_size):
+                xb = x[s : s + batch_size].to(device).contiguous(memory_format=torch.channels_last)
+                pred = model.predict(xb, **overrides)
+                graphs.extend(predictions_to_graphs(pred, sizes[s : s + batch_size]))
+    finally:
+        model.train(was_training)
+    return graphs

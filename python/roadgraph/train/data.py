@@ -1,0 +1,94 @@
+"""Training data: a synthetic sub-batch from the Rust generator and a real sub-batch from a
+folder of road masks. Every batch is a pure function of (seed, step), so a resumed run sees
+exactly the batches the uninterrupted run would have seen."""
+
+from __future__ import annotations
+
+import glob
+import os
+from typing import Callable, Optional
+
+import numpy as np
+
+__all__ = ["step_seed", "load_mask_folder", "MixedBatches", "default_synth"]
+
+
+def step_seed(seed: int, step: int, stream: int = 0) -> int:
+    """A well-mixed 32-bit seed for (seed, step, stream)."""
+    return int(np.random.SeedSequence([int(seed), int(step), int(stream)]).generate_state(1)[0])
+
+
+def default_synth() -> Callable:
+    """``roadgraph.synth.generate`` (the Rust generator)."""
+    try:
+        from ..synth import generate
+    except ImportError as e:  # pragma: no cover - depends on the build
+        raise RuntimeError(f"roadgraph.synth is not available ({e})") from None
+    return generate
+
+
+def load_mask_folder(path: str, size: int = 128, limit: Optional[int] = None) -> np.ndarray:
+    """All PNG masks under ``path`` (recursively, sorted by path) as (n, size, size) uint8 0/1:
+    binarised at half range, resized with area averaging, re-binarised at 0.5."""
+    import cv2
+
+    files = sorted(glob.glob(os.path.join(path, "**", "*.png"), recursive=True))
+    if limit is not None:
+        files = files[:limit]
+    out = np.zeros((len(files), size, size), np.uint8)
+    for i, f in enumerate(files):
+        im = cv2.imread(f, cv2.IMREAD_UNCHANGED)
+        if im is None:
+            raise ValueError(f"{f}: not a readable image")
+        if im.ndim == 3:
+            im = im[..., :3].max(axis=2) if im.shape[2] >= 3 else im[..., 0]
+        hi = float(np.iinfo(im.dtype).max) if np.issubdtype(im.dtype, np.integer) else 1.0
+        m = (im > (0.5 if hi == 1.0 else hi / 2)).astype(np.float32)
+        if m.shape != (size, size):
+            m = cv2.resize(m, (size, size), interpolation=cv2.INTER_AREA)
+        out[i] = m >= 0.5
+    return out
+
+
+class MixedBatches:
+    """Batch ``step`` = ``n_syn`` synthetic layouts (seeded by (seed, step)) followed by
+    ``batch - n_syn`` real masks drawn with replacement from ``real`` (and flipped left-right
+    at random: the ego vehicle stays at the bottom centre). Without real masks the whole batch
+    is synthetic."""
+
+    def __init__(self, batch: int, synthetic_ratio: float, seed: int, real: Optional[np.ndarray] = None,
+                 synth: Optional[Callable] = None, size: int = 128, flip: bool = True) -> None:
+        if batch < 1:
+            raise ValueError("batch size must be >= 1")
+        if not 0.0 <= synthetic_ratio <= 1.0:
+            raise ValueError(f"synthetic ratio must lie in [0, 1], got {synthetic_ratio}")
+        self.real = real if real is not None and len(real) else None
+        self.batch, self.seed, self.size, self.flip = batch, seed, size, flip
+        self.n_syn = batch if self.real is None else int(round(batch * synthetic_ratio))
+        if self.real is None and synthetic_ratio < 1.0 and real is not None:
+            raise ValueError("real data folder holds no masks")
+        self.synth = synth
+
+    def _gen(self):
+        if self.synth is None:
+            self.synth = default_synth()
+        return self.synth
+
+    def synthetic(self, n: int, seed: int):
+        return self._gen()(n, seed=seed, size=self.size)
+
+    def images(self, step: int) -> np.ndarray:
+        """(batch, size, size) uint8 0/1."""
+        parts = []
+        if self.n_syn:
+            parts.append(np.asarray(self.synthetic(self.n_syn, step_seed(self.seed, step, 0)).images, np.uint8))
+        n_real = self.batch - self.n_syn
+        if n_real:
+            rng = np.random.default_rng(step_seed(self.seed, step, 1))
+            idx = rng.integers(0, len(self.real), n_real)
+            r = self.real[idx]
+            if self.flip:
+                f = rng.random(n_real) < 0.5
+                r = np.where(f[:, None, None], r[:, :, ::-1], r)
+            parts.append(r)
+        return np.concatenate(parts, axis=0)

@@ -1,0 +1,199 @@
+"""Model pieces: MS-SSIM, drawing, ROIs, peaks, the training forward, checkpoints, inference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from roadgraph import Graph
+from roadgraph.model.autoencoder import GraphAutoEncoder, prune_collinear_edges
+from roadgraph.model.checkpoint import load_model, save_model
+from roadgraph.model.config import ModelConfig
+from roadgraph.model.decoder import draw_segments, line_template
+from roadgraph.model.encoder import RelationClassifier, detect_peaks, soft_argmax, cell_centres
+from roadgraph.model.inference import parse_batch_ae
+from roadgraph.model.losses import ms_ssim, node_map, student_target
+
+torch.set_num_threads(1)
+
+
+def _line_image(p, q, size=128, width=5):
+    import cv2
+
+    im = np.zeros((size, size), np.uint8)
+    cv2.line(im, p, q, 1, width)
+    return im
+
+
+def test_ms_ssim_identity_and_order():
+    x = torch.from_numpy(_line_image((10, 120), (60, 5))).float()[None, None]
+    y = torch.from_numpy(_line_image((12, 120), (62, 5))).float()[None, None]
+    z = torch.from_numpy(_line_image((100, 120), (30, 30))).float()[None, None]
+    assert ms_ssim(x, x).item() == pytest.approx(1.0, abs=1e-5)
+    assert ms_ssim(y, x).item() > ms_ssim(z, x).item()
+    with pytest.raises(ValueError):
+        ms_ssim(x[..., :64, :64], x[..., :64, :64])
+
+
+def test_ms_ssim_matches_pytorch_msssim():
+    pm = pytest.importorskip("pytorch_msssim")
+    g = torch.Generator().manual_seed(0)
+    x = torch.rand(3, 1, 128, 128, generator=g)
+    y = (x + 0.3 * torch.rand(3, 1, 128, 128, generator=g)).clamp(0, 1)
+    ref = pm.ms_ssim(x, y, data_range=1.0, win_size=7, size_average=False)
+    assert torch.allclose(ms_ssim(x, y), ref, atol=1e-4)
+
+
+def test_draw_segment_covers_the_line_and_has_gradients():
+    a = torch.tensor([[[0.2, 0.5]]], requires_grad=True)
+    b = torch.tensor([[[0.8, 0.5]]], requires_grad=True)
+    w = torch.ones(1, 1, requires_grad=True)
+    im = draw_segments(a, b, w, 64, 2.5 / 128, line_template())
+    assert im.shape == (1, 1, 64, 64)
+    row = 31  # v = 0.5 lies between rows 31 and 32 of 64
+    assert im[0, 0, row, 20:44].min() > 0.9  # on the segment
+    assert im[0, 0, 10, :].max() == 0  # far away
+    assert im[0, 0, row, 2].item() == 0  # beyond the end
+    (im[0, 0, :, 40:] * torch.linspace(0, 1, 64)[:, None]).sum().backward()
+    assert a.grad.abs().sum() > 0 and b.grad.abs().sum() > 0 and w.grad.abs().sum() > 0
+    # zero weight draws nothing
+    assert draw_segments(a, b, torch.zeros(1, 1), 64, 2.5 / 128, line_template()).max() == 0
+
+
+def test_relation_rois_follow_the_segment():
+    cfg = ModelConfig()
+    rc = RelationClassifier(cfg)
+    im = torch.from_numpy(_line_image((20, 100), (100, 30))).float()[None, None]
+    a = torch.tensor([[[20.5 / 128, 100.5 / 128], [20.5 / 128, 100.5 / 128]]])
+    b = torch.tensor([[[100.5 / 128, 30.5 / 128], [100.5 / 128, 100.5 / 128]]])
+    roi = rc.rois(im, a, b)
+    assert roi.shape == (1, 2, cfg.roi_size, cfg.roi_size)
+    mid = cfg.roi_size // 2
+    on = roi[0, 0, mid - 1 : mid + 1, 2:-2].mean()
+    off = roi[0, 1, mid - 1 : mid + 1, 4:-4].mean()
+    assert on > 0.9 and off < 0.2
+    assert rc(im, a, b).shape == (1, 2)
+
+
+def test_soft_argmax_and_peaks():
+    g = 32
+    c = cell_centres(g)
+    logits = torch.full((1, 2, g * g), -30.0)
+    logits[0, 0, 5 * g + 7] = 0
+    logits[0, 1, 20 * g + 3] = 0
+    nodes = soft_argmax(torch.softmax(logits, 2), c)
+    assert torch.allclose(nodes[0, 0], torch.tensor([7.5 / g, 5.5 / g]), atol=1e-4)
+    heat = torch.zeros(2, 1, g, g)
+    heat[0, 0, 5, 7] = 0.9
+    heat[0, 0, 6, 7] = 0.8  # merged into the first by the 3x3 peak test
+    heat[0, 0, 5, 9] = 0.85  # suppressed by NMS (close to a stronger one)
+    heat[0, 0, 25, 25] = 0.95
+    nodes, valid, scores = detect_peaks(heat, 0.5, 6, 0.2)
+    assert valid[0].sum() == 2 and valid[1].sum() == 0
+    kept = nodes[0][valid[0]]
+    assert torch.allclose(kept[0], torch.tensor([25.5 / g, 25.5 / g]), atol=1e-4)
+    assert abs(kept[1, 0].item() - 7.5 / g) < 1e-4 and 5.5 / g < kept[1, 1].item() < 6.5 / g
+
+
+def test_student_target_and_node_map():
+    probs = torch.zeros(1, 2, 16)
+    probs[0, 0, 3] = 0.9
+    probs[0, 0, 4] = 0.1
+    probs[0, 1, 10] = 1.0
+    t = student_target(probs, 4)
+    assert t.shape == (1, 1, 4, 4) and t.sum() == 2 and t[0, 0, 0, 3] == 1 and t[0, 0, 2, 2] == 1
+    m = node_map(torch.tensor([[[0.1, 0.1], [0.1, 0.1], [0.9, 0.9]]]), torch.tensor([[True, False, False]]), 4)
+    assert m.sum() == 1 and m[0, 0, 0, 0] == 1
+
+
+def test_prune_collinear():
+    nodes = torch.tensor([[[0.1, 0.5], [0.5, 0.5], [0.9, 0.5], [0.5, 0.1]]])
+    adj = torch.zeros(1, 4, 4, dtype=torch.bool)
+    for i, j in [(0, 1), (1, 2), (0, 2), (1, 3)]:
+        adj[0, i, j] = adj[0, j, i] = True
+    out = prune_collinear_edges(nodes, adj, 0.97)
+    assert not out[0, 0, 2] and not out[0, 2, 0]
+    assert out[0, 0, 1] and out[0, 1, 2] and out[0, 1, 3]
+
+
+def _batch(n=4, seed=0):
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    ims = np.zeros((n, 128, 128), np.uint8)
+    for im in ims:
+        c = tuple(int(v) for v in rng.integers(40, 88, 2))
+        for p in [(int(rng.integers(20, 108)), 127), (int(rng.integers(20, 108)), 0)]:
+            cv2.line(im, p, c, 1, 5)
+    return ims
+
+
+def test_forward_train_backward_all_parameters():
+    torch.manual_seed(0)
+    m = GraphAutoEncoder(ModelConfig())
+    x = torch.from_numpy(_batch()).float()[:, None]
+    out = m.forward_train(x, generator=torch.Generator().manual_seed(0))
+    assert torch.isfinite(out.loss)
+    assert out.nodes.shape == (4, 7, 2) and out.weights.shape == (4, 21)
+    assert out.refined.shape == x.shape and out.coarse.shape == x.shape
+    out.loss.backward()
+    missing = [n for n, p in m.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all()]
+    assert not missing
+
+
+def test_forward_supervised():
+    m = GraphAutoEncoder(ModelConfig())
+    x = torch.from_numpy(_batch(2)).float()[:, None]
+    nodes = torch.rand(2, 5, 2)
+    valid = torch.tensor([[1, 1, 1, 0, 0], [1, 1, 1, 1, 1]], dtype=torch.bool)
+    adj = torch.zeros(2, 5, 5, dtype=torch.bool)
+    adj[:, 0, 1] = adj[:, 1, 0] = True
+    loss, terms = m.forward_supervised(x, nodes, valid, adj)
+    assert torch.isfinite(loss) and set(terms) == {"student", "relation"}
+    loss.backward()
+
+
+def test_save_load_roundtrip_and_parse(tmp_path):
+    torch.manual_seed(1)
+    m = GraphAutoEncoder(ModelConfig(node_threshold=0.01, max_nodes=5, adj_threshold=0.0, drop_isolated=False))
+    m.eval()
+    p = tmp_path / "m.safetensors"
+    save_model(m, str(p), extra={"note": "test"})
+    assert (tmp_path / "m.json").exists()
+    m2 = load_model(str(p))
+    assert m2.cfg == m.cfg
+    ims = _batch(3)
+    g1 = parse_batch_ae(ims, m)
+    g2 = parse_batch_ae(ims, str(p))
+    assert len(g1) == 3 and all(isinstance(g, Graph) for g in g1)
+    assert all(a == b for a, b in zip(g1, g2))
+    # other image sizes come back in their own pixel frame
+    big = np.kron(ims[0], np.ones((2, 2), np.uint8))
+    gb = parse_batch_ae([big], m)[0]
+    assert (gb.width, gb.height) == (256, 256)
+    if gb.num_nodes and g1[0].num_nodes:
+        assert np.allclose((gb.nodes + 0.5) / 2, g1[0].nodes + 0.5, atol=3.0)
+    assert parse_batch_ae(np.zeros((0, 128, 128), np.uint8), m) == []
+
+
+def test_load_rejects_foreign_file(tmp_path):
+    from safetensors.torch import save_file
+
+    p = tmp_path / "x.safetensors"
+    save_file({"a": torch.zeros(1)}, str(p))
+    with pytest.raises(ValueError):
+        load_model(str(p))
+    with pytest.raises(FileNotFoundError):
+        parse_batch_ae(np.zeros((1, 128, 128)), str(tmp_path / "missing.safetensors"))
+
+
+def test_shipped_model_loads_if_present():
+    from roadgraph.model.inference import _WEIGHTS
+    import os
+
+    path = os.path.join(_WEIGHTS, "ae.safetensors")
+    if not os.path.exists(path):
+        pytest.skip("no shipped model yet")
+    g = parse_batch_ae(_batch(2))
+    assert len(g) == 2
