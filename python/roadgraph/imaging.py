@@ -91,4 +91,6 @@ def normalize_width(image: Any, width: float = 5) -> np.ndarray:
     """
     img = as_mask(image, "image", ndim=(2, 3))
     w = check_float(width, "width", min=0.0, max=1e4)
+    if img.ndim == 3:
+        return _native().normalize_width_batch(img, w)
     return _native().normalize_width(img, w)

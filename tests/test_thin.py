@@ -1,0 +1,133 @@
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
+from skimage.measure import euler_number, label
+from skimage.morphology import skeletonize
+
+import roadgraph
+from roadgraph import Graph
+from roadgraph.imaging import draw_graph, normalize_width, thin, thin_batch
+
+
+def _components(img):
+    return int(label(img > 0, connectivity=2).max())
+
+
+def _euler(img):
+    return int(euler_number(np.pad(img > 0, 1), connectivity=2))
+
+
+def _layout(pts, edges, width, size=128):
+    g = Graph(np.array(pts, float), edges, width=size, height=size)
+    return draw_graph(g, width=width)
+
+
+layouts = st.builds(
+    lambda pts, sub, width: (pts, [[0, i] for i in range(1, len(pts)) if i == 1 or sub[i % len(sub)]], width),
+    st.lists(st.tuples(st.floats(0, 127), st.floats(0, 127)), min_size=3, max_size=7),
+    st.lists(st.booleans(), min_size=1, max_size=6),
+    st.floats(2, 12),
+)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(layouts)
+def test_against_skimage(layout):
+    pts, edges, width = layout
+    p = np.array(pts)
+    # roads, not blobs: every edge clearly longer than wide (a blob thins to a point here,
+    # to a short line in skimage; both are right, the pixel counts are not comparable)
+    assume(all(np.hypot(*(p[i] - p[j])) > 3 * width + 10 for i, j in edges))
+    img = _layout(pts, edges, width)
+    sk = thin(img)
+    ref = skeletonize(img > 0)
+    assert sk.dtype == np.uint8 and sk.shape == img.shape and set(np.unique(sk)) <= {0, 1}
+    assert not (sk & (1 - img)).any(), "skeleton leaves the road"
+    # topology preserved: components and Euler number (components - holes) of the input
+    assert _components(sk) == _components(img)
+    assert _euler(sk) == _euler(img)
+    n, m = int(sk.sum()), int(ref.sum())
+    assert abs(n - m) <= max(0.15 * m, 4), (n, m)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(1, 60), st.integers(1, 60), st.integers(0, 2**32 - 1), st.floats(0.3, 0.9)
+)
+def test_topology_random_masks(h, w, seed, density):
+    img = (np.random.default_rng(seed).random((h, w)) < density).astype(np.uint8)
+    sk = thin(img)
+    assert _components(sk) == _components(img)
+    assert _euler(sk) == _euler(img)
+    assert not (sk > img).any()
+
+
+def test_one_px_wide_bar_and_ring():
+    img = np.zeros((64, 64), np.uint8)
+    img[20:29, 4:60] = 255
+    sk = thin(img)
+    # 1 px wide along the bar, on its centre row
+    assert (sk[:, 10:54].sum(axis=0) == 1).all()
+    assert sk[24, 10:54].all()
+    yy, xx = np.mgrid[0:64, 0:64]
+    ring = ((np.hypot(xx - 32, yy - 32) >= 10) & (np.hypot(xx - 32, yy - 32) < 17)).astype(np.uint8)
+    sr = thin(ring)
+    assert _components(sr) == 1 and _euler(sr) == 0  # the hole is kept
+    assert sr[32, 32] == 0 and sr.sum() < 0.4 * ring.sum()
+    assert not (np.lib.stride_tricks.sliding_window_view(sr, (2, 2)).reshape(-1, 4).all(axis=1)).any()
+
+
+def test_batch_equals_loop_and_dtypes():
+    rng = np.random.default_rng(1)
+    imgs = np.zeros((7, 50, 70), np.uint8)
+    for i in range(7):
+        pts = rng.uniform(0, [70, 50], (4, 2))
+        imgs[i] = draw_graph(Graph(pts, [[0, 1], [1, 2], [1, 3]], 70, 50), width=rng.uniform(2, 9))
+    out = thin_batch(imgs)
+    assert out.shape == imgs.shape and out.dtype == np.uint8
+    for i in range(7):
+        assert np.array_equal(out[i], thin(imgs[i]))
+    assert np.array_equal(thin(imgs[0].astype(bool)), out[0])
+    assert np.array_equal(thin(imgs[0] * 255.0), out[0])
+    assert np.array_equal(thin(np.asfortranarray(imgs[0])), out[0])
+    assert np.array_equal(thin_batch(imgs[:, ::1, :].astype(np.int32)), out)
+    assert roadgraph.thin is thin and roadgraph.thin_batch is thin_batch
+
+
+def test_normalize_width():
+    img = np.zeros((80, 80), np.uint8)
+    img[:, 30:45] = 1  # a 15 px road
+    out = normalize_width(img, 5)
+    assert out.dtype == np.uint8 and out.shape == img.shape
+    assert (out[10:70].sum(axis=1) == 5).all()
+    batch = normalize_width(np.stack([img, img.T]), 3)
+    assert batch.shape == (2, 80, 80)
+    assert (batch[0, 10:70].sum(axis=1) == 3).all() and (batch[1][:, 10:70].sum(axis=0) == 3).all()
+    assert np.array_equal(normalize_width(img, 0), thin(img))
+
+
+def test_large_image_smoke():
+    img = np.zeros((3000, 2500), np.uint8)
+    img[100:2900, 1000:1011] = 1
+    img[1500:1509, 50:2450] = 1
+    sk = thin(img)
+    assert _components(sk) == 1
+    assert abs(int(sk.sum()) - (2800 + 2400)) < 60
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="image"):
+        thin(np.zeros((3, 3, 3)))
+    with pytest.raises(ValueError, match="images"):
+        thin_batch(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="image"):
+        thin(np.zeros((0, 5)))
+    with pytest.raises(ValueError, match="images"):
+        thin_batch(np.zeros((0, 5, 5)))
+    with pytest.raises(TypeError, match="image"):
+        thin("road")
+    with pytest.raises(ValueError, match="width"):
+        normalize_width(np.zeros((4, 4)), -2)
+    with pytest.raises(ValueError, match="image"):
+        # enormous shape, no memory behind it (a broadcast view)
+        thin(np.broadcast_to(np.uint8(0), (1, 2**21)))
