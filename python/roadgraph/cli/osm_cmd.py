@@ -1,5 +1,172 @@
-"""CLI commands of this group (not written yet)."""
+"""``roadgraph osm-patches`` and ``roadgraph osm-raster``: real road layouts from OpenStreetMap."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from ._common import CLIError, print_json
+
+
+def _positive_int(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {s!r}") from None
+    return v
+
+
+def _read(path: str, minor_service: bool):  # noqa: ANN202
+    from .. import osm
+
+    try:
+        return osm.read(path, minor_service=minor_service)
+    except FileNotFoundError:
+        raise CLIError(f"{path}: no such file") from None
+    except (ValueError, OSError) as e:
+        raise CLIError(str(e)) from None
+
+
+def _check_out_dir(path: str, overwrite: bool) -> None:
+    if os.path.exists(path):
+        if not os.path.isdir(path):
+            raise CLIError(f"{path}: exists and is not a folder")
+        if os.listdir(path) and not overwrite:
+            raise CLIError(f"{path}: folder exists and is not empty (pass --overwrite)")
+
+
+def _cmd_patches(args: argparse.Namespace) -> int:
+    from ..data.osm_export import export_patches
+
+    if args.count < 1:
+        raise CLIError(f"--count: must be >= 1, got {args.count}")
+    if args.seed < 0:
+        raise CLIError(f"--seed: must be >= 0, got {args.seed}")
+    _check_out_dir(args.out, args.overwrite)
+    net = _read(args.file, args.minor_service)
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and total > 4096:
+            print(f"  {done}/{total} patches", file=sys.stderr, flush=True)
+
+    try:
+        s = export_patches(
+            net, args.out, args.count, args.seed, overwrite=args.overwrite, progress=progress,
+            width=args.width, width_jitter=args.width_jitter,
+        )
+    except FileExistsError as e:
+        raise CLIError(str(e)) from None
+    except (ValueError, OSError) as e:
+        raise CLIError(str(e)) from None
+    if not args.quiet:
+        print(f"{s.count} patches -> {s.out_dir} in {s.seconds:.2f} s ({s.count / max(s.seconds, 1e-9):.0f}/s)")
+        print(s.distribution_table())
+        rj = {k: v for k, v in s.rejected.items() if k != "accepted"}
+        print("skipped candidate places: " + ", ".join(f"{k} {v}" for k, v in rj.items()))
+    if args.json:
+        print_json({"out": s.out_dir, "count": s.count, "labels": {str(k): v for k, v in s.label_counts.items()},
+                    "rejected": s.rejected, "seconds": s.seconds})
+    return 0
+
+
+def _atomic_write(path: str, write) -> None:  # noqa: ANN001
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    tmp = os.path.join(d, f".{os.path.basename(path)}.tmp{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def _cmd_raster(args: argparse.Namespace) -> int:
+    import cv2
+
+    from ..osm import ATTRIBUTION
+
+    for p in (args.out, args.graph):
+        if os.path.isdir(p):
+            raise CLIError(f"{p}: is a folder")
+        if os.path.exists(p) and not args.overwrite:
+            raise CLIError(f"{p}: exists (pass --overwrite)")
+    if not args.out.lower().endswith(".png"):
+        raise CLIError(f"--out: expected a .png file name, got {args.out}")
+    if os.path.abspath(args.out) == os.path.abspath(args.graph):
+        raise CLIError("--out and --graph must be different files")
+    net = _read(args.file, args.minor_service)
+    try:
+        m = net.rasterize(args.mpp, args.width)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    doc = m.graph.to_dict()
+    doc["transform"] = m.transform
+    doc["attribution"] = ATTRIBUTION
+
+    def write_png(tmp: str) -> None:
+        ok, buf = cv2.imencode(".png", m.image, [cv2.IMWRITE_PNG_BILEVEL, 1])
+        if not ok:
+            raise OSError(f"{args.out}: could not encode PNG")
+        with open(tmp, "wb") as f:
+            f.write(buf.tobytes())
+
+    def write_json(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            json.dump(doc, f)
+
+    try:
+        _atomic_write(args.graph, write_json)
+        _atomic_write(args.out, write_png)
+    except OSError as e:
+        raise CLIError(str(e)) from None
+    h, w = m.image.shape
+    if not args.quiet:
+        print(f"{args.out}: {w} x {h} px at {m.mpp} m/px, {m.graph.num_nodes} nodes, {m.graph.num_edges} edges")
+        print(f"{args.graph}: ground-truth graph (pixels) + transform: {m.transform['pixel_to_metres']}, "
+              f"x0_m={m.x0_m:.3f}, y0_m={m.y0_m:.3f}, origin lat/lon {m.lat0:.7f}, {m.lon0:.7f}")
+    if args.json:
+        print_json({"out": args.out, "graph": args.graph, "width": w, "height": h, "nodes": m.graph.num_nodes,
+                    "edges": m.graph.num_edges, "transform": m.transform})
+    return 0
 
 
 def register(sub) -> None:  # noqa: ANN001
-    pass
+    p = sub.add_parser(
+        "osm-patches",
+        help="ego-centric BEV patches with ground-truth graphs and labels from an .osm.pbf",
+        description="Cut N ego-centric 40 m x 40 m BEV road patches (128 x 128 px) from an OpenStreetMap "
+        "extract: DIR/NAME.png, DIR/NAME.json (ground-truth graph), DIR/labels.csv "
+        "(file,label,left,front,right), DIR/meta.csv, DIR/ATTRIBUTION. Deterministic by --seed.",
+    )
+    p.add_argument("file", metavar="FILE.osm.pbf")
+    p.add_argument("--count", type=_positive_int, required=True, help="number of patches")
+    p.add_argument("--seed", type=_positive_int, default=0)
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--width", type=float, default=7.0, metavar="PX", help="road width in pixels (default 7, as measured on the real data)")
+    p.add_argument("--width-jitter", type=float, default=0.0, metavar="PX", help="per-patch width jitter, +- PX")
+    p.add_argument("--minor-service", action="store_true", help="also keep parking aisles, driveways, drive-throughs")
+    p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+    p.set_defaults(func=_cmd_patches)
+
+    r = sub.add_parser(
+        "osm-raster",
+        help="the whole region of an .osm.pbf as one binary map + ground-truth graph",
+        description="Rasterise every drivable road of an OpenStreetMap extract into one binary PNG, with its "
+        "ground-truth graph in pixel coordinates and the pixel -> metres transform in the graph JSON.",
+    )
+    r.add_argument("file", metavar="FILE.osm.pbf")
+    r.add_argument("--out", required=True, metavar="MAP.png")
+    r.add_argument("--graph", required=True, metavar="GT.json")
+    r.add_argument("--mpp", type=float, default=0.3125, help="metres per pixel (default 0.3125)")
+    r.add_argument("--width", type=float, default=7.0, metavar="PX")
+    r.add_argument("--minor-service", action="store_true")
+    r.add_argument("--overwrite", action="store_true")
+    r.add_argument("--quiet", action="store_true")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_cmd_raster)

@@ -1,5 +1,244 @@
-use pyo3::prelude::*;
+//! Binding of `roadgraph_core::osm`: reading `.osm.pbf`, ego patches, region rasters.
+//!
+//! `osm_read(path)` / `osm_read_bytes(data)` return an `OsmNetwork`; its `patches(...)` returns
+//! one packed batch as a dict of numpy arrays (images (N, S, S) uint8 0/255; graphs as stacked
+//! nodes (M, 2) float32 + node_offsets (N + 1) int64, edges (K, 2) int64 graph-local +
+//! edge_offsets (N + 1) int64; labels (N,) uint8; ego (N, 3) float64 lat, lon, heading;
+//! widths (N,) float32; tries (N,) uint32) plus rejection counts; `rasterize(...)` returns the
+//! whole region (image (H, W) uint8, nodes, edges, and the pixel -> metre transform).
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::IntoPyArray;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use roadgraph_core::osm::{self, PatchConfig, RegionConfig, RoadNetwork};
+
+use crate::errors::IntoPyResult;
+
+/// A drivable road network read from OpenStreetMap, in local metres.
+#[pyclass(name = "OsmNetwork", module = "roadgraph._native", frozen)]
+pub struct PyOsmNetwork {
+    inner: Arc<RoadNetwork>,
+}
+
+fn shape_err(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+#[pymethods]
+impl PyOsmNetwork {
+    #[getter]
+    fn num_nodes(&self) -> usize {
+        self.inner.nodes.len()
+    }
+    #[getter]
+    fn num_edges(&self) -> usize {
+        self.inner.edges.len()
+    }
+    #[getter]
+    fn num_ways(&self) -> usize {
+        self.inner.ways.len()
+    }
+    /// Total drivable length, metres.
+    #[getter]
+    fn total_length_m(&self) -> f64 {
+        self.inner.total_length()
+    }
+    /// Projection centre `(lat0, lon0)` in degrees.
+    #[getter]
+    fn origin(&self) -> (f64, f64) {
+        (self.inner.projection.lat0, self.inner.projection.lon0)
+    }
+    /// `(x0, y0, x1, y1)` metres.
+    #[getter]
+    fn bounds_m(&self) -> (f64, f64, f64, f64) {
+        let b = self.inner.bounds();
+        (b[0], b[1], b[2], b[3])
+    }
+    /// Node positions (N, 2) float64, metres (x east, y north).
+    fn nodes_m<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let v: Vec<f64> = self.inner.nodes.iter().flat_map(|p| [p[0], p[1]]).collect();
+        Ok(Array2::from_shape_vec((self.inner.nodes.len(), 2), v).map_err(shape_err)?.into_pyarray(py))
+    }
+    /// Node OSM ids (N,) int64.
+    fn osm_ids<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<i64>> {
+        Array1::from_vec(self.inner.osm_ids.clone()).into_pyarray(py)
+    }
+    /// Edges (E, 2) int64 and their road class index (E,) uint8 into `CLASSES`.
+    fn edges<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, numpy::PyArray2<i64>>, Bound<'py, numpy::PyArray1<u8>>)> {
+        let e = &self.inner.edges;
+        let v: Vec<i64> = e.iter().flat_map(|e| [e.a as i64, e.b as i64]).collect();
+        let c: Vec<u8> = e.iter().map(|e| osm::RoadClass::ALL.iter().position(|&k| k == e.info.class).unwrap_or(0) as u8).collect();
+        Ok((Array2::from_shape_vec((e.len(), 2), v).map_err(shape_err)?.into_pyarray(py), Array1::from_vec(c).into_pyarray(py)))
+    }
+    /// Local metres (N, 2) -> (lat, lon) degrees (N, 2).
+    fn to_latlon<'py>(&self, py: Python<'py>, xy: numpy::PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let a = xy.as_array();
+        if a.ncols() != 2 {
+            return Err(PyValueError::new_err(format!("xy: expected shape (N, 2), got {:?}", a.shape())));
+        }
+        let p = self.inner.projection;
+        let v: Vec<f64> = a.rows().into_iter().flat_map(|r| {
+            let (la, lo) = p.inverse(r[0], r[1]);
+            [la, lo]
+        }).collect();
+        Ok(Array2::from_shape_vec((a.nrows(), 2), v).map_err(shape_err)?.into_pyarray(py))
+    }
+
+    /// Ego patches; see the module docs for the returned dict.
+    #[pyo3(signature = (count, seed = 0, first = 0, size = 128, extent_m = 40.0, width = 7.0, width_jitter = 0.0,
+                        simplify_px = 1.5, merge_px = 2.0, lane_offset_m = (0.0, 2.0), heading_jitter_deg = 2.0,
+                        ego_on_service = false, max_tries = 200))]
+    #[allow(clippy::too_many_arguments)]
+    fn patches<'py>(
+        &self,
+        py: Python<'py>,
+        count: i64,
+        seed: u64,
+        first: u64,
+        size: u32,
+        extent_m: f64,
+        width: f32,
+        width_jitter: f32,
+        simplify_px: f64,
+        merge_px: f64,
+        lane_offset_m: (f64, f64),
+        heading_jitter_deg: f64,
+        ego_on_service: bool,
+        max_tries: u32,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if count < 1 {
+            return Err(PyValueError::new_err(format!("count: must be >= 1, got {count}")));
+        }
+        let cfg = PatchConfig {
+            size,
+            extent_m,
+            width_px: width,
+            width_jitter_px: width_jitter,
+            simplify_px,
+            merge_px,
+            lane_offset_m: [lane_offset_m.0, lane_offset_m.1],
+            heading_jitter_deg,
+            ego_on_service,
+            max_tries,
+        };
+        let net = self.inner.clone();
+        let (ps, st) = py.detach(|| osm::extract_patches(&net, &cfg, seed, first, count as usize)).py()?;
+        let n = ps.len();
+        let s = size as usize;
+        let mut images = Vec::with_capacity(n * s * s);
+        let (mut nodes, mut edges) = (Vec::new(), Vec::new());
+        let (mut no, mut eo) = (vec![0i64], vec![0i64]);
+        let (mut labels, mut ego, mut widths, mut tries) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for p in &ps {
+            images.extend_from_slice(&p.image);
+            nodes.extend(p.graph.nodes.iter().flat_map(|q| [q[0], q[1]]));
+            edges.extend(p.graph.edges.iter().flat_map(|e| [e[0] as i64, e[1] as i64]));
+            no.push(no.last().unwrap() + p.graph.nodes.len() as i64);
+            eo.push(eo.last().unwrap() + p.graph.edges.len() as i64);
+            labels.push(p.label);
+            ego.extend([p.ego_lat, p.ego_lon, p.heading_deg]);
+            widths.push(p.width_px);
+            tries.push(p.tries);
+        }
+        let d = PyDict::new(py);
+        let nn = nodes.len() / 2;
+        let ne = edges.len() / 2;
+        d.set_item("images", Array3::from_shape_vec((n, s, s), images).map_err(shape_err)?.into_pyarray(py))?;
+        d.set_item("nodes", Array2::from_shape_vec((nn, 2), nodes).map_err(shape_err)?.into_pyarray(py))?;
+        d.set_item("node_offsets", Array1::from_vec(no).into_pyarray(py))?;
+        d.set_item("edges", Array2::from_shape_vec((ne, 2), edges).map_err(shape_err)?.into_pyarray(py))?;
+        d.set_item("edge_offsets", Array1::from_vec(eo).into_pyarray(py))?;
+        d.set_item("labels", Array1::from_vec(labels).into_pyarray(py))?;
+        d.set_item("ego", Array2::from_shape_vec((n, 3), ego).map_err(shape_err)?.into_pyarray(py))?;
+        d.set_item("widths", Array1::from_vec(widths).into_pyarray(py))?;
+        d.set_item("tries", Array1::from_vec(tries).into_pyarray(py))?;
+        let sd = PyDict::new(py);
+        sd.set_item("accepted", st.accepted)?;
+        sd.set_item("crossing", st.crossing)?;
+        sd.set_item("touching", st.touching)?;
+        sd.set_item("no_ego", st.no_ego)?;
+        d.set_item("rejected", sd)?;
+        Ok(d)
+    }
+
+    /// The whole region as one map; see the module docs.
+    #[pyo3(signature = (mpp = 0.3125, width = 7.0, margin_px = 16, simplify_px = 1.5, merge_px = 2.0, max_pixels = 1u64 << 32))]
+    fn rasterize<'py>(
+        &self,
+        py: Python<'py>,
+        mpp: f64,
+        width: f32,
+        margin_px: u32,
+        simplify_px: f64,
+        merge_px: f64,
+        max_pixels: u64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let cfg = RegionConfig { mpp, width_px: width, margin_px, simplify_px, merge_px, max_pixels };
+        let net = self.inner.clone();
+        let r = py.detach(|| osm::rasterize_region(&net, &cfg)).py()?;
+        let d = PyDict::new(py);
+        let (w, h) = (r.width as usize, r.height as usize);
+        let nodes: Vec<f32> = r.graph.nodes.iter().flat_map(|q| [q[0], q[1]]).collect();
+        let edges: Vec<i64> = r.graph.edges.iter().flat_map(|e| [e[0] as i64, e[1] as i64]).collect();
+        d.set_item("nodes", Array2::from_shape_vec((r.graph.nodes.len(), 2), nodes).map_err(shape_err)?.into_pyarray(py))?;
+        d.set_item("edges", Array2::from_shape_vec((r.graph.edges.len(), 2), edges).map_err(shape_err)?.into_pyarray(py))?;
+        d.set_item("image", Array2::from_shape_vec((h, w), r.image).map_err(shape_err)?.into_pyarray(py))?;
+        d.set_item("mpp", r.mpp)?;
+        d.set_item("x0_m", r.x0_m)?;
+        d.set_item("y0_m", r.y0_m)?;
+        d.set_item("lat0", r.projection.lat0)?;
+        d.set_item("lon0", r.projection.lon0)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "OsmNetwork(num_nodes={}, num_edges={}, length_km={:.1})",
+            self.inner.nodes.len(),
+            self.inner.edges.len(),
+            self.inner.total_length() / 1000.0
+        )
+    }
+}
+
+/// Read the drivable roads of an `.osm.pbf` file.
+#[pyfunction]
+#[pyo3(signature = (path, minor_service = false))]
+fn osm_read(py: Python<'_>, path: PathBuf, minor_service: bool) -> PyResult<PyOsmNetwork> {
+    let net = py.detach(|| osm::read_pbf(&path, minor_service)).py()?;
+    Ok(PyOsmNetwork { inner: Arc::new(net) })
+}
+
+/// [`osm_read`] on the bytes of a PBF file.
+#[pyfunction]
+#[pyo3(signature = (data, minor_service = false))]
+fn osm_read_bytes(py: Python<'_>, data: Vec<u8>, minor_service: bool) -> PyResult<PyOsmNetwork> {
+    let net = py.detach(|| osm::read_pbf_bytes(&data, minor_service)).py()?;
+    Ok(PyOsmNetwork { inner: Arc::new(net) })
+}
+
+/// Lat/lon -> local metres of a projection centred at (lat0, lon0): (N, 2) -> (N, 2).
+#[pyfunction]
+fn osm_project<'py>(py: Python<'py>, lat0: f64, lon0: f64, latlon: numpy::PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let a = latlon.as_array();
+    if a.ncols() != 2 {
+        return Err(PyValueError::new_err(format!("latlon: expected shape (N, 2), got {:?}", a.shape())));
+    }
+    let p = osm::Projection::new(lat0, lon0);
+    let v: Vec<f64> = a.rows().into_iter().flat_map(|r| p.forward(r[0], r[1])).collect();
+    Ok(Array2::from_shape_vec((a.nrows(), 2), v).map_err(shape_err)?.into_pyarray(py))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyOsmNetwork>()?;
+    m.add_function(wrap_pyfunction!(osm_read, m)?)?;
+    m.add_function(wrap_pyfunction!(osm_read_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(osm_project, m)?)?;
+    m.add("OSM_CLASSES", osm::RoadClass::ALL.iter().map(|c| c.name()).collect::<Vec<_>>())?;
     Ok(())
 }

@@ -1,0 +1,180 @@
+"""Write OSM ego patches to a dataset folder (the layout of the real data).
+
+``DIR/NAME.png`` (128 x 128, 0/255), ``DIR/NAME.json`` (the ground-truth graph,
+:meth:`roadgraph.Graph.to_dict`), ``DIR/labels.csv`` (``file,label,left,front,right``, as in
+the Argoverse labels), ``DIR/meta.csv`` (ego latitude, longitude, heading, drawn width) and
+``DIR/ATTRIBUTION`` (ODbL: the files are derived from OpenStreetMap).
+
+Nothing is half-written: everything goes to a hidden temporary folder next to ``DIR`` that is
+renamed into place at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..osm import ATTRIBUTION, RoadNetwork, label_exits, read
+
+__all__ = ["ExportSummary", "export_patches", "atomic_folder", "LABEL_NAMES"]
+
+LABEL_NAMES = {
+    0: "none", 1: "right", 2: "front", 3: "front+right", 4: "left", 5: "left+right",
+    6: "left+front", 7: "left+front+right", 8: "other",
+}
+
+
+@dataclass
+class ExportSummary:
+    out_dir: str
+    count: int
+    label_counts: dict = field(default_factory=dict)
+    rejected: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+    def distribution_table(self) -> str:
+        """The label distribution as a small text table."""
+        lines = ["label  exits              count   share"]
+        for k in range(9):
+            c = self.label_counts.get(k, 0)
+            if c:
+                lines.append(f"{k:>5}  {LABEL_NAMES[k]:<17} {c:>6}  {100.0 * c / max(self.count, 1):5.1f} %")
+        return "\n".join(lines)
+
+
+class atomic_folder:
+    """Context manager: a temporary folder next to ``path`` that replaces ``path`` on success
+    (an existing ``path`` must be empty unless ``overwrite``) and is removed on failure."""
+
+    def __init__(self, path: str | os.PathLike, overwrite: bool = False) -> None:
+        self.path = os.path.abspath(os.fspath(path))
+        self.overwrite = overwrite
+        self.tmp = ""
+
+    def __enter__(self) -> str:
+        p = self.path
+        if os.path.exists(p):
+            if not os.path.isdir(p):
+                raise FileExistsError(f"{p}: exists and is not a folder")
+            if os.listdir(p) and not self.overwrite:
+                raise FileExistsError(f"{p}: folder exists and is not empty (pass --overwrite)")
+        parent = os.path.dirname(p)
+        os.makedirs(parent, exist_ok=True)
+        self.tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(p)}.tmp", dir=parent)
+        return self.tmp
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return
+        p = self.path
+        old = None
+        if os.path.exists(p):
+            old = tempfile.mkdtemp(prefix=f".{os.path.basename(p)}.old", dir=os.path.dirname(p))
+            os.rmdir(old)
+            os.rename(p, old)
+        try:
+            os.rename(self.tmp, p)
+        except BaseException:
+            if old is not None:
+                os.rename(old, p)
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_png(path: str, img: np.ndarray) -> None:
+    import cv2
+
+    if not cv2.imwrite(path, img, [cv2.IMWRITE_PNG_BILEVEL, 1]):
+        raise OSError(f"{path}: could not write PNG")
+
+
+def export_patches(
+    source: str | os.PathLike | RoadNetwork,
+    out_dir: str | os.PathLike,
+    count: int,
+    seed: int = 0,
+    *,
+    overwrite: bool = False,
+    prefix: str = "osm",
+    chunk: int = 4096,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **patch_kwargs: Any,
+) -> ExportSummary:
+    """Extract ``count`` patches of ``seed`` from ``source`` (a path or a
+    :class:`~roadgraph.osm.RoadNetwork`) and write them to ``out_dir`` (see the module docs).
+
+    ``patch_kwargs`` go to :meth:`RoadNetwork.patches` (``width``, ``width_jitter``, ...).
+    Patches are made ``chunk`` at a time, so memory stays bounded for any ``count``.
+
+    Raises ValueError (bad count / settings / input file), FileExistsError (non-empty
+    ``out_dir`` without ``overwrite``), OSError (cannot write). On any error ``out_dir`` is
+    left as it was.
+    """
+    import time
+
+    if int(count) != count or count < 1:
+        raise ValueError(f"count: must be a positive integer, got {count!r}")
+    if not prefix or os.sep in prefix or prefix.startswith("."):
+        raise ValueError(f"prefix: must be a plain file name prefix, got {prefix!r}")
+    t0 = time.perf_counter()
+    net = source if isinstance(source, RoadNetwork) else read(source)
+    counts = np.zeros(9, dtype=np.int64)
+    rejected: dict = {}
+    digits = max(6, len(str(count - 1)))
+    workers = workers or min(8, (os.cpu_count() or 1) + 2)
+    with atomic_folder(out_dir, overwrite) as tmp:
+        label_rows = ["file,label,left,front,right"]
+        meta_rows = ["file,lat,lon,heading_deg,width_px"]
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            done = 0
+            while done < count:
+                n = min(chunk, count - done)
+                b = net.patches(n, seed, first=done, **patch_kwargs)
+                names = [f"{prefix}_{done + i:0{digits}d}" for i in range(n)]
+                exits = label_exits(b.labels)
+
+                def write(i: int) -> None:
+                    base = os.path.join(tmp, names[i])
+                    _write_png(base + ".png", b.images[i])
+                    with open(base + ".json", "w") as f:
+                        json.dump(b.graphs[i].to_dict(), f)
+
+                for fut in [pool.submit(write, i) for i in range(n)]:
+                    fut.result()
+                for i in range(n):
+                    lab = int(b.labels[i])
+                    l_, f_, r_ = (int(v) for v in exits[i])
+                    label_rows.append(f"{names[i]}.png,{lab},{l_},{f_},{r_}")
+                    lat, lon, hd = b.ego[i]
+                    meta_rows.append(f"{names[i]}.png,{lat:.7f},{lon:.7f},{hd:.2f},{float(b.widths[i]):.3f}")
+                counts += np.bincount(b.labels.astype(np.int64), minlength=9)[:9]
+                for k, v in b.rejected.items():
+                    rejected[k] = rejected.get(k, 0) + int(v)
+                done += n
+                if progress is not None:
+                    progress(done, count)
+        with open(os.path.join(tmp, "labels.csv"), "w") as f:
+            f.write("\n".join(label_rows) + "\n")
+        with open(os.path.join(tmp, "meta.csv"), "w") as f:
+            f.write("\n".join(meta_rows) + "\n")
+        with open(os.path.join(tmp, "ATTRIBUTION"), "w") as f:
+            src = os.path.basename(getattr(net, "source", "") or "")
+            f.write(f"{ATTRIBUTION}\nDerived from {src or 'an OpenStreetMap extract'} by roadgraph osm-patches (seed {seed}).\n")
+    return ExportSummary(
+        out_dir=os.path.abspath(os.fspath(out_dir)),
+        count=int(count),
+        label_counts={k: int(v) for k, v in enumerate(counts) if v},
+        rejected=rejected,
+        seconds=time.perf_counter() - t0,
+    )

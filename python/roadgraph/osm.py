@@ -1,0 +1,277 @@
+"""OpenStreetMap road networks: ego-centric BEV patches with exact ground truth, whole-region maps.
+
+The work is done in Rust (:mod:`roadgraph._native`, ``roadgraph_core::osm``): reading the
+``.osm.pbf`` (drivable roads only), a local conformal projection in metres, ego patches drawn
+in parallel, region rasters. This module is the typed facade.
+
+What counts as a road: ``highway`` = motorway, trunk, primary, secondary, tertiary (and their
+``_link`` ramps), unclassified, residential, living_street, road, service; not footways,
+cycleways, paths, steps, platforms, pedestrian streets, tracks; not areas, not ways closed to
+motor vehicles, and (unless ``minor_service=True``) not parking aisles, driveways,
+drive-throughs or emergency accesses.
+
+A patch (defaults match the real Argoverse layouts): 128 x 128 px covering 40 m x 40 m
+(0.3125 m/px); the ego stands at the bottom centre on a drivable road (not a service road when
+the region has others), heading along it (either direction; one-way roads in their
+direction), 0-2 m right of the road's centre line; roads drawn 7 px wide (what the real data
+measures), cut at the border. Its ground-truth :class:`~roadgraph.Graph` has nodes at
+junctions, dead ends, border exits and bends (Douglas-Peucker, 1.5 px); the label is
+:func:`roadgraph.topology.topology_label` of that graph. Places where the drawing would
+disagree with the graph (roads crossing without a junction, i.e. bridges and tunnels, or
+unconnected roads touching) are skipped; the counts are in :attr:`OsmPatches.rejected`.
+
+Data (c) OpenStreetMap contributors, ODbL 1.0: files derived from OSM carry that attribution.
+
+Examples
+--------
+>>> import roadgraph.osm as osm                                  # doctest: +SKIP
+>>> net = osm.read("helsinki.osm.pbf")                          # doctest: +SKIP
+>>> batch = net.patches(1000, seed=0)                           # doctest: +SKIP
+>>> batch.images.shape, batch.graphs[0], batch.labels[:5]       # doctest: +SKIP
+((1000, 128, 128), Graph(num_nodes=2, ...), array([2, 7, 2, 6, 2], dtype=uint8))
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .graph import Graph
+
+__all__ = [
+    "ATTRIBUTION",
+    "CLASSES",
+    "OsmPatches",
+    "RegionMap",
+    "RoadNetwork",
+    "label_exits",
+    "read",
+    "read_bytes",
+]
+
+ATTRIBUTION = (
+    "Contains data (c) OpenStreetMap contributors, available under the Open Database License "
+    "(ODbL) 1.0: https://www.openstreetmap.org/copyright , https://opendatacommons.org/licenses/odbl/1-0/"
+)
+
+
+def _native() -> Any:
+    from . import _native as n
+
+    return n
+
+
+CLASSES: tuple[str, ...] = tuple(_native().OSM_CLASSES)
+
+
+def label_exits(labels: Any) -> np.ndarray:
+    """``(left, front, right)`` bits of topology labels 0..7, shape (N, 3) uint8 (label 8 -> 0 0 0)."""
+    lab = np.asarray(labels, dtype=np.int64).reshape(-1)
+    bits = np.stack([(lab >> 2) & 1, (lab >> 1) & 1, lab & 1], axis=1)
+    bits[lab >= 8] = 0
+    return bits.astype(np.uint8)
+
+
+@dataclass
+class OsmPatches:
+    """A batch of ego patches.
+
+    Attributes
+    ----------
+    images : ndarray (N, S, S) uint8
+        Road 255, background 0.
+    graphs : list of Graph
+        Ground truth, pixel coordinates of the patch.
+    labels : ndarray (N,) uint8
+        Topology label 0..7 of each ground-truth graph.
+    ego : ndarray (N, 3) float64
+        Ego latitude, longitude (degrees) and heading (degrees clockwise from north).
+    widths : ndarray (N,) float32
+        Drawn road width of each patch, pixels.
+    tries : ndarray (N,) uint32
+        Candidate places drawn per accepted patch.
+    rejected : dict
+        ``accepted``, and rejected candidates by reason: ``crossing`` (bridge / tunnel),
+        ``touching`` (unconnected roads closer than a road width), ``no_ego``.
+    """
+
+    images: np.ndarray
+    graphs: list[Graph]
+    labels: np.ndarray
+    ego: np.ndarray
+    widths: np.ndarray
+    tries: np.ndarray
+    rejected: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.graphs)
+
+    @property
+    def exits(self) -> np.ndarray:
+        """``(left, front, right)`` per patch, (N, 3) uint8."""
+        return label_exits(self.labels)
+
+
+@dataclass
+class RegionMap:
+    """A whole region as one binary map with its ground-truth graph.
+
+    Pixel ``(x, y)`` (x right, y down, pixel centres at integers) lies at local metres
+    ``east = x0_m + x * mpp``, ``north = y0_m - y * mpp`` of a spherical Mercator projection
+    true at ``lat0`` with origin ``(lat0, lon0)`` (see :meth:`pixel_to_latlon`).
+    """
+
+    image: np.ndarray
+    graph: Graph
+    mpp: float
+    x0_m: float
+    y0_m: float
+    lat0: float
+    lon0: float
+
+    @property
+    def transform(self) -> dict:
+        """The pixel -> metres transform as a JSON-able dict."""
+        return {
+            "projection": "spherical-mercator-local",
+            "earth_radius_m": 6378137.0,
+            "lat0": self.lat0,
+            "lon0": self.lon0,
+            "mpp": self.mpp,
+            "x0_m": self.x0_m,
+            "y0_m": self.y0_m,
+            "pixel_to_metres": "east = x0_m + x * mpp, north = y0_m - y * mpp",
+        }
+
+    def pixel_to_metres(self, xy: Any) -> np.ndarray:
+        """Pixels (N, 2) -> local metres (east, north), (N, 2) float64."""
+        p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        return np.stack([self.x0_m + p[:, 0] * self.mpp, self.y0_m - p[:, 1] * self.mpp], axis=1)
+
+    def pixel_to_latlon(self, xy: Any) -> np.ndarray:
+        """Pixels (N, 2) -> (lat, lon) degrees, (N, 2) float64."""
+        m = self.pixel_to_metres(xy)
+        r = 6378137.0 * np.cos(np.radians(self.lat0))
+        m0 = np.log(np.tan(np.pi / 4 + np.radians(self.lat0) / 2))
+        lat = np.degrees(2 * np.arctan(np.exp(m[:, 1] / r + m0)) - np.pi / 2)
+        lon = self.lon0 + np.degrees(m[:, 0] / r)
+        return np.stack([lat, lon], axis=1)
+
+
+def _unpack_graphs(d: dict, size: int) -> list[Graph]:
+    nodes, edges = d["nodes"], d["edges"]
+    no, eo = d["node_offsets"], d["edge_offsets"]
+    out = []
+    for i in range(len(no) - 1):
+        out.append(Graph(nodes[no[i] : no[i + 1]], edges[eo[i] : eo[i + 1]], size, size))
+    return out
+
+
+class RoadNetwork:
+    """The drivable road network of an OSM extract, in local metres (use :func:`read`)."""
+
+    def __init__(self, native: Any, source: str = "") -> None:
+        self._n = native
+        self.source = source
+
+    def __repr__(self) -> str:
+        return repr(self._n)
+
+    @property
+    def num_nodes(self) -> int:
+        return int(self._n.num_nodes)
+
+    @property
+    def num_edges(self) -> int:
+        return int(self._n.num_edges)
+
+    @property
+    def total_length_m(self) -> float:
+        return float(self._n.total_length_m)
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """Projection centre ``(lat0, lon0)``, degrees."""
+        return tuple(self._n.origin)  # type: ignore[return-value]
+
+    @property
+    def bounds_m(self) -> tuple[float, float, float, float]:
+        return tuple(self._n.bounds_m)  # type: ignore[return-value]
+
+    def nodes_m(self) -> np.ndarray:
+        """Node positions (N, 2) float64, metres (x east, y north)."""
+        return self._n.nodes_m()
+
+    def edges(self) -> tuple[np.ndarray, np.ndarray]:
+        """Edges (E, 2) int64 and their class index (E,) uint8 into :data:`CLASSES`."""
+        return self._n.edges()
+
+    def patches(
+        self,
+        count: int,
+        seed: int = 0,
+        *,
+        first: int = 0,
+        size: int = 128,
+        extent_m: float = 40.0,
+        width: float = 7.0,
+        width_jitter: float = 0.0,
+        simplify_px: float = 1.5,
+        merge_px: float = 2.0,
+        lane_offset_m: tuple[float, float] = (0.0, 2.0),
+        heading_jitter_deg: float = 2.0,
+        ego_on_service: bool = False,
+        max_tries: int = 200,
+    ) -> OsmPatches:
+        """Patches ``first .. first + count - 1`` of ``seed`` (patch ``i`` depends only on
+        ``(seed, i)``). See the module docs for what a patch is. Raises ValueError on bad
+        settings, ``count < 1``, or a region where no valid ego place is found."""
+        if int(count) != count or count < 1:
+            raise ValueError(f"count: must be a positive integer, got {count!r}")
+        if seed < 0 or first < 0:
+            raise ValueError("seed/first: must be >= 0")
+        d = self._n.patches(
+            int(count), int(seed), int(first), int(size), float(extent_m), float(width), float(width_jitter),
+            float(simplify_px), float(merge_px), (float(lane_offset_m[0]), float(lane_offset_m[1])),
+            float(heading_jitter_deg), bool(ego_on_service), int(max_tries),
+        )
+        return OsmPatches(
+            images=d["images"], graphs=_unpack_graphs(d, size), labels=d["labels"], ego=d["ego"],
+            widths=d["widths"], tries=d["tries"], rejected=dict(d["rejected"]),
+        )
+
+    def rasterize(
+        self, mpp: float = 0.3125, width: float = 7.0, *, margin_px: int = 16, simplify_px: float = 1.5,
+        merge_px: float = 2.0, max_pixels: int = 1 << 32,
+    ) -> RegionMap:
+        """The whole region as one map at ``mpp`` metres per pixel (roads ``width`` px)."""
+        d = self._n.rasterize(float(mpp), float(width), int(margin_px), float(simplify_px), float(merge_px), int(max_pixels))
+        h, w = d["image"].shape
+        g = Graph(d["nodes"], d["edges"], w, h)
+        return RegionMap(d["image"], g, d["mpp"], d["x0_m"], d["y0_m"], d["lat0"], d["lon0"])
+
+
+def read(path: str | os.PathLike, *, minor_service: bool = False) -> RoadNetwork:
+    """Read the drivable roads of an ``.osm.pbf`` file.
+
+    Raises
+    ------
+    FileNotFoundError / OSError
+        The file cannot be read.
+    ValueError
+        Not a valid PBF (truncated, another format) or no drivable road in it.
+    """
+    p = os.fspath(path)
+    if not os.path.exists(p):
+        raise FileNotFoundError(f"{p}: no such file")
+    if os.path.isdir(p):
+        raise ValueError(f"{p}: is a folder, not an .osm.pbf file")
+    return RoadNetwork(_native().osm_read(p, minor_service), p)
+
+
+def read_bytes(data: bytes, *, minor_service: bool = False) -> RoadNetwork:
+    """:func:`read` on the bytes of an ``.osm.pbf`` file."""
+    return RoadNetwork(_native().osm_read_bytes(bytes(data), minor_service), "<bytes>")
