@@ -124,6 +124,14 @@ def load_training_checkpoint(path: str, model, opt) -> tuple[int, dict, dict]:
             state.setdefault(int(pid), {})[name] = v
     og = json.loads(meta["optim"])
     opt.load_state_dict({"state": state, "param_groups": og["param_groups"]})
+    # moments must share their parameter's memory layout (channels_last convs): the fused
+    # Adam kernel walks the storage of both in the same order
+    params = [p for g in opt.param_groups for p in g["params"]]
+    for p in params:
+        st = opt.state.get(p, {})
+        for k, v in list(st.items()):
+            if torch.is_tensor(v) and v.shape == p.shape:
+                st[k] = torch.empty_like(p).copy_(v)
     return int(meta["step"]), json.loads(meta.get("best", "{}")), json.loads(meta["train"])
 
 
@@ -174,7 +182,7 @@ class _Log:
         rows = []
         if start_step > 0 and os.path.exists(self.path):
             with open(self.path) as f:
-                rows = [r for r in csv.DictReader(f) if int(r["step"]) < start_step]
+                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= start_step]
         with open(self.path, "w", newline="") as f:
             w = csv.DictWriter(f, self.FIELDS)
             w.writeheader()
@@ -275,7 +283,7 @@ def train(
             out = model.forward_train(x, generator=gen, student_weight=cfg.student_weight, coarse_weight=cfg.coarse_weight)
             loss, terms = out.loss, out.terms
         if not torch.isfinite(loss):
-            raise FloatingPointError(f"step {step}: loss is {float(loss)}")
+            raise FloatingPointError(f"step {step}: loss is {loss.item()}")
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -287,10 +295,10 @@ def train(
         if done % cfg.log_every == 0 or done == end:
             rate = n_win / max(time.time() - t_win, 1e-9)
             t_win, n_win = time.time(), 0
-            row = {"step": done, "time_s": round(time.time() - t_run, 2), "lr": lr, "loss": float(loss), **terms,
+            row = {"step": done, "time_s": round(time.time() - t_run, 2), "lr": lr, "loss": loss.item(), **terms,
                    "images_per_s": round(rate, 2)}
             if bar is not None:
-                bar.set_postfix(loss=f"{float(loss):.4f}", img_s=f"{rate:.1f}")
+                bar.set_postfix(loss=f"{row['loss']:.4f}", img_s=f"{rate:.1f}")
         if cfg.val_every and (done % cfg.val_every == 0 or done == cfg.iterations):
             val = validator(model)
             model.train()

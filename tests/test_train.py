@@ -1,0 +1,143 @@
+"""Training loop: mixed batches, checkpoints, exact resume, supervised baseline, CLI errors,
+validation metrics. Uses a tiny stand-in synthetic generator (cv2 lines), not roadgraph.synth."""
+
+from __future__ import annotations
+
+import csv
+import os
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from roadgraph import Graph
+from roadgraph.model.checkpoint import load_model, read_checkpoint
+from roadgraph.train.data import MixedBatches, load_mask_folder, step_seed
+from roadgraph.train.loop import TrainConfig, train
+from roadgraph.train.validate import topology_label, triplet_f1
+
+torch.set_num_threads(1)
+
+
+def fake_synth(n, *, seed, size=128, width=5, out=None):
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    images = np.zeros((n, size, size), np.uint8)
+    nodes = np.zeros((n, 5, 2), np.float32)
+    adj = np.zeros((n, 5, 5), bool)
+    for b in range(n):
+        c = 0.5 + rng.uniform(-0.1, 0.1, 2)
+        t = rng.uniform(0.2, 0.8, 4)
+        pts = np.array([[t[0], 1 - 0.5 / size], [t[1], 0.5 / size], [0.5 / size, t[2]], [1 - 0.5 / size, t[3]], c])
+        nodes[b] = pts
+        for i in range(4):
+            if i < 2 or rng.random() < 0.5:
+                adj[b, i, 4] = adj[b, 4, i] = True
+                p = tuple(int(round(v)) for v in pts[i] * size - 0.5)
+                q = tuple(int(round(v)) for v in c * size - 0.5)
+                cv2.line(images[b], p, q, 1, width)
+    return SimpleNamespace(images=images, nodes=nodes, adjacency=adj, num_nodes=np.full(n, 5))
+
+
+def _cfg(tmp_path, **kw):
+    base = dict(out_dir=str(tmp_path / "run"), iterations=4, batch_size=4, val_every=2, val_synthetic=6,
+                checkpoint_every=1, log_every=1, progress=False, seed=3)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def test_step_seed_and_batches_are_deterministic(tmp_path):
+    assert step_seed(0, 1) == step_seed(0, 1) != step_seed(0, 2)
+    real = fake_synth(5, seed=9).images
+    mb = MixedBatches(8, 0.75, 1, real, fake_synth)
+    a, b = mb.images(3), mb.images(3)
+    assert a.shape == (8, 128, 128) and np.array_equal(a, b)
+    assert not np.array_equal(a, mb.images(4))
+    assert MixedBatches(8, 0.75, 1, None, fake_synth).n_syn == 8  # synthetic-only without a folder
+    with pytest.raises(ValueError):
+        MixedBatches(8, 1.5, 1, real, fake_synth)
+
+
+def test_load_mask_folder(tmp_path):
+    import cv2
+
+    im = np.zeros((256, 256), np.uint8)
+    cv2.line(im, (0, 128), (255, 128), 255, 10)
+    cv2.imwrite(str(tmp_path / "a.png"), im)
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    cv2.imwrite(str(sub / "b.png"), np.full((128, 128), 1, np.uint8))
+    m = load_mask_folder(str(tmp_path))
+    assert m.shape == (2, 128, 128) and m.dtype == np.uint8
+    assert m[0, 64, 10] == 1 and m[0, 10, 10] == 0
+    assert m[1].sum() == 0  # value 1 of 255 is background
+
+
+def test_train_writes_checkpoints_and_logs(tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    import cv2
+
+    for i, im in enumerate(fake_synth(3, seed=1).images):
+        cv2.imwrite(str(real / f"{i}.png"), im * 255)
+    res = train(_cfg(tmp_path, real_dir=str(real)), synth=fake_synth)
+    out = tmp_path / "run"
+    for f in ("last.safetensors", "best.safetensors", "final.safetensors", "model_000002.safetensors",
+              "metrics.csv", "train_config.json"):
+        assert (out / f).exists(), f
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert [int(r["step"]) for r in rows] == [1, 2, 3, 4]
+    assert rows[1]["val_f1"] != ""
+    assert res["step"] == 4 and "val_f1" in res["val"]
+    m = load_model(str(out / "final.safetensors"))
+    assert m.cfg.num_teacher_nodes == 7
+    _, meta = read_checkpoint(str(out / "last.safetensors"))
+    assert meta["step"] == "4" and "config" in meta
+
+
+def test_resume_is_bit_for_bit(tmp_path):
+    full = train(_cfg(tmp_path / "a", val_every=0), synth=fake_synth)
+    train(_cfg(tmp_path / "b", val_every=0), synth=fake_synth, stop_after=2)
+    _, meta = read_checkpoint(str(tmp_path / "b" / "run" / "last.safetensors"))
+    assert meta["step"] == "2"
+    res = train(_cfg(tmp_path / "b", val_every=0), synth=fake_synth, resume=True)
+    assert res["step"] == 4
+    ta, _ = read_checkpoint(str(tmp_path / "a" / "run" / "last.safetensors"))
+    tb, _ = read_checkpoint(str(tmp_path / "b" / "run" / "last.safetensors"))
+    assert ta.keys() == tb.keys()
+    for k in ta:
+        assert torch.equal(ta[k], tb[k]), k
+    rows = list(csv.DictReader(open(tmp_path / "b" / "run" / "metrics.csv")))
+    assert [int(r["step"]) for r in rows] == [1, 2, 3, 4]
+
+
+def test_supervised_baseline_runs(tmp_path):
+    res = train(_cfg(tmp_path, supervised=True, supervised_node_steps=2), synth=fake_synth)
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    assert rows[0]["relation"] == "" and rows[-1]["relation"] != ""
+    assert res["step"] == 4
+
+
+def test_cli_errors(tmp_path, capsys):
+    from roadgraph.cli import main
+
+    assert main(["train", "--out", str(tmp_path / "none"), "--resume"]) == 2
+    assert "no last.safetensors" in capsys.readouterr().err
+    assert main(["train", "--out", str(tmp_path), "--real", str(tmp_path / "missing")]) == 2
+    assert main(["train", "--out", str(tmp_path), "--synthetic-ratio", "2"]) == 2
+
+
+def test_triplet_f1_and_topology():
+    gt = Graph([[64, 127], [64, 64], [0, 64], [64, 0]], [[0, 1], [1, 2], [1, 3]], 128, 128)
+    assert triplet_f1([gt], [gt])["f1"] == 1.0
+    shifted = Graph(gt.nodes + 2, gt.edges, 128, 128)
+    assert triplet_f1([shifted], [gt])["f1"] == 1.0
+    half = Graph(gt.nodes, [[0, 1]], 128, 128)
+    f = triplet_f1([half], [gt])
+    assert f["precision"] == 1.0 and f["recall"] == pytest.approx(1 / 3)
+    assert topology_label(gt) == 0b110  # left + front
+    assert topology_label(Graph([[64, 127], [127, 60]], [[0, 1]], 128, 128)) == 0b001
+    assert topology_label(Graph([[64, 50], [64, 0]], [[0, 1]], 128, 128)) == 8
+    assert topology_label(Graph([[64, 127], [64, 0]], [], 128, 128)) == 0
