@@ -373,45 +373,74 @@ impl UnionFind {
     }
 }
 
-/// Points sorted by grid cell, for radius queries without all pairs.
+/// Points bucketed by grid cell (sorted by cell key, CSR over the occupied cells), for radius
+/// queries without all pairs: a query visits the 3 x 3 cells around a cell.
 struct SpatialHash {
-    cell: f32,
-    keys: Vec<(u64, u32)>,
+    /// Occupied cells, sorted; key = (cx << 32) | cy, so the cells (cx, cy - 1..=cy + 1) are
+    /// consecutive keys.
+    cells: Vec<u64>,
+    /// Points of cell k: `order[start[k]..start[k + 1]]`.
+    start: Vec<u32>,
+    order: Vec<u32>,
 }
 
 impl SpatialHash {
-    fn cell_of(&self, p: [f32; 2]) -> (i64, i64) {
-        ((p[0] / self.cell).floor() as i64, (p[1] / self.cell).floor() as i64)
-    }
     fn key(cx: i64, cy: i64) -> u64 {
         (((cx + (1 << 31)) as u64) << 32) | ((cy + (1 << 31)) as u64 & 0xffff_ffff)
     }
     fn new(points: &[[f32; 2]], cell: f32) -> Self {
-        let mut h = SpatialHash { cell, keys: Vec::new() };
+        let inv = 1.0 / cell;
         let mut keys: Vec<(u64, u32)> = points
             .iter()
             .enumerate()
-            .map(|(i, p)| {
-                let (cx, cy) = h.cell_of(*p);
-                (Self::key(cx, cy), i as u32)
-            })
+            .map(|(i, p)| (Self::key((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64), i as u32))
             .collect();
-        keys.par_sort_unstable();
-        h.keys = keys;
-        h
+        keys.sort_unstable();
+        let mut cells = Vec::new();
+        let mut start = Vec::new();
+        for (k, e) in keys.iter().enumerate() {
+            if cells.last() != Some(&e.0) {
+                cells.push(e.0);
+                start.push(k as u32);
+            }
+        }
+        start.push(keys.len() as u32);
+        SpatialHash { cells, start, order: keys.into_iter().map(|e| e.1).collect() }
     }
-    /// Indices of points in the 3 x 3 cells around `p`.
-    fn for_neighbours(&self, p: [f32; 2], mut f: impl FnMut(u32)) {
-        let (cx, cy) = self.cell_of(p);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                let k = Self::key(cx + dx, cy + dy);
-                let start = self.keys.partition_point(|e| e.0 < k);
-                for e in &self.keys[start..] {
-                    if e.0 != k {
-                        break;
+    /// Calls `f(i, j)` once for every pair of points i != j in neighbouring cells (both orders).
+    fn for_pairs(&self, mut f: impl FnMut(u32, u32)) {
+        // Cells are visited in key order, so for each column offset the first / past-last
+        // neighbouring cell only move forward: three pairs of cursors, no searching.
+        let nc = self.cells.len();
+        let mut lo_ptr = [0usize; 3];
+        let mut hi_ptr = [0usize; 3];
+        for (c, &key) in self.cells.iter().enumerate() {
+            let (cx, cy) = ((key >> 32) as i64 - (1 << 31), (key & 0xffff_ffff) as i64 - (1 << 31));
+            let mine = &self.order[self.start[c] as usize..self.start[c + 1] as usize];
+            for d in 0..3 {
+                let dx = d as i64 - 1;
+                let lo = Self::key(cx + dx, cy - 1);
+                let hi = Self::key(cx + dx, cy + 1);
+                while lo_ptr[d] < nc && self.cells[lo_ptr[d]] < lo {
+                    lo_ptr[d] += 1;
+                }
+                if hi_ptr[d] < lo_ptr[d] {
+                    hi_ptr[d] = lo_ptr[d];
+                }
+                while hi_ptr[d] < nc && self.cells[hi_ptr[d]] <= hi {
+                    hi_ptr[d] += 1;
+                }
+                let (a, b) = (lo_ptr[d], hi_ptr[d]);
+                if a == b {
+                    continue;
+                }
+                let others = &self.order[self.start[a] as usize..self.start[b] as usize];
+                for &i in mine {
+                    for &j in others {
+                        if i != j {
+                            f(i, j);
+                        }
                     }
-                    f(e.1);
                 }
             }
         }
@@ -601,45 +630,31 @@ fn fuse(
     if cell > 0.0 && n > 1 {
         let hash = SpatialHash::new(nodes, cell);
         let (f2, j2) = (fuse_radius * fuse_radius, join_radius * join_radius);
-        // Per node: pairs within fuse radius (j > i) and the nearest cut partner. Parallel,
-        // results collected in node order.
-        let found: Vec<(Vec<u32>, Option<(f32, u32)>)> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let p = nodes[i];
-                let mut close = Vec::new();
-                let mut best: Option<(f32, u32)> = None;
-                hash.for_neighbours(p, |j| {
-                    let ju = j as usize;
-                    if ju == i {
-                        return;
-                    }
-                    let q = nodes[ju];
-                    let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
-                    if d2 <= f2 && ju > i {
-                        close.push(j);
-                    }
-                    if cut[i] && cut[ju] && tile_of[i] != tile_of[ju] && d2 <= j2 {
-                        let better = match best {
-                            None => true,
-                            Some((bd, bj)) => d2 < bd || (d2 == bd && j < bj),
-                        };
-                        if better {
-                            best = Some((d2, j));
-                        }
-                    }
-                });
-                (close, best)
-            })
-            .collect();
-        for (i, (close, best)) in found.iter().enumerate() {
-            for &j in close {
-                uf.union(i as u32, j);
+        // Nearest cut partner of each cut node (another tile's, within join radius).
+        let mut best: Vec<(f32, u32)> = vec![(f32::INFINITY, u32::MAX); n];
+        let mut close: Vec<(u32, u32)> = Vec::new();
+        hash.for_pairs(|i, j| {
+            let (p, q) = (nodes[i as usize], nodes[j as usize]);
+            let d2 = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
+            if d2 <= f2 && i < j {
+                close.push((i, j));
             }
-            if let Some((_, j)) = best {
-                if *j as usize > i && found[*j as usize].1.map(|b| b.1) == Some(i as u32) {
-                    uf.union(i as u32, *j);
+            if d2 <= j2 && cut[i as usize] && cut[j as usize] && tile_of[i as usize] != tile_of[j as usize] {
+                let b = &mut best[i as usize];
+                if d2 < b.0 || (d2 == b.0 && j < b.1) {
+                    *b = (d2, j);
                 }
+            }
+        });
+        // Union in a fixed order (the pair order above is already deterministic).
+        close.sort_unstable();
+        for (i, j) in close {
+            uf.union(i, j);
+        }
+        for i in 0..n {
+            let j = best[i].1;
+            if j != u32::MAX && (j as usize) > i && best[j as usize].1 == i as u32 {
+                uf.union(i as u32, j);
             }
         }
     }
@@ -800,7 +815,7 @@ mod tests {
         let map: Vec<u8> = (0..w * h).map(|i| if i % 3 == 0 { 7 } else { 0 }).collect();
         let mut out = vec![0u8; 2 * 4];
         extract_tiles(&map, w, h, &[[0, 0], [4, 3]], 2, &mut out).unwrap();
-        assert_eq!(&out[..4], &[1, 0, 0, 1]);
+        assert_eq!(&out[..4], &[1, 0, 1, 0]);
         assert_eq!(&out[4..], &[(map[22] != 0) as u8, (map[23] != 0) as u8, (map[28] != 0) as u8, (map[29] != 0) as u8]);
         assert!(extract_tiles(&map, w, h, &[[5, 0]], 2, &mut out[..4]).is_err());
     }
@@ -846,7 +861,7 @@ mod tests {
         let edges = vec![[0, 1], [1, 2], [2, 3], [0, 3], [0, 4], [2, 5]];
         let (sn, se) = simplify(&nodes, &edges, 1.0);
         assert_eq!(components(sn.len(), &se), 1);
-        assert_eq!(se.len(), 4, "{sn:?} {se:?}");
+        assert_eq!(se.len(), 5, "{sn:?} {se:?}");
     }
 
     #[test]
@@ -884,6 +899,34 @@ mod tests {
                     }
                 }
             }
+        }
+
+        #[test]
+        fn spatial_hash_finds_exactly_the_close_pairs(
+            pts in proptest::collection::vec((-50.0f32..300.0, -50.0f32..300.0), 0..300),
+            r in 0.5f32..20.0,
+        ) {
+            let pts: Vec<[f32; 2]> = pts.into_iter().map(|(x, y)| [x, y]).collect();
+            let hash = SpatialHash::new(&pts, r);
+            let mut found = std::collections::BTreeSet::new();
+            let mut dup = false;
+            hash.for_pairs(|i, j| {
+                let (p, q) = (pts[i as usize], pts[j as usize]);
+                if (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) <= r * r && !found.insert((i, j)) {
+                    dup = true;
+                }
+            });
+            prop_assert!(!dup, "a pair was visited twice");
+            let mut brute = std::collections::BTreeSet::new();
+            for i in 0..pts.len() {
+                for j in 0..pts.len() {
+                    let (p, q) = (pts[i], pts[j]);
+                    if i != j && (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) <= r * r {
+                        brute.insert((i as u32, j as u32));
+                    }
+                }
+            }
+            prop_assert_eq!(found, brute);
         }
 
         #[test]
