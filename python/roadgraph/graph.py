@@ -45,6 +45,19 @@ def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
     return np.unique(e, axis=0)
 
 
+def _write_atomic(path: str, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder + rename."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
 @dataclass(eq=False)
 class Graph:
     """An undirected road graph in the pixel frame of a ``width`` x ``height`` image.
@@ -84,6 +97,17 @@ class Graph:
         if int(self.width) <= 0 or int(self.height) <= 0:
             raise ValueError(f"width/height: must be positive, got {self.width} x {self.height}")
         self.width, self.height = int(self.width), int(self.height)
+
+    @classmethod
+    def _trusted(cls, nodes: np.ndarray, edges: np.ndarray, width: int, height: int) -> "Graph":
+        """Internal fast path for graphs the Rust core made: ``nodes`` (N, 2) float32 and
+        ``edges`` (E, 2) int64 already canonical (``i < j``, unique, sorted). No checks."""
+        g = object.__new__(cls)
+        g.nodes = nodes
+        g.edges = edges
+        g.width = int(width)
+        g.height = int(height)
+        return g
 
     # ------------------------------------------------------------------ basics
     @property
@@ -178,6 +202,129 @@ class Graph:
         if w is None or h is None:
             raise ValueError("width/height: not given and not stored on the networkx graph")
         return cls(nodes, edges, w, h)
+
+    # ----------------------------------------------------------------- GeoJSON
+    def world_nodes(self, transform: Any = None) -> np.ndarray:
+        """Node positions mapped by an affine pixel -> world ``transform``, shape (N, 2), float64.
+
+        ``transform`` is one of: ``None`` (pixel coordinates unchanged); a 2 x 3 or 3 x 3
+        matrix ``M`` with ``[X, Y] = M[:2] @ [x, y, 1]``; the same six numbers flat,
+        ``(a, b, c, d, e, f)`` with ``X = a x + b y + c``, ``Y = d x + e y + f`` (the order
+        of the ``affine`` / rasterio ``Affine`` objects, which are accepted as well); or a
+        callable ``f(xy) -> XY`` on an (N, 2) array.
+        """
+        xy = self.nodes.astype(np.float64)
+        if transform is None:
+            return xy
+        if callable(transform) and not hasattr(transform, "__getitem__"):
+            out = np.asarray(transform(xy), dtype=np.float64)
+            if out.shape != xy.shape:
+                raise ValueError(f"transform: callable returned shape {out.shape}, expected {xy.shape}")
+            return out
+        m = np.asarray(tuple(transform)[:9] if not isinstance(transform, np.ndarray) else transform, dtype=np.float64)
+        if m.shape == (9,) or m.shape == (3, 3):
+            m = m.reshape(3, 3)[:2]
+        elif m.shape == (6,):
+            m = m.reshape(2, 3)
+        if m.shape != (2, 3):
+            raise ValueError(f"transform: expected a 2x3 / 3x3 matrix or 6 numbers, got shape {m.shape}")
+        if not np.all(np.isfinite(m)):
+            raise ValueError("transform: must be finite")
+        return xy @ m[:, :2].T + m[:, 2]
+
+    def to_geojson(self, transform: Any = None, properties: Mapping[str, Any] | None = None) -> dict:
+        """A GeoJSON ``FeatureCollection``: one ``Point`` per node (properties ``kind="node"``,
+        ``id``, ``degree``) and one ``LineString`` per edge (``kind="edge"``, ``id``,
+        ``source``, ``target``). Coordinates are pixels unless ``transform`` maps them (see
+        :meth:`world_nodes`); ``properties`` are stored on the collection."""
+        xy = self.world_nodes(transform)
+        deg = self.degrees()
+        feats: list[dict] = []
+        for i, (x, y) in enumerate(xy.tolist()):
+            feats.append({
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [x, y]},
+                "properties": {"kind": "node", "id": i, "degree": int(deg[i])},
+            })
+        for k, (i, j) in enumerate(self.edges.tolist()):
+            feats.append({
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": [xy[i].tolist(), xy[j].tolist()]},
+                "properties": {"kind": "edge", "id": k, "source": int(i), "target": int(j)},
+            })
+        out = {"type": "FeatureCollection", "features": feats}
+        props = {"width": self.width, "height": self.height}
+        if properties:
+            props.update(dict(properties))
+        out["properties"] = props
+        return out
+
+    def save_geojson(self, path: str | os.PathLike, transform: Any = None) -> None:
+        """Write :meth:`to_geojson` atomically."""
+        _write_atomic(os.fspath(path), json.dumps(self.to_geojson(transform)).encode())
+
+    # ----------------------------------------------------------------- drawing
+    def draw(
+        self,
+        image: Any = None,
+        *,
+        scale: int = 4,
+        node_radius: int | None = None,
+        edge_thickness: int | None = None,
+    ) -> np.ndarray:
+        """An overlay like the paper's figures: layout in grey, edges white, nodes red dots.
+
+        Parameters
+        ----------
+        image : array_like, shape (height, width), optional
+            The road mask (road = nonzero) drawn in grey; black when omitted.
+        scale : int
+            Output pixels per image pixel (1..32).
+        node_radius, edge_thickness : int, optional
+            In output pixels; default ``max(3, 1.6 * scale)`` and ``max(1, scale // 2)``.
+
+        Returns
+        -------
+        np.ndarray, shape (height * scale, width * scale, 3), uint8, **RGB**.
+        """
+        import cv2
+
+        scale = int(scale)
+        if not 1 <= scale <= 32:
+            raise ValueError(f"scale: must be 1..32, got {scale}")
+        h, w = self.height, self.width
+        if image is None:
+            base = np.zeros((h, w), np.uint8)
+        else:
+            img = np.asarray(image)
+            if img.ndim == 3 and img.shape[2] in (1, 3, 4):
+                img = img[..., :3].max(axis=2)
+            if img.shape != (h, w):
+                raise ValueError(f"image: expected shape ({h}, {w}), got {img.shape}")
+            base = np.where(img != 0, 128, 0).astype(np.uint8)
+        canvas = cv2.resize(base, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
+        canvas = np.ascontiguousarray(np.repeat(canvas[:, :, None], 3, axis=2))
+        r = int(node_radius) if node_radius is not None else max(3, int(round(1.6 * scale)))
+        t = int(edge_thickness) if edge_thickness is not None else max(1, scale // 2)
+        shift = 4  # sub-pixel precision of cv2 drawing
+        f = float(1 << shift)
+        # pixel centre x maps to output (x + 0.5) * scale
+        pts = np.round((self.nodes.astype(np.float64) + 0.5) * scale * f).astype(np.int64)
+        for i, j in self.edges.tolist():
+            cv2.line(canvas, tuple(map(int, pts[i])), tuple(map(int, pts[j])), (255, 255, 255), t, cv2.LINE_AA, shift)
+        for p in pts:
+            cv2.circle(canvas, tuple(map(int, p)), int(r * f), (255, 0, 0), -1, cv2.LINE_AA, shift)
+        return canvas
+
+    def save_overlay(self, path: str | os.PathLike, image: Any = None, *, scale: int = 4, **kw: Any) -> None:
+        """Write :meth:`draw` as a PNG, atomically."""
+        import cv2
+
+        rgb = self.draw(image, scale=scale, **kw)
+        ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]))
+        if not ok:  # pragma: no cover
+            raise OSError(f"{os.fspath(path)}: PNG encoding failed")
+        _write_atomic(os.fspath(path), buf.tobytes())
 
     # -------------------------------------------------------------------- JSON
     def to_dict(self) -> dict:

@@ -1,1 +1,782 @@
-//! TODO: see lib.rs for this module's job.
+//! The classic parser: road mask -> thinning -> pixel graph -> road-joint graph.
+//!
+//! Steps (all lengths relative to the road width `w`, estimated as road area / skeleton
+//! length, so the same rules hold at any resolution and road width):
+//!
+//! 1. **Pixel graph.** Skeleton pixels with exactly two 8-neighbours are *path* pixels;
+//!    all others (ends, junctions, clumps) are *node* pixels, and 8-connected node pixels
+//!    form one node (a junction cluster). Branches are traced from node to node along
+//!    path pixels; closed rings without node pixels get one node.
+//! 2. **Border exits.** An end within `exit_margin * w` (+ 1 px) of the image border is a
+//!    border exit: it is snapped onto the border and never pruned.
+//! 3. **Clean-up**, shortest first and repeated until nothing changes: spurs (a branch
+//!    from a junction to a free end that is not a border exit) shorter than
+//!    `spur_factor * w` are removed; junctions joined by a branch shorter than
+//!    `merge_factor * w` are merged into one; loops shorter than `loop_factor * w` (small
+//!    holes in the mask) are removed; nodes left with two branches are dissolved into
+//!    one branch; components shorter than `min_component * w` are dropped.
+//! 4. **Bends.** Each branch is simplified with Douglas-Peucker at tolerance
+//!    `bend_factor * w`; the vertices it keeps become bend nodes (a loop is first split at
+//!    its farthest point so it is drawn with at least three nodes).
+//!
+//! The result has nodes at junctions, dead ends, border exits and where a road turns.
+
+use rayon::prelude::*;
+
+use crate::{Error, Graph, Result};
+
+/// Parameters of the classic parser; every length is a multiple of the road width.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassicParams {
+    /// Spurs shorter than this times the road width are pruned.
+    pub spur_factor: f32,
+    /// Junctions joined by a branch shorter than this times the road width are merged.
+    pub merge_factor: f32,
+    /// Douglas-Peucker tolerance for bends, times the road width.
+    pub bend_factor: f32,
+    /// Ends closer to the border than this times the road width (+ 1 px) are border exits.
+    pub exit_margin: f32,
+    /// Loops shorter than this times the road width are removed.
+    pub loop_factor: f32,
+    /// Components shorter than this times the road width are dropped.
+    pub min_component: f32,
+}
+
+impl Default for ClassicParams {
+    fn default() -> Self {
+        ClassicParams {
+            spur_factor: 3.0,
+            merge_factor: 1.5,
+            bend_factor: 1.5,
+            exit_margin: 0.75,
+            loop_factor: 4.0,
+            min_component: 2.0,
+        }
+    }
+}
+
+impl ClassicParams {
+    /// Check that every factor is finite and non-negative.
+    pub fn validate(&self) -> Result<()> {
+        let all = [
+            ("spur_factor", self.spur_factor),
+            ("merge_factor", self.merge_factor),
+            ("bend_factor", self.bend_factor),
+            ("exit_margin", self.exit_margin),
+            ("loop_factor", self.loop_factor),
+            ("min_component", self.min_component),
+        ];
+        for (name, v) in all {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::arg(name, format!("must be finite and >= 0, got {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Node {
+    /// Sum of the member pixel coordinates and their count (the position is the mean).
+    sum: [f64; 2],
+    count: f64,
+    /// Snapped position of a border exit.
+    exit: Option<[f32; 2]>,
+    alive: bool,
+}
+
+impl Node {
+    fn pos(&self) -> [f32; 2] {
+        match self.exit {
+            Some(p) => p,
+            None => [(self.sum[0] / self.count) as f32, (self.sum[1] / self.count) as f32],
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Branch {
+    a: usize,
+    b: usize,
+    /// Pixel polyline from node `a` to node `b` (end points are pixels of the two nodes).
+    pts: Vec<[f32; 2]>,
+    /// Polyline length (cached).
+    len: f32,
+    alive: bool,
+}
+
+impl Branch {
+    fn new(a: usize, b: usize, pts: Vec<[f32; 2]>) -> Branch {
+        let len = poly_len(&pts);
+        Branch { a, b, pts, len, alive: true }
+    }
+}
+
+fn dist(p: [f32; 2], q: [f32; 2]) -> f32 {
+    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()
+}
+
+fn poly_len(pts: &[[f32; 2]]) -> f32 {
+    pts.windows(2).map(|w| dist(w[0], w[1])).sum()
+}
+
+
+/// The multigraph of nodes and branches built from a skeleton, cleaned up in place.
+struct Work {
+    nodes: Vec<Node>,
+    branches: Vec<Branch>,
+    /// Branch ids at each node (a loop appears twice).
+    at: Vec<Vec<usize>>,
+    w: f32,
+    width: usize,
+    height: usize,
+}
+
+impl Work {
+    fn trace(skel: &[u8], width: usize, height: usize, w: f32) -> Work {
+        // A padded copy (1 px of background around) so the 8 neighbours of any skeleton
+        // pixel are constant offsets; grid value = 0 off the skeleton, else 1 + #neighbours.
+        let w2 = width + 2;
+        let mut grid = vec![0u8; w2 * (height + 2)];
+        let mut pix: Vec<usize> = Vec::new();
+        for y in 0..height {
+            let row = &skel[y * width..(y + 1) * width];
+            for (x, &v) in row.iter().enumerate() {
+                if v != 0 {
+                    let i = (y + 1) * w2 + x + 1;
+                    grid[i] = 1;
+                    pix.push(i);
+                }
+            }
+        }
+        let off: [isize; 8] = [
+            -(w2 as isize) - 1, -(w2 as isize), -(w2 as isize) + 1, -1, 1, w2 as isize - 1, w2 as isize, w2 as isize + 1,
+        ];
+        let nbr = |i: usize, k: usize| (i as isize + off[k]) as usize;
+        for &i in &pix {
+            let c = (0..8).filter(|&k| grid[nbr(i, k)] != 0).count();
+            grid[i] = 1 + c as u8;
+        }
+        let is_node = |i: usize| grid[i] != 0 && grid[i] != 3;
+        let pt = |i: usize| [((i % w2) - 1) as f32, ((i / w2) - 1) as f32];
+        // mark: cluster id for node pixels, VISITED for traced path pixels
+        const NONE: u32 = u32::MAX;
+        const VISITED: u32 = u32::MAX - 1;
+        let mut mark = vec![NONE; grid.len()];
+        let mut nodes: Vec<Node> = Vec::new();
+        let mut stack = Vec::new();
+        for &start in &pix {
+            if !is_node(start) || mark[start] != NONE {
+                continue;
+            }
+            let id = nodes.len() as u32;
+            let mut node = Node { sum: [0.0; 2], count: 0.0, exit: None, alive: true };
+            mark[start] = id;
+            stack.push(start);
+            while let Some(i) = stack.pop() {
+                let p = pt(i);
+                node.sum[0] += p[0] as f64;
+                node.sum[1] += p[1] as f64;
+                node.count += 1.0;
+                for k in 0..8 {
+                    let j = nbr(i, k);
+                    if is_node(j) && mark[j] == NONE {
+                        mark[j] = id;
+                        stack.push(j);
+                    }
+                }
+            }
+            nodes.push(node);
+        }
+        let mut branches: Vec<Branch> = Vec::new();
+        // walk from node pixel `q` into path pixel `r`; returns the polyline and last pixel
+        let walk = |q: usize, r: usize, mark: &mut Vec<u32>| -> (Vec<[f32; 2]>, usize) {
+            let mut pts = vec![pt(q), pt(r)];
+            mark[r] = VISITED;
+            let (mut prev, mut cur) = (q, r);
+            loop {
+                let mut next = None;
+                for k in 0..8 {
+                    let j = nbr(cur, k);
+                    if grid[j] != 0 && j != prev && (next.is_none() || is_node(j)) {
+                        next = Some(j);
+                    }
+                }
+                let Some(nxt) = next else { return (pts, cur) };
+                pts.push(pt(nxt));
+                if is_node(nxt) || mark[nxt] == VISITED {
+                    return (pts, nxt);
+                }
+                mark[nxt] = VISITED;
+                prev = cur;
+                cur = nxt;
+            }
+        };
+        for &q in &pix {
+            if !is_node(q) {
+                continue;
+            }
+            for k in 0..8 {
+                let r = nbr(q, k);
+                if grid[r] == 0 || is_node(r) || mark[r] == VISITED {
+                    continue;
+                }
+                let (pts, end) = walk(q, r, &mut mark);
+                if is_node(end) {
+                    branches.push(Branch::new(mark[q] as usize, mark[end] as usize, pts));
+                }
+            }
+        }
+        // rings without node pixels
+        for &s0 in &pix {
+            if is_node(s0) || mark[s0] == VISITED {
+                continue;
+            }
+            let id = nodes.len();
+            let p = pt(s0);
+            nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, alive: true });
+            mark[s0] = VISITED;
+            let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
+            if let Some(r) = first {
+                if mark[r] != VISITED {
+                    let (mut pts, _) = walk(s0, r, &mut mark);
+                    *pts.last_mut().unwrap() = p;
+                    branches.push(Branch::new(id, id, pts));
+                }
+            }
+        }
+        let mut at = vec![Vec::new(); nodes.len()];
+        for (k, b) in branches.iter().enumerate() {
+            at[b.a].push(k);
+            at[b.b].push(k);
+        }
+        Work { nodes, branches, at, w, width, height }
+    }
+
+    fn degree(&self, n: usize) -> usize {
+        self.at[n].len()
+    }
+
+    fn kill_branch(&mut self, k: usize) {
+        self.branches[k].alive = false;
+        let (a, b) = (self.branches[k].a, self.branches[k].b);
+        if let Some(p) = self.at[a].iter().position(|&x| x == k) {
+            self.at[a].swap_remove(p);
+        }
+        if let Some(p) = self.at[b].iter().position(|&x| x == k) {
+            self.at[b].swap_remove(p);
+        }
+    }
+
+    fn len(&self, k: usize) -> f32 {
+        self.branches[k].len
+    }
+
+    /// Mark degree-1 nodes near the border as exits and snap them onto it: to the centre
+    /// of the road's crossing of that border (the run of mask pixels on the border line
+    /// nearest the end) when a mask is given, else to the end's projection.
+    fn mark_exits(&mut self, margin: f32, mask: Option<&[u8]>) {
+        let (wmax, hmax) = ((self.width - 1) as f32, (self.height - 1) as f32);
+        for n in 0..self.nodes.len() {
+            if !self.nodes[n].alive || self.degree(n) != 1 || self.nodes[n].exit.is_some() {
+                continue;
+            }
+            let p = self.nodes[n].pos();
+            let d = [p[0], p[1], wmax - p[0], hmax - p[1]];
+            let (side, &dmin) = d.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).unwrap();
+            if dmin > margin {
+                continue;
+            }
+            // position along the border line, and the line's fixed coordinate
+            let (along, fixed, len) = match side {
+                0 => (p[1], 0.0, self.height),
+                1 => (p[0], 0.0, self.width),
+                2 => (p[1], wmax, self.height),
+                _ => (p[0], hmax, self.width),
+            };
+            let mut t = along;
+            if let Some(m) = mask {
+                let at = |i: usize| -> bool {
+                    match side {
+                        0 => m[i * self.width] != 0,
+                        1 => m[i] != 0,
+                        2 => m[i * self.width + self.width - 1] != 0,
+                        _ => m[(self.height - 1) * self.width + i] != 0,
+                    }
+                };
+                // runs of road pixels on the border line; take the one nearest `along`
+                let mut best: Option<(f32, f32)> = None; // (distance, centre)
+                let mut i = 0;
+                while i < len {
+                    if !at(i) {
+                        i += 1;
+                        continue;
+                    }
+                    let s0 = i;
+                    while i < len && at(i) {
+                        i += 1;
+                    }
+                    let (lo, hi) = (s0 as f32, (i - 1) as f32);
+                    let dd = if along < lo { lo - along } else if along > hi { along - hi } else { 0.0 };
+                    if best.map_or(true, |(bd, _)| dd < bd) {
+                        best = Some((dd, 0.5 * (lo + hi)));
+                    }
+                }
+                if let Some((dd, c)) = best {
+                    if dd <= margin {
+                        t = c;
+                    }
+                }
+            }
+            let q = if side == 0 || side == 2 { [fixed, t] } else { [t, fixed] };
+            self.nodes[n].exit = Some(q);
+        }
+    }
+
+    /// Dissolve a node with exactly two branch ends (not a loop on itself) into one branch.
+    fn dissolve(&mut self, n: usize) -> bool {
+        if !self.nodes[n].alive || self.nodes[n].exit.is_some() || self.at[n].len() != 2 {
+            return false;
+        }
+        let (k1, k2) = (self.at[n][0], self.at[n][1]);
+        if k1 == k2 {
+            return false; // a loop hanging on this node alone
+        }
+        let mut p1 = self.branches[k1].pts.clone();
+        let o1 = if self.branches[k1].b == n { self.branches[k1].a } else { p1.reverse(); self.branches[k1].b };
+        // p1 now ends at n
+        let mut p2 = self.branches[k2].pts.clone();
+        let o2 = if self.branches[k2].a == n { self.branches[k2].b } else { p2.reverse(); self.branches[k2].a };
+        // p2 now starts at n
+        let pos = self.nodes[n].pos();
+        p1.pop();
+        p1.push(pos);
+        p1.extend_from_slice(&p2[1..]);
+        self.kill_branch(k1);
+        self.kill_branch(k2);
+        self.nodes[n].alive = false;
+        let k = self.branches.len();
+        self.branches.push(Branch::new(o1, o2, p1));
+        self.at[o1].push(k);
+        self.at[o2].push(k);
+        true
+    }
+
+    /// Merge node `m` into node `n` through branch `k` (removed).
+    fn merge(&mut self, k: usize, n: usize, m: usize) {
+        self.kill_branch(k);
+        let moved: Vec<usize> = std::mem::take(&mut self.at[m]);
+        for &j in &moved {
+            let b = &mut self.branches[j];
+            if b.a == m {
+                b.a = n;
+            }
+            if b.b == m {
+                b.b = n;
+            }
+        }
+        self.at[n].extend(moved);
+        let (s, c) = (self.nodes[m].sum, self.nodes[m].count);
+        let node = &mut self.nodes[n];
+        node.sum[0] += s[0];
+        node.sum[1] += s[1];
+        node.count += c;
+        self.nodes[m].alive = false;
+    }
+
+    fn cleanup(&mut self, p: &ClassicParams) {
+        let w = self.w;
+        loop {
+            let mut best: Option<(f32, usize, u8)> = None; // (length, branch, kind)
+            for k in 0..self.branches.len() {
+                if !self.branches[k].alive {
+                    continue;
+                }
+                let (a, b) = (self.branches[k].a, self.branches[k].b);
+                let l = self.len(k);
+                let kind = if a == b {
+                    if l < p.loop_factor * w { Some(2u8) } else { None }
+                } else {
+                    let (da, db) = (self.degree(a), self.degree(b));
+                    let free = |n: usize, d: usize| d == 1 && self.nodes[n].exit.is_none();
+                    if (free(a, da) && db >= 3) || (free(b, db) && da >= 3) {
+                        if l < p.spur_factor * w { Some(0u8) } else { None }
+                    } else if da >= 3 && db >= 3 && l < p.merge_factor * w {
+                        Some(1u8)
+                    } else {
+                        None
+                    }
+                };
+                if let Some(kind) = kind {
+                    if best.map_or(true, |(bl, _, _)| l < bl) {
+                        best = Some((l, k, kind));
+                    }
+                }
+            }
+            let Some((_, k, kind)) = best else { break };
+            let (a, b) = (self.branches[k].a, self.branches[k].b);
+            match kind {
+                0 => {
+                    let (end, junction) = if self.degree(a) == 1 && self.nodes[a].exit.is_none() { (a, b) } else { (b, a) };
+                    self.kill_branch(k);
+                    self.nodes[end].alive = false;
+                    self.dissolve(junction);
+                }
+                1 => {
+                    self.merge(k, a, b);
+                    self.dissolve(a);
+                }
+                _ => {
+                    self.kill_branch(k);
+                    if self.at[a].is_empty() {
+                        self.nodes[a].alive = false;
+                    } else if !self.dissolve(a) && self.degree(a) == 1 {
+                        // a loop removed from a junction may leave a spur end: re-check exits
+                    }
+                }
+            }
+        }
+        for n in 0..self.nodes.len() {
+            self.dissolve(n);
+        }
+        self.drop_small_components(p.min_component * w);
+    }
+
+    fn drop_small_components(&mut self, min_len: f32) {
+        let n = self.nodes.len();
+        let mut comp = vec![usize::MAX; n];
+        let mut c = 0;
+        let mut lens = Vec::new();
+        for s in 0..n {
+            if !self.nodes[s].alive || comp[s] != usize::MAX {
+                continue;
+            }
+            let mut total = 0.0f32;
+            let mut stack = vec![s];
+            comp[s] = c;
+            while let Some(i) = stack.pop() {
+                for &k in &self.at[i] {
+                    let b = &self.branches[k];
+                    let o = if b.a == i { b.b } else { b.a };
+                    if comp[o] == usize::MAX {
+                        comp[o] = c;
+                        stack.push(o);
+                    }
+                }
+            }
+            for (k, b) in self.branches.iter().enumerate() {
+                if b.alive && comp[b.a] == c {
+                    total += self.len(k);
+                }
+            }
+            lens.push(total);
+            c += 1;
+        }
+        for s in 0..n {
+            if self.nodes[s].alive && lens[comp[s]] < min_len {
+                self.nodes[s].alive = false;
+                for k in std::mem::take(&mut self.at[s]) {
+                    self.branches[k].alive = false;
+                }
+            }
+        }
+    }
+
+    fn into_graph(self, p: &ClassicParams) -> Graph {
+        let eps = (p.bend_factor * self.w).max(1.0);
+        let mut g = Graph::new(self.width as u32, self.height as u32);
+        let mut id = vec![u32::MAX; self.nodes.len()];
+        for (n, node) in self.nodes.iter().enumerate() {
+            if node.alive && !self.at[n].is_empty() {
+                id[n] = g.nodes.len() as u32;
+                g.nodes.push(node.pos());
+            }
+        }
+        for b in self.branches.iter().filter(|b| b.alive) {
+            let mut pts = b.pts.clone();
+            pts[0] = self.nodes[b.a].pos();
+            *pts.last_mut().unwrap() = self.nodes[b.b].pos();
+            let mut keep: Vec<usize> = Vec::new();
+            if b.a == b.b {
+                // split a loop at its farthest point, then simplify both halves
+                let far = (0..pts.len()).max_by(|&i, &j| dist(pts[0], pts[i]).total_cmp(&dist(pts[0], pts[j]))).unwrap_or(0);
+                if far == 0 || far + 1 >= pts.len() {
+                    continue;
+                }
+                let mut k1 = douglas_peucker(&pts[..=far], eps);
+                let k2 = douglas_peucker(&pts[far..], eps);
+                // a loop needs at least three nodes to be drawn without a self edge
+                if k1.len() == 2 && k2.len() == 2 {
+                    let mid = far / 2;
+                    if mid > 0 {
+                        k1.insert(1, mid);
+                    }
+                }
+                keep.extend(k1.iter());
+                keep.extend(k2.iter().skip(1).map(|&i| i + far));
+            } else {
+                keep = douglas_peucker(&pts, eps);
+            }
+            let mut prev = id[b.a];
+            for &i in &keep[1..keep.len() - 1] {
+                let nid = g.nodes.len() as u32;
+                g.nodes.push(pts[i]);
+                g.edges.push([prev, nid]);
+                prev = nid;
+            }
+            g.edges.push([prev, id[b.b]]);
+        }
+        g.canonicalize();
+        g
+    }
+}
+
+/// Indices of the vertices Douglas-Peucker keeps (always the first and last).
+pub fn douglas_peucker(pts: &[[f32; 2]], eps: f32) -> Vec<usize> {
+    let n = pts.len();
+    if n <= 2 {
+        return (0..n).collect();
+    }
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut stack = vec![(0usize, n - 1)];
+    while let Some((s, e)) = stack.pop() {
+        if e <= s + 1 {
+            continue;
+        }
+        let (a, b) = (pts[s], pts[e]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l = (dx * dx + dy * dy).sqrt();
+        let mut best = (0.0f32, 0usize);
+        for i in s + 1..e {
+            let p = pts[i];
+            let d = if l > 1e-6 { ((p[0] - a[0]) * dy - (p[1] - a[1]) * dx).abs() / l } else { dist(p, a) };
+            if d > best.0 {
+                best = (d, i);
+            }
+        }
+        if best.0 > eps {
+            keep[best.1] = true;
+            stack.push((s, best.1));
+            stack.push((best.1, e));
+        }
+    }
+    (0..n).filter(|&i| keep[i]).collect()
+}
+
+fn check_image(buf: &[u8], width: usize, height: usize, what: &'static str) -> Result<()> {
+    if width == 0 || height == 0 {
+        return Err(Error::arg(what, format!("size must be positive, got {width} x {height}")));
+    }
+    if buf.len() != width * height {
+        return Err(Error::arg(what, format!("expected {} = {width} x {height} bytes, got {}", width * height, buf.len())));
+    }
+    Ok(())
+}
+
+/// Road width estimate: road pixels per skeleton pixel (at least 1).
+pub fn road_width(mask: &[u8], skel: &[u8]) -> f32 {
+    let area = mask.iter().filter(|&&v| v != 0).count();
+    let len = skel.iter().filter(|&&v| v != 0).count();
+    if len == 0 {
+        return 1.0;
+    }
+    (area as f32 / len as f32).max(1.0)
+}
+
+/// The road-joint graph of an already-thinned, 8-connected skeleton (nonzero = skeleton)
+/// of a `width` x `height` image, for roads `road_width` pixels wide. With the road `mask`
+/// the skeleton came from, border exits sit at the centre of the road's border crossing.
+pub fn graph_from_skeleton(
+    skel: &[u8],
+    mask: Option<&[u8]>,
+    width: usize,
+    height: usize,
+    road_width: f32,
+    p: &ClassicParams,
+) -> Result<Graph> {
+    check_image(skel, width, height, "skeleton")?;
+    if let Some(m) = mask {
+        check_image(m, width, height, "mask")?;
+    }
+    p.validate()?;
+    if !(road_width.is_finite() && road_width > 0.0) {
+        return Err(Error::arg("road_width", format!("must be finite and > 0, got {road_width}")));
+    }
+    let mut work = Work::trace(skel, width, height, road_width);
+    work.mark_exits(p.exit_margin * road_width + 1.0, mask);
+    work.cleanup(p);
+    Ok(work.into_graph(p))
+}
+
+/// Skeleton graphs of a batch of skeletons `(n, height, width)` with per-image road widths,
+/// in parallel (the result does not depend on the thread count).
+pub fn graph_from_skeleton_batch(
+    skels: &[u8],
+    masks: Option<&[u8]>,
+    n: usize,
+    width: usize,
+    height: usize,
+    road_widths: &[f32],
+    p: &ClassicParams,
+) -> Result<Vec<Graph>> {
+    if skels.len() != n * width * height {
+        return Err(Error::arg("skeletons", format!("expected {n} x {height} x {width} bytes, got {}", skels.len())));
+    }
+    if road_widths.len() != n {
+        return Err(Error::arg("road_widths", format!("expected {n} values, got {}", road_widths.len())));
+    }
+    if let Some(m) = masks {
+        if m.len() != skels.len() {
+            return Err(Error::arg("masks", format!("expected {} bytes like the skeletons, got {}", skels.len(), m.len())));
+        }
+    }
+    let sz = width * height;
+    (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let mk = masks.map(|m| &m[k * sz..(k + 1) * sz]);
+            graph_from_skeleton(&skels[k * sz..(k + 1) * sz], mk, width, height, road_widths[k], p)
+        })
+        .collect()
+}
+
+/// Parse one road mask (nonzero = road) with the classic parser: thinning
+/// ([`crate::thin`]), road width estimate, then [`graph_from_skeleton`].
+pub fn parse_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Graph> {
+    check_image(mask, width, height, "mask")?;
+    p.validate()?;
+    let mut skel = vec![0u8; width * height];
+    crate::thin::thin_into(mask, width, height, &mut skel, false)?;
+    let rw = road_width(mask, &skel);
+    graph_from_skeleton(&skel, Some(mask), width, height, rw, p)
+}
+
+/// [`parse_mask`] over a batch `(n, height, width)`, images in parallel (the result does
+/// not depend on the thread count).
+pub fn parse_batch(masks: &[u8], n: usize, width: usize, height: usize, p: &ClassicParams) -> Result<Vec<Graph>> {
+    if width == 0 || height == 0 || masks.len() != n * width * height {
+        return Err(Error::arg("masks", format!("expected {n} x {height} x {width} bytes, got {}", masks.len())));
+    }
+    p.validate()?;
+    let sz = width * height;
+    (0..n).into_par_iter().with_max_len(1).map(|k| parse_mask(&masks[k * sz..(k + 1) * sz], width, height, p)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn canvas(w: usize, h: usize) -> Vec<u8> {
+        vec![0u8; w * h]
+    }
+
+    fn hline(s: &mut [u8], w: usize, y: usize, x0: usize, x1: usize) {
+        for x in x0..=x1 {
+            s[y * w + x] = 1;
+        }
+    }
+
+    fn vline(s: &mut [u8], w: usize, x: usize, y0: usize, y1: usize) {
+        for y in y0..=y1 {
+            s[y * w + x] = 1;
+        }
+    }
+
+    #[test]
+    fn straight_road_two_exits() {
+        let (w, h) = (64, 64);
+        let mut s = canvas(w, h);
+        vline(&mut s, w, 32, 2, 61);
+        let g = graph_from_skeleton(&s, None, w, h, 5.0, &ClassicParams::default()).unwrap();
+        assert_eq!(g.nodes.len(), 2);
+        assert_eq!(g.edges.len(), 1);
+        let ys: Vec<f32> = g.nodes.iter().map(|p| p[1]).collect();
+        assert!(ys.contains(&0.0) && ys.contains(&63.0), "exits snapped to the border: {ys:?}");
+    }
+
+    #[test]
+    fn cross_with_spur_is_five_nodes() {
+        let (w, h) = (64, 64);
+        let mut s = canvas(w, h);
+        vline(&mut s, w, 32, 0, 63);
+        hline(&mut s, w, 32, 0, 63);
+        // a short spur off the vertical road, not at the border
+        hline(&mut s, w, 50, 33, 37);
+        let g = graph_from_skeleton(&s, None, w, h, 5.0, &ClassicParams::default()).unwrap();
+        assert_eq!(g.nodes.len(), 5, "{g:?}");
+        assert_eq!(g.edges.len(), 4);
+    }
+
+    #[test]
+    fn l_turn_gets_a_bend() {
+        let (w, h) = (64, 64);
+        let mut s = canvas(w, h);
+        vline(&mut s, w, 32, 32, 63);
+        hline(&mut s, w, 32, 0, 32);
+        let g = graph_from_skeleton(&s, None, w, h, 5.0, &ClassicParams::default()).unwrap();
+        assert_eq!(g.nodes.len(), 3, "{g:?}");
+        assert_eq!(g.edges.len(), 2);
+    }
+
+    #[test]
+    fn ring_has_three_nodes_and_bad_input_errors() {
+        let (w, h) = (64, 64);
+        let mut s = canvas(w, h);
+        hline(&mut s, w, 10, 10, 50);
+        hline(&mut s, w, 50, 10, 50);
+        vline(&mut s, w, 10, 10, 50);
+        vline(&mut s, w, 50, 10, 50);
+        let g = graph_from_skeleton(&s, None, w, h, 3.0, &ClassicParams::default()).unwrap();
+        assert!(g.nodes.len() >= 3);
+        g.validate().unwrap();
+        assert!(graph_from_skeleton(&s[1..], None, w, h, 3.0, &ClassicParams::default()).is_err());
+        assert!(graph_from_skeleton(&s, None, w, h, f32::NAN, &ClassicParams::default()).is_err());
+        let bad = ClassicParams { spur_factor: -1.0, ..Default::default() };
+        assert!(graph_from_skeleton(&s, None, w, h, 3.0, &bad).is_err());
+    }
+
+    #[test]
+    fn empty_is_empty() {
+        let g = graph_from_skeleton(&canvas(8, 8), None, 8, 8, 1.0, &ClassicParams::default()).unwrap();
+        assert!(g.nodes.is_empty() && g.edges.is_empty());
+    }
+
+    #[test]
+    fn dp_keeps_corner() {
+        let pts = [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [10.0, 5.0], [10.0, 10.0]];
+        assert_eq!(douglas_peucker(&pts, 1.0), vec![0, 2, 4]);
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    #[test]
+    #[ignore]
+    fn time_dev_set() {
+        let Ok(sk) = std::fs::read("/tmp/skels.raw") else { return };
+        let m = std::fs::read("/tmp/masks.raw").unwrap();
+        let n = sk.len() / (128 * 128);
+        let p = super::ClassicParams::default();
+        for _ in 0..3 {
+            let t = std::time::Instant::now();
+            for k in 0..n {
+                let s = &sk[k * 16384..(k + 1) * 16384];
+                let _ = super::graph_from_skeleton(s, Some(&m[k * 16384..(k + 1) * 16384]), 128, 128, 7.0, &p).unwrap();
+            }
+            eprintln!("graph: {:.1} us/layout", t.elapsed().as_secs_f64() * 1e6 / n as f64);
+            let t = std::time::Instant::now();
+            for k in 0..n {
+                let s = &sk[k * 16384..(k + 1) * 16384];
+                let _ = super::Work::trace(s, 128, 128, 7.0);
+            }
+            eprintln!("trace: {:.1} us/layout", t.elapsed().as_secs_f64() * 1e6 / n as f64);
+            let t = std::time::Instant::now();
+            for k in 0..n {
+                let _ = crate::thin::thin(&m[k * 16384..(k + 1) * 16384], 128, 128).unwrap();
+            }
+            eprintln!("thin: {:.1} us/layout", t.elapsed().as_secs_f64() * 1e6 / n as f64);
+        }
+    }
+}

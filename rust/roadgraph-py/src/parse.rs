@@ -1,5 +1,111 @@
-use pyo3::prelude::*;
+//! Binding of the classic parser (`roadgraph_core::skeleton`).
+//!
+//! Graphs come back as one packed batch (the layout `topology.rs` documents): nodes (M, 2)
+//! float32, node offsets (B + 1) int64, edges (K, 2) int64 with graph-local indices, edge
+//! offsets (B + 1) int64.
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray3};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use roadgraph_core::skeleton::{self, ClassicParams};
+use roadgraph_core::Graph;
+
+use crate::errors::IntoPyResult;
+
+type Packed<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray1<i64>>,
+);
+
+fn pack<'py>(py: Python<'py>, graphs: &[Graph]) -> PyResult<Packed<'py>> {
+    let mut nodes = Vec::new();
+    let mut edges = Vec::new();
+    let mut no = vec![0i64];
+    let mut eo = vec![0i64];
+    for g in graphs {
+        for p in &g.nodes {
+            nodes.extend_from_slice(p);
+        }
+        for e in &g.edges {
+            edges.push(e[0] as i64);
+            edges.push(e[1] as i64);
+        }
+        no.push(no.last().unwrap() + g.nodes.len() as i64);
+        eo.push(eo.last().unwrap() + g.edges.len() as i64);
+    }
+    let m = nodes.len() / 2;
+    let k = edges.len() / 2;
+    let nodes = PyArray1::from_vec(py, nodes).reshape([m, 2])?;
+    let edges = PyArray1::from_vec(py, edges).reshape([k, 2])?;
+    Ok((nodes, PyArray1::from_vec(py, no), edges, PyArray1::from_vec(py, eo)))
+}
+
+fn params(spur_factor: f32, merge_factor: f32, bend_factor: f32, exit_margin: f32, loop_factor: f32, min_component: f32) -> ClassicParams {
+    ClassicParams { spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component }
+}
+
+fn contiguous<'a>(a: &'a PyReadonlyArray3<'_, u8>, name: &str) -> PyResult<&'a [u8]> {
+    a.as_slice().map_err(|_| PyValueError::new_err(format!("{name}: must be C-contiguous")))
+}
+
+/// Road-joint graphs of already-thinned skeletons (B, H, W) uint8 with road widths (B,).
+#[pyfunction]
+#[pyo3(signature = (skeletons, road_widths, masks = None, spur_factor = 3.0, merge_factor = 1.5, bend_factor = 1.5,
+    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0))]
+#[allow(clippy::too_many_arguments)]
+fn graph_from_skeleton_batch<'py>(
+    py: Python<'py>,
+    skeletons: PyReadonlyArray3<'py, u8>,
+    road_widths: PyReadonlyArray1<'py, f32>,
+    masks: Option<PyReadonlyArray3<'py, u8>>,
+    spur_factor: f32,
+    merge_factor: f32,
+    bend_factor: f32,
+    exit_margin: f32,
+    loop_factor: f32,
+    min_component: f32,
+) -> PyResult<Packed<'py>> {
+    let shape = skeletons.shape().to_vec();
+    let (n, h, w) = (shape[0], shape[1], shape[2]);
+    let s = contiguous(&skeletons, "skeletons")?;
+    let rw = road_widths.as_array().to_vec();
+    let p = params(spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component);
+    let m = match &masks {
+        Some(m) => Some(contiguous(m, "masks")?),
+        None => None,
+    };
+    let graphs = py.detach(|| skeleton::graph_from_skeleton_batch(s, m, n, w, h, &rw, &p)).py()?;
+    pack(py, &graphs)
+}
+
+/// The classic parser on road masks (B, H, W) uint8 (nonzero = road): Rust thinning, then
+/// the skeleton graph rules; images in parallel, GIL released.
+#[pyfunction]
+#[pyo3(signature = (masks, spur_factor = 3.0, merge_factor = 1.5, bend_factor = 1.5,
+    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0))]
+fn parse_classic_batch<'py>(
+    py: Python<'py>,
+    masks: PyReadonlyArray3<'py, u8>,
+    spur_factor: f32,
+    merge_factor: f32,
+    bend_factor: f32,
+    exit_margin: f32,
+    loop_factor: f32,
+    min_component: f32,
+) -> PyResult<Packed<'py>> {
+    let shape = masks.shape().to_vec();
+    let (n, h, w) = (shape[0], shape[1], shape[2]);
+    let m = contiguous(&masks, "masks")?;
+    let p = params(spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component);
+    let graphs = py.detach(|| skeleton::parse_batch(m, n, w, h, &p)).py()?;
+    pack(py, &graphs)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(graph_from_skeleton_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(parse_classic_batch, m)?)?;
     Ok(())
 }

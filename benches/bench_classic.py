@@ -1,0 +1,104 @@
+"""Classic parser vs scikit-image skeletonize + sknw on real labelled layouts.
+
+Usage::
+
+    python benches/bench_classic.py [--data ../shared/data/argoverse-dev] [--repeats 5]
+                                    [--overlays DIR]
+
+Both pipelines run untuned in the same process on the same images. Accuracy uses the
+project's topology rule engine on each graph; speed is the median over ``--repeats`` of
+the time per layout (ours: one batched call over all layouts after a warm-up; reference:
+skeletonize + sknw per layout). Prints a table and a final JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEFAULT_DATA = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data", "argoverse-dev"))
+
+
+def reference_graph(mask: np.ndarray):
+    import sknw
+    from skimage.morphology import skeletonize
+
+    from roadgraph import Graph
+
+    ske = skeletonize(mask > 0)
+    g = sknw.build_sknw(ske.astype(np.uint16))
+    order = list(g.nodes)
+    index = {k: i for i, k in enumerate(order)}
+    nodes = [[float(g.nodes[k]["o"][1]), float(g.nodes[k]["o"][0])] for k in order]
+    edges = [[index[a], index[b]] for a, b in g.edges()]
+    return Graph(np.array(nodes).reshape(-1, 2), np.array(edges).reshape(-1, 2), mask.shape[1], mask.shape[0])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", default=DEFAULT_DATA)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--overlays", default=None, help="write overlays of misclassified layouts here")
+    args = ap.parse_args(argv)
+
+    from roadgraph import parse_batch
+    from roadgraph.data.io import read_labels, read_mask
+    from roadgraph.metrics import evaluate_topology
+
+    rows = read_labels(os.path.join(args.data, "labels.csv"))
+    images = np.stack([read_mask(os.path.join(args.data, r.file)) for r in rows])
+    labels = [r.label for r in rows]
+    n = len(rows)
+
+    # ours: batched, warm-up first
+    parse_batch(images, method="classic")
+    t_ours = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        ours = parse_batch(images, method="classic")
+        t_ours.append((time.perf_counter() - t0) / n)
+    # reference: per layout
+    reference_graph(images[0])
+    t_ref = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        ref = [reference_graph(m) for m in images]
+        t_ref.append((time.perf_counter() - t0) / n)
+    mo = evaluate_topology(ours, labels)
+    mr = evaluate_topology(ref, labels)
+    ms_o, ms_r = statistics.median(t_ours) * 1e3, statistics.median(t_ref) * 1e3
+
+    print(f"{'pipeline':<28}{'accuracy':>10}{'nodes':>8}{'exceeding':>11}{'ms/layout':>11}")
+    print(f"{'roadgraph classic (Rust)':<28}{mo['accuracy']*100:>9.1f}%{mo['avg_nodes']:>8.2f}"
+          f"{mo['exceeding_ratio']*100:>10.1f}%{ms_o:>11.4f}")
+    print(f"{'skimage skeletonize + sknw':<28}{mr['accuracy']*100:>9.1f}%{mr['avg_nodes']:>8.2f}"
+          f"{mr['exceeding_ratio']*100:>10.1f}%{ms_r:>11.4f}")
+    print(f"speed-up: {ms_r / ms_o:.1f}x  (n = {n}, median of {args.repeats} repeats, "
+          f"{os.cpu_count()} CPUs)")
+
+    if args.overlays:
+        os.makedirs(args.overlays, exist_ok=True)
+        for r, g, p, gr in zip(rows, ours, mo["pred"], mr["pred"]):
+            if p != r.label:
+                name = os.path.splitext(r.file)[0]
+                g.save_overlay(os.path.join(args.overlays, f"{name}_true{r.label}_ours{p}_ref{gr}.png"),
+                               read_mask(os.path.join(args.data, r.file)))
+    print(json.dumps({
+        "bench": "classic", "n": n,
+        "accuracy": mo["accuracy"], "avg_nodes": mo["avg_nodes"], "exceeding_ratio": mo["exceeding_ratio"],
+        "ms_per_layout": ms_o,
+        "ref_accuracy": mr["accuracy"], "ref_avg_nodes": mr["avg_nodes"], "ref_ms_per_layout": ms_r,
+        "speedup": ms_r / ms_o,
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

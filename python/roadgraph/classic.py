@@ -1,0 +1,149 @@
+"""The classic (model-free) parser: road mask -> thinning -> skeleton graph -> road joints.
+
+Everything runs in Rust, one call per batch, in parallel over the images
+(:mod:`roadgraph_core::skeleton`): the mask is thinned to an 8-connected skeleton, the
+skeleton becomes a pixel graph (junction clusters, ends, branches), border exits are
+snapped onto the border, spurs shorter than ``spur_factor`` road widths are pruned (never
+a border exit), junctions closer than ``merge_factor`` road widths are merged, small
+loops and specks are dropped, and each remaining road is simplified by Douglas-Peucker at
+``bend_factor`` road widths, its kept vertices becoming bend nodes. The road width is
+estimated per image (road area / skeleton length), so the rules do not depend on the
+resolution.
+
+>>> import numpy as np, cv2
+>>> from roadgraph.classic import parse_classic
+>>> m = np.zeros((128, 128), np.uint8); _ = cv2.line(m, (64, 127), (64, 0), 255, 5)
+>>> parse_classic(m).num_nodes
+2
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from .graph import Graph
+
+__all__ = ["ClassicParams", "parse_batch_classic", "parse_classic", "graphs_from_skeletons", "as_mask_batch"]
+
+
+@dataclass(frozen=True)
+class ClassicParams:
+    """Rules of the classic parser; each length is a multiple of the estimated road width."""
+
+    spur_factor: float = 3.0
+    merge_factor: float = 1.5
+    bend_factor: float = 1.5
+    exit_margin: float = 0.75
+    loop_factor: float = 4.0
+    min_component: float = 2.0
+
+
+def as_mask_batch(images: Any, name: str = "images") -> np.ndarray:
+    """Binary masks (n, h, w) uint8 {0, 1} from a batch (array or sequence of 2-D arrays);
+    road = nonzero."""
+    if isinstance(images, (list, tuple)):
+        if not images:
+            return np.zeros((0, 1, 1), np.uint8)
+        shapes = {np.asarray(a).shape for a in images}
+        if len(shapes) != 1:
+            raise ValueError(f"{name}: all images must have the same shape, got {sorted(shapes)}")
+        arr = np.stack([np.asarray(a) for a in images])
+    else:
+        arr = np.asarray(images)
+    if arr.ndim != 3:
+        raise ValueError(f"{name}: expected shape (n, h, w), got {arr.shape}")
+    if arr.shape[0] and (arr.shape[1] < 2 or arr.shape[2] < 2):
+        raise ValueError(f"{name}: images must be at least 2 x 2, got {arr.shape[1]} x {arr.shape[2]}")
+    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"{name}: expected a numeric or bool array, got dtype {arr.dtype}")
+    return np.ascontiguousarray(arr != 0, dtype=np.uint8)
+
+
+def _unpack(packed: tuple[np.ndarray, ...], h: int, w: int) -> list[Graph]:
+    nodes, no, edges, eo = packed
+    no, eo = no.tolist(), eo.tolist()
+    # the core returns canonical graphs (validated by the Rust tests): skip re-validation
+    return [
+        Graph._trusted(nodes[no[k] : no[k + 1]], edges[eo[k] : eo[k + 1]], w, h) for k in range(len(no) - 1)
+    ]
+
+
+def _params(params: ClassicParams | None, kw: dict) -> ClassicParams:
+    p = params or ClassicParams()
+    if kw:
+        unknown = set(kw) - set(asdict(p))
+        if unknown:
+            raise TypeError(f"unknown classic parser option(s): {', '.join(sorted(unknown))}")
+        p = ClassicParams(**{**asdict(p), **kw})
+    return p
+
+
+def parse_batch_classic(
+    images: Any, params: ClassicParams | None = None, *, thinning: str = "rust", **kw: Any
+) -> list[Graph]:
+    """Parse a batch of road masks (n, h, w) with the classic parser, in one Rust call.
+
+    Parameters
+    ----------
+    images : array_like, shape (n, h, w)
+        Road masks, road = nonzero.
+    params : ClassicParams, optional
+    thinning : {"rust", "skimage"}
+        ``"rust"`` (default): everything in one Rust call. ``"skimage"``: scikit-image
+        ``skeletonize`` (a test dependency) feeds the same graph rules, for comparisons.
+    **kw
+        Overrides of single :class:`ClassicParams` fields.
+
+    Returns
+    -------
+    list of Graph in pixel coordinates.
+    """
+    from . import _native
+
+    p = _params(params, kw)
+    masks = as_mask_batch(images)
+    n, h, w = masks.shape
+    if n == 0:
+        return []
+    if thinning == "rust":
+        packed = _native.parse_classic_batch(masks, **asdict(p))
+        return _unpack(packed, h, w)
+    if thinning != "skimage":
+        raise ValueError(f"thinning: expected 'rust' or 'skimage', got {thinning!r}")
+    from skimage.morphology import skeletonize
+
+    skels = np.stack([skeletonize(m.astype(bool)) for m in masks]).astype(np.uint8)
+    return graphs_from_skeletons(skels, masks, p)
+
+
+def graphs_from_skeletons(skeletons: Any, masks: Any, params: ClassicParams | None = None, **kw: Any) -> list[Graph]:
+    """Road-joint graphs from already-thinned skeletons (n, h, w) and their masks (for the
+    road width estimate)."""
+    from . import _native
+
+    p = _params(params, kw)
+    skels = as_mask_batch(skeletons, "skeletons")
+    masks = as_mask_batch(masks, "masks")
+    if skels.shape != masks.shape:
+        raise ValueError(f"skeletons/masks: shapes differ ({skels.shape} vs {masks.shape})")
+    n, h, w = skels.shape
+    if n == 0:
+        return []
+    area = masks.reshape(n, -1).sum(1).astype(np.float64)
+    length = skels.reshape(n, -1).sum(1).astype(np.float64)
+    widths = np.maximum(area / np.maximum(length, 1), 1.0).astype(np.float32)
+    packed = _native.graph_from_skeleton_batch(skels, widths, masks, **asdict(p))
+    return _unpack(packed, h, w)
+
+
+def parse_classic(image: Any, params: ClassicParams | None = None, **kw: Any) -> Graph:
+    """Parse one road mask (h, w); see :func:`parse_batch_classic`."""
+    arr = np.asarray(image)
+    if arr.ndim != 2:
+        raise ValueError(f"image: expected a 2-D mask (h, w), got shape {arr.shape}")
+    return parse_batch_classic(arr[None], params, **kw)[0]
