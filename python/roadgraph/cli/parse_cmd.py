@@ -1,5 +1,233 @@
-"""CLI commands of this group (not written yet)."""
+"""``roadgraph parse`` and ``roadgraph eval``.
+
+- ``roadgraph parse IMAGE... --method classic --out DIR`` -> ``DIR/NAME.json`` (the graph)
+  and ``DIR/NAME.png`` (overlay: layout grey, edges white, nodes red).
+- ``roadgraph eval --method classic --labels LABELS.csv IMAGE_DIR`` -> topology accuracy,
+  average node count, exceeding ratio, 9 x 9 confusion matrix and parse time per layout
+  (one batched call, image loading excluded, after a one-image warm-up).
+
+With ``--json`` the last line of stdout is one JSON object. Every input is read and checked
+before anything is written; outputs are staged in a temporary folder and renamed into
+place, so a failed run leaves no half-written file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+
+from ._common import CLIError, prepare_out_dir, print_json
+
+METHODS = ("classic", "ae", "supervised")
 
 
-def register(sub) -> None:  # noqa: ANN001
-    pass
+def _add_method_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--method", default="classic", choices=METHODS, help="parser (default: classic)")
+    p.add_argument(
+        "--checkpoint",
+        default=None,
+        metavar="PATH",
+        help="model checkpoint for --method ae/supervised (default: the shipped model)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "parse",
+        help="parse road layout images into graphs (JSON + overlay PNG)",
+        description="Parse road layout masks into road graphs: DIR/NAME.json and DIR/NAME.png per image.",
+    )
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="road mask images (road = nonzero)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--overwrite", action="store_true", help="allow a non-empty output folder")
+    p.add_argument("--scale", type=int, default=4, help="overlay pixels per image pixel (default 4)")
+    _add_method_args(p)
+    p.set_defaults(func=run_parse)
+
+    e = sub.add_parser(
+        "eval",
+        help="topology accuracy, node count and speed of a parser on labelled layouts",
+        description="Evaluate a parser on labelled layouts (LABELS.csv: file,label,left,front,right).",
+    )
+    e.add_argument("image_dir", metavar="IMAGE_DIR", help="folder with the images LABELS.csv lists")
+    e.add_argument("--labels", required=True, metavar="LABELS.csv")
+    e.add_argument("--band", type=float, default=0.2, help="border band of the topology rule (default 0.2)")
+    _add_method_args(e)
+    e.set_defaults(func=run_eval)
+
+
+# ------------------------------------------------------------------ helpers
+def _method_kwargs(args: argparse.Namespace) -> dict:
+    if args.checkpoint is None:
+        return {}
+    if args.method == "classic":
+        raise CLIError("--checkpoint: only for --method ae or supervised (classic has no model)")
+    if not os.path.exists(args.checkpoint):
+        raise CLIError(f"{args.checkpoint}: no such checkpoint file")
+    return {"checkpoint": args.checkpoint}
+
+
+def _read(path: str, size: tuple[int, int] | None = None) -> np.ndarray:
+    from ..data.io import DataError, read_mask
+
+    try:
+        return read_mask(path, size=size)
+    except FileNotFoundError as e:
+        raise CLIError(str(e)) from None
+    except DataError as e:
+        raise CLIError(str(e)) from None
+
+
+def _parse(images: np.ndarray, method: str, kw: dict) -> list:
+    from ..parse import parse_batch
+
+    try:
+        return parse_batch(images, method=method, **kw)
+    except (ValueError, TypeError, FileNotFoundError) as e:
+        raise CLIError(f"--method {method}: {e}") from None
+
+
+def _timed_parse(images: np.ndarray, method: str, kw: dict) -> tuple[list, float]:
+    """Parse in one batched call after a one-image warm-up; returns graphs and ms per layout."""
+    _parse(images[:1], method, kw)
+    t0 = time.perf_counter()
+    graphs = _parse(images, method, kw)
+    dt = time.perf_counter() - t0
+    return graphs, 1e3 * dt / max(len(images), 1)
+
+
+# --------------------------------------------------------------------- parse
+def run_parse(args: argparse.Namespace) -> int:
+    from ..topology import LABEL_NAMES, topology_labels
+
+    kw = _method_kwargs(args)
+    if not 1 <= args.scale <= 32:
+        raise CLIError(f"--scale: must be 1..32, got {args.scale}")
+    names: dict[str, str] = {}
+    for path in args.images:
+        stem = os.path.splitext(os.path.basename(path))[0]
+        if not stem:
+            raise CLIError(f"{path}: cannot derive an output name")
+        if stem in names:
+            raise CLIError(f"{path}: output name {stem!r} also comes from {names[stem]}")
+        names[stem] = path
+    masks = [_read(p) for p in args.images]
+    # one batched call per image size
+    graphs: list = [None] * len(masks)
+    by_shape: dict[tuple, list[int]] = {}
+    for i, m in enumerate(masks):
+        by_shape.setdefault(m.shape, []).append(i)
+    t_parse = 0.0
+    for idx in by_shape.values():
+        t0 = time.perf_counter()
+        out = _parse(np.stack([masks[i] for i in idx]), args.method, kw)
+        t_parse += time.perf_counter() - t0
+        for i, g in zip(idx, out):
+            graphs[i] = g
+    labels = topology_labels(graphs).tolist()
+
+    out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
+    stage = tempfile.mkdtemp(prefix=".roadgraph-parse-", dir=out_dir)
+    written: list[str] = []
+    try:
+        for stem, m, g in zip(names, masks, graphs):
+            g.save(os.path.join(stage, f"{stem}.json"))
+            g.save_overlay(os.path.join(stage, f"{stem}.png"), m, scale=args.scale)
+        for stem in names:
+            for ext in (".json", ".png"):
+                dst = os.path.join(out_dir, stem + ext)
+                os.replace(os.path.join(stage, stem + ext), dst)
+                written.append(dst)
+    except OSError as e:
+        for f in written:
+            try:
+                os.remove(f)
+            except OSError:
+                pass
+        raise CLIError(f"{args.out}: cannot write outputs ({e.strerror or e})") from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+    rows = []
+    for stem, path, g, lab in zip(names, args.images, graphs, labels):
+        rows.append({
+            "image": path,
+            "json": os.path.join(out_dir, f"{stem}.json"),
+            "png": os.path.join(out_dir, f"{stem}.png"),
+            "nodes": g.num_nodes,
+            "edges": g.num_edges,
+            "label": int(lab),
+        })
+        if not args.json:
+            print(f"{path}: {g.num_nodes} nodes, {g.num_edges} edges, topology {lab} ({LABEL_NAMES[lab]})")
+    if not args.json:
+        print(f"wrote {len(written)} files to {out_dir}")
+    else:
+        print_json({
+            "n": len(graphs),
+            "method": args.method,
+            "out": out_dir,
+            "ms_per_layout": 1e3 * t_parse / max(len(graphs), 1),
+            "graphs": rows,
+        })
+    return 0
+
+
+# ---------------------------------------------------------------------- eval
+def run_eval(args: argparse.Namespace) -> int:
+    from ..data.io import DataError, read_labels
+    from ..metrics import evaluate_topology
+    from ..topology import LABEL_NAMES, minimal_nodes
+
+    kw = _method_kwargs(args)
+    if not 0.0 < args.band < 0.5:
+        raise CLIError(f"--band: must be in (0, 0.5), got {args.band}")
+    if not os.path.isdir(args.image_dir):
+        raise CLIError(f"{args.image_dir}: no such folder")
+    try:
+        rows = read_labels(args.labels)
+    except (FileNotFoundError, DataError) as e:
+        raise CLIError(str(e)) from None
+    for line, r in enumerate(rows, start=2):
+        path = os.path.join(args.image_dir, r.file)
+        if not os.path.isfile(path):
+            raise CLIError(f"{path}: no such file (listed in {args.labels} line {line})")
+    first = _read(os.path.join(args.image_dir, rows[0].file))
+    size = (first.shape[1], first.shape[0])
+    images = np.stack([first] + [_read(os.path.join(args.image_dir, r.file), size=size) for r in rows[1:]])
+    truth = [r.label for r in rows]
+
+    graphs, ms = _timed_parse(images, args.method, kw)
+    m = evaluate_topology(graphs, truth, band=args.band)
+    ideal = float(np.mean(minimal_nodes(truth)))
+    result = {
+        "n": m["n"],
+        "method": args.method,
+        "accuracy": m["accuracy"],
+        "avg_nodes": m["avg_nodes"],
+        "ideal_avg_nodes": ideal,
+        "exceeding_ratio": m["exceeding_ratio"],
+        "confusion": m["confusion"],
+        "ms_per_layout": ms,
+    }
+    out = sys.stdout
+    out.write(f"method {args.method}: {m['n']} layouts from {args.image_dir}\n")
+    out.write(f"  topology accuracy  {100 * m['accuracy']:.1f} %\n")
+    out.write(f"  nodes per layout   {m['avg_nodes']:.2f} (minimal ideal {ideal:.2f}, exceeding {100 * m['exceeding_ratio']:.1f} %)\n")
+    out.write(f"  parse time         {ms:.4f} ms per layout (batched, loading excluded)\n")
+    out.write("  confusion (rows = true, columns = predicted label 0..8)\n")
+    for t, row in enumerate(m["confusion"]):
+        if sum(row):
+            out.write(f"    {t} {LABEL_NAMES[t]:<17}" + " ".join(f"{v:3d}" for v in row) + "\n")
+    out.flush()
+    if args.json:
+        print_json(result)
+    return 0
