@@ -95,7 +95,8 @@ class OsmPatches:
         Candidate places drawn per accepted patch.
     rejected : dict
         ``accepted``, and rejected candidates by reason: ``crossing`` (bridge / tunnel),
-        ``touching`` (unconnected roads closer than a road width), ``no_ego``.
+        ``touching`` (unconnected roads closer than a road width), ``no_ego`` (the ego road is
+        not the bottom road nearest the centre), ``short`` (a dead end right ahead).
     """
 
     images: np.ndarray
@@ -224,6 +225,7 @@ class RoadNetwork:
         lane_offset_m: tuple[float, float] = (0.0, 2.0),
         heading_jitter_deg: float = 2.0,
         ego_on_service: bool = False,
+        min_ego_road_m: float = 8.0,
         max_tries: int = 200,
     ) -> OsmPatches:
         """Patches ``first .. first + count - 1`` of ``seed`` (patch ``i`` depends only on
@@ -236,7 +238,7 @@ class RoadNetwork:
         d = self._n.patches(
             int(count), int(seed), int(first), int(size), float(extent_m), float(width), float(width_jitter),
             float(simplify_px), float(merge_px), (float(lane_offset_m[0]), float(lane_offset_m[1])),
-            float(heading_jitter_deg), bool(ego_on_service), int(max_tries),
+            float(heading_jitter_deg), bool(ego_on_service), float(min_ego_road_m), int(max_tries),
         )
         return OsmPatches(
             images=d["images"], graphs=_unpack_graphs(d, size), labels=d["labels"], ego=d["ego"],

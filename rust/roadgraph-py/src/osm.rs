@@ -92,7 +92,7 @@ impl PyOsmNetwork {
     /// Ego patches; see the module docs for the returned dict.
     #[pyo3(signature = (count, seed = 0, first = 0, size = 128, extent_m = 40.0, width = 7.0, width_jitter = 0.0,
                         simplify_px = 1.5, merge_px = 2.0, lane_offset_m = (0.0, 2.0), heading_jitter_deg = 2.0,
-                        ego_on_service = false, max_tries = 200))]
+                        ego_on_service = false, min_ego_road_m = 8.0, max_tries = 200))]
     #[allow(clippy::too_many_arguments)]
     fn patches<'py>(
         &self,
@@ -109,6 +109,7 @@ impl PyOsmNetwork {
         lane_offset_m: (f64, f64),
         heading_jitter_deg: f64,
         ego_on_service: bool,
+        min_ego_road_m: f64,
         max_tries: u32,
     ) -> PyResult<Bound<'py, PyDict>> {
         if count < 1 {
@@ -124,6 +125,7 @@ impl PyOsmNetwork {
             lane_offset_m: [lane_offset_m.0, lane_offset_m.1],
             heading_jitter_deg,
             ego_on_service,
+            min_ego_road_m,
             max_tries,
         };
         let net = self.inner.clone();
@@ -162,6 +164,7 @@ impl PyOsmNetwork {
         sd.set_item("crossing", st.crossing)?;
         sd.set_item("touching", st.touching)?;
         sd.set_item("no_ego", st.no_ego)?;
+        sd.set_item("short", st.short)?;
         d.set_item("rejected", sd)?;
         Ok(d)
     }

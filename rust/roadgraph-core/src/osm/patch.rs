@@ -46,6 +46,9 @@ pub struct PatchConfig {
     pub heading_jitter_deg: f64,
     /// Allow the ego on service roads even when the region has other roads.
     pub ego_on_service: bool,
+    /// Reject places where less than this much road is reachable from the ego in the patch
+    /// (a car does not stand 2 m before a dead end), metres.
+    pub min_ego_road_m: f64,
     /// Tries per patch before giving up.
     pub max_tries: u32,
 }
@@ -62,6 +65,7 @@ impl Default for PatchConfig {
             lane_offset_m: [0.0, 2.0],
             heading_jitter_deg: 2.0,
             ego_on_service: false,
+            min_ego_road_m: 8.0,
             max_tries: 200,
         }
     }
@@ -82,7 +86,12 @@ impl PatchConfig {
         if !(self.width_jitter_px.is_finite() && self.width_jitter_px >= 0.0 && self.width_jitter_px < self.width_px) {
             return Err(Error::arg("width_jitter", format!("must be in [0, width), got {}", self.width_jitter_px)));
         }
-        for (name, v) in [("simplify_px", self.simplify_px), ("merge_px", self.merge_px), ("heading_jitter_deg", self.heading_jitter_deg)] {
+        for (name, v) in [
+            ("simplify_px", self.simplify_px),
+            ("merge_px", self.merge_px),
+            ("heading_jitter_deg", self.heading_jitter_deg),
+            ("min_ego_road_m", self.min_ego_road_m),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::arg(name, format!("must be finite and >= 0, got {v}")));
             }
@@ -127,6 +136,8 @@ pub struct PatchStats {
     pub touching: u64,
     /// No ego node at the bottom border after clipping (degenerate geometry).
     pub no_ego: u64,
+    /// The ego's road ends right ahead (less than `min_ego_road_m` of road reachable).
+    pub short: u64,
 }
 
 impl PatchStats {
@@ -135,6 +146,7 @@ impl PatchStats {
         self.crossing += o.crossing;
         self.touching += o.touching;
         self.no_ego += o.no_ego;
+        self.short += o.short;
     }
 }
 
@@ -210,7 +222,7 @@ pub(crate) struct Local {
     /// Nodes that must stay (border exits): never merged away or moved.
     pub border: Vec<bool>,
     pub edges: Vec<[u32; 2]>,
-    /// Raster segments (clipped to the patch plus a margin).
+    /// Raster segments (clipped to the patch plus a margin), one per edge in patches.
     pub draw: Vec<[P; 2]>,
 }
 
@@ -230,7 +242,7 @@ enum Reject {
 }
 
 /// Check the local graph against what its drawing shows.
-fn check_consistency(l: &Local, width: f64) -> std::result::Result<(), Reject> {
+fn check_consistency(l: &Local, width: f64, size: f64) -> std::result::Result<(), Reject> {
     let n = l.pts.len();
     let mut parent: Vec<u32> = (0..n as u32).collect();
     for e in &l.edges {
@@ -240,12 +252,19 @@ fn check_consistency(l: &Local, width: f64) -> std::result::Result<(), Reject> {
         }
     }
     let comp: Vec<u32> = (0..n as u32).map(|i| find(&mut parent, i)).collect();
+    let multi = comp.iter().any(|&c| c != comp[0]);
     let m = l.edges.len();
-    let bb: Vec<[f64; 4]> = l
-        .edges
+    // the visible part of each drawn segment (roads extended past the border included)
+    let vis: Vec<Option<[P; 2]>> = l
+        .draw
         .iter()
-        .map(|e| {
-            let (p, q) = (l.pts[e[0] as usize], l.pts[e[1] as usize]);
+        .map(|d| clip(d[0], d[1], -0.5, size - 0.5).map(|(a, b)| [lerp(d[0], d[1], a), lerp(d[0], d[1], b)]))
+        .collect();
+    let bb: Vec<[f64; 4]> = l
+        .draw
+        .iter()
+        .map(|d| {
+            let (p, q) = (d[0], d[1]);
             [p[0].min(q[0]), p[1].min(q[1]), p[0].max(q[0]), p[1].max(q[1])]
         })
         .collect();
@@ -265,8 +284,12 @@ fn check_consistency(l: &Local, width: f64) -> std::result::Result<(), Reject> {
             if segments_meet(p, q, r, s) {
                 return Err(Reject::Crossing);
             }
-            if comp[ei[0] as usize] != comp[ej[0] as usize] && segment_dist(p, q, r, s) < reach {
-                return Err(Reject::Touching);
+            if multi && comp[ei[0] as usize] != comp[ej[0] as usize] {
+                if let (Some(u), Some(v)) = (vis[i], vis[j]) {
+                    if segment_dist(u[0], u[1], v[0], v[1]) < reach {
+                        return Err(Reject::Touching);
+                    }
+                }
             }
         }
     }
@@ -385,6 +408,31 @@ pub(crate) fn simplify(l: &Local, width: u32, height: u32, tol: f64, merge: f64)
     g
 }
 
+/// Total edge length (pixels) of the component of node `start`.
+fn reachable_length(g: &Graph, start: u32) -> f64 {
+    let n = g.nodes.len();
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for e in &g.edges {
+        adj[e[0] as usize].push(e[1]);
+        adj[e[1] as usize].push(e[0]);
+    }
+    let mut seen = vec![false; n];
+    let mut stack = vec![start];
+    seen[start as usize] = true;
+    let mut total = 0.0;
+    while let Some(u) = stack.pop() {
+        for &v in &adj[u as usize] {
+            let (p, q) = (g.nodes[u as usize], g.nodes[v as usize]);
+            total += 0.5 * ((p[0] - q[0]) as f64).hypot((p[1] - q[1]) as f64); // each edge seen twice
+            if !seen[v as usize] {
+                seen[v as usize] = true;
+                stack.push(v);
+            }
+        }
+    }
+    total
+}
+
 /// Build the candidate patch around ego place `ego` (metres) heading `h` (unit vector).
 fn build_local(net: &RoadNetwork, cfg: &PatchConfig, ego: P, h: P, s: f64, width: f64, scr: &mut Scratch) -> Local {
     let size = cfg.size as f64;
@@ -407,9 +455,15 @@ fn build_local(net: &RoadNetwork, cfg: &PatchConfig, ego: P, h: P, s: f64, width
     for &k in &cand {
         let e = &net.edges[k as usize];
         let (pa, pb) = (to_px(net.nodes[e.a as usize]), to_px(net.nodes[e.b as usize]));
-        let Some((d0, d1)) = clip(pa, pb, -margin, size - 1.0 + margin) else { continue };
-        l.draw.push([lerp(pa, pb, d0), lerp(pa, pb, d1)]);
+        // Only what the ground truth holds is drawn: the part inside the pixel-centre box,
+        // extended past the border where it leaves the box (so roads run out of the image
+        // instead of ending in a round cap). Roads just outside the box are not drawn.
         let Some((t0, t1)) = clip(pa, pb, lo, hi) else { continue };
+        let Some((d0, d1)) = clip(pa, pb, -margin, size - 1.0 + margin) else { continue };
+        // the extension is a half width and a pixel long: enough to reach the image edge
+        let ext = (width / 2.0 + 1.0) / (pa[0] - pb[0]).hypot(pa[1] - pb[1]).max(1e-9);
+        let (u0, u1) = (if t0 > 0.0 { d0.max(t0 - ext) } else { t0 }, if t1 < 1.0 { d1.min(t1 + ext) } else { t1 });
+        let drawn = [lerp(pa, pb, u0), lerp(pa, pb, u1)];
         let cl = |q: P| [q[0].clamp(lo, hi), q[1].clamp(lo, hi)];
         let (qa, qb) = (cl(lerp(pa, pb, t0)), cl(lerp(pa, pb, t1)));
         if (qa[0] - qb[0]).hypot(qa[1] - qb[1]) < 1e-6 {
@@ -436,6 +490,7 @@ fn build_local(net: &RoadNetwork, cfg: &PatchConfig, ego: P, h: P, s: f64, width
         let ib = end(e.b, t1 == 1.0, qb, &mut l);
         if ia != ib {
             l.edges.push([ia, ib]);
+            l.draw.push(drawn);
         }
     }
     scr.cand = cand;
@@ -488,7 +543,7 @@ fn one_patch(net: &RoadNetwork, table: &EgoTable, cfg: &PatchConfig, seed: u64, 
         let right = [h[1], -h[0]];
         let ego = [p[0] + right[0] * offset_m * k_scale, p[1] + right[1] * offset_m * k_scale];
         let l = build_local(net, cfg, ego, h, s, width, scr);
-        match check_consistency(&l, width) {
+        match check_consistency(&l, width, cfg.size as f64) {
             Err(Reject::Crossing) => {
                 stats.crossing += 1;
                 continue;
@@ -511,6 +566,11 @@ fn one_patch(net: &RoadNetwork, table: &EgoTable, cfg: &PatchConfig, seed: u64, 
             stats.no_ego += 1;
             continue;
         }
+        let mpp = cfg.extent_m / cfg.size as f64;
+        if reachable_length(&graph, topo.ego.unwrap_or(0)) * mpp < cfg.min_ego_road_m {
+            stats.short += 1;
+            continue;
+        }
         stats.accepted += 1;
         let (lat, lon) = net.projection.inverse(ego[0], ego[1]);
         let heading_deg = h[0].atan2(h[1]).to_degrees().rem_euclid(360.0);
@@ -518,8 +578,8 @@ fn one_patch(net: &RoadNetwork, table: &EgoTable, cfg: &PatchConfig, seed: u64, 
     }
     Err(Error::InvalidData(format!(
         "could not place patch {index} after {} tries (roads cross without junctions or touch everywhere tried; \
-         rejected so far: {} crossing, {} touching, {} without an ego road)",
-        cfg.max_tries, stats.crossing, stats.touching, stats.no_ego
+         rejected so far: {} crossing, {} touching, {} without an ego road, {} dead end ahead)",
+        cfg.max_tries, stats.crossing, stats.touching, stats.no_ego, stats.short
     )))
 }
 
