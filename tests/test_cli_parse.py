@@ -1,0 +1,142 @@
+"""``roadgraph parse`` and ``roadgraph eval`` on hand-drawn fixtures written to a temp folder."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import cv2
+import numpy as np
+import pytest
+
+from roadgraph import Graph, parse
+from roadgraph.cli import main
+
+S = 128
+LAYOUTS = {  # name: (polylines, label)
+    "straight": ([[(64, 127), (64, 0)]], 2),
+    "cross": ([[(64, 127), (64, 0)], [(0, 64), (127, 64)]], 7),
+    "tee": ([[(64, 127), (64, 64)], [(0, 64), (127, 64)]], 5),
+    "right": ([[(64, 127), (64, 64), (127, 64)]], 1),
+}
+
+
+def draw(polys, size=S):
+    m = np.zeros((size, size), np.uint8)
+    for pl in polys:
+        for a, b in zip(pl[:-1], pl[1:]):
+            cv2.line(m, a, b, 255, 7)
+    return m
+
+
+@pytest.fixture()
+def data(tmp_path):
+    d = tmp_path / "images"
+    d.mkdir()
+    for name, (polys, _) in LAYOUTS.items():
+        cv2.imwrite(str(d / f"{name}.png"), draw(polys))
+    rows = ["file,label,left,front,right"]
+    for name, (_, label) in LAYOUTS.items():
+        rows.append(f"{name}.png,{label},{label >> 2 & 1},{label >> 1 & 1},{label & 1}")
+    (tmp_path / "labels.csv").write_text("\n".join(rows) + "\n")
+    return tmp_path
+
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_parse_writes_json_and_overlay(data, capsys):
+    out = data / "out"
+    imgs = [str(data / "images" / f"{n}.png") for n in ("cross", "tee")]
+    rc, stdout, err = run(capsys, "parse", *imgs, "--method", "classic", "--out", str(out), "--json")
+    assert rc == 0, err
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert res["n"] == 2 and [g["label"] for g in res["graphs"]] == [7, 5]
+    assert sorted(os.listdir(out)) == ["cross.json", "cross.png", "tee.json", "tee.png"]
+    g = Graph.load(out / "cross.json")
+    assert g == parse(cv2.imread(imgs[0], cv2.IMREAD_GRAYSCALE))
+    png = cv2.imread(str(out / "cross.png"))
+    assert png.shape == (S * 4, S * 4, 3)
+    # human output without --json
+    rc, stdout, _ = run(capsys, "parse", imgs[1], "--out", str(data / "out2"))
+    assert rc == 0 and "4 nodes" in stdout and "topology 5" in stdout
+
+
+def _one_line_error(rc, err, *words):
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+def test_parse_errors_write_nothing(data, capsys):
+    out = data / "out"
+    good = str(data / "images" / "cross.png")
+    missing = str(data / "images" / "nope.png")
+    rc, _, err = run(capsys, "parse", good, missing, "--out", str(out))
+    _one_line_error(rc, err, "nope.png", "no such file")
+    assert not out.exists()
+    text = data / "notes.png"
+    text.write_text("not an image")
+    rc, _, err = run(capsys, "parse", good, str(text), "--out", str(out))
+    _one_line_error(rc, err, "notes.png", "not an image")
+    assert not out.exists()
+    other = data / "other"
+    other.mkdir()
+    cv2.imwrite(str(other / "cross.png"), draw(LAYOUTS["tee"][0]))
+    rc, _, err = run(capsys, "parse", good, str(other / "cross.png"), "--out", str(out))
+    _one_line_error(rc, err, "cross")
+    rc, _, err = run(capsys, "parse", good, "--out", str(out), "--checkpoint", good)
+    _one_line_error(rc, err, "--checkpoint")
+    assert not out.exists()
+    # a non-empty output folder needs --overwrite
+    out.mkdir()
+    (out / "keep.txt").write_text("x")
+    rc, _, err = run(capsys, "parse", good, "--out", str(out))
+    _one_line_error(rc, err, "not empty")
+    assert os.listdir(out) == ["keep.txt"]
+    rc, _, _ = run(capsys, "parse", good, "--out", str(out), "--overwrite")
+    assert rc == 0 and sorted(os.listdir(out)) == ["cross.json", "cross.png", "keep.txt"]
+
+
+def test_eval_json(data, capsys):
+    rc, stdout, err = run(
+        capsys, "eval", "--method", "classic", "--labels", str(data / "labels.csv"), str(data / "images"), "--json"
+    )
+    assert rc == 0, err
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert {"n", "accuracy", "avg_nodes", "exceeding_ratio", "confusion", "ms_per_layout"} <= res.keys()
+    assert res["n"] == 4 and res["accuracy"] == 1.0
+    assert res["avg_nodes"] == pytest.approx((2 + 5 + 4 + 3) / 4)
+    assert res["exceeding_ratio"] == pytest.approx(0.0)  # each layout parsed at its minimal ideal graph
+    conf = np.array(res["confusion"])
+    assert conf.shape == (9, 9) and conf.trace() == 4
+    assert res["ms_per_layout"] > 0
+    assert "topology accuracy" in stdout
+
+
+def test_eval_errors(data, capsys):
+    images = str(data / "images")
+    bad_cols = data / "bad_cols.csv"
+    bad_cols.write_text("file,label\nstraight.png,2\n")
+    rc, _, err = run(capsys, "eval", "--labels", str(bad_cols), images)
+    _one_line_error(rc, err, "bad_cols.csv", "missing column")
+    unknown = data / "unknown.csv"
+    unknown.write_text("file,label,left,front,right\nghost.png,2,0,1,0\n")
+    rc, _, err = run(capsys, "eval", "--labels", str(unknown), images)
+    _one_line_error(rc, err, "ghost.png", "no such file")
+    bad_label = data / "bad_label.csv"
+    bad_label.write_text("file,label,left,front,right\nstraight.png,9,0,1,0\n")
+    rc, _, err = run(capsys, "eval", "--labels", str(bad_label), images)
+    _one_line_error(rc, err, "bad_label.csv", "line 2")
+    rc, _, err = run(capsys, "eval", "--labels", str(data / "missing.csv"), images)
+    _one_line_error(rc, err, "missing.csv")
+    cv2.imwrite(str(data / "images" / "cross.png"), np.zeros((64, 64), np.uint8))
+    rc, _, err = run(capsys, "eval", "--labels", str(data / "labels.csv"), images)
+    _one_line_error(rc, err, "cross.png", "64 x 64")
+    rc, _, err = run(capsys, "eval", "--labels", str(data / "labels.csv"), str(data / "nodir"))
+    _one_line_error(rc, err, "nodir")

@@ -1,0 +1,87 @@
+"""Graph type: conversions (normalised, adjacency, networkx, JSON, GeoJSON) and overlays."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import cv2
+import numpy as np
+import pytest
+
+from roadgraph import Graph
+
+T = Graph([[64, 127], [64, 64], [0, 64], [127, 64]], [[1, 0], [1, 2], [3, 1], [1, 2]], 128, 128)
+
+
+def test_canonical_edges_and_degrees():
+    assert T.edges.tolist() == [[0, 1], [1, 2], [1, 3]]
+    assert T.degrees().tolist() == [1, 3, 1, 1]
+    with pytest.raises(ValueError, match="missing node"):
+        Graph([[0, 0]], [[0, 1]])
+
+
+def test_normalised_roundtrip_and_convention():
+    uv = T.normalized_nodes()
+    assert uv[0].tolist() == pytest.approx([64.5 / 128, 127.5 / 128])
+    back = Graph.from_normalized(uv, T.edges, 128, 128)
+    assert np.allclose(back.nodes, T.nodes, atol=1e-4)
+
+
+def test_adjacency_networkx_json_roundtrips(tmp_path):
+    a = T.to_adjacency()
+    assert a.sum() == 6 and (a == a.T).all()
+    assert Graph.from_adjacency(T.nodes, a, 128, 128) == T
+    assert Graph.from_networkx(T.to_networkx()) == T
+    assert Graph.from_json(T.to_json()) == T
+    p = tmp_path / "g.json"
+    T.save(p)
+    assert Graph.load(p) == T
+    assert json.loads(p.read_text()).keys() == {"width", "height", "nodes", "edges"}
+    assert os.listdir(tmp_path) == ["g.json"]
+
+
+def test_geojson_pixels_and_affine():
+    gj = T.to_geojson()
+    assert gj["type"] == "FeatureCollection"
+    pts = [f for f in gj["features"] if f["geometry"]["type"] == "Point"]
+    lines = [f for f in gj["features"] if f["geometry"]["type"] == "LineString"]
+    assert len(pts) == 4 and len(lines) == 3
+    assert pts[1]["geometry"]["coordinates"] == [64.0, 64.0]
+    assert pts[1]["properties"]["degree"] == 3
+    assert lines[2]["properties"]["source"] == 1 and lines[2]["properties"]["target"] == 3
+    # 0.3125 m per pixel, origin (500, 1000), y up: X = 500 + 0.3125 x, Y = 1000 - 0.3125 y
+    aff = (0.3125, 0.0, 500.0, 0.0, -0.3125, 1000.0)
+    w = T.to_geojson(aff)
+    c = [f["geometry"]["coordinates"] for f in w["features"] if f["geometry"]["type"] == "Point"]
+    assert c[0] == pytest.approx([520.0, 1000 - 0.3125 * 127])
+    # the same as a 3 x 3 matrix and as a callable
+    m = np.array([[0.3125, 0, 500], [0, -0.3125, 1000], [0, 0, 1]])
+    assert np.allclose(T.world_nodes(m), T.world_nodes(aff))
+    assert np.allclose(T.world_nodes(lambda xy: xy @ m[:2, :2].T + m[:2, 2]), T.world_nodes(aff))
+    with pytest.raises(ValueError, match="transform"):
+        T.world_nodes([1, 2, 3])
+    json.dumps(w)  # JSON-serialisable
+
+
+def test_overlay_colours(tmp_path):
+    mask = np.zeros((128, 128), np.uint8)
+    cv2.line(mask, (64, 127), (64, 64), 255, 7)
+    cv2.line(mask, (0, 64), (127, 64), 255, 7)
+    img = T.draw(mask, scale=4)
+    assert img.shape == (512, 512, 3) and img.dtype == np.uint8
+    px = lambda x, y: img[int((y + 0.5) * 4), int((x + 0.5) * 4)].tolist()  # noqa: E731
+    assert px(64, 64) == [255, 0, 0]  # node: red (RGB)
+    assert px(64, 96) == [255, 255, 255]  # on an edge: white
+    assert px(66, 96) == [128, 128, 128]  # road beside the edge: grey
+    assert px(20, 20) == [0, 0, 0]  # background: black
+    p = tmp_path / "o.png"
+    T.save_overlay(p, mask, scale=2)
+    back = cv2.imread(str(p))
+    assert back.shape == (256, 256, 3)
+    assert back[int(64.5 * 2), int(64.5 * 2)].tolist() == [0, 0, 255]  # BGR on disk
+    assert os.listdir(tmp_path) == ["o.png"]
+    with pytest.raises(ValueError, match="image"):
+        T.draw(np.zeros((10, 10)))
+    with pytest.raises(ValueError, match="scale"):
+        T.draw(scale=0)
