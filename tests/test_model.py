@@ -197,3 +197,25 @@ def test_shipped_model_loads_if_present():
         pytest.skip("no shipped model yet")
     g = parse_batch_ae(_batch(2))
     assert len(g) == 2
+
+
+def test_merge_straight_nodes():
+    from roadgraph.model.autoencoder import merge_straight_nodes
+
+    # 0 - 1 - 2 - 3 on a line (1 and 2 pass through), 2 - 4 a branch at a right angle
+    nodes = torch.tensor([[[0.1, 0.5], [0.3, 0.51], [0.5, 0.5], [0.9, 0.5], [0.5, 0.1]]])
+    adj = torch.zeros(1, 5, 5, dtype=torch.bool)
+    for i, j in [(0, 1), (1, 2), (2, 3), (2, 4)]:
+        adj[0, i, j] = adj[0, j, i] = True
+    valid = torch.ones(1, 5, dtype=torch.bool)
+    v, a = merge_straight_nodes(nodes, valid, adj, 0.87)
+    assert v[0].tolist() == [True, False, True, True, True]  # 2 has degree 3: kept
+    assert a[0, 0, 2] and a[0, 2, 3] and a[0, 2, 4] and a[0].sum() == 6
+    # a straight chain collapses to its two ends, whatever the node order
+    chain = torch.tensor([[[0.5, 0.9], [0.5, 0.1], [0.5, 0.5], [0.5, 0.3], [0.5, 0.7]]])
+    order = [0, 4, 2, 3, 1]
+    adj = torch.zeros(1, 5, 5, dtype=torch.bool)
+    for i, j in zip(order[:-1], order[1:]):
+        adj[0, i, j] = adj[0, j, i] = True
+    v, a = merge_straight_nodes(chain, valid, adj, 0.87)
+    assert v[0].tolist() == [True, True, False, False, False] and a[0, 0, 1]

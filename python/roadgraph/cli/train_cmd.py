@@ -24,6 +24,7 @@ def register(sub) -> None:  # noqa: ANN001
     p.add_argument("--betas", type=float, nargs=2, default=(0.6, 0.9))
     p.add_argument("--weight-decay", type=float, default=1e-4)
     p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant")
+    p.add_argument("--student-pos-weight", type=float, default=3.0, help="BCE weight of joint cells in the student loss")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (default)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         out_dir=args.out, iterations=args.iterations, batch_size=args.batch_size,
         synthetic_ratio=1.0 if args.supervised else args.synthetic_ratio, real_dir=args.real,
         lr=args.lr, betas=tuple(args.betas), weight_decay=args.weight_decay, lr_schedule=args.lr_schedule,
-        seed=args.seed, device=args.device, supervised=args.supervised, supervised_node_steps=args.node_steps,
+        seed=args.seed, device=args.device, student_pos_weight=args.student_pos_weight, supervised=args.supervised, supervised_node_steps=args.node_steps,
         val_every=args.val_every, val_synthetic=args.val_synthetic, val_labelled=args.val_labelled,
         checkpoint_every=args.checkpoint_every, progress=not args.no_progress,
     )

@@ -57,7 +57,7 @@ class GraphAutoEncoder(nn.Module):
     # ----------------------------------------------------------------- training
     def forward_train(
         self, x: torch.Tensor, generator: torch.Generator | None = None, student_weight: float = 1.0,
-        coarse_weight: float = 0.1,
+        coarse_weight: float = 0.1, student_pos_weight: float = 1.0,
     ) -> TrainOutput:
         """Self-supervised step: loss = (1 - MS-SSIM(refined, x)) + BCE(student, teacher)
         + coarse_weight (1 - MS-SSIM(coarse, x))."""
@@ -71,7 +71,7 @@ class GraphAutoEncoder(nn.Module):
         coarse, refined = self.decoder(a, b, w)
         rec = (1 - ms_ssim(refined, x)).mean()
         rec_c = (1 - ms_ssim(coarse, x)).mean()
-        st = student_loss(self.student(feats), student_target(probs, self.grid))
+        st = student_loss(self.student(feats), student_target(probs, self.grid), student_pos_weight)
         loss = rec + student_weight * st + coarse_weight * rec_c
         terms = {"rec": rec.item(), "coarse": rec_c.item(), "student": st.item()}
         return TrainOutput(loss, terms, nodes, w, coarse, refined)
@@ -116,7 +116,7 @@ class GraphAutoEncoder(nn.Module):
         nodes, valid, scores = detect_peaks(prob, thr, max_nodes, nms_box)
         m = nodes.shape[1]
         ia, ib = pair_index(m, x.device)
-        p = torch.sigmoid(self.relation(x, nodes[:, ia], nodes[:, ib]))
+        p = torch.sigmoid(self.relation(x, nodes[:, ia], nodes[:, ib], mask=valid[:, ia] & valid[:, ib]))
         bsz = x.shape[0]
         edge_prob = torch.zeros(bsz, m, m, dtype=p.dtype, device=x.device)
         edge_prob[:, ia, ib] = p
@@ -125,6 +125,9 @@ class GraphAutoEncoder(nn.Module):
         adj = (edge_prob > adj_thr) & vv
         if prune is not None and prune > 0:
             adj = prune_collinear_edges(nodes, adj, prune)
+        straight = overrides.get("merge_straight", cfg.merge_straight)
+        if straight is not None and straight > 0:
+            valid, adj = merge_straight_nodes(nodes, valid, adj, straight)
         if drop_isolated:
             valid = valid & adj.any(dim=2)
         return Prediction(nodes, valid, adj, scores, edge_prob)
@@ -140,3 +143,41 @@ def prune_collinear_edges(nodes: torch.Tensor, adj: torch.Tensor, cos_limit: flo
     path = adj[:, :, :, None] & adj[:, :, None, :]  # path[b, j, i, k] = adj[j, i] & adj[j, k]
     implied = (path & (cos <= -cos_limit)).any(dim=1)  # (B, i, k)
     return adj & ~implied
+
+
+def merge_straight_nodes(
+    nodes: torch.Tensor, valid: torch.Tensor, adj: torch.Tensor, cos_limit: float, passes: int = 4
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Remove pass-through nodes: a node of degree 2 whose two edges are nearly opposite
+    (cosine of the angle <= -cos_limit) is dropped and its neighbours joined. Each pass removes,
+    in every graph at once, the straightest such node of each neighbourhood (no two adjacent
+    ones), so the result does not depend on node order. nodes (B, M, 2), valid (B, M),
+    adj (B, M, M) -> (valid, adj)."""
+    bsz, m, _ = nodes.shape
+    if m < 3:
+        return valid, adj
+    tie = torch.arange(m, device=nodes.device, dtype=nodes.dtype) * 1e-6
+    for _ in range(passes):
+        deg = adj.sum(dim=2)
+        cand = valid & (deg == 2)
+        if not cand.any():
+            break
+        nb = adj.to(nodes.dtype).topk(2, dim=2).indices  # (B, M, 2): the two neighbours of degree-2 nodes
+        pa = nodes.gather(1, nb[..., 0:1].expand(-1, -1, 2))
+        pb = nodes.gather(1, nb[..., 1:2].expand(-1, -1, 2))
+        da, db = pa - nodes, pb - nodes
+        cos = (da * db).sum(-1) / (da.norm(dim=-1) * db.norm(dim=-1)).clamp_min(1e-9)
+        cand = cand & (cos <= -cos_limit)
+        score = torch.where(cand, cos + tie, torch.full_like(cos, 2.0))
+        nscore = score.gather(1, nb.reshape(bsz, -1)).reshape(bsz, m, 2).amin(-1)
+        take = cand & (score < nscore)
+        if not take.any():
+            break
+        oh_a = torch.nn.functional.one_hot(nb[..., 0], m).to(nodes.dtype) * take[..., None]
+        oh_b = torch.nn.functional.one_hot(nb[..., 1], m).to(nodes.dtype)
+        add = torch.einsum("bji,bjk->bik", oh_a, oh_b) > 0
+        keep = ~take
+        adj = (adj | add | add.transpose(1, 2)) & keep[:, :, None] & keep[:, None, :]
+        adj = adj & ~torch.eye(m, dtype=torch.bool, device=adj.device)[None]
+        valid = valid & keep
+    return valid, adj

@@ -17,7 +17,7 @@ class ModelConfig:
     """
 
     size: int = 128
-    channels: tuple = (24, 24, 48)  # input conv (1/4), main grid (1/4), context grid (1/8)
+    channels: tuple = (0, 24, 40)  # extra 1/4-grid layer (0 = none), main grid (1/4), context grid (1/8)
     num_teacher_nodes: int = 7  # K
     teacher_jitter: float = 0.015  # uniform +- in normalised units, training only
     roi_size: int = 16  # relation classifier ROI (along x across)
@@ -26,13 +26,14 @@ class ModelConfig:
     relation_channels: int = 8
     road_halfwidth_px: float = 2.5  # drawing template half width, pixels
     draw_size: int = 64  # the coarse image is drawn at this size and upsampled
-    refine_channels: int = 32
+    refine_channels: int = 16
     # inference
     node_threshold: float = 0.5
     nms_box: float = 0.2  # boxes this wide (normalised) suppress each other
-    max_nodes: int = 12
+    max_nodes: int = 10
     adj_threshold: float = 0.5
     prune_collinear: float = 0.97  # drop edge i-k when i-j-k is a path with cos(angle) <= -this
+    merge_straight: float = 0.87  # drop degree-2 nodes whose edges meet at >= ~150 degrees (cos <= -this); 0 = off
     drop_isolated: bool = True
 
     def to_dict(self) -> dict:

@@ -48,7 +48,11 @@ def draw_segments(
     image (B, 1, size, size) in [0, 1], the soft union ``1 - prod(1 - w * line)``."""
     bsz, p, _ = a.shape
     theta = segment_thetas(a.reshape(-1, 2), b.reshape(-1, 2), halfwidth)
-    grid = F.affine_grid(theta, [bsz * p, 1, size, size], align_corners=False)
+    # affine_grid(theta, align_corners=False), written as broadcasts: cheaper on a CPU
+    lin = (torch.arange(size, device=a.device, dtype=a.dtype) * 2 + 1) / size - 1
+    t = theta[:, :, None, None, :]  # (N, 2, 1, 1, 3)
+    row = t[..., 1] * lin[None, None, :, None] + t[..., 2]  # (N, 2, H, 1): y part + offset
+    grid = (t[..., 0] * lin[None, None, None, :] + row).permute(0, 2, 3, 1)  # (N, H, W, 2)
     tmpl = template.expand(bsz * p, -1, -1, -1)
     lines = F.grid_sample(tmpl, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
     lines = lines.reshape(bsz, p, size, size) * weight[:, :, None, None]

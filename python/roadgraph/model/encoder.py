@@ -62,8 +62,9 @@ class Trunk(nn.Module):
         super().__init__()
         c0, c1, c2 = cfg.channels
         g = cfg.size // 4
-        self.inp = conv_bn(16 + 2, c0)
-        self.c1 = conv_bn(c0, c1)
+        # c0 > 0: an extra full-width layer on the 1/4 grid before the context branch
+        self.inp = conv_bn(16 + 2, c0 if c0 > 0 else c1)
+        self.c1 = conv_bn(c0, c1) if c0 > 0 else nn.Identity()
         self.down = conv_bn(c1, c2, 3, 2)
         self.res = ResBlock(c2)
         self.dil = conv_bn(c2, c2, 3, 1, dilation=2)
@@ -172,13 +173,22 @@ class RelationClassifier(nn.Module):
         out = F.grid_sample(image, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
         return out.reshape(bsz, p, self.r, self.r)
 
-    def forward(self, image: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-        """Connectivity logits (B, P)."""
+    def forward(self, image: torch.Tensor, a: torch.Tensor, b: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Connectivity logits (B, P). With ``mask`` (B, P) bool the CNN only runs on the masked
+        pairs (gathered across the whole batch); the others get logit -30."""
         bsz, p, _ = a.shape
-        roi = self.rois(image, a, b).reshape(bsz * p, 1, self.r, self.r)
+        roi = self.rois(image, a, b)
+        length = (b - a).norm(dim=-1)
+        if mask is None:
+            return self._score(roi.reshape(bsz * p, 1, self.r, self.r), length.reshape(-1, 1)).reshape(bsz, p)
+        out = torch.full((bsz, p), -30.0, dtype=roi.dtype, device=roi.device)
+        if mask.any():
+            out[mask] = self._score(roi[mask][:, None], length[mask][:, None])
+        return out
+
+    def _score(self, roi: torch.Tensor, length: torch.Tensor) -> torch.Tensor:
         h = self.cnn(roi).flatten(1)
-        length = (b - a).norm(dim=-1).reshape(bsz * p, 1)
-        return self.mlp(torch.cat([h, length], dim=1)).reshape(bsz, p)
+        return self.mlp(torch.cat([h, length], dim=1))[:, 0]
 
 
 def detect_peaks(

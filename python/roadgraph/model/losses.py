@@ -17,14 +17,24 @@ def _gauss(win: int, sigma: float, device, dtype) -> torch.Tensor:
     return g / g.sum()
 
 
+def _band(n: int, g: torch.Tensor) -> torch.Tensor:
+    """(n, n - win + 1) matrix whose column j holds the window at rows j .. j + win - 1, so that
+    ``x @ band`` is a valid 1-D correlation along the last axis (a matmul: far faster on a CPU
+    than a depthwise convolution)."""
+    win = g.numel()
+    m = n - win + 1
+    rows = torch.arange(m, device=g.device)[None, :] + torch.arange(win, device=g.device)[:, None]  # (win, m)
+    band = torch.zeros(n, m, device=g.device, dtype=g.dtype)
+    band[rows, torch.arange(m, device=g.device)[None, :].expand(win, m)] = g[:, None].expand(win, m)
+    return band
+
+
 def _ssim(x: torch.Tensor, y: torch.Tensor, g: torch.Tensor, c1: float, c2: float) -> tuple[torch.Tensor, torch.Tensor]:
-    # stack the five maps and blur them with one separable (valid) Gaussian
+    # stack the five maps and blur them with one separable (valid) Gaussian, as two matmuls
     ch = x.shape[1]
     maps = torch.cat([x, y, x * x, y * y, x * y], dim=1)
-    k = maps.shape[1]
-    wx = g.reshape(1, 1, 1, -1).expand(k, 1, 1, -1)
-    wy = g.reshape(1, 1, -1, 1).expand(k, 1, -1, 1)
-    blur = F.conv2d(F.conv2d(maps, wx, groups=k), wy, groups=k)
+    h, w = maps.shape[-2:]
+    blur = _band(h, g).t() @ (maps @ _band(w, g))
     mx, my, xx, yy, xy = blur.split(ch, dim=1)
     sx, sy, sxy = xx - mx * mx, yy - my * my, xy - mx * my
     cs = (2 * sxy + c2) / (sx + sy + c2)

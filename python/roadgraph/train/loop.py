@@ -45,6 +45,7 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"
     student_weight: float = 1.0
+    student_pos_weight: float = 3.0  # BCE weight of the (few) joint cells of the student's target
     coarse_weight: float = 0.1
     supervised: bool = False
     supervised_node_steps: Optional[int] = None  # default: the first quarter of the run
@@ -280,7 +281,8 @@ def train(
             x = torch.from_numpy(batches.images(step).astype(np.float32))[:, None].to(device)
             if device.type == "cpu":
                 x = x.contiguous(memory_format=torch.channels_last)
-            out = model.forward_train(x, generator=gen, student_weight=cfg.student_weight, coarse_weight=cfg.coarse_weight)
+            out = model.forward_train(x, generator=gen, student_weight=cfg.student_weight, coarse_weight=cfg.coarse_weight,
+                                      student_pos_weight=cfg.student_pos_weight)
             loss, terms = out.loss, out.terms
         if not torch.isfinite(loss):
             raise FloatingPointError(f"step {step}: loss is {loss.item()}")
