@@ -55,6 +55,15 @@ def triplet_counts(pred: Graph, gt: Graph, box: float = 0.1, iou: float = 0.15) 
 
 
 def triplet_f1(preds: Sequence[Graph], gts: Sequence[Graph]) -> dict:
+    """Precision / recall / F1 of triplets; the project's :mod:`roadgraph.metrics` when it is
+    built, else the definition above."""
+    try:
+        from ..metrics import triplet_scores
+    except ImportError:
+        triplet_scores = None
+    if triplet_scores is not None:
+        r = triplet_scores(list(preds), list(gts))
+        return {"precision": float(r["precision"]), "recall": float(r["recall"]), "f1": float(r["f1"])}
     tp = npred = ngt = 0
     for p, g in zip(preds, gts):
         a, b, c = triplet_counts(p, g)
@@ -98,7 +107,76 @@ def topology_label(g: Graph, margin: float = 0.2) -> int:
 
 
 def topology_accuracy(preds: Sequence[Graph], labels: Sequence[int]) -> dict:
-    pl = np.array([topology_label(g) for g in preds])
+    try:
+        from ..topology import topology_labels
+
+        pl = np.asarray(topology_labels(list(preds)))
+    except ImportError:
+        pl = np.array([topology_label(g) for g in preds])
     lab = np.asarray(labels)
     nodes = np.array([g.num_nodes for g in preds], dtype=np.float64)
     return {"accuracy": float((pl == lab).mean()), "avg_nodes": float(nodes.mean()), "pred_labels": pl.tolist()}
+
+
+def evaluate_folder(folder: str, checkpoint=None, **overrides) -> dict:
+    """Topology accuracy and average node count of the auto-encoder on a labelled folder
+    (``labels.csv`` with ``file,label``; PNG masks)."""
+    import csv
+    import os
+
+    import cv2
+
+    from ..model.inference import parse_batch_ae
+
+    with open(os.path.join(folder, "labels.csv")) as f:
+        rows = list(csv.DictReader(f))
+    ims = [cv2.imread(os.path.join(folder, r["file"]), cv2.IMREAD_GRAYSCALE) for r in rows]
+    graphs = parse_batch_ae(ims, checkpoint, **overrides)
+    out = topology_accuracy(graphs, [int(r["label"]) for r in rows])
+    out["n"] = len(rows)
+    return out
+
+
+def evaluate_synthetic(n: int = 500, seed: int = 987_654_321, checkpoint=None, **overrides) -> dict:
+    """Triplet precision / recall / F1 on ``n`` fresh synthetic layouts (``roadgraph.synth``)."""
+    from ..model.inference import parse_batch_ae
+    from ..synth import generate
+
+    b = generate(n, seed=seed)
+    k = np.asarray(b.num_nodes)
+    gts = [Graph.from_adjacency(b.nodes[i, : k[i]], b.adjacency[i, : k[i], : k[i]], 128, 128, normalized=True)
+           for i in range(n)]
+    out = triplet_f1(parse_batch_ae(np.asarray(b.images), checkpoint, **overrides), gts)
+    out["n"] = n
+    return out
+
+
+def main(argv=None) -> int:
+    """``python -m roadgraph.train.validate [--folder DIR] [--synthetic N] [--checkpoint PATH]``:
+    print one JSON line of metrics."""
+    import argparse
+    import json
+    import os
+
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    ap = argparse.ArgumentParser(prog="python -m roadgraph.train.validate")
+    ap.add_argument("--folder", action="append", default=[], help="labelled folder (labels.csv); repeatable")
+    ap.add_argument("--synthetic", type=int, default=0, help="synthetic layouts for triplet F1")
+    ap.add_argument("--checkpoint", default=None)
+    ap.add_argument("--set", nargs=2, action="append", default=[], metavar=("KEY", "VALUE"),
+                    help="inference override, e.g. --set node_threshold 0.6")
+    a = ap.parse_args(argv)
+    kw = {k: json.loads(v) for k, v in a.set}
+    res = {}
+    if a.synthetic:
+        res["synthetic"] = evaluate_synthetic(a.synthetic, checkpoint=a.checkpoint, **kw)
+    for f in a.folder:
+        r = evaluate_folder(f, checkpoint=a.checkpoint, **kw)
+        r.pop("pred_labels", None)
+        res[os.path.basename(os.path.normpath(f))] = r
+    print(json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
