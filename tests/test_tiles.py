@@ -173,9 +173,12 @@ def test_join_tolerates_disagreeing_tiles():
     b = Graph([[0, 63], [120, 63]], [[0, 1]], 128, 128)
     g = maps.merge_tile_graphs([a, b], o, 240, 128, 128, 16, join_radius=6.0, simplify_tol=2.0)
     assert g.num_nodes == 2 and g.num_edges == 1
-    # Too far apart to join: two pieces.
-    g = maps.merge_tile_graphs([a, b], o, 240, 128, 128, 16, join_radius=2.0, fuse_radius=1.0)
+    # Too far apart to join, and bridging off: two pieces.
+    g = maps.merge_tile_graphs([a, b], o, 240, 128, 128, 16, join_radius=2.0, fuse_radius=1.0, bridge_radius=0.0)
     assert n_components(g) == 2
+    # Bridging (the default) joins the two dead ends left at the cut.
+    g = maps.merge_tile_graphs([a, b], o, 240, 128, 128, 16, join_radius=2.0, fuse_radius=1.0)
+    assert n_components(g) == 1
 
 
 def test_duplicate_nodes_fused_by_radius():

@@ -39,6 +39,9 @@ __all__ = ["load_map", "tile_origins", "iter_tiles", "merge_tile_graphs", "parse
 #: A tile parser: ``(n, tile, tile)`` bool masks -> ``n`` graphs in tile pixel coordinates.
 Parser = Callable[[np.ndarray], Sequence[Graph]]
 
+#: Default merge parameters, pixels (see :func:`merge_tile_graphs`).
+FUSE_RADIUS, JOIN_RADIUS, SIMPLIFY_TOL, DEDUP_RADIUS, BRIDGE_RADIUS = 2.0, 12.0, 1.0, 6.0, 24.0
+
 MapLike = Union[str, "os.PathLike[str]", np.ndarray]
 
 
@@ -161,11 +164,15 @@ class _Collector:
         return Graph(n, e, width, height)
 
 
-def _merge_params(fuse_radius: Any, join_radius: Any, simplify_tol: Any) -> dict[str, float]:
+def _merge_params(
+    fuse_radius: Any, join_radius: Any, simplify_tol: Any, dedup_radius: Any, bridge_radius: Any
+) -> dict[str, float]:
     return {
         "fuse_radius": check_float(fuse_radius, "fuse_radius", min=0.0),
         "join_radius": check_float(join_radius, "join_radius", min=0.0),
         "simplify_tol": check_float(simplify_tol, "simplify_tol", min=0.0),
+        "dedup_radius": check_float(dedup_radius, "dedup_radius", min=0.0),
+        "bridge_radius": check_float(bridge_radius, "bridge_radius", min=0.0),
     }
 
 
@@ -177,9 +184,11 @@ def merge_tile_graphs(
     tile: int = 128,
     overlap: int = 16,
     *,
-    fuse_radius: float = 2.0,
-    join_radius: float = 6.0,
-    simplify_tol: float = 1.0,
+    fuse_radius: float = FUSE_RADIUS,
+    join_radius: float = JOIN_RADIUS,
+    simplify_tol: float = SIMPLIFY_TOL,
+    dedup_radius: float = DEDUP_RADIUS,
+    bridge_radius: float = BRIDGE_RADIUS,
 ) -> Graph:
     """Merge tile graphs (tile pixel coordinates) into one graph of the map.
 
@@ -200,6 +209,14 @@ def merge_tile_graphs(
     simplify_tol : float
         Degree-2 nodes within this distance (pixels) of the straight line through their
         chain's kept nodes are removed (Douglas-Peucker).
+    dedup_radius : float
+        Where a road runs along a cut both tiles may keep a piece of it: a dead end that
+        starts at an unjoined cut and runs within this distance (pixels) of the rest of the
+        graph all along is such a second copy, and is removed (0: never).
+    bridge_radius : float
+        Where a road runs along a cut each tile may drop the stretch on the other side: dead
+        ends at cuts still unjoined are joined to the mutually nearest such dead end of
+        another tile within this distance (pixels; 0: never).
     """
     t, o = _check_tiling(tile, overlap)
     origins = np.asarray(origins, dtype=np.int64).reshape(-1, 2)
@@ -207,7 +224,7 @@ def merge_tile_graphs(
     c.add(origins, list(graphs))
     return c.merge(
         check_int(width, "width", min=1), check_int(height, "height", min=1), t, o,
-        **_merge_params(fuse_radius, join_radius, simplify_tol),
+        **_merge_params(fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius),
     )
 
 
@@ -218,9 +235,11 @@ def parse_map(
     overlap: int = 16,
     *,
     batch_size: int = 256,
-    fuse_radius: float = 2.0,
-    join_radius: float = 6.0,
-    simplify_tol: float = 1.0,
+    fuse_radius: float = FUSE_RADIUS,
+    join_radius: float = JOIN_RADIUS,
+    simplify_tol: float = SIMPLIFY_TOL,
+    dedup_radius: float = DEDUP_RADIUS,
+    bridge_radius: float = BRIDGE_RADIUS,
     progress: Callable[[int, int], None] | None = None,
     **parse_kwargs: Any,
 ) -> Graph:
@@ -238,7 +257,7 @@ def parse_map(
         Tile size (>= 8) and overlap of neighbouring tiles (0 <= overlap < tile), pixels.
     batch_size : int
         Tiles cut out and parsed at a time (the neural parser's batch).
-    fuse_radius, join_radius, simplify_tol : float
+    fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius : float
         Merging parameters, pixels (see :func:`merge_tile_graphs`).
     progress : callable, optional
         Called as ``progress(tiles_done, tiles_total)`` after each batch.
@@ -256,7 +275,7 @@ def parse_map(
         An empty map, a map smaller than one tile, a nonsensical tile size or overlap.
     """
     t, o = _check_tiling(tile, overlap)
-    params = _merge_params(fuse_radius, join_radius, simplify_tol)
+    params = _merge_params(fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius)
     if isinstance(method, str):
         from .parse import _check_method, parse_batch
 

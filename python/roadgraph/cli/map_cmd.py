@@ -23,7 +23,7 @@ from typing import Any
 
 from ._common import CLIError, print_json
 
-_SCALE_KEYS = ("metres_per_pixel", "meters_per_pixel", "m_per_px", "resolution", "pixel_size")
+_SCALE_KEYS = ("metres_per_pixel", "meters_per_pixel", "mpp", "m_per_px", "resolution", "pixel_size")
 
 
 def register(sub) -> None:  # noqa: ANN001
@@ -40,7 +40,12 @@ def register(sub) -> None:  # noqa: ANN001
     p.add_argument("--overlap", type=int, default=16, help="overlap of neighbouring tiles (default 16)")
     p.add_argument("--batch-size", type=int, default=256, help="tiles parsed at a time (default 256)")
     p.add_argument("--fuse-radius", type=float, default=2.0, help="fuse nodes closer than this, px (default 2)")
-    p.add_argument("--join-radius", type=float, default=6.0, help="join roads cut at tile borders within this, px (default 6)")
+    p.add_argument("--join-radius", type=float, default=12.0,
+                   help="join road ends cut at tile borders (mutually nearest) within this, px (default 12)")
+    p.add_argument("--dedup-radius", type=float, default=6.0,
+                   help="drop a tile's second copy of a road along a cut lying within this of the other, px (default 6)")
+    p.add_argument("--bridge-radius", type=float, default=24.0,
+                   help="bridge gaps along cuts between unjoined road ends within this, px (default 24)")
     p.add_argument("--simplify-tol", type=float, default=1.0, help="drop degree-2 nodes within this of a straight run, px (default 1)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae / supervised")
     p.add_argument("--geojson", metavar="FILE", default=None, help="also write the graph as GeoJSON")
@@ -225,6 +230,7 @@ def _parse_map(args: argparse.Namespace) -> int:
         g = maps.parse_map(
             m, method=args.method, tile=args.tile, overlap=args.overlap, batch_size=args.batch_size,
             fuse_radius=args.fuse_radius, join_radius=args.join_radius, simplify_tol=args.simplify_tol,
+            dedup_radius=args.dedup_radius, bridge_radius=args.bridge_radius,
             progress=_Progress(not args.no_progress), **kwargs,
         )
     except (ValueError, TypeError) as e:

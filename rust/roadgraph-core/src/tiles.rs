@@ -19,7 +19,13 @@
 //!    another tile within `join_radius`;
 //! 3. fuses any two nodes within `fuse_radius` (union-find; the fused position is the mean
 //!    of the non-cut members, or of all members where all are cut nodes);
-//! 4. removes redundant degree-2 nodes: each chain of degree-2 nodes between two other nodes
+//! 4. removes second copies of roads near cuts: where a road runs along a cut, both tiles
+//!    may keep a piece of it; a dead end starting at an unjoined cut that runs within
+//!    `dedup_radius` of the rest of the graph all along is such a copy, and goes;
+//! 5. bridges gaps along cuts: where a road runs along a cut, each tile may drop the stretch
+//!    on the other side; dead ends at cuts still unjoined are joined to the mutually nearest
+//!    such dead end of another tile within `bridge_radius`;
+//! 6. removes redundant degree-2 nodes: each chain of degree-2 nodes between two other nodes
 //!    is simplified by Douglas-Peucker with tolerance `simplify_tol` (parallel chains and
 //!    cycles keep enough nodes to stay distinct).
 //!
@@ -187,11 +193,18 @@ pub struct MergeParams {
     pub join_radius: f32,
     /// Douglas-Peucker tolerance for removing degree-2 nodes (0: only exactly straight runs).
     pub simplify_tol: f32,
+    /// A dead-end road starting at an unjoined cut that runs within this distance of the rest
+    /// of the graph all along is a second tile's copy of a road near a cut: removed
+    /// (0: never).
+    pub dedup_radius: f32,
+    /// Dead ends at cuts left unjoined (and not copies) are bridged to the mutually nearest
+    /// such dead end of another tile within this distance (0: never).
+    pub bridge_radius: f32,
 }
 
 impl Default for MergeParams {
     fn default() -> Self {
-        MergeParams { fuse_radius: 2.0, join_radius: 6.0, simplify_tol: 1.0 }
+        MergeParams { fuse_radius: 2.0, join_radius: 12.0, simplify_tol: 1.0, dedup_radius: 6.0, bridge_radius: 24.0 }
     }
 }
 
@@ -201,6 +214,8 @@ impl MergeParams {
             ("fuse_radius", self.fuse_radius),
             ("join_radius", self.join_radius),
             ("simplify_tol", self.simplify_tol),
+            ("dedup_radius", self.dedup_radius),
+            ("bridge_radius", self.bridge_radius),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::arg(name, format!("must be a finite number >= 0, got {v}")));
@@ -623,7 +638,7 @@ fn fuse(
     edges: &[[u32; 2]],
     fuse_radius: f32,
     join_radius: f32,
-) -> (Vec<[f32; 2]>, Vec<[u32; 2]>) {
+) -> (Vec<[f32; 2]>, Vec<[u32; 2]>, Vec<bool>, Vec<u32>) {
     let n = nodes.len();
     let mut uf = UnionFind::new(n);
     let cell = fuse_radius.max(join_radius);
@@ -663,15 +678,20 @@ fn fuse(
     let mut sums: Vec<[f64; 4]> = Vec::new(); // sum non-cut x, y, count non-cut; count all
     let mut sums_cut: Vec<[f64; 2]> = Vec::new();
     let mut map = vec![0u32; n];
+    let mut tiles: Vec<u32> = Vec::new();
     for i in 0..n {
         let r = uf.find(i as u32) as usize;
         if root_idx[r] == u32::MAX {
             root_idx[r] = sums.len() as u32;
             sums.push([0.0; 4]);
             sums_cut.push([0.0; 2]);
+            tiles.push(tile_of[i]);
         }
         let k = root_idx[r] as usize;
         map[i] = k as u32;
+        if tiles[k] != tile_of[i] {
+            tiles[k] = u32::MAX;
+        }
         let p = nodes[i];
         if cut[i] {
             sums_cut[k][0] += p[0] as f64;
@@ -704,7 +724,214 @@ fn fuse(
         .collect();
     out_edges.par_sort_unstable();
     out_edges.dedup();
-    (out_nodes, out_edges)
+    let cut_only = sums.iter().map(|s| s[2] == 0.0).collect();
+    (out_nodes, out_edges, cut_only, tiles)
+}
+
+/// Bridge gaps along cuts: dead ends made only of cut nodes of one tile are joined by a new
+/// edge to the mutually nearest such dead end of another tile within `radius` (where a road
+/// runs along a cut, neither tile keeps the stretch between its crossings).
+fn bridge(nodes: &[[f32; 2]], edges: &mut Vec<[u32; 2]>, cut_only: &[bool], tile: &[u32], radius: f32) {
+    if radius <= 0.0 {
+        return;
+    }
+    let mut deg = vec![0u32; nodes.len()];
+    for e in edges.iter() {
+        deg[e[0] as usize] += 1;
+        deg[e[1] as usize] += 1;
+    }
+    let ends: Vec<u32> = (0..nodes.len() as u32)
+        .filter(|&i| deg[i as usize] == 1 && cut_only[i as usize] && tile[i as usize] != u32::MAX)
+        .collect();
+    if ends.len() < 2 {
+        return;
+    }
+    let pts: Vec<[f32; 2]> = ends.iter().map(|&i| nodes[i as usize]).collect();
+    let hash = SpatialHash::new(&pts, radius);
+    let r2 = radius * radius;
+    let mut best = vec![(f32::INFINITY, u32::MAX); ends.len()];
+    hash.for_pairs(|a, b| {
+        let (i, j) = (ends[a as usize] as usize, ends[b as usize] as usize);
+        if tile[i] == tile[j] {
+            return;
+        }
+        let (p, q) = (pts[a as usize], pts[b as usize]);
+        let d2 = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
+        let bb = &mut best[a as usize];
+        if d2 <= r2 && (d2 < bb.0 || (d2 == bb.0 && b < bb.1)) {
+            *bb = (d2, b);
+        }
+    });
+    let before = edges.len();
+    for a in 0..ends.len() {
+        let b = best[a].1;
+        if b != u32::MAX && (b as usize) > a && best[b as usize].1 == a as u32 {
+            let (i, j) = (ends[a], ends[b as usize]);
+            edges.push([i.min(j), i.max(j)]);
+        }
+    }
+    if edges.len() > before {
+        edges.sort_unstable();
+        edges.dedup();
+    }
+}
+
+/// Edges bucketed by the grid cells their bounding box (grown by `pad`) touches.
+struct EdgeGrid {
+    cell: f32,
+    keys: Vec<(u64, u32)>,
+}
+
+impl EdgeGrid {
+    fn new(nodes: &[[f32; 2]], edges: &[[u32; 2]], cell: f32, pad: f32) -> Self {
+        let inv = 1.0 / cell;
+        let mut keys = Vec::new();
+        for (k, e) in edges.iter().enumerate() {
+            let (a, b) = (nodes[e[0] as usize], nodes[e[1] as usize]);
+            let x0 = ((a[0].min(b[0]) - pad) * inv).floor() as i64;
+            let x1 = ((a[0].max(b[0]) + pad) * inv).floor() as i64;
+            let y0 = ((a[1].min(b[1]) - pad) * inv).floor() as i64;
+            let y1 = ((a[1].max(b[1]) + pad) * inv).floor() as i64;
+            for cx in x0..=x1 {
+                for cy in y0..=y1 {
+                    keys.push((SpatialHash::key(cx, cy), k as u32));
+                }
+            }
+        }
+        keys.sort_unstable();
+        EdgeGrid { cell, keys }
+    }
+    /// Edges whose padded bounding box touches the cell of `p`.
+    fn near(&self, p: [f32; 2]) -> impl Iterator<Item = u32> + '_ {
+        let inv = 1.0 / self.cell;
+        let k = SpatialHash::key((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64);
+        let s = self.keys.partition_point(|e| e.0 < k);
+        self.keys[s..].iter().take_while(move |e| e.0 == k).map(|e| e.1)
+    }
+}
+
+/// Remove second copies of roads near cuts (see [`MergeParams::dedup_radius`]): a chain of
+/// edges from a degree-1 node made only of cut nodes to the next node of degree != 2 is
+/// removed where every point along it (sampled every `radius / 2`) lies within `radius` of
+/// an edge outside the chain. Chains are visited in node order against the current graph,
+/// so of two copies at most one goes. Nodes left without edges are dropped.
+fn prune_duplicates(
+    nodes: Vec<[f32; 2]>,
+    edges: Vec<[u32; 2]>,
+    cut_only: &[bool],
+    radius: f32,
+) -> (Vec<[f32; 2]>, Vec<[u32; 2]>, Option<Vec<u32>>) {
+    let n = nodes.len();
+    let mut deg = vec![0u32; n];
+    for e in &edges {
+        deg[e[0] as usize] += 1;
+        deg[e[1] as usize] += 1;
+    }
+    let starts: Vec<u32> = (0..n as u32).filter(|&i| deg[i as usize] == 1 && cut_only[i as usize]).collect();
+    if radius <= 0.0 || starts.is_empty() {
+        return (nodes, edges, None);
+    }
+    let mut start = vec![0usize; n + 1];
+    for i in 0..n {
+        start[i + 1] = start[i] + deg[i] as usize;
+    }
+    let mut fill = start.clone();
+    let mut adj = vec![(0u32, 0u32); start[n]];
+    for (k, e) in edges.iter().enumerate() {
+        adj[fill[e[0] as usize]] = (e[1], k as u32);
+        fill[e[0] as usize] += 1;
+        adj[fill[e[1] as usize]] = (e[0], k as u32);
+        fill[e[1] as usize] += 1;
+    }
+    let grid = EdgeGrid::new(&nodes, &edges, radius.max(8.0), radius);
+    let r2 = radius * radius;
+    let mut deleted = vec![false; edges.len()];
+    let had_edges: Vec<bool> = deg.iter().map(|&d| d > 0).collect();
+    let mut chain_edges: Vec<u32> = Vec::new();
+    let mut chain_nodes: Vec<u32> = Vec::new();
+    for &s in &starts {
+        if deg[s as usize] != 1 {
+            continue;
+        }
+        chain_edges.clear();
+        chain_nodes.clear();
+        chain_nodes.push(s);
+        let mut cur = s;
+        let mut prev_edge = u32::MAX;
+        loop {
+            let next = adj[start[cur as usize]..start[cur as usize + 1]]
+                .iter()
+                .find(|(_, k)| !deleted[*k as usize] && *k != prev_edge)
+                .copied();
+            let Some((v, k)) = next else { break };
+            chain_edges.push(k);
+            chain_nodes.push(v);
+            prev_edge = k;
+            cur = v;
+            if deg[v as usize] != 2 || chain_edges.len() > edges.len() {
+                break;
+            }
+        }
+        if chain_edges.is_empty() {
+            continue;
+        }
+        let end = *chain_nodes.last().unwrap();
+        let end_is_junction = deg[end as usize] > 2;
+        let covered = |p: [f32; 2]| -> bool {
+            grid.near(p).any(|k| {
+                !deleted[k as usize]
+                    && !chain_edges.contains(&k)
+                    && seg_dist2(p, nodes[edges[k as usize][0] as usize], nodes[edges[k as usize][1] as usize]) <= r2
+            })
+        };
+        let mut redundant = true;
+        'outer: for pair in chain_nodes.windows(2) {
+            let (a, b) = (nodes[pair[0] as usize], nodes[pair[1] as usize]);
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let steps = ((len / (radius * 0.5)).ceil() as usize).max(1);
+            for j in 0..=steps {
+                let t = j as f32 / steps as f32;
+                let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                // Near a junction end the junction's other edges cover the chain trivially.
+                if end_is_junction {
+                    let e = nodes[end as usize];
+                    if (p[0] - e[0]).powi(2) + (p[1] - e[1]).powi(2) <= r2 {
+                        continue;
+                    }
+                }
+                if !covered(p) {
+                    redundant = false;
+                    break 'outer;
+                }
+            }
+        }
+        if redundant {
+            for &k in &chain_edges {
+                deleted[k as usize] = true;
+                let e = edges[k as usize];
+                deg[e[0] as usize] -= 1;
+                deg[e[1] as usize] -= 1;
+            }
+        }
+    }
+    let keep_node: Vec<bool> = (0..n).map(|i| deg[i] > 0 || !had_edges[i]).collect();
+    let mut idx = vec![u32::MAX; n];
+    let mut out_nodes = Vec::with_capacity(n);
+    let mut kept = Vec::with_capacity(n);
+    for i in 0..n {
+        if keep_node[i] {
+            idx[i] = out_nodes.len() as u32;
+            out_nodes.push(nodes[i]);
+            kept.push(i as u32);
+        }
+    }
+    let out_edges = edges
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| !deleted[*k])
+        .map(|(_, e)| [idx[e[0] as usize], idx[e[1] as usize]])
+        .collect();
+    (out_nodes, out_edges, Some(kept))
 }
 
 /// Merge tile graphs (in tile coordinates) into one graph of the `width` x `height` map laid
@@ -739,7 +966,16 @@ pub fn merge_tiles(grid: &TileGrid, tiles: TileGraphs<'_>, params: MergeParams) 
         edges.extend(p.edges.iter().map(|e| [e[0] + off, e[1] + off]));
     }
     drop(pieces);
-    let (fn_, fe) = fuse(&nodes, &cut, &tile_of, &edges, params.fuse_radius, params.join_radius);
+    let (fn_, fe, cut_only, tiles_of) = fuse(&nodes, &cut, &tile_of, &edges, params.fuse_radius, params.join_radius);
+    let (fn_, mut fe, kept) = prune_duplicates(fn_, fe, &cut_only, params.dedup_radius);
+    let (cut_only, tiles_of) = match kept {
+        None => (cut_only, tiles_of),
+        Some(k) => (
+            k.iter().map(|&i| cut_only[i as usize]).collect(),
+            k.iter().map(|&i| tiles_of[i as usize]).collect(),
+        ),
+    };
+    bridge(&fn_, &mut fe, &cut_only, &tiles_of, params.bridge_radius);
     let (sn, se) = simplify(&fn_, &fe, params.simplify_tol);
     let mut g = Graph { nodes: sn, edges: se, width: grid.width, height: grid.height };
     g.canonicalize();
@@ -841,7 +1077,7 @@ mod tests {
         let edges = vec![[0, 1], [1, 2], [3, 4]];
         let cut = vec![false; 5];
         let tile_of = vec![0; 5];
-        let (fnodes, fedges) = fuse(&nodes, &cut, &tile_of, &edges, 1.0, 0.0);
+        let (fnodes, fedges, _, _) = fuse(&nodes, &cut, &tile_of, &edges, 1.0, 0.0);
         assert_eq!(fnodes.len(), 4);
         assert_eq!(fedges.len(), 3);
         let (sn, se) = simplify(&fnodes, &fedges, 0.5);
@@ -862,6 +1098,54 @@ mod tests {
         let (sn, se) = simplify(&nodes, &edges, 1.0);
         assert_eq!(components(sn.len(), &se), 1);
         assert_eq!(se.len(), 5, "{sn:?} {se:?}");
+    }
+
+    #[test]
+    fn copy_of_a_road_along_a_cut_is_removed() {
+        // A road along the cut y = 119.5 between two tiles stacked vertically: the upper tile
+        // keeps it above the cut, the lower one a copy 2 px below, between x = 20 and 80.
+        let grid = TileGrid::new(128, 240, 128, 16).unwrap();
+        assert_eq!(grid.ys, vec![0, 112]);
+        let origins = vec![[0, 0], [0, 112]];
+        // Upper tile (origin y 0): road at y = 118 from x = 0 to 127, and a side road down.
+        // Lower tile (origin y 112): its copy at map y = 121.5 from x = 20 to 80, crossing
+        // the cut at both ends (so its ends are cut nodes that find nothing to join).
+        let nodes = vec![
+            [0.0, 118.0], [127.0, 118.0],
+            [20.0, 118.0 - 112.0], [21.0, 121.5 - 112.0], [79.0, 121.5 - 112.0], [80.0, 118.0 - 112.0],
+        ];
+        let edges = vec![[0, 1], [0, 1], [1, 2], [2, 3]];
+        let tiles = TileGraphs { origins: &origins, nodes: &nodes, edges: &edges, node_offsets: &[0, 2, 6], edge_offsets: &[0, 1, 4] };
+        let keep = merge_tiles(&grid, tiles, MergeParams { dedup_radius: 0.0, ..Default::default() }).unwrap();
+        assert_eq!(components(keep.nodes.len(), &keep.edges), 2);
+        let g = merge_tiles(&grid, tiles, MergeParams::default()).unwrap();
+        assert_eq!(g.nodes.len(), 2, "{g:?}");
+        assert_eq!(g.edges.len(), 1);
+        // A genuine dead end from the cut, 10 px from a parallel road, stays.
+        let nodes = vec![[0.0, 111.0], [127.0, 111.0], [20.0, 3.0], [25.0, 9.0], [80.0, 9.0]];
+        let edges = vec![[0, 1], [0, 1], [1, 2]];
+        let tiles = TileGraphs { origins: &origins, nodes: &nodes, edges: &edges, node_offsets: &[0, 2, 5], edge_offsets: &[0, 1, 3] };
+        let g = merge_tiles(&grid, tiles, MergeParams::default()).unwrap();
+        assert_eq!(g.edges.len(), 2, "{g:?}");
+        assert!(g.nodes.iter().any(|p| (p[0] - 80.0).abs() < 1e-3 && (p[1] - 121.0).abs() < 1e-3));
+    }
+
+    #[test]
+    fn gap_along_a_cut_is_bridged() {
+        // A road along the cut y = 119.5: the upper tile keeps it until x = 20, the lower one
+        // from x = 40; 20 px apart, beyond the join radius.
+        let grid = TileGrid::new(128, 240, 128, 16).unwrap();
+        let origins = vec![[0, 0], [0, 112]];
+        let nodes = vec![[0.0, 118.0], [40.0, 121.0], [30.0, 6.0], [50.0, 9.0], [127.0, 9.0]];
+        let edges = vec![[0, 1], [0, 1], [1, 2]];
+        let tiles = TileGraphs { origins: &origins, nodes: &nodes, edges: &edges, node_offsets: &[0, 2, 5], edge_offsets: &[0, 1, 3] };
+        let p = MergeParams { join_radius: 12.0, ..Default::default() };
+        let g = merge_tiles(&grid, tiles, MergeParams { bridge_radius: 0.0, ..p }).unwrap();
+        assert_eq!(components(g.nodes.len(), &g.edges), 2);
+        let g = merge_tiles(&grid, tiles, p).unwrap();
+        assert_eq!(components(g.nodes.len(), &g.edges), 1, "{g:?}");
+        let g = merge_tiles(&grid, tiles, MergeParams { bridge_radius: 15.0, ..p }).unwrap();
+        assert_eq!(components(g.nodes.len(), &g.edges), 2);
     }
 
     #[test]
@@ -950,7 +1234,7 @@ mod tests {
             let grid = TileGrid::new(w, h, tile, ov.min(tile - 1)).unwrap();
             let (o, n, e, no, eo) = perfect_tiles(&gt, &grid);
             let tiles = TileGraphs { origins: &o, nodes: &n, edges: &e, node_offsets: &no, edge_offsets: &eo };
-            let params = MergeParams { fuse_radius: 0.5, join_radius: 1.0, simplify_tol: 1e-3 };
+            let params = MergeParams { fuse_radius: 0.5, join_radius: 1.0, simplify_tol: 1e-3, dedup_radius: 0.0, bridge_radius: 0.0 };
             let g = merge_tiles(&grid, tiles, params).unwrap();
             g.validate().unwrap();
             let (l0, l1) = (total_length(&gt), total_length(&g));

@@ -68,7 +68,7 @@ fn extract_tiles<'py>(
 /// `(nodes float32 (M, 2), edges int64 (K, 2))` in map pixel coordinates.
 #[pyfunction]
 #[pyo3(signature = (nodes, node_offsets, edges, edge_offsets, origins, width, height, tile, overlap,
-                    fuse_radius = 2.0, join_radius = 6.0, simplify_tol = 1.0))]
+                    fuse_radius = 2.0, join_radius = 12.0, simplify_tol = 1.0, dedup_radius = 6.0, bridge_radius = 24.0))]
 #[allow(clippy::too_many_arguments)]
 fn merge_tiles<'py>(
     py: Python<'py>,
@@ -84,6 +84,8 @@ fn merge_tiles<'py>(
     fuse_radius: f32,
     join_radius: f32,
     simplify_tol: f32,
+    dedup_radius: f32,
+    bridge_radius: f32,
 ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i64>>)> {
     let grid = TileGrid::new(to_u32("width", width)?, to_u32("height", height)?, to_u32("tile", tile)?, to_u32("overlap", overlap)?).py()?;
     let na = nodes.as_array();
@@ -106,7 +108,7 @@ fn merge_tiles<'py>(
     let o = origins_of(&origins)?;
     let no = offsets_of("node_offsets", &node_offsets)?;
     let eo = offsets_of("edge_offsets", &edge_offsets)?;
-    let params = MergeParams { fuse_radius, join_radius, simplify_tol };
+    let params = MergeParams { fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius };
     let g = py
         .detach(|| {
             let t = TileGraphs { origins: &o, nodes: &ns, edges: &es, node_offsets: &no, edge_offsets: &eo };
