@@ -40,8 +40,8 @@ def test_eval_map_json(tmp_path, capsys):
 
 
 def test_eval_map_scale_from_transform(tmp_path, capsys):
-    # 0.5 m/px from a GDAL geotransform in the GT: the 8 px offset is 4 m < 5 m.
-    gt = _write(tmp_path / "gt.json", {**Graph([[10, 10]], [], 50, 50).to_dict(), "transform": [0, 0.5, 0, 0, 0, -0.5]})
+    # 0.5 m/px from an affine transform (A, B, C, D, E, F) in the GT: 8 px = 4 m < 5 m.
+    gt = _write(tmp_path / "gt.json", {**Graph([[10, 10]], [], 50, 50).to_dict(), "transform": [0.5, 0, 100, 0, -0.5, 200]})
     p = _write(tmp_path / "pred.json", Graph([[18, 10]], [], 50, 50).to_dict())
     assert main(["eval-map", p, gt, "--json"]) == 0
     assert _last_json(capsys.readouterr().out)["junction_f1"] == 1.0
@@ -65,6 +65,15 @@ def test_eval_map_bad_json_is_one_line_exit_2(tmp_path, capsys, content, match):
     assert main(["eval-map", str(bad), good]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and match in err and "bad.json" in err
+
+
+def test_eval_map_scale_from_osm_raster_transform(tmp_path, capsys):
+    # The dict `roadgraph osm-raster` writes: {"mpp": ..., "x0_m": ..., ...}.
+    gt = _write(tmp_path / "gt.json", {**Graph([[10, 10]], [], 50, 50).to_dict(),
+                                       "transform": {"projection": "spherical-mercator-local", "mpp": 0.5}})
+    p = _write(tmp_path / "pred.json", Graph([[18, 10]], [], 50, 50).to_dict())
+    assert main(["eval-map", p, gt, "--json"]) == 0
+    assert _last_json(capsys.readouterr().out)["metres_per_pixel"] == 0.5
 
 
 def test_eval_map_other_errors(tmp_path, capsys):
@@ -94,7 +103,7 @@ def test_parse_map_writes_graph_and_geojson(tmp_path, capsys, toy_classic):
     out, gj = tmp_path / "g.json", tmp_path / "g.geojson"
     rc = main(["parse-map", str(mp), "--method", "classic", "--out", str(out), "--fuse-radius", "0.5",
                "--join-radius", "2", "--simplify-tol", "1.5", "--geojson", str(gj),
-               "--transform", "1000,0.5,0,2000,0,-0.5", "--json", "--no-progress"])
+               "--transform", "0.5,0,1000,0,-0.5,2000", "--json", "--no-progress"])
     assert rc == 0
     summary = _last_json(capsys.readouterr().out)
     g = Graph.load(out)

@@ -3,12 +3,17 @@
 ::
 
     roadgraph parse-map MAP.png --method classic --out GRAPH.json [--tile 128 --overlap 16]
-                        [--geojson FILE --transform X0,DX,RX,Y0,RY,DY] [--metres-per-pixel S]
+                        [--geojson FILE --transform A,B,C,D,E,F] [--metres-per-pixel S]
     roadgraph eval-map PRED.json GT.json [--json] [--radius-m 5] [--metres-per-pixel S]
 
 The scale of a map (metres per pixel) is taken from ``--metres-per-pixel``, else from the
 ground-truth JSON (a ``metres_per_pixel`` key, or a ``transform``), else from the prediction
 JSON, else 1 m per pixel (with a warning).
+
+Transforms are affine maps of pixel coordinates (x right, y down, pixel centres at integers)
+to world coordinates, six numbers ``A,B,C,D,E,F`` with ``X = A x + B y + C``,
+``Y = D x + E y + F`` (the order of :meth:`roadgraph.Graph.world_nodes` and of ``affine`` /
+rasterio ``Affine``); the scale they imply is ``sqrt(|A E - B D|)`` metres per pixel.
 """
 
 from __future__ import annotations
@@ -52,10 +57,9 @@ def register(sub) -> None:  # noqa: ANN001
     p.add_argument(
         "--transform",
         default=None,
-        metavar="X0,DX,RX,Y0,RY,DY",
-        help="GDAL-style geotransform of the map for --geojson (pixel corner at (0, 0); "
-        "X = X0 + (x + 0.5) DX + (y + 0.5) RX, Y = Y0 + (x + 0.5) RY + (y + 0.5) DY); "
-        "default: pixel coordinates",
+        metavar="A,B,C,D,E,F",
+        help="pixel -> world affine map for --geojson: X = A x + B y + C, Y = D x + E y + F "
+        "(pixel centres at integers); default: pixel coordinates",
     )
     p.add_argument("--metres-per-pixel", type=float, default=None, help="scale stored in GRAPH.json for eval-map")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -106,7 +110,7 @@ def _parse_transform(text: str) -> list[float]:
     except ValueError:
         t = []
     if len(t) != 6 or not all(math.isfinite(v) for v in t):
-        raise CLIError(f"--transform: expected 6 comma-separated numbers X0,DX,RX,Y0,RY,DY, got {text!r}")
+        raise CLIError(f"--transform: expected 6 comma-separated numbers A,B,C,D,E,F, got {text!r}")
     return t
 
 
@@ -118,8 +122,8 @@ def _scale_from_transform(t: Any) -> float | None:
         if "matrix" in t:
             return _scale_from_transform(t["matrix"])
         return None
-    if isinstance(t, (list, tuple)) and len(t) == 6 and all(isinstance(v, (int, float)) for v in t):
-        det = abs(t[1] * t[5] - t[2] * t[4])
+    if isinstance(t, (list, tuple)) and len(t) in (6, 9) and all(isinstance(v, (int, float)) for v in t):
+        det = abs(t[0] * t[4] - t[1] * t[3])
         return math.sqrt(det) if det > 0 else None
     return None
 
@@ -169,24 +173,24 @@ def _load_graph(path: str, what: str):
 
 
 def _geojson(g, transform: list[float] | None) -> dict:
+    if hasattr(g, "to_geojson"):
+        return g.to_geojson(transform)
     import numpy as np
 
     pts = g.nodes.astype(np.float64)
     if transform is not None:
-        x0, dx, rx, y0, ry, dy = transform
-        px, py = pts[:, 0] + 0.5, pts[:, 1] + 0.5
-        pts = np.stack([x0 + px * dx + py * rx, y0 + px * ry + py * dy], 1)
+        a, b, c, d, e, f = transform
+        pts = np.stack([a * pts[:, 0] + b * pts[:, 1] + c, d * pts[:, 0] + e * pts[:, 1] + f], 1)
     deg = g.degrees()
     feats = [
-        {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [pts[a].tolist(), pts[b].tolist()]},
-         "properties": {"u": int(a), "v": int(b)}}
-        for a, b in g.edges.tolist()
+        {"type": "Feature", "geometry": {"type": "Point", "coordinates": pts[i].tolist()},
+         "properties": {"kind": "node", "id": i, "degree": int(deg[i])}}
+        for i in range(g.num_nodes)
     ]
     feats += [
-        {"type": "Feature", "geometry": {"type": "Point", "coordinates": pts[i].tolist()},
-         "properties": {"id": int(i), "degree": int(deg[i])}}
-        for i in range(g.num_nodes)
-        if deg[i] != 2
+        {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [pts[u].tolist(), pts[v].tolist()]},
+         "properties": {"kind": "edge", "id": k, "source": int(u), "target": int(v)}}
+        for k, (u, v) in enumerate(g.edges.tolist())
     ]
     return {"type": "FeatureCollection", "features": feats}
 
