@@ -260,6 +260,33 @@ mod tests {
         assert_eq!(t(&[("highway", "primary"), ("tunnel", "yes"), ("layer", "-2")]).unwrap().layer, -2);
     }
 
+    fn fixture(name: &str) -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures").join(name)
+    }
+
+    #[test]
+    fn reads_the_fixture_and_rejects_its_truncations() {
+        let net = read_pbf(fixture("helsinki-small.osm.pbf"), false).unwrap();
+        assert!(net.edges.len() > 200, "{}", net.edges.len());
+        assert!((net.projection.lat0 - 60.1717).abs() < 0.01);
+        let all = read_pbf(fixture("helsinki-small.osm.pbf"), true).unwrap();
+        assert!(all.edges.len() >= net.edges.len());
+        let bytes = std::fs::read(fixture("helsinki-small.osm.pbf")).unwrap();
+        assert_eq!(read_pbf_bytes(&bytes, false).unwrap().edges.len(), net.edges.len());
+        for cut in [10, 100, 1000, bytes.len() / 3, bytes.len() - 1] {
+            assert!(read_pbf_bytes(&bytes[..cut], false).is_err(), "cut at {cut}");
+        }
+        let mut flipped = bytes.clone();
+        for i in (200..flipped.len()).step_by(97) {
+            flipped[i] ^= 0x5a;
+        }
+        let _ = read_pbf_bytes(&flipped, false); // error or not, never a panic
+        match read_pbf(fixture("helsinki-footways.osm.pbf"), false) {
+            Err(Error::InvalidData(m)) => assert!(m.contains("no drivable roads"), "{m}"),
+            other => panic!("{other:?}"),
+        }
+    }
+
     #[test]
     fn bad_bytes_are_errors_not_panics() {
         for bytes in [&b""[..], b"hello world, this is not a pbf", &[0u8, 0, 0, 9, 1, 2, 3][..], &[0xff; 64][..]] {
