@@ -77,6 +77,17 @@ def read_label_file(path: str) -> dict[str, tuple[int, int, int, int]]:
     return out
 
 
+def _normalize_batch(masks: np.ndarray, width: float) -> np.ndarray:
+    """Rust width normalisation of (n, h, w) 0/1 masks. Roads are first continued past the
+    border (edge replication), so their thinned ends do not retract from the image edge."""
+    from ..imaging import normalize_width
+
+    pad = int(np.ceil(width)) + 4
+    padded = np.pad(masks, ((0, 0), (pad, pad), (pad, pad)), mode="edge")
+    out = normalize_width(padded, width)
+    return np.ascontiguousarray(out[:, pad:-pad, pad:-pad]).astype(np.uint8)
+
+
 class BevFolder(_Base):  # type: ignore[misc,valid-type]
     """Dataset of the BEV masks under ``root`` (sorted by relative path).
 
@@ -180,11 +191,7 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
         return resize_mask(m, self.size, self.fit)
 
     def _normalize(self, m: np.ndarray, width: float) -> np.ndarray:
-        from ..imaging import normalize_width
-
-        if not m.any():
-            return m
-        return normalize_width(m, width)
+        return _normalize_batch(m[None], width)[0]
 
     def sample(self, i: int) -> tuple[np.ndarray, int, np.ndarray]:
         """``(mask uint8 0/1 (size, size), label, exits (3,))`` of item ``i`` (augmented when set)."""
@@ -222,10 +229,8 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
         """All items (augmented when set) as ``(images (N, size, size) uint8 0/1, labels (N,))``.
         Width normalisation runs as one Rust batch when there is no augmentation."""
         if self.augment is None and self.width is not None:
-            from ..imaging import normalize_width
-
             raw = np.stack([self.load_mask(i) for i in range(len(self))])
-            return normalize_width(raw, self.width).astype(np.uint8), self.labels.copy()
+            return _normalize_batch(raw, self.width), self.labels.copy()
         out = np.stack([self.sample(i)[0] for i in range(len(self))])
         labels = np.array([self.sample(i)[1] for i in range(len(self))]) if self.augment else self.labels.copy()
         return out, labels
