@@ -87,9 +87,9 @@ def test_eval_map_other_errors(tmp_path, capsys):
 
 @pytest.fixture
 def toy_classic(monkeypatch):
-    import roadgraph.parse
+    import roadgraph.parsing
 
-    monkeypatch.setattr(roadgraph.parse, "parse_batch", lambda tiles, method="classic", **kw: pixel_parser(tiles))
+    monkeypatch.setattr(roadgraph.parsing, "parse_batch", lambda tiles, method="classic", **kw: pixel_parser(tiles))
 
 
 def test_parse_map_writes_graph_and_geojson(tmp_path, capsys, toy_classic):

@@ -4,7 +4,7 @@ The public surface (loaded lazily, so ``import roadgraph`` stays cheap and never
 torch until a model is used):
 
 - :class:`Graph` — the one graph type (:mod:`roadgraph.graph`)
-- :func:`parse`, :func:`parse_batch` — mask(s) -> Graph (:mod:`roadgraph.parse`)
+- :func:`parse`, :func:`parse_batch` — mask(s) -> Graph (:mod:`roadgraph.parsing`)
 - :func:`thin`, :func:`thin_batch`, :func:`normalize_width` — Rust thinning (:mod:`roadgraph.imaging`)
 - :mod:`roadgraph.synth` — synthetic layouts, :mod:`roadgraph.topology`, :mod:`roadgraph.metrics`
 """
@@ -19,8 +19,8 @@ from .graph import Graph
 __version__ = "0.1.0"
 
 _LAZY = {
-    "parse": ("roadgraph.parse", "parse"),
-    "parse_batch": ("roadgraph.parse", "parse_batch"),
+    "parse": ("roadgraph.parsing", "parse"),
+    "parse_batch": ("roadgraph.parsing", "parse_batch"),
     "thin": ("roadgraph.imaging", "thin"),
     "thin_batch": ("roadgraph.imaging", "thin_batch"),
     "normalize_width": ("roadgraph.imaging", "normalize_width"),
@@ -28,7 +28,7 @@ _LAZY = {
     "topology_label": ("roadgraph.topology", "topology_label"),
     "topology_labels": ("roadgraph.topology", "topology_labels"),
 }
-_SUBMODULES = {"synth", "metrics", "map_metrics", "topology", "imaging", "data", "model", "train", "classic", "maps", "osm"}
+_SUBMODULES = {"synth", "metrics", "map_metrics", "topology", "imaging", "data", "model", "train", "classic", "maps", "osm", "parsing"}
 
 __all__ = ["Graph", "__version__", *_LAZY, *sorted(_SUBMODULES)]
 

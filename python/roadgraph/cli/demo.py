@@ -47,7 +47,7 @@ def run(args: Any) -> int:
     import cv2
 
     from .. import metrics, synth, topology
-    from ..parse import METHODS, parse_batch
+    from ..parsing import METHODS, parse_batch
 
     if args.count <= 0:
         raise CLIError(f"--count: must be positive, got {args.count}")

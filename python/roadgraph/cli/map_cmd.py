@@ -210,7 +210,7 @@ def _parse_map(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .. import maps
-    from ..parse import METHODS
+    from ..parsing import METHODS
 
     if args.method not in METHODS:
         raise CLIError(f"--method: expected one of {', '.join(METHODS)}, got {args.method!r}")

@@ -87,7 +87,7 @@ def _read(path: str, size: tuple[int, int] | None = None) -> np.ndarray:
 
 
 def _parse(images: np.ndarray, method: str, kw: dict) -> list:
-    from ..parse import parse_batch
+    from ..parsing import parse_batch
 
     try:
         return parse_batch(images, method=method, **kw)
