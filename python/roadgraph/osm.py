@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -83,8 +83,8 @@ class OsmPatches:
     ----------
     images : ndarray (N, S, S) uint8
         Road 255, background 0.
-    graphs : list of Graph
-        Ground truth, pixel coordinates of the patch.
+    graphs : sequence of Graph
+        Ground truth, pixel coordinates of the patch (built on access from packed arrays).
     labels : ndarray (N,) uint8
         Topology label 0..7 of each ground-truth graph.
     ego : ndarray (N, 3) float64
@@ -100,7 +100,7 @@ class OsmPatches:
     """
 
     images: np.ndarray
-    graphs: list[Graph]
+    graphs: Sequence[Graph]
     labels: np.ndarray
     ego: np.ndarray
     widths: np.ndarray
@@ -162,13 +162,44 @@ class RegionMap:
         return np.stack([lat, lon], axis=1)
 
 
-def _unpack_graphs(d: dict, size: int) -> list[Graph]:
-    nodes, edges = d["nodes"], d["edges"]
-    no, eo = d["node_offsets"], d["edge_offsets"]
-    out = []
-    for i in range(len(no) - 1):
-        out.append(Graph(nodes[no[i] : no[i + 1]], edges[eo[i] : eo[i + 1]], size, size))
-    return out
+def _trusted_graph(nodes: np.ndarray, edges: np.ndarray, width: int, height: int) -> Graph:
+    """A Graph from arrays the Rust core already made canonical (float32 nodes, int64 edges
+    with i < j, sorted, unique): skips re-validation, which would cost more than making the
+    patch."""
+    g = Graph.__new__(Graph)
+    g.nodes = nodes
+    g.edges = edges
+    g.width = int(width)
+    g.height = int(height)
+    return g
+
+
+class _PackedGraphs(Sequence):
+    """The ground-truth graphs of a batch, built on access from the packed arrays."""
+
+    def __init__(self, d: dict, size: int) -> None:
+        self._nodes, self._edges = d["nodes"], d["edges"]
+        self._no, self._eo = d["node_offsets"], d["edge_offsets"]
+        self._size = size
+
+    def __len__(self) -> int:
+        return len(self._no) - 1
+
+    def __getitem__(self, i):  # noqa: ANN001, ANN204
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"graph index {i} out of range for {n}")
+        i %= n
+        no, eo = self._no, self._eo
+        return _trusted_graph(
+            self._nodes[no[i] : no[i + 1]].copy(), self._edges[eo[i] : eo[i + 1]].copy(), self._size, self._size
+        )
+
+
+def _unpack_graphs(d: dict, size: int) -> "_PackedGraphs":
+    return _PackedGraphs(d, size)
 
 
 class RoadNetwork:

@@ -87,9 +87,8 @@ impl Grid {
         g
     }
 
-    /// Edges whose bounding box may meet the box `[x0, x1] x [y0, y1]`, each once (`seen` is a
-    /// scratch stamp vector of the edge count, `stamp` a fresh value per query).
-    pub fn query(&self, b: [f64; 4], seen: &mut [u32], stamp: u32, out: &mut Vec<u32>) {
+    /// Edges whose bounding box may meet the box `[x0, x1] x [y0, y1]`, each once, sorted.
+    pub fn query(&self, b: [f64; 4], out: &mut Vec<u32>) {
         out.clear();
         if b[2] < self.x0 || b[3] < self.y0 {
             return;
@@ -99,14 +98,11 @@ impl Grid {
         for cy in cy0..=cy1 {
             for cx in cx0..=cx1 {
                 let c = cy * self.nx + cx;
-                for &k in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
-                    if seen[k as usize] != stamp {
-                        seen[k as usize] = stamp;
-                        out.push(k);
-                    }
-                }
+                out.extend_from_slice(&self.items[self.start[c] as usize..self.start[c + 1] as usize]);
             }
         }
+        out.sort_unstable();
+        out.dedup();
     }
 }
 
@@ -256,11 +252,10 @@ pub(crate) mod tests {
         assert_eq!(n.edges.len(), 4);
         assert_eq!(n.ways.len(), 2);
         assert!((n.total_length() - 400.0).abs() < 1e-9);
-        let mut seen = vec![0; n.edges.len()];
         let mut out = Vec::new();
-        n.grid.query([5.0, 5.0, 10.0, 90.0], &mut seen, 1, &mut out);
+        n.grid.query([5.0, 5.0, 10.0, 90.0], &mut out);
         assert!(out.contains(&1), "{out:?}");
-        n.grid.query([1000.0, 1000.0, 1010.0, 1010.0], &mut seen, 2, &mut out);
+        n.grid.query([1000.0, 1000.0, 1010.0, 1010.0], &mut out);
         assert!(out.is_empty());
         let p = n.way_point(0, 150.0);
         assert!((p[1] - 50.0).abs() < 1e-9);

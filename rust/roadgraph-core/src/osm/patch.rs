@@ -150,28 +150,31 @@ impl PatchStats {
     }
 }
 
-/// Per-thread scratch buffers.
-struct Scratch {
-    edge_seen: Vec<u32>,
-    node_stamp: Vec<u32>,
-    node_local: Vec<u32>,
-    stamp: u32,
-    cand: Vec<u32>,
+/// A cheap hasher for small node-id maps (multiplicative, like FxHash).
+#[derive(Default, Clone, Copy)]
+struct IdHasher(u64);
+
+impl std::hash::Hasher for IdHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ b as u64).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.0 = (v as u64 ^ 0x9E37_79B9).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
 }
 
-impl Scratch {
-    fn new(net: &RoadNetwork) -> Self {
-        Scratch { edge_seen: vec![0; net.edges.len()], node_stamp: vec![0; net.nodes.len()], node_local: vec![0; net.nodes.len()], stamp: 0, cand: Vec::new() }
-    }
-    fn next_stamp(&mut self) -> u32 {
-        self.stamp = self.stamp.wrapping_add(1);
-        if self.stamp == 0 {
-            self.edge_seen.fill(0);
-            self.node_stamp.fill(0);
-            self.stamp = 1;
-        }
-        self.stamp
-    }
+type IdMap = std::collections::HashMap<u32, u32, std::hash::BuildHasherDefault<IdHasher>>;
+
+/// Per-thread scratch buffers (small: nothing scales with the network).
+#[derive(Default)]
+struct Scratch {
+    cand: Vec<u32>,
+    local: IdMap,
 }
 
 /// The sampling table of ego edges: cumulative lengths.
@@ -446,10 +449,9 @@ fn build_local(net: &RoadNetwork, cfg: &PatchConfig, ego: P, h: P, s: f64, width
     let margin = width + 2.0;
     let half = (size / 2.0 + margin) * s * std::f64::consts::SQRT_2;
     let c = [ego[0] + h[0] * size / 2.0 * s, ego[1] + h[1] * size / 2.0 * s];
-    let stamp = scr.next_stamp();
     let mut cand = std::mem::take(&mut scr.cand);
-    net.grid.query([c[0] - half, c[1] - half, c[0] + half, c[1] + half], &mut scr.edge_seen, stamp, &mut cand);
-    cand.sort_unstable(); // order by edge index: independent of grid layout
+    net.grid.query([c[0] - half, c[1] - half, c[0] + half, c[1] + half], &mut cand); // sorted by edge index
+    scr.local.clear();
     let mut l = Local::default();
     let (lo, hi) = (0.0, size - 1.0);
     for &k in &cand {
@@ -471,15 +473,12 @@ fn build_local(net: &RoadNetwork, cfg: &PatchConfig, ego: P, h: P, s: f64, width
         }
         let mut end = |node: u32, original: bool, q: P, l: &mut Local| -> u32 {
             if original {
-                let ni = node as usize;
-                if scr.node_stamp[ni] != stamp {
-                    scr.node_stamp[ni] = stamp;
-                    scr.node_local[ni] = l.pts.len() as u32;
+                *scr.local.entry(node).or_insert_with(|| {
                     let on_border = q[0] <= lo || q[0] >= hi || q[1] <= lo || q[1] >= hi;
                     l.pts.push(q);
                     l.border.push(on_border);
-                }
-                scr.node_local[ni]
+                    (l.pts.len() - 1) as u32
+                })
             } else {
                 l.pts.push(q);
                 l.border.push(true);
@@ -587,7 +586,7 @@ fn one_patch(net: &RoadNetwork, table: &EgoTable, cfg: &PatchConfig, seed: u64, 
 pub fn extract_patch(net: &RoadNetwork, cfg: &PatchConfig, seed: u64, index: u64) -> Result<(Patch, PatchStats)> {
     cfg.validate()?;
     let table = EgoTable::new(net, cfg)?;
-    let mut scr = Scratch::new(net);
+    let mut scr = Scratch::default();
     let mut st = PatchStats::default();
     let p = one_patch(net, &table, cfg, seed, index, &mut scr, &mut st)?;
     Ok((p, st))
@@ -604,7 +603,7 @@ pub fn extract_patches(net: &RoadNetwork, cfg: &PatchConfig, seed: u64, first: u
     let results: Vec<(Result<Patch>, PatchStats)> = (0..count as u64)
         .into_par_iter()
         .map_init(
-            || Scratch::new(net),
+            Scratch::default,
             |scr, i| {
                 let mut st = PatchStats::default();
                 let r = one_patch(net, &table, cfg, seed, first + i, scr, &mut st);
