@@ -178,3 +178,36 @@ def export_patches(
         rejected=rejected,
         seconds=time.perf_counter() - t0,
     )
+
+
+def patch_sheet(images: Any, graphs: Any = None, labels: Any = None, cols: int = 8, scale: int = 2,
+                gap: int = 4) -> np.ndarray:
+    """A contact sheet of masks (BGR uint8) for looking at data: roads white, the ground-truth
+    graph (when given) drawn over them in green with red nodes, the label (when given) in the
+    corner of each tile."""
+    import cv2
+
+    imgs = np.asarray(images)
+    n = len(imgs)
+    rows = (n + cols - 1) // cols
+    h, w = imgs.shape[1:3]
+    th, tw = h * scale, w * scale
+    sheet = np.full((rows * (th + gap) + gap, cols * (tw + gap) + gap, 3), 90, np.uint8)
+    for i in range(n):
+        t = cv2.resize(((imgs[i] > 0) * 255).astype(np.uint8), (tw, th), interpolation=cv2.INTER_NEAREST)
+        t = cv2.cvtColor(t, cv2.COLOR_GRAY2BGR)
+        if graphs is not None:
+            t //= 2
+            g = graphs[i]
+            pt = lambda p: (int(round((p[0] + 0.5) * scale - 0.5)), int(round((p[1] + 0.5) * scale - 0.5)))  # noqa: E731
+            for a, b in g.edges.tolist():
+                cv2.line(t, pt(g.nodes[a]), pt(g.nodes[b]), (60, 220, 60), max(1, scale // 2), cv2.LINE_AA)
+            for p in g.nodes:
+                cv2.circle(t, pt(p), scale + 1, (40, 40, 255), -1, cv2.LINE_AA)
+        if labels is not None:
+            cv2.putText(t, str(int(labels[i])), (4, 14 * scale // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.3 * scale,
+                        (255, 200, 0), 1, cv2.LINE_AA)
+        r, c = divmod(i, cols)
+        y, x = gap + r * (th + gap), gap + c * (tw + gap)
+        sheet[y : y + th, x : x + tw] = t
+    return sheet
