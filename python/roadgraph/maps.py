@@ -107,14 +107,12 @@ def iter_tiles(
 
 
 def _pack(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    nn = np.fromiter((g.num_nodes for g in graphs), dtype=np.int64, count=len(graphs))
-    ne = np.fromiter((g.num_edges for g in graphs), dtype=np.int64, count=len(graphs))
-    nodes = (
-        np.concatenate([g.nodes for g in graphs]).astype(np.float32, copy=False)
-        if nn.sum()
-        else np.zeros((0, 2), np.float32)
-    )
-    edges = np.concatenate([g.edges for g in graphs]).astype(np.int64, copy=False) if ne.sum() else np.zeros((0, 2), np.int64)
+    na = [g.nodes for g in graphs]
+    ea = [g.edges for g in graphs]
+    nn = np.array([len(a) for a in na], dtype=np.int64)
+    ne = np.array([len(a) for a in ea], dtype=np.int64)
+    nodes = np.concatenate(na).astype(np.float32, copy=False) if nn.sum() else np.zeros((0, 2), np.float32)
+    edges = np.concatenate(ea).astype(np.int64, copy=False) if ne.sum() else np.zeros((0, 2), np.int64)
     return nodes.reshape(-1, 2), nn, edges.reshape(-1, 2), ne
 
 
@@ -161,7 +159,8 @@ class _Collector:
             int(overlap),
             **params,
         )
-        return Graph(n, e, width, height)
+        trusted = getattr(Graph, "_trusted", None)  # Rust output is canonical already
+        return trusted(n, e, width, height) if trusted is not None else Graph(n, e, width, height)
 
 
 def _merge_params(
@@ -277,7 +276,7 @@ def parse_map(
     t, o = _check_tiling(tile, overlap)
     params = _merge_params(fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius)
     if isinstance(method, str):
-        from .parse import _check_method, parse_batch
+        from .parsing import _check_method, parse_batch
 
         _check_method(method)
 

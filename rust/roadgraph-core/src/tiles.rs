@@ -776,37 +776,55 @@ fn bridge(nodes: &[[f32; 2]], edges: &mut Vec<[u32; 2]>, cut_only: &[bool], tile
     }
 }
 
-/// Edges bucketed by the grid cells their bounding box (grown by `pad`) touches.
+/// Edges bucketed by grid cell: each edge is sampled every `cell / 2` and listed in the cells
+/// of its samples. With `cell >= 2 radius`, every edge within `radius` of a point is listed in
+/// the 3 x 3 cells around the point's cell.
 struct EdgeGrid {
     cell: f32,
     keys: Vec<(u64, u32)>,
 }
 
 impl EdgeGrid {
-    fn new(nodes: &[[f32; 2]], edges: &[[u32; 2]], cell: f32, pad: f32) -> Self {
+    /// Only cells in `interest` are listed.
+    fn new(nodes: &[[f32; 2]], edges: &[[u32; 2]], cell: f32, interest: &std::collections::HashSet<u64>) -> Self {
         let inv = 1.0 / cell;
         let mut keys = Vec::new();
         for (k, e) in edges.iter().enumerate() {
             let (a, b) = (nodes[e[0] as usize], nodes[e[1] as usize]);
-            let x0 = ((a[0].min(b[0]) - pad) * inv).floor() as i64;
-            let x1 = ((a[0].max(b[0]) + pad) * inv).floor() as i64;
-            let y0 = ((a[1].min(b[1]) - pad) * inv).floor() as i64;
-            let y1 = ((a[1].max(b[1]) + pad) * inv).floor() as i64;
-            for cx in x0..=x1 {
-                for cy in y0..=y1 {
-                    keys.push((SpatialHash::key(cx, cy), k as u32));
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let steps = ((len / (0.5 * cell)).ceil() as usize).max(1);
+            let mut last = u64::MAX;
+            for j in 0..=steps {
+                let t = j as f32 / steps as f32;
+                let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                let key = SpatialHash::key((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64);
+                if key != last {
+                    if interest.contains(&key) {
+                        keys.push((key, k as u32));
+                    }
+                    last = key;
                 }
             }
         }
         keys.sort_unstable();
+        keys.dedup();
         EdgeGrid { cell, keys }
     }
-    /// Edges whose padded bounding box touches the cell of `p`.
-    fn near(&self, p: [f32; 2]) -> impl Iterator<Item = u32> + '_ {
+    /// Edges listed in the 3 x 3 cells around `p` (an edge may come more than once).
+    fn near(&self, p: [f32; 2], mut f: impl FnMut(u32) -> bool) -> bool {
         let inv = 1.0 / self.cell;
-        let k = SpatialHash::key((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64);
-        let s = self.keys.partition_point(|e| e.0 < k);
-        self.keys[s..].iter().take_while(move |e| e.0 == k).map(|e| e.1)
+        let (cx, cy) = ((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64);
+        for dx in -1..=1 {
+            let lo = SpatialHash::key(cx + dx, cy - 1);
+            let hi = SpatialHash::key(cx + dx, cy + 1);
+            let s = self.keys.partition_point(|e| e.0 < lo);
+            for e in self.keys[s..].iter().take_while(|e| e.0 <= hi) {
+                if f(e.1) {
+                    return true;
+                }
+            }
+        }
+        false
     }
 }
 
@@ -843,7 +861,43 @@ fn prune_duplicates(
         adj[fill[e[1] as usize]] = (e[0], k as u32);
         fill[e[1] as usize] += 1;
     }
-    let grid = EdgeGrid::new(&nodes, &edges, radius.max(8.0), radius);
+    let cell = (2.0 * radius).max(64.0);
+    // Cells the chains can query (their cells and the 8 around): only those are indexed.
+    let mut interest = std::collections::HashSet::new();
+    {
+        let inv = 1.0 / cell;
+        let mut mark = |p: [f32; 2]| {
+            let (cx, cy) = ((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    interest.insert(SpatialHash::key(cx + dx, cy + dy));
+                }
+            }
+        };
+        for &s0 in &starts {
+            let (mut prev, mut cur, mut steps) = (u32::MAX, s0, 0usize);
+            mark(nodes[s0 as usize]);
+            loop {
+                let Some(&(v, k)) = adj[start[cur as usize]..start[cur as usize + 1]].iter().find(|(_, k)| *k != prev) else {
+                    break;
+                };
+                let (a, b) = (nodes[cur as usize], nodes[v as usize]);
+                let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+                let n_s = ((len / (0.5 * cell)).ceil() as usize).max(1);
+                for j in 1..=n_s {
+                    let t = j as f32 / n_s as f32;
+                    mark([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+                }
+                prev = k;
+                cur = v;
+                steps += 1;
+                if deg[v as usize] != 2 || steps > edges.len() {
+                    break;
+                }
+            }
+        }
+    }
+    let grid = EdgeGrid::new(&nodes, &edges, cell, &interest);
     let r2 = radius * radius;
     let mut deleted = vec![false; edges.len()];
     let had_edges: Vec<bool> = deg.iter().map(|&d| d > 0).collect();
@@ -878,7 +932,7 @@ fn prune_duplicates(
         let end = *chain_nodes.last().unwrap();
         let end_is_junction = deg[end as usize] > 2;
         let covered = |p: [f32; 2]| -> bool {
-            grid.near(p).any(|k| {
+            grid.near(p, |k| {
                 !deleted[k as usize]
                     && !chain_edges.contains(&k)
                     && seg_dist2(p, nodes[edges[k as usize][0] as usize], nodes[edges[k as usize][1] as usize]) <= r2

@@ -93,18 +93,21 @@ fn merge_tiles<'py>(
     if na.ncols() != 2 || ea.ncols() != 2 {
         return Err(PyValueError::new_err("nodes and edges: expected shapes (N, 2) and (E, 2)"));
     }
-    let ns: Vec<[f32; 2]> = na.rows().into_iter().map(|r| [r[0], r[1]]).collect();
-    let es: Vec<[u32; 2]> = ea
-        .rows()
-        .into_iter()
-        .map(|r| {
-            if r[0] < 0 || r[1] < 0 || r[0] > u32::MAX as i64 || r[1] > u32::MAX as i64 {
-                Err(PyValueError::new_err(format!("edges: edge ({}, {}) points at a missing node", r[0], r[1])))
-            } else {
-                Ok([r[0] as u32, r[1] as u32])
-            }
-        })
-        .collect::<PyResult<_>>()?;
+    let ns: Vec<[f32; 2]> = match nodes.as_slice() {
+        Ok(flat) => flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+        Err(_) => na.rows().into_iter().map(|r| [r[0], r[1]]).collect(),
+    };
+    let to_edge = |a: i64, b: i64| -> PyResult<[u32; 2]> {
+        if a < 0 || b < 0 || a > u32::MAX as i64 || b > u32::MAX as i64 {
+            Err(PyValueError::new_err(format!("edges: edge ({a}, {b}) points at a missing node")))
+        } else {
+            Ok([a as u32, b as u32])
+        }
+    };
+    let es: Vec<[u32; 2]> = match edges.as_slice() {
+        Ok(flat) => flat.chunks_exact(2).map(|c| to_edge(c[0], c[1])).collect::<PyResult<_>>()?,
+        Err(_) => ea.rows().into_iter().map(|r| to_edge(r[0], r[1])).collect::<PyResult<_>>()?,
+    };
     let o = origins_of(&origins)?;
     let no = offsets_of("node_offsets", &node_offsets)?;
     let eo = offsets_of("edge_offsets", &edge_offsets)?;
