@@ -250,3 +250,28 @@ def test_parser_returning_wrong_count_is_an_error():
     m = np.ones((200, 200), np.uint8)
     with pytest.raises(ValueError, match="parser returned"):
         maps.parse_map(m, lambda t: [])
+
+
+def test_load_map_png_tiff_colour_and_arrays(tmp_path):
+    import cv2
+
+    m = np.zeros((130, 140), np.uint8)
+    m[60:65, :] = 255
+    cv2.imwrite(str(tmp_path / "m.tif"), m)
+    colour = np.zeros((130, 140, 3), np.uint8)
+    colour[60:65, :, 1] = 200  # green roads
+    cv2.imwrite(str(tmp_path / "c.png"), colour)
+    for src in (tmp_path / "m.tif", str(tmp_path / "c.png"), m.astype(bool), m.astype(np.float32) / 255):
+        out = maps.load_map(src)
+        assert out.dtype == np.uint8 and out.flags.c_contiguous and out.shape == (130, 140)
+        np.testing.assert_array_equal(out != 0, m != 0)
+
+
+def test_odd_map_sizes_cover_every_road(tmp_path):
+    # A map one pixel larger than a tile and a road in its last column / row.
+    m = np.zeros((129, 257), np.uint8)
+    m[126:129, :] = 1
+    m[:, 254:257] = 1
+    g = maps.parse_map(m, pixel_parser, fuse_radius=0.5, join_radius=2, simplify_tol=1.5)
+    assert n_components(g) == 1
+    assert g.nodes[:, 0].max() >= 254 and g.nodes[:, 1].max() >= 126

@@ -237,7 +237,7 @@ def _parse_map(args: argparse.Namespace) -> int:
             dedup_radius=args.dedup_radius, bridge_radius=args.bridge_radius,
             progress=_Progress(not args.no_progress), **kwargs,
         )
-    except (ValueError, TypeError) as e:
+    except (ValueError, TypeError, OSError, ImportError) as e:
         raise CLIError(str(e)) from None
     t_parse = time.perf_counter() - t0 - t_read
     doc = g.to_dict()
