@@ -47,6 +47,13 @@ def test_read_fixture(net):
         osm.read(FOOT)
 
 
+def test_locations_on_ways(net):
+    # osmium add-locations-to-ways: coordinates on the ways, untagged nodes dropped
+    low = osm.read(os.path.join(FIX, "helsinki-small-low.osm.pbf"))
+    assert low.num_edges == net.num_edges
+    assert np.abs(low.nodes_m() - net.nodes_m()).max() < 1e-6
+
+
 def test_bad_inputs(tmp_path):
     with pytest.raises(FileNotFoundError):
         osm.read(tmp_path / "missing.osm.pbf")

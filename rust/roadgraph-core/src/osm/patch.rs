@@ -272,11 +272,19 @@ fn check_consistency(l: &Local, width: f64, size: f64) -> std::result::Result<()
         })
         .collect();
     let reach = width + 1.0;
-    for i in 0..m {
+    // sweep and prune along x
+    let mut order: Vec<u32> = (0..m as u32).collect();
+    order.sort_unstable_by(|&i, &j| bb[i as usize][0].total_cmp(&bb[j as usize][0]).then(i.cmp(&j)));
+    for ii in 0..m {
+        let i = order[ii] as usize;
         let ei = l.edges[i];
-        for j in i + 1..m {
+        for &j in &order[ii + 1..] {
+            let j = j as usize;
             let (a, b) = (&bb[i], &bb[j]);
-            if a[0] > b[2] + reach || b[0] > a[2] + reach || a[1] > b[3] + reach || b[1] > a[3] + reach {
+            if b[0] > a[2] + reach {
+                break;
+            }
+            if a[1] > b[3] + reach || b[1] > a[3] + reach {
                 continue;
             }
             let ej = l.edges[j];
@@ -411,8 +419,8 @@ pub(crate) fn simplify(l: &Local, width: u32, height: u32, tol: f64, merge: f64)
     g
 }
 
-/// Total edge length (pixels) of the component of node `start`.
-fn reachable_length(g: &Graph, start: u32) -> f64 {
+/// The component of node `start` (membership per node) and its total edge length, pixels.
+fn component(g: &Graph, start: u32) -> (Vec<bool>, f64) {
     let n = g.nodes.len();
     let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
     for e in &g.edges {
@@ -422,18 +430,24 @@ fn reachable_length(g: &Graph, start: u32) -> f64 {
     let mut seen = vec![false; n];
     let mut stack = vec![start];
     seen[start as usize] = true;
-    let mut total = 0.0;
     while let Some(u) = stack.pop() {
         for &v in &adj[u as usize] {
-            let (p, q) = (g.nodes[u as usize], g.nodes[v as usize]);
-            total += 0.5 * ((p[0] - q[0]) as f64).hypot((p[1] - q[1]) as f64); // each edge seen twice
             if !seen[v as usize] {
                 seen[v as usize] = true;
                 stack.push(v);
             }
         }
     }
-    total
+    let total = g
+        .edges
+        .iter()
+        .filter(|e| seen[e[0] as usize])
+        .map(|e| {
+            let (p, q) = (g.nodes[e[0] as usize], g.nodes[e[1] as usize]);
+            ((p[0] - q[0]) as f64).hypot((p[1] - q[1]) as f64)
+        })
+        .sum();
+    (seen, total)
 }
 
 /// Build the candidate patch around ego place `ego` (metres) heading `h` (unit vector).
@@ -555,18 +569,27 @@ fn one_patch(net: &RoadNetwork, table: &EgoTable, cfg: &PatchConfig, seed: u64, 
         }
         let graph = simplify(&l, cfg.size, cfg.size, cfg.simplify_px, cfg.merge_px);
         let topo = topology::topology(&graph, topology::DEFAULT_BAND)?;
-        // the ego road must be the one the rule picks as the ego node
-        let ego_ok = topo.ego.is_some_and(|i| {
-            let q = graph.nodes[i as usize];
-            let target = [(cfg.size as f64 - 1.0) / 2.0 - offset_m / (cfg.extent_m / cfg.size as f64), cfg.size as f64 - 1.0];
-            (q[1] as f64 - target[1]).abs() < 0.5 && (q[0] as f64 - target[0]).abs() < width
-        });
-        if topo.label == topology::OTHER || !ego_ok {
+        // the rule's ego node must lie on the ego's road (its component)
+        let mpp = cfg.extent_m / cfg.size as f64;
+        let target_x = (cfg.size as f64 - 1.0) / 2.0 - offset_m / mpp;
+        let bottom = cfg.size as f32 - 1.0;
+        let mine = graph
+            .nodes
+            .iter()
+            .enumerate()
+            .filter(|(_, q)| q[1] >= bottom - 1e-3 && ((q[0] as f64) - target_x).abs() < width)
+            .min_by(|a, b| ((a.1[0] as f64) - target_x).abs().total_cmp(&((b.1[0] as f64) - target_x).abs()))
+            .map(|(i, _)| i as u32);
+        let Some(mine) = mine else {
+            stats.no_ego += 1;
+            continue;
+        };
+        let (comp, road_px) = component(&graph, mine);
+        if topo.label == topology::OTHER || !topo.ego.is_some_and(|i| comp[i as usize]) {
             stats.no_ego += 1;
             continue;
         }
-        let mpp = cfg.extent_m / cfg.size as f64;
-        if reachable_length(&graph, topo.ego.unwrap_or(0)) * mpp < cfg.min_ego_road_m {
+        if road_px * mpp < cfg.min_ego_road_m {
             stats.short += 1;
             continue;
         }

@@ -183,7 +183,12 @@ fn read_raw<R: Read + Seek + Send>(reader: R, what: &str, minor_service: bool) -
             |el| match el {
                 osmpbf::Element::Way(w) => {
                     if let Some(info) = RoadClass::from_tags(w.tags(), minor_service) {
-                        ways.push((info, w.refs().collect::<Vec<i64>>()));
+                        let refs: Vec<i64> = w.refs().collect();
+                        // files with locations on ways (osmium add-locations-to-ways) may lack nodes
+                        for (id, loc) in refs.iter().zip(w.node_locations()) {
+                            nodes.entry(*id).or_insert((loc.lat(), loc.lon()));
+                        }
+                        ways.push((info, refs));
                     }
                 }
                 osmpbf::Element::Node(n) => {
