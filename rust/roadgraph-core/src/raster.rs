@@ -112,12 +112,12 @@ impl Capsule {
         if self.r < 0.0 {
             return None;
         }
-        let lo = (self.ay.min(self.by) - self.r).ceil();
-        let hi = (self.ay.max(self.by) + self.r).floor();
-        if lo > hi || !lo.is_finite() || !hi.is_finite() {
+        let lo = ceil_i(self.ay.min(self.by) - self.r);
+        let hi = floor_i(self.ay.max(self.by) + self.r);
+        if lo > hi {
             return None;
         }
-        Some((lo.max(i64::MIN as f64 / 4.0) as i64, hi.min(i64::MAX as f64 / 4.0) as i64))
+        Some((lo, hi))
     }
 
     /// The x interval `[lo, hi]` of points within the capsule on the horizontal line `y`,
@@ -175,6 +175,37 @@ impl Capsule {
         }
     }
 
+    /// Rows (inclusive, unclipped) on which the capsule meets a row only through its body
+    /// (the disc caps add nothing there), with the body's span as linear functions of the
+    /// row: `[lo0 + row * dlo, hi0 + row * dhi]`. `None` when there is no such row or the
+    /// segment is horizontal / degenerate (use [`Capsule::row_span`]).
+    pub fn body_rows(&self) -> Option<BodyRows> {
+        if self.r < 0.0 || (self.kind != 2 && self.kind != 3) {
+            return None;
+        }
+        // rows whose distance to both endpoints' rows exceeds r, between the endpoints
+        let (ylo, yhi) = (self.ay.min(self.by), self.ay.max(self.by));
+        let r0 = floor_i(ylo + self.r) + 1;
+        let r1 = ceil_i(yhi - self.r) - 1;
+        if r0 > r1 {
+            return None;
+        }
+        if self.kind == 2 {
+            return Some(BodyRows { r0, r1, lo: [self.ax - self.r, self.ax - self.r], hi: [self.ax + self.r, self.ax + self.r], k: [0.0, 0.0], vertical: true });
+        }
+        // span = [max(ax + (y-ay) k1 + t0, ax + (y-ay) k2 - h2), min(ax + (y-ay) k1 + t1, ax + (y-ay) k2 + h2)]
+        let b1 = self.ax - self.ay * self.k1;
+        let b2 = self.ax - self.ay * self.k2;
+        Some(BodyRows {
+            r0,
+            r1,
+            lo: [b1 + self.t0, b2 - self.h2],
+            hi: [b1 + self.t1, b2 + self.h2],
+            k: [self.k1, self.k2],
+            vertical: false,
+        })
+    }
+
     /// Column range `[c0, c1)` covered on row `row` of an image `width` wide (clipped).
     #[inline]
     pub fn row_cols(&self, row: i64, width: usize) -> Option<(usize, usize)> {
@@ -183,11 +214,52 @@ impl Capsule {
     }
 }
 
+/// The body part of a [`Capsule`] (see [`Capsule::body_rows`]).
+#[derive(Debug, Clone, Copy)]
+pub struct BodyRows {
+    /// first and last row (inclusive, unclipped)
+    pub r0: i64,
+    pub r1: i64,
+    lo: [f64; 2],
+    hi: [f64; 2],
+    k: [f64; 2],
+    vertical: bool,
+}
+
+impl BodyRows {
+    /// The body's x span on `row` (valid for `r0 <= row <= r1`).
+    #[inline(always)]
+    pub fn span(&self, row: f64) -> (f64, f64) {
+        if self.vertical {
+            return (self.lo[0], self.hi[0]);
+        }
+        let a = row * self.k[0];
+        let b = row * self.k[1];
+        ((self.lo[0] + a).max(self.lo[1] + b), (self.hi[0] + a).min(self.hi[1] + b))
+    }
+}
+
+/// `ceil(x)` for `x` clamped to +-2^52 (no libm call: baseline x86_64 has no `roundsd`).
+#[inline(always)]
+fn ceil_i(x: f64) -> i64 {
+    let x = x.clamp(-4.5e15, 4.5e15);
+    let i = x as i64;
+    i + ((i as f64) < x) as i64
+}
+
+/// `floor(x)` for `x` clamped to +-2^52.
+#[inline(always)]
+fn floor_i(x: f64) -> i64 {
+    let x = x.clamp(-4.5e15, 4.5e15);
+    let i = x as i64;
+    i - ((i as f64) > x) as i64
+}
+
 /// Pixel columns whose centre lies in `[lo, hi]`, clipped to `[0, width)`, as `[c0, c1)`.
 #[inline]
 pub fn clip_cols(lo: f64, hi: f64, width: usize) -> Option<(usize, usize)> {
-    let c0 = lo.ceil().max(0.0);
-    let c1 = (hi.floor() + 1.0).min(width as f64);
+    let c0 = ceil_i(lo).max(0);
+    let c1 = (floor_i(hi) + 1).min(width as i64);
     if c0 < c1 {
         Some((c0 as usize, c1 as usize))
     } else {
@@ -392,6 +464,18 @@ mod tests {
 
     proptest! {
         #[test]
+        fn body_rows_agree(ax in -50.0f32..50.0, ay in -50.0f32..50.0, bx in -50.0f32..50.0, by in -50.0f32..50.0, width in 0.0f32..9.0) {
+            let c = Capsule::new([ax, ay], [bx, by], width);
+            if let Some(b) = c.body_rows() {
+                for r in b.r0..=b.r1 {
+                    let (lo, hi) = c.row_span(r as f64).unwrap();
+                    let (l2, h2) = b.span(r as f64);
+                    prop_assert!((lo - l2).abs() < 1e-6 * (1.0 + lo.abs()) && (hi - h2).abs() < 1e-6 * (1.0 + hi.abs()), "row {} {:?} {:?}", r, (lo, hi), (l2, h2));
+                }
+            }
+        }
+
+        #[test]
         fn matches_brute_force(ax in -5.0f32..37.0, ay in -5.0f32..29.0, bx in -5.0f32..37.0, by in -5.0f32..29.0, width in 0.0f32..9.0) {
             let (w, h) = (32usize, 24usize);
             let mut img = vec![0u8; w * h];
@@ -435,6 +519,182 @@ mod tests {
                     }}
                 }
                 prop_assert_eq!(count, img.iter().filter(|&&v| v == 1).count());
+            }
+        }
+    }
+}
+
+/// Bit rows <-> byte rows, the shared fast path of [`crate::thin`] and [`crate::synth`]:
+/// bit `i` of word `k` is pixel `64 k + i`. SSE2 on x86_64 (its baseline; AVX-512 measured
+/// slower on the development VM), portable code elsewhere; identical results.
+pub mod bits {
+    /// 256-entry table: bit j of the index -> byte j (0/1) of the value.
+    static SPREAD: [u64; 256] = {
+        let mut t = [0u64; 256];
+        let mut i = 0;
+        while i < 256 {
+            let mut v = 0u64;
+            let mut j = 0;
+            while j < 8 {
+                if (i >> j) & 1 == 1 {
+                    v |= 1 << (8 * j);
+                }
+                j += 1;
+            }
+            t[i] = v;
+            i += 1;
+        }
+        t
+    };
+
+    /// Gather "byte != 0" of 8 bytes (little endian in `x`) into 8 bits.
+    #[inline(always)]
+    fn pack8(x: u64) -> u64 {
+        const LO7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+        let hi = (((x & LO7) + LO7) | x) & 0x8080_8080_8080_8080;
+        ((hi >> 7).wrapping_mul(0x0102_0408_1020_4080)) >> 56
+    }
+
+    fn pack_portable(src: &[u8], dst: &mut [u64]) {
+        for (k, chunk) in src.chunks(64).enumerate() {
+            let mut v = 0u64;
+            if chunk.len() == 64 {
+                for c in 0..8 {
+                    let x = u64::from_le_bytes(chunk[8 * c..8 * c + 8].try_into().unwrap());
+                    v |= pack8(x) << (8 * c);
+                }
+            } else {
+                for (i, &b) in chunk.iter().enumerate() {
+                    v |= ((b != 0) as u64) << i;
+                }
+            }
+            dst[k] = v;
+        }
+    }
+
+    /// Pack a byte row (nonzero = set) into `ceil(len / 64)` words of `dst` (overwritten;
+    /// bits past the row's end are 0).
+    #[inline]
+    pub fn pack(src: &[u8], dst: &mut [u64]) {
+        assert!(dst.len() >= src.len().div_ceil(64));
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            let full = src.len() / 64;
+            // SAFETY: SSE2 is part of x86_64; loads stay inside `src` (64 * full <= len).
+            unsafe {
+                let zero = _mm_setzero_si128();
+                let p = src.as_ptr();
+                for k in 0..full {
+                    let mut v = 0u64;
+                    for q in 0..4 {
+                        let x = _mm_loadu_si128(p.add(64 * k + 16 * q) as *const __m128i);
+                        let z = _mm_movemask_epi8(_mm_cmpeq_epi8(x, zero)) as u32 as u64;
+                        v |= (!z & 0xffff) << (16 * q);
+                    }
+                    dst[k] = v;
+                }
+            }
+            if src.len() > 64 * full {
+                pack_portable(&src[64 * full..], &mut dst[full..]);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        pack_portable(src, dst);
+    }
+
+    fn expand_portable(src: &[u64], dst: &mut [u8]) {
+        for (c, out) in dst.chunks_mut(8).enumerate() {
+            let b = (src[c / 8] >> (8 * (c % 8))) & 0xff;
+            let v = SPREAD[b as usize].to_le_bytes();
+            out.copy_from_slice(&v[..out.len()]);
+        }
+    }
+
+    /// Expand bits into a byte row of 0/1 (`dst.len()` pixels from `src`). With `stream`,
+    /// a 16-byte aligned row is written with non-temporal stores (call [`fence`] before
+    /// handing the data over): the callers' outputs are far larger than the caches.
+    #[inline]
+    pub fn expand(src: &[u64], dst: &mut [u8], stream: bool) {
+        assert!(src.len() >= dst.len().div_ceil(64));
+        #[cfg(target_arch = "x86_64")]
+        if stream && (dst.as_ptr() as usize) % 16 == 0 {
+            use std::arch::x86_64::*;
+            let full = dst.len() / 16;
+            // SAFETY: SSE2 is part of x86_64; stores stay inside `dst` and are aligned.
+            unsafe {
+                let p = dst.as_mut_ptr();
+                for c in 0..full {
+                    let word = src[c / 4] >> (16 * (c % 4));
+                    let lo = SPREAD[(word & 0xff) as usize];
+                    let hi = SPREAD[((word >> 8) & 0xff) as usize];
+                    _mm_stream_si128(p.add(16 * c) as *mut __m128i, _mm_set_epi64x(hi as i64, lo as i64));
+                }
+            }
+            for x in 16 * full..dst.len() {
+                dst[x] = ((src[x / 64] >> (x % 64)) & 1) as u8;
+            }
+            return;
+        }
+        let _ = stream;
+        expand_portable(src, dst);
+    }
+
+    /// Order earlier non-temporal stores before later stores.
+    #[inline]
+    pub fn fence() {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE is part of x86_64.
+        unsafe {
+            std::arch::x86_64::_mm_sfence();
+        }
+    }
+
+    /// Set (`value` = true) or clear pixels `[c0, c1)` of a bit row.
+    #[inline(always)]
+    pub fn fill_range(row: &mut [u64], c0: usize, c1: usize, value: bool) {
+        if c0 >= c1 {
+            return;
+        }
+        let (k0, k1) = (c0 / 64, (c1 - 1) / 64);
+        for k in k0..=k1 {
+            let lo = if k == k0 { c0 % 64 } else { 0 };
+            let hi = if k == k1 { (c1 - 1) % 64 + 1 } else { 64 };
+            let m = if hi - lo == 64 { u64::MAX } else { ((1u64 << (hi - lo)) - 1) << lo };
+            if value {
+                row[k] |= m;
+            } else {
+                row[k] &= !m;
+            }
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+        #[test]
+        fn roundtrip_all_lengths() {
+            for w in [1usize, 7, 8, 15, 16, 17, 63, 64, 65, 127, 128, 129, 200] {
+                let src: Vec<u8> = (0..w).map(|i| if (i * 7) % 3 == 0 { (i % 250) as u8 + 1 } else { 0 }).collect();
+                let mut a = vec![0u64; w.div_ceil(64)];
+                let mut b = vec![0u64; w.div_ceil(64)];
+                pack(&src, &mut a);
+                pack_portable(&src, &mut b);
+                assert_eq!(a, b, "w={w}");
+                let mut o1 = vec![9u8; w + 16];
+                let off = (16 - (o1.as_ptr() as usize) % 16) % 16;
+                let mut o2 = vec![9u8; w];
+                expand(&a, &mut o1[off..off + w], true);
+                fence();
+                expand_portable(&a, &mut o2);
+                assert_eq!(&o1[off..off + w], &o2[..]);
+                assert!(src.iter().zip(&o2).all(|(s, o)| (*s != 0) == (*o == 1)));
+            }
+            let mut r = vec![0u64; 3];
+            fill_range(&mut r, 3, 130, true);
+            fill_range(&mut r, 60, 70, false);
+            for x in 0..192 {
+                assert_eq!((r[x / 64] >> (x % 64)) & 1 == 1, (3..130).contains(&x) && !(60..70).contains(&x), "{x}");
             }
         }
     }

@@ -33,7 +33,7 @@
 
 use rayon::prelude::*;
 
-use crate::raster::{clip_cols, Capsule};
+use crate::raster::{bits, clip_cols, BodyRows, Capsule};
 use crate::{Error, Graph, Result};
 
 /// Parameters of the generator; [`Default`] is the paper's setting.
@@ -284,56 +284,84 @@ pub fn layout(p: &SynthParams, rng: &mut Rng, out: &mut Layout) {
     }
 }
 
-/// Rasterise a layout into a `size` x `size` image (every byte written), then add noise.
-pub fn render(p: &SynthParams, lay: &Layout, rng: &mut Rng, img: &mut [u8], spans: &mut Vec<(i64, i64, usize)>) {
+/// A capsule prepared for row-major drawing.
+#[derive(Debug, Clone, Copy)]
+pub struct Prepared {
+    r0: i64,
+    r1: i64,
+    cap: Capsule,
+    body: Option<BodyRows>,
+    value: u8,
+}
+
+/// Per-thread scratch space of [`render`].
+#[derive(Debug, Default)]
+pub struct Scratch {
+    row: Vec<u64>,
+    prep: Vec<Prepared>,
+}
+
+/// Rasterise a layout into a `size` x `size` image, row by row in a bit row (every byte of
+/// `img` written once, with streaming stores), gaps after roads, then pixel noise.
+pub fn render(p: &SynthParams, lay: &Layout, rng: &mut Rng, img: &mut [u8], sc: &mut Scratch) {
     let size = p.size;
-    spans.clear();
-    for (i, c) in lay.roads.iter().chain(lay.gaps.iter()).enumerate() {
-        if let Some((r0, r1)) = c.row_range() {
-            spans.push((r0.max(0), r1.min(size as i64 - 1), i));
-        }
-    }
-    let nroads = lay.roads.len();
-    for (row, line) in img.chunks_exact_mut(size).enumerate() {
-        line.fill(0);
-        let r = row as i64;
-        for &(r0, r1, i) in spans.iter() {
-            if r < r0 || r > r1 {
-                continue;
-            }
-            let (cap, v) = if i < nroads { (&lay.roads[i], 1u8) } else { (&lay.gaps[i - nroads], 0u8) };
-            if let Some((lo, hi)) = cap.row_span(r as f64) {
-                if let Some((c0, c1)) = clip_cols(lo, hi, size) {
-                    line[c0..c1].fill(v);
+    sc.row.resize(size.div_ceil(64), 0);
+    sc.prep.clear();
+    for (caps, value) in [(&lay.roads, 1u8), (&lay.gaps, 0u8)] {
+        for cap in caps.iter() {
+            if let Some((r0, r1)) = cap.row_range() {
+                let (r0, r1) = (r0.max(0), r1.min(size as i64 - 1));
+                if r0 <= r1 {
+                    sc.prep.push(Prepared { r0, r1, cap: *cap, body: cap.body_rows(), value });
                 }
             }
         }
     }
-    if p.noise > 0.0 {
-        add_noise(img, p.noise as f64, rng);
+    let noise = p.noise as f64;
+    let noise_l = if noise > 0.0 && noise < 1.0 { (1.0 - noise).ln() } else { 0.0 };
+    let total = size * size;
+    let mut next_flip = if noise > 0.0 { geometric(rng, noise, noise_l) } else { usize::MAX };
+    let row = &mut sc.row[..];
+    for (r, out) in img.chunks_exact_mut(size).enumerate() {
+        let ri = r as i64;
+        let rf = r as f64;
+        row.fill(0);
+        for c in sc.prep.iter() {
+            if ri < c.r0 || ri > c.r1 {
+                continue;
+            }
+            let span = match c.body {
+                Some(b) if ri >= b.r0 && ri <= b.r1 => Some(b.span(rf)),
+                _ => c.cap.row_span(rf),
+            };
+            if let Some((lo, hi)) = span {
+                if let Some((c0, c1)) = clip_cols(lo, hi, size) {
+                    bits::fill_range(row, c0, c1, c.value != 0);
+                }
+            }
+        }
+        let end = (r + 1) * size;
+        while next_flip < end && next_flip < total {
+            let x = next_flip - r * size;
+            row[x / 64] ^= 1 << (x % 64);
+            next_flip = next_flip.saturating_add(1).saturating_add(geometric(rng, noise, noise_l));
+        }
+        bits::expand(row, out, true);
     }
 }
 
-/// Flip each pixel with probability `q` (geometric skips: cost proportional to the flips).
-fn add_noise(img: &mut [u8], q: f64, rng: &mut Rng) {
+/// Number of failures before the next success of a Bernoulli(`q`) sequence (`l = ln(1 - q)`).
+#[inline]
+fn geometric(rng: &mut Rng, q: f64, l: f64) -> usize {
     if q >= 1.0 {
-        img.iter_mut().for_each(|v| *v ^= 1);
-        return;
+        return 0;
     }
-    let l = (1.0 - q).ln();
-    let mut pos: usize = 0;
-    loop {
-        let u = 1.0 - rng.f64(); // (0, 1]
-        let skip = (u.ln() / l).floor();
-        if !skip.is_finite() || skip >= (img.len() - pos.min(img.len())) as f64 {
-            return;
-        }
-        pos += skip as usize;
-        if pos >= img.len() {
-            return;
-        }
-        img[pos] ^= 1;
-        pos += 1;
+    let u = 1.0 - rng.f64(); // (0, 1]
+    let k = u.ln() / l;
+    if k.is_finite() && k < 1e15 {
+        k as usize
+    } else {
+        usize::MAX / 2
     }
 }
 
@@ -372,13 +400,13 @@ pub fn generate_into(p: &SynthParams, seed: u64, offset: u64, normalize: bool, o
         .zip(out.num_nodes.par_chunks_mut(per))
         .enumerate()
         .for_each_init(
-            || (Layout::default(), Vec::new()),
-            |(lay, spans), (ci, (((imgs, nodes), adj), nn))| {
+            || (Layout::default(), Scratch::default()),
+            |(lay, scratch), (ci, (((imgs, nodes), adj), nn))| {
                 for j in 0..nn.len() {
                     let index = offset.wrapping_add((ci * per + j) as u64);
                     let mut rng = Rng::for_sample(seed, index);
                     layout(p, &mut rng, lay);
-                    render(p, lay, &mut rng, &mut imgs[j * px..(j + 1) * px], spans);
+                    render(p, lay, &mut rng, &mut imgs[j * px..(j + 1) * px], scratch);
                     let nd = &mut nodes[j * k * 2..(j + 1) * k * 2];
                     nd.fill(0.0);
                     for (q, v) in lay.nodes.iter().enumerate() {
@@ -399,6 +427,7 @@ pub fn generate_into(p: &SynthParams, seed: u64, offset: u64, normalize: bool, o
                     }
                     nn[j] = lay.nodes.len() as i64;
                 }
+                bits::fence();
             },
         );
     Ok(())
