@@ -647,12 +647,13 @@ fn fuse(
         let (f2, j2) = (fuse_radius * fuse_radius, join_radius * join_radius);
         // Nearest cut partner of each cut node (another tile's, within join radius).
         let mut best: Vec<(f32, u32)> = vec![(f32::INFINITY, u32::MAX); n];
-        let mut close: Vec<(u32, u32)> = Vec::new();
+        // The partition union-find ends with does not depend on the union order (and the
+        // root of each set is its smallest index), so pairs are united as they are found.
         hash.for_pairs(|i, j| {
             let (p, q) = (nodes[i as usize], nodes[j as usize]);
             let d2 = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
             if d2 <= f2 && i < j {
-                close.push((i, j));
+                uf.union(i, j);
             }
             if d2 <= j2 && cut[i as usize] && cut[j as usize] && tile_of[i as usize] != tile_of[j as usize] {
                 let b = &mut best[i as usize];
@@ -661,11 +662,6 @@ fn fuse(
                 }
             }
         });
-        // Union in a fixed order (the pair order above is already deterministic).
-        close.sort_unstable();
-        for (i, j) in close {
-            uf.union(i, j);
-        }
         for i in 0..n {
             let j = best[i].1;
             if j != u32::MAX && (j as usize) > i && best[j as usize].1 == i as u32 {
