@@ -449,7 +449,7 @@ def main(argv=None) -> int:
     if args.helsinki and os.path.isfile(args.helsinki):
         hm, hg, hp = (os.path.join(work, f) for f in ("helsinki.png", "helsinki_gt.json", "helsinki_pred.json"))
         try:
-            run([PY, "-m", "roadgraph.cli", "osm-raster", args.helsinki, "--out", hm, "--graph", hg])
+            run([PY, "-m", "roadgraph.cli", "osm-raster", args.helsinki, "--out", hm, "--graph", hg, "--overwrite"])
             dt, _ = run([PY, "-m", "roadgraph.cli", "parse-map", hm, "--method", "classic", "--out", hp, "--no-progress", "--json"])
             _, so_ = run([PY, "-m", "roadgraph.cli", "eval-map", hp, hg, "--json"])
             hs = json.loads(so_.strip().splitlines()[-1])
