@@ -20,7 +20,7 @@ from roadgraph.train.validate import topology_label, triplet_f1
 torch.set_num_threads(1)
 
 
-def fake_synth(n, *, seed, size=128, width=5, out=None):
+def fake_synth(n, *, seed, size=128, width=5, out=None, **params):
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -141,3 +141,21 @@ def test_triplet_f1_and_topology():
     assert topology_label(Graph([[64, 127], [127, 60]], [[0, 1]], 128, 128)) == 0b001
     assert topology_label(Graph([[64, 50], [64, 0]], [[0, 1]], 128, 128)) == 8
     assert topology_label(Graph([[64, 127], [64, 0]], [], 128, 128)) == 0
+
+
+def test_init_and_synth_params(tmp_path):
+    seen = []
+
+    def synth(n, *, seed, size=128, **params):
+        seen.append(params)
+        return fake_synth(n, seed=seed, size=size)
+
+    train(_cfg(tmp_path / "a", iterations=1, val_every=0), synth=fake_synth)
+    src = str(tmp_path / "a" / "run" / "final.safetensors")
+    res = train(_cfg(tmp_path / "b", iterations=1, lr=0.0, val_every=1, val_synthetic=2, synth_params={"curvature": 0.1}, init=src),
+                synth=synth)
+    a, _ = read_checkpoint(src)
+    b, _ = read_checkpoint(str(tmp_path / "b" / "run" / "final.safetensors"))
+    assert all(torch.equal(a[k], b[k]) for k in a)  # lr 0: the initial weights survive
+    assert {"curvature": 0.1} in seen and {} in seen  # training batches vs validation set
+    assert res["step"] == 1

@@ -35,6 +35,10 @@ def register(sub) -> None:  # noqa: ANN001
     p.add_argument("--val-labelled", metavar="DIR", help="folder with labels.csv for topology accuracy (evaluation only)")
     p.add_argument("--checkpoint-every", type=int, default=50)
     p.add_argument("--teacher-nodes", type=int, default=7, help="K, the teacher's node count (new runs)")
+    p.add_argument("--synth-params", default="{}", metavar="JSON",
+                   help='roadgraph.synth.generate parameters of training batches, e.g. \'{"center_jitter": 0.3}\' '
+                   "(validation uses the defaults)")
+    p.add_argument("--init", metavar="MODEL", help="start from this model file's weights and config (fine-tuning)")
     p.add_argument("--resume", action="store_true", help="continue OUT/last.safetensors exactly")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
@@ -59,6 +63,16 @@ def run(args: argparse.Namespace) -> int:
     if args.supervised and args.real:
         raise CLIError("--supervised trains on synthetic ground truth only; drop --real")
 
+    import json
+
+    try:
+        synth_params = json.loads(args.synth_params)
+    except json.JSONDecodeError as e:
+        raise CLIError(f"--synth-params: not JSON ({e})") from None
+    if not isinstance(synth_params, dict):
+        raise CLIError("--synth-params: expected a JSON object")
+    if args.init and not os.path.isfile(args.init):
+        raise CLIError(f"{args.init}: no such model file")
     import torch
 
     if args.threads:
@@ -73,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed, device=args.device, student_pos_weight=args.student_pos_weight, supervised=args.supervised, supervised_node_steps=args.node_steps,
         val_every=args.val_every, val_synthetic=args.val_synthetic, val_labelled=args.val_labelled,
         checkpoint_every=args.checkpoint_every, progress=not args.no_progress,
+        synth_params=synth_params, init=args.init,
     )
     try:
         res = train(cfg, ModelConfig(num_teacher_nodes=args.teacher_nodes), resume=args.resume)

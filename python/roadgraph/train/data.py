@@ -57,7 +57,8 @@ class MixedBatches:
     is synthetic."""
 
     def __init__(self, batch: int, synthetic_ratio: float, seed: int, real: Optional[np.ndarray] = None,
-                 synth: Optional[Callable] = None, size: int = 128, flip: bool = True) -> None:
+                 synth: Optional[Callable] = None, size: int = 128, flip: bool = True,
+                 synth_params: Optional[dict] = None) -> None:
         if batch < 1:
             raise ValueError("batch size must be >= 1")
         if not 0.0 <= synthetic_ratio <= 1.0:
@@ -68,14 +69,18 @@ class MixedBatches:
         if self.real is None and synthetic_ratio < 1.0 and real is not None:
             raise ValueError("real data folder holds no masks")
         self.synth = synth
+        self.synth_params = dict(synth_params or {})
 
     def _gen(self):
         if self.synth is None:
             self.synth = default_synth()
         return self.synth
 
-    def synthetic(self, n: int, seed: int):
-        return self._gen()(n, seed=seed, size=self.size)
+    def synthetic(self, n: int, seed: int, train: bool = True):
+        """``n`` synthetic layouts; training batches use ``synth_params``, validation
+        (``train=False``) the generator's defaults (the paper's samples)."""
+        kw = self.synth_params if train else {}
+        return self._gen()(n, seed=seed, size=self.size, **kw)
 
     def images(self, step: int) -> np.ndarray:
         """(batch, size, size) uint8 0/1."""

@@ -37,6 +37,8 @@ class TrainConfig:
     batch_size: int = 32
     synthetic_ratio: float = 0.75
     real_dir: Optional[str] = None
+    synth_params: dict = field(default_factory=dict)  # generator parameters of training batches
+    init: Optional[str] = None  # model file whose weights (and config) start a new run
     lr: float = 5e-4
     betas: tuple = (0.6, 0.9)
     weight_decay: float = 1e-4
@@ -142,7 +144,7 @@ class Validator:
         self.cfg = cfg
         self.syn = None
         if cfg.val_synthetic > 0:
-            b = batches.synthetic(cfg.val_synthetic, VAL_SEED)
+            b = batches.synthetic(cfg.val_synthetic, VAL_SEED, train=False)
             self.syn_images = np.asarray(b.images)
             nn_ = np.asarray(b.num_nodes)
             self.syn_graphs = [
@@ -232,8 +234,17 @@ def train(
         saved["betas"] = tuple(saved["betas"])
         saved.update(out_dir=cfg.out_dir, iterations=cfg.iterations, device=cfg.device, progress=cfg.progress)
         cfg = TrainConfig(**saved)
+    init_state = None
+    if cfg.init and not resume:
+        tensors, meta = read_checkpoint(cfg.init)
+        if "config" not in meta:
+            raise ValueError(f"{cfg.init}: not a roadgraph model (no config in its metadata)")
+        model_cfg = ModelConfig.from_json(meta["config"])
+        init_state = {k[6:]: v for k, v in tensors.items() if k.startswith("model.")}
     torch.manual_seed(cfg.seed)
     model = GraphAutoEncoder(model_cfg).to(device)
+    if init_state is not None:
+        model.load_state_dict(init_state)
     if device.type == "cpu":
         model = model.to(memory_format=torch.channels_last)
     opt = make_optimizer(model, cfg)
@@ -242,7 +253,8 @@ def train(
     real = load_mask_folder(cfg.real_dir, model_cfg.size) if cfg.real_dir else None
     if cfg.real_dir and (real is None or len(real) == 0):
         raise ValueError(f"{cfg.real_dir}: no PNG masks found")
-    batches = MixedBatches(cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real, synth, model_cfg.size)
+    batches = MixedBatches(cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real, synth, model_cfg.size,
+                           synth_params=cfg.synth_params)
     validator = Validator(cfg, batches)
     log = _Log(cfg.out_dir, start)
     with open(os.path.join(cfg.out_dir, "train_config.json"), "w") as f:
