@@ -183,6 +183,12 @@ def test_cli_osm_patches(tmp_path, capsys):
 
         img = cv2.imread(str(out / r["file"]), cv2.IMREAD_UNCHANGED)
         assert img.shape == (128, 128) and set(np.unique(img)) <= {0, 255}
+    # the files hold exactly the in-memory patches
+    b = osm.read(SMALL).patches(40, seed=3)
+    for i in (0, 17, 39):
+        assert Graph.load(out / f"osm_{i:06d}.json") == b.graphs[i]
+        assert np.array_equal(cv2.imread(str(out / f"osm_{i:06d}.png"), cv2.IMREAD_UNCHANGED), b.images[i])
+    assert [int(r["label"]) for r in rows] == b.labels.tolist()
     # same seed -> same files
     out2 = tmp_path / "p2"
     assert main(["osm-patches", SMALL, "--count", "40", "--seed", "3", "--out", str(out2), "--quiet"]) == 0

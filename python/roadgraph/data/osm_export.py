@@ -11,11 +11,9 @@ renamed into place at the end.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -91,13 +89,6 @@ class atomic_folder:
             shutil.rmtree(old, ignore_errors=True)
 
 
-def _write_png(path: str, img: np.ndarray) -> None:
-    import cv2
-
-    if not cv2.imwrite(path, img, [cv2.IMWRITE_PNG_BILEVEL, 1]):
-        raise OSError(f"{path}: could not write PNG")
-
-
 def export_patches(
     source: str | os.PathLike | RoadNetwork,
     out_dir: str | os.PathLike,
@@ -107,14 +98,14 @@ def export_patches(
     overwrite: bool = False,
     prefix: str = "osm",
     chunk: int = 4096,
-    workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     **patch_kwargs: Any,
 ) -> ExportSummary:
     """Extract ``count`` patches of ``seed`` from ``source`` (a path or a
     :class:`~roadgraph.osm.RoadNetwork`) and write them to ``out_dir`` (see the module docs).
 
-    ``patch_kwargs`` go to :meth:`RoadNetwork.patches` (``width``, ``width_jitter``, ...).
+    ``patch_kwargs`` are the settings of :meth:`RoadNetwork.patches` (``width``,
+    ``width_jitter``, ...). Images are 1-bit PNGs (read back as 0/255).
     Patches are made ``chunk`` at a time, so memory stays bounded for any ``count``.
 
     Raises ValueError (bad count / settings / input file), FileExistsError (non-empty
@@ -132,38 +123,28 @@ def export_patches(
     counts = np.zeros(9, dtype=np.int64)
     rejected: dict = {}
     digits = max(6, len(str(count - 1)))
-    workers = workers or min(8, (os.cpu_count() or 1) + 2)
     with atomic_folder(out_dir, overwrite) as tmp:
         label_rows = ["file,label,left,front,right"]
         meta_rows = ["file,lat,lon,heading_deg,width_px"]
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            done = 0
-            while done < count:
-                n = min(chunk, count - done)
-                b = net.patches(n, seed, first=done, **patch_kwargs)
-                names = [f"{prefix}_{done + i:0{digits}d}" for i in range(n)]
-                exits = label_exits(b.labels)
-
-                def write(i: int) -> None:
-                    base = os.path.join(tmp, names[i])
-                    _write_png(base + ".png", b.images[i])
-                    with open(base + ".json", "w") as f:
-                        json.dump(b.graphs[i].to_dict(), f)
-
-                for fut in [pool.submit(write, i) for i in range(n)]:
-                    fut.result()
-                for i in range(n):
-                    lab = int(b.labels[i])
-                    l_, f_, r_ = (int(v) for v in exits[i])
-                    label_rows.append(f"{names[i]}.png,{lab},{l_},{f_},{r_}")
-                    lat, lon, hd = b.ego[i]
-                    meta_rows.append(f"{names[i]}.png,{lat:.7f},{lon:.7f},{hd:.2f},{float(b.widths[i]):.3f}")
-                counts += np.bincount(b.labels.astype(np.int64), minlength=9)[:9]
-                for k, v in b.rejected.items():
-                    rejected[k] = rejected.get(k, 0) + int(v)
-                done += n
-                if progress is not None:
-                    progress(done, count)
+        done = 0
+        while done < count:
+            n = min(chunk, count - done)
+            # Rust makes the patches and writes NAME.png / NAME.json in parallel (GIL released)
+            b = net._n.export_chunk(tmp, prefix, digits, n, int(seed), done, **patch_kwargs)
+            names, labels = b["names"], b["labels"]
+            exits = label_exits(labels)
+            for i in range(n):
+                lab = int(labels[i])
+                l_, f_, r_ = (int(v) for v in exits[i])
+                label_rows.append(f"{names[i]}.png,{lab},{l_},{f_},{r_}")
+                lat, lon, hd = b["ego"][i]
+                meta_rows.append(f"{names[i]}.png,{lat:.7f},{lon:.7f},{hd:.2f},{float(b['widths'][i]):.3f}")
+            counts += np.bincount(labels.astype(np.int64), minlength=9)[:9]
+            for k, v in b["rejected"].items():
+                rejected[k] = rejected.get(k, 0) + int(v)
+            done += n
+            if progress is not None:
+                progress(done, count)
         with open(os.path.join(tmp, "labels.csv"), "w") as f:
             f.write("\n".join(label_rows) + "\n")
         with open(os.path.join(tmp, "meta.csv"), "w") as f:

@@ -169,6 +169,77 @@ impl PyOsmNetwork {
         Ok(d)
     }
 
+    /// Make patches `first .. first + count` and write `dir/{prefix}_{index:0digits}.png` and
+    /// `.json` for each (in parallel, GIL released); returns the per-patch metadata as in
+    /// `patches` (without images and graphs).
+    #[pyo3(signature = (dir, prefix, digits, count, seed = 0, first = 0, size = 128, extent_m = 40.0, width = 7.0,
+                        width_jitter = 0.0, simplify_px = 1.5, merge_px = 2.0, lane_offset_m = (0.0, 2.0),
+                        heading_jitter_deg = 2.0, ego_on_service = false, min_ego_road_m = 8.0, max_tries = 200))]
+    #[allow(clippy::too_many_arguments)]
+    fn export_chunk<'py>(
+        &self,
+        py: Python<'py>,
+        dir: PathBuf,
+        prefix: String,
+        digits: usize,
+        count: i64,
+        seed: u64,
+        first: u64,
+        size: u32,
+        extent_m: f64,
+        width: f32,
+        width_jitter: f32,
+        simplify_px: f64,
+        merge_px: f64,
+        lane_offset_m: (f64, f64),
+        heading_jitter_deg: f64,
+        ego_on_service: bool,
+        min_ego_road_m: f64,
+        max_tries: u32,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if count < 1 {
+            return Err(PyValueError::new_err(format!("count: must be >= 1, got {count}")));
+        }
+        let cfg = PatchConfig {
+            size,
+            extent_m,
+            width_px: width,
+            width_jitter_px: width_jitter,
+            simplify_px,
+            merge_px,
+            lane_offset_m: [lane_offset_m.0, lane_offset_m.1],
+            heading_jitter_deg,
+            ego_on_service,
+            min_ego_road_m,
+            max_tries,
+        };
+        let net = self.inner.clone();
+        let names: Vec<String> = (0..count as u64).map(|i| format!("{prefix}_{:0digits$}", first + i)).collect();
+        let (ps, st) = py
+            .detach(|| -> roadgraph_core::Result<_> {
+                let (ps, st) = osm::extract_patches(&net, &cfg, seed, first, count as usize)?;
+                osm::write_patch_files(&dir, &names, &ps, size)?;
+                Ok((ps, st))
+            })
+            .py()?;
+        let n = ps.len();
+        let d = PyDict::new(py);
+        d.set_item("names", names)?;
+        d.set_item("labels", Array1::from_vec(ps.iter().map(|p| p.label).collect()).into_pyarray(py))?;
+        let ego: Vec<f64> = ps.iter().flat_map(|p| [p.ego_lat, p.ego_lon, p.heading_deg]).collect();
+        d.set_item("ego", Array2::from_shape_vec((n, 3), ego).map_err(shape_err)?.into_pyarray(py))?;
+        d.set_item("widths", Array1::from_vec(ps.iter().map(|p| p.width_px).collect()).into_pyarray(py))?;
+        d.set_item("tries", Array1::from_vec(ps.iter().map(|p| p.tries).collect()).into_pyarray(py))?;
+        let sd = PyDict::new(py);
+        sd.set_item("accepted", st.accepted)?;
+        sd.set_item("crossing", st.crossing)?;
+        sd.set_item("touching", st.touching)?;
+        sd.set_item("no_ego", st.no_ego)?;
+        sd.set_item("short", st.short)?;
+        d.set_item("rejected", sd)?;
+        Ok(d)
+    }
+
     /// The whole region as one map; see the module docs.
     #[pyo3(signature = (mpp = 0.3125, width = 7.0, margin_px = 16, simplify_px = 1.5, merge_px = 2.0, max_pixels = 1u64 << 32))]
     fn rasterize<'py>(

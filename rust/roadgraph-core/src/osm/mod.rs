@@ -18,9 +18,11 @@ pub mod project;
 pub mod read;
 pub mod region;
 pub mod rng;
+pub mod write;
 
 pub use network::{RoadEdge, RoadNetwork};
 pub use patch::{extract_patch, extract_patches, Patch, PatchConfig, PatchStats};
 pub use project::Projection;
 pub use read::{read_pbf, read_pbf_bytes, RoadClass, WayInfo};
 pub use region::{rasterize_region, RegionConfig, RegionRaster};
+pub use write::{encode_png_1bit, graph_json, write_patch_files};
