@@ -144,33 +144,42 @@ def _py_prune(nodes, es, cut_only, g_tile, radius):
 
 
 def _py_bridge(nodes, es, cut_only, g_tile, radius):
-    """Join unjoined dead ends at cuts to the mutually nearest one of another tile (all pairs)."""
+    """Fuse unjoined dead ends at cuts with the mutually nearest one of another tile (all pairs)."""
     deg = [0] * len(nodes)
     for a, b in es:
         deg[a] += 1
         deg[b] += 1
     ends = [i for i in range(len(nodes)) if deg[i] == 1 and cut_only[i] and g_tile[i] is not None]
     if radius <= 0 or len(ends) < 2:
-        return es
+        return nodes, es
     P = np.array([nodes[i] for i in ends], dtype=np.float64)
     T = np.array([g_tile[i] for i in ends])
     best = []
     for a in range(len(ends)):
         d2 = ((P - P[a]) ** 2).sum(1)
         d2[(T == T[a]) | (d2 > radius**2)] = np.inf
+        d2[a] = np.inf
         b = int(np.argmin(d2))
         best.append(b if np.isfinite(d2[b]) else None)
-    out = set(es)
+    nodes = list(nodes)
+    target = list(range(len(nodes)))
     for a, b in enumerate(best):
         if b is not None and b > a and best[b] == a:
             i, j = ends[a], ends[b]
-            out.add((min(i, j), max(i, j)))
-    return sorted(out)
+            nodes[i] = ((nodes[i][0] + nodes[j][0]) / 2, (nodes[i][1] + nodes[j][1]) / 2)
+            target[j] = i
+    idx = {}
+    for i in range(len(nodes)):
+        if target[i] == i:
+            idx[i] = len(idx)
+    out = sorted({(min(idx[target[a]], idx[target[b]]), max(idx[target[a]], idx[target[b]]))
+                  for a, b in es if idx[target[a]] != idx[target[b]]})
+    return [nodes[i] for i in range(len(nodes)) if target[i] == i], out
 
 
 # ------------------------------------------------------- Python reference merge
 def python_merge(graphs, origins, width, height, tile, overlap, fuse_radius=2.0, join_radius=12.0, simplify_tol=1.0,
-                 dedup_radius=6.0, bridge_radius=24.0):
+                 dedup_radius=6.0, bridge_radius=36.0):
     """The same merge in plain Python, with all-pairs distances (numpy, row by row)."""
     from roadgraph.graph import Graph
     from roadgraph.maps import tile_origins
@@ -273,7 +282,7 @@ def python_merge(graphs, origins, width, height, tile, overlap, fuse_radius=2.0,
     cut_only = [all(cut[i] for i in groups[root]) for root in order]
     g_tile = [tile_of[groups[root][0]] if len({tile_of[i] for i in groups[root]}) == 1 else None for root in order]
     fused, es, cut_only, g_tile = _py_prune(fused, es, cut_only, g_tile, dedup_radius)
-    es = _py_bridge(fused, es, cut_only, g_tile, bridge_radius)
+    fused, es = _py_bridge(fused, es, cut_only, g_tile, bridge_radius)
     # Remove degree-2 nodes on straight runs: Douglas-Peucker along each chain.
     adj = [[] for _ in fused]
     for a, b in es:

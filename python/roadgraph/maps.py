@@ -40,7 +40,7 @@ __all__ = ["load_map", "tile_origins", "iter_tiles", "merge_tile_graphs", "parse
 Parser = Callable[[np.ndarray], Sequence[Graph]]
 
 #: Default merge parameters, pixels (see :func:`merge_tile_graphs`).
-FUSE_RADIUS, JOIN_RADIUS, SIMPLIFY_TOL, DEDUP_RADIUS, BRIDGE_RADIUS = 2.0, 12.0, 1.0, 6.0, 24.0
+FUSE_RADIUS, JOIN_RADIUS, SIMPLIFY_TOL, DEDUP_RADIUS, BRIDGE_RADIUS = 2.0, 12.0, 1.0, 6.0, 36.0
 
 MapLike = Union[str, "os.PathLike[str]", np.ndarray]
 

@@ -49,8 +49,8 @@ def register(sub) -> None:  # noqa: ANN001
                    help="join road ends cut at tile borders (mutually nearest) within this, px (default 12)")
     p.add_argument("--dedup-radius", type=float, default=6.0,
                    help="drop a tile's second copy of a road along a cut lying within this of the other, px (default 6)")
-    p.add_argument("--bridge-radius", type=float, default=24.0,
-                   help="bridge gaps along cuts between unjoined road ends within this, px (default 24)")
+    p.add_argument("--bridge-radius", type=float, default=36.0,
+                   help="fuse unjoined road ends left at a cut by two tiles within this, px (default 36)")
     p.add_argument("--simplify-tol", type=float, default=1.0, help="drop degree-2 nodes within this of a straight run, px (default 1)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae / supervised")
     p.add_argument("--geojson", metavar="FILE", default=None, help="also write the graph as GeoJSON")

@@ -23,8 +23,9 @@
 //!    may keep a piece of it; a dead end starting at an unjoined cut that runs within
 //!    `dedup_radius` of the rest of the graph all along is such a copy, and goes;
 //! 5. bridges gaps along cuts: where a road runs along a cut, each tile may drop the stretch
-//!    on the other side; dead ends at cuts still unjoined are joined to the mutually nearest
-//!    such dead end of another tile within `bridge_radius`;
+//!    on the other side, and copies of a road crossing a cut at a shallow angle end far
+//!    apart along it; dead ends at cuts still unjoined are fused (at their midpoint) with the
+//!    mutually nearest such dead end of another tile within `bridge_radius`;
 //! 6. removes redundant degree-2 nodes: each chain of degree-2 nodes between two other nodes
 //!    is simplified by Douglas-Peucker with tolerance `simplify_tol` (parallel chains and
 //!    cycles keep enough nodes to stay distinct).
@@ -197,14 +198,14 @@ pub struct MergeParams {
     /// of the graph all along is a second tile's copy of a road near a cut: removed
     /// (0: never).
     pub dedup_radius: f32,
-    /// Dead ends at cuts left unjoined (and not copies) are bridged to the mutually nearest
+    /// Dead ends at cuts left unjoined (and not copies) are fused with the mutually nearest
     /// such dead end of another tile within this distance (0: never).
     pub bridge_radius: f32,
 }
 
 impl Default for MergeParams {
     fn default() -> Self {
-        MergeParams { fuse_radius: 2.0, join_radius: 12.0, simplify_tol: 1.0, dedup_radius: 6.0, bridge_radius: 24.0 }
+        MergeParams { fuse_radius: 2.0, join_radius: 12.0, simplify_tol: 1.0, dedup_radius: 6.0, bridge_radius: 36.0 }
     }
 }
 
@@ -724,12 +725,19 @@ fn fuse(
     (out_nodes, out_edges, cut_only, tiles)
 }
 
-/// Bridge gaps along cuts: dead ends made only of cut nodes of one tile are joined by a new
-/// edge to the mutually nearest such dead end of another tile within `radius` (where a road
-/// runs along a cut, neither tile keeps the stretch between its crossings).
-fn bridge(nodes: &[[f32; 2]], edges: &mut Vec<[u32; 2]>, cut_only: &[bool], tile: &[u32], radius: f32) {
+/// Bridge gaps along cuts: a dead end made only of cut nodes of one tile is fused (at the
+/// midpoint) with the mutually nearest such dead end of another tile within `radius`. Two
+/// tiles' copies of a road crossing a cut at a shallow angle, or running along it, end at
+/// points of the cut far apart; fusing them joins the road without a detour.
+fn bridge(
+    nodes: Vec<[f32; 2]>,
+    edges: Vec<[u32; 2]>,
+    cut_only: &[bool],
+    tile: &[u32],
+    radius: f32,
+) -> (Vec<[f32; 2]>, Vec<[u32; 2]>) {
     if radius <= 0.0 {
-        return;
+        return (nodes, edges);
     }
     let mut deg = vec![0u32; nodes.len()];
     for e in edges.iter() {
@@ -740,7 +748,7 @@ fn bridge(nodes: &[[f32; 2]], edges: &mut Vec<[u32; 2]>, cut_only: &[bool], tile
         .filter(|&i| deg[i as usize] == 1 && cut_only[i as usize] && tile[i as usize] != u32::MAX)
         .collect();
     if ends.len() < 2 {
-        return;
+        return (nodes, edges);
     }
     let pts: Vec<[f32; 2]> = ends.iter().map(|&i| nodes[i as usize]).collect();
     let hash = SpatialHash::new(&pts, radius);
@@ -758,18 +766,41 @@ fn bridge(nodes: &[[f32; 2]], edges: &mut Vec<[u32; 2]>, cut_only: &[bool], tile
             *bb = (d2, b);
         }
     });
-    let before = edges.len();
+    let mut target: Vec<u32> = (0..nodes.len() as u32).collect();
+    let mut nodes = nodes;
+    let mut any = false;
     for a in 0..ends.len() {
         let b = best[a].1;
         if b != u32::MAX && (b as usize) > a && best[b as usize].1 == a as u32 {
-            let (i, j) = (ends[a], ends[b as usize]);
-            edges.push([i.min(j), i.max(j)]);
+            let (i, j) = (ends[a] as usize, ends[b as usize] as usize);
+            let (p, q) = (nodes[i], nodes[j]);
+            nodes[i] = [(p[0] + q[0]) * 0.5, (p[1] + q[1]) * 0.5];
+            target[j] = i as u32;
+            any = true;
         }
     }
-    if edges.len() > before {
-        edges.sort_unstable();
-        edges.dedup();
+    if !any {
+        return (nodes, edges);
     }
+    let mut idx = vec![u32::MAX; nodes.len()];
+    let mut out_nodes = Vec::with_capacity(nodes.len());
+    for i in 0..nodes.len() {
+        if target[i] == i as u32 {
+            idx[i] = out_nodes.len() as u32;
+            out_nodes.push(nodes[i]);
+        }
+    }
+    let mut out_edges: Vec<[u32; 2]> = edges
+        .iter()
+        .map(|e| {
+            let (a, b) = (idx[target[e[0] as usize] as usize], idx[target[e[1] as usize] as usize]);
+            [a.min(b), a.max(b)]
+        })
+        .filter(|e| e[0] != e[1])
+        .collect();
+    out_edges.sort_unstable();
+    out_edges.dedup();
+    (out_nodes, out_edges)
 }
 
 /// Edges bucketed by grid cell: each edge is sampled every `cell / 2` and listed in the cells
@@ -1017,7 +1048,7 @@ pub fn merge_tiles(grid: &TileGrid, tiles: TileGraphs<'_>, params: MergeParams) 
     }
     drop(pieces);
     let (fn_, fe, cut_only, tiles_of) = fuse(&nodes, &cut, &tile_of, &edges, params.fuse_radius, params.join_radius);
-    let (fn_, mut fe, kept) = prune_duplicates(fn_, fe, &cut_only, params.dedup_radius);
+    let (fn_, fe, kept) = prune_duplicates(fn_, fe, &cut_only, params.dedup_radius);
     let (cut_only, tiles_of) = match kept {
         None => (cut_only, tiles_of),
         Some(k) => (
@@ -1025,7 +1056,7 @@ pub fn merge_tiles(grid: &TileGrid, tiles: TileGraphs<'_>, params: MergeParams) 
             k.iter().map(|&i| tiles_of[i as usize]).collect(),
         ),
     };
-    bridge(&fn_, &mut fe, &cut_only, &tiles_of, params.bridge_radius);
+    let (fn_, fe) = bridge(fn_, fe, &cut_only, &tiles_of, params.bridge_radius);
     let (sn, se) = simplify(&fn_, &fe, params.simplify_tol);
     let mut g = Graph { nodes: sn, edges: se, width: grid.width, height: grid.height };
     g.canonicalize();

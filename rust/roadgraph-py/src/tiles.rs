@@ -68,7 +68,7 @@ fn extract_tiles<'py>(
 /// `(nodes float32 (M, 2), edges int64 (K, 2))` in map pixel coordinates.
 #[pyfunction]
 #[pyo3(signature = (nodes, node_offsets, edges, edge_offsets, origins, width, height, tile, overlap,
-                    fuse_radius = 2.0, join_radius = 12.0, simplify_tol = 1.0, dedup_radius = 6.0, bridge_radius = 24.0))]
+                    fuse_radius = 2.0, join_radius = 12.0, simplify_tol = 1.0, dedup_radius = 6.0, bridge_radius = 36.0))]
 #[allow(clippy::too_many_arguments)]
 fn merge_tiles<'py>(
     py: Python<'py>,
