@@ -275,3 +275,16 @@ def test_odd_map_sizes_cover_every_road(tmp_path):
     g = maps.parse_map(m, pixel_parser, fuse_radius=0.5, join_radius=2, simplify_tol=1.5)
     assert n_components(g) == 1
     assert g.nodes[:, 0].max() >= 254 and g.nodes[:, 1].max() >= 126
+
+
+def test_parse_map_classic_on_a_drawn_street_lattice():
+    """End to end with the real classic parser: a drawn jittered lattice comes back."""
+    from roadgraph.imaging import draw_graph
+
+    gt = lattice_graph(9, 9, 60.0, 7)
+    m = draw_graph(gt, width=5)
+    g = maps.parse_map(m, method="classic", tile=128, overlap=16)
+    s = mm.evaluate(g, gt, metres_per_pixel=0.3125, control_spacing_m=10)
+    assert s["junction_f1"] >= 0.9, s
+    assert s["apls"] >= 0.9, s
+    assert 0.95 <= s["length_ratio"] <= 1.05, s

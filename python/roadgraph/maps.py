@@ -5,8 +5,10 @@ The flow (the heavy steps in the Rust core, :mod:`roadgraph_core::tiles`)::
     map (PNG / TIFF / array) -> tile grid -> tiles, streamed in batches
         -> roadgraph.parse_batch(tiles, method) -> tile graphs (tile pixel coordinates)
         -> merge: shift into map coordinates, clip each tile graph to the core it owns,
-           join roads across the cuts, fuse duplicate nodes (spatial hashing),
-           drop redundant degree-2 nodes on straight runs -> one Graph of the map
+           join roads across the cuts, fuse duplicate nodes (spatial hashing), drop a
+           tile's second copy of a road running along a cut, fuse road ends the two tiles
+           left apart along a cut, drop redundant degree-2 nodes on straight runs
+        -> one Graph of the map
 
 Tiles are ``tile`` x ``tile`` with stride ``tile - overlap``; the last row / column of tiles
 is aligned to the map border. Every tile owns the part of the map nearest to it (the map is
