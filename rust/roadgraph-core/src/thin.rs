@@ -31,13 +31,14 @@
 
 use rayon::prelude::*;
 
-use crate::raster::check_size;
+use crate::raster::{bits, check_size};
 use crate::{Error, Result};
 
 const EVEN: u64 = 0x5555_5555_5555_5555;
 const ODD: u64 = 0xAAAA_AAAA_AAAA_AAAA;
 
 /// Row-parity-split bit image with padding (see module docs).
+#[derive(Default)]
 struct Planes {
     /// words per row, including the two padding words
     ww: usize,
@@ -46,12 +47,19 @@ struct Planes {
 }
 
 impl Planes {
-    fn new(w: usize, h: usize) -> Result<Planes> {
+    /// Size for a `w` x `h` image and zero everything (reusing the allocation).
+    fn reset(&mut self, w: usize, h: usize) -> Result<()> {
         let ww = w.div_ceil(64) + 2;
         let nr = h + 2;
-        let n0 = nr.div_ceil(2) * ww;
-        let n1 = (nr / 2) * ww;
-        Ok(Planes { ww, rows: [try_vec(n0)?, try_vec(n1)?] })
+        self.ww = ww;
+        for (p, n) in [(0, rows_of(0, nr) * ww), (1, rows_of(1, nr) * ww)] {
+            let v = &mut self.rows[p];
+            v.clear();
+            v.try_reserve_exact(n)
+                .map_err(|_| Error::arg("image", format!("cannot allocate {} bytes of work space", n * 8)))?;
+            v.resize(n, 0);
+        }
+        Ok(())
     }
     #[inline]
     fn row(&self, r: usize) -> &[u64] {
@@ -60,68 +68,9 @@ impl Planes {
     }
 }
 
-fn try_vec(n: usize) -> Result<Vec<u64>> {
-    let mut v: Vec<u64> = Vec::new();
-    v.try_reserve_exact(n).map_err(|_| Error::arg("image", format!("cannot allocate {} bytes of work space", n * 8)))?;
+fn reset_flags(v: &mut Vec<u8>, n: usize) {
+    v.clear();
     v.resize(n, 0);
-    Ok(v)
-}
-
-/// Gather "byte != 0" of 8 bytes (little endian in `x`) into 8 bits.
-#[inline(always)]
-fn pack8(x: u64) -> u64 {
-    const LO7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
-    let hi = (((x & LO7) + LO7) | x) & 0x8080_8080_8080_8080;
-    ((hi >> 7).wrapping_mul(0x0102_0408_1020_4080)) >> 56
-}
-
-/// 256-entry table: bit j of the index -> byte j (0/1) of the value.
-static SPREAD: [u64; 256] = {
-    let mut t = [0u64; 256];
-    let mut i = 0;
-    while i < 256 {
-        let mut v = 0u64;
-        let mut j = 0;
-        while j < 8 {
-            if (i >> j) & 1 == 1 {
-                v |= 1 << (8 * j);
-            }
-            j += 1;
-        }
-        t[i] = v;
-        i += 1;
-    }
-    t
-};
-
-/// Pack one image row (`w` bytes, nonzero = road) into data words `out[1..]`.
-#[inline]
-fn pack_row(src: &[u8], out: &mut [u64]) {
-    let w = src.len();
-    let full = w / 8;
-    for c in 0..full {
-        let x = u64::from_le_bytes(src[8 * c..8 * c + 8].try_into().unwrap());
-        out[1 + c / 8] |= pack8(x) << (8 * (c % 8));
-    }
-    for x in full * 8..w {
-        if src[x] != 0 {
-            out[1 + x / 64] |= 1 << (x % 64);
-        }
-    }
-}
-
-/// Unpack data words `row[1..]` into `w` bytes of 0/1.
-#[inline]
-fn unpack_row(row: &[u64], dst: &mut [u8]) {
-    let w = dst.len();
-    let full = w / 8;
-    for c in 0..full {
-        let b = (row[1 + c / 8] >> (8 * (c % 8))) & 0xff;
-        dst[8 * c..8 * c + 8].copy_from_slice(&SPREAD[b as usize].to_le_bytes());
-    }
-    for x in full * 8..w {
-        dst[x] = ((row[1 + x / 64] >> (x % 64)) & 1) as u8;
-    }
 }
 
 #[inline(always)]
@@ -187,21 +136,41 @@ fn rows_of(p: usize, nr: usize) -> usize {
     }
 }
 
-/// The thinning state: the image, the candidates, the pixels deleted this iteration.
-struct Thinner {
+/// Rows processed per rayon task.
+const ROWS_PER_TASK: usize = 32;
+
+/// Reusable thinning state: the image, the candidates, the pixels deleted this iteration,
+/// and per-row flags (any candidate / any deletion) that let passes skip idle rows.
+#[derive(Default)]
+pub struct Thinner {
     h: usize,
     f: Planes,
     c: Planes,
     d: Planes,
+    cflag: [Vec<u8>; 2],
+    dflag: [Vec<u8>; 2],
     parallel: bool,
+    #[cfg(target_arch = "x86_64")]
+    small: small::Small,
 }
 
-/// Rows processed per rayon task.
-const ROWS_PER_TASK: usize = 32;
-
 impl Thinner {
-    fn new(w: usize, h: usize, parallel: bool) -> Result<Self> {
-        Ok(Thinner { h, f: Planes::new(w, h)?, c: Planes::new(w, h)?, d: Planes::new(w, h)?, parallel })
+    /// An empty state; buffers are sized by [`Thinner::thin`].
+    pub fn new(parallel: bool) -> Self {
+        Thinner { parallel, ..Default::default() }
+    }
+
+    fn reset(&mut self, w: usize, h: usize) -> Result<()> {
+        self.h = h;
+        self.f.reset(w, h)?;
+        self.c.reset(w, h)?;
+        self.d.reset(w, h)?;
+        let nr = h + 2;
+        for p in 0..2 {
+            reset_flags(&mut self.cflag[p], rows_of(p, nr));
+            reset_flags(&mut self.dflag[p], rows_of(p, nr));
+        }
+        Ok(())
     }
 
     fn load(&mut self, img: &[u8], w: usize) {
@@ -212,7 +181,7 @@ impl Thinner {
             let work = |(i, out): (usize, &mut [u64])| {
                 let r = 2 * i + p;
                 if r >= 1 && r <= h {
-                    pack_row(&img[(r - 1) * w..r * w], out);
+                    bits::pack(&img[(r - 1) * w..r * w], &mut out[1..ww - 1]);
                 }
             };
             if self.parallel {
@@ -224,56 +193,78 @@ impl Thinner {
     }
 
     fn store(&self, out: &mut [u8], w: usize) {
-        let work = |(y, dst): (usize, &mut [u8])| unpack_row(self.f.row(y + 1), dst);
+        let ww = self.f.ww;
+        let work = |(y, dst): (usize, &mut [u8])| bits::expand(&self.f.row(y + 1)[1..ww - 1], dst, true);
         if self.parallel {
             out.par_chunks_mut(w).enumerate().for_each(work);
         } else {
             out.chunks_mut(w).enumerate().for_each(work);
         }
+        bits::fence();
     }
 
-    /// Candidates = border pixels (near a deletion of the last iteration unless `first`).
-    /// Clears the deletion planes afterwards.
+    /// Candidates = border non-end pixels (next to a deletion of the last iteration unless
+    /// `first`), with per-row flags. Clears the deletion planes afterwards.
     fn candidates(&mut self, first: bool) {
         let (ww, h) = (self.f.ww, self.h);
         let f = &self.f;
         let d = &self.d;
+        let dflag = &self.dflag;
         for p in 0..2 {
-            let work = |(i, out): (usize, &mut [u64])| {
+            let q = 1 - p;
+            let work = |i: usize, out: &mut [u64], flag: &mut u8| {
                 let r = 2 * i + p;
+                *flag = 0;
                 if r == 0 || r > h {
                     return;
                 }
                 let (up, cur, dn) = (f.row(r - 1), f.row(r), f.row(r + 1));
+                let mut any = 0u64;
                 if first {
                     for k in 1..ww - 1 {
-                        out[k] = border_non_end(up, cur, dn, k);
+                        let c = border_non_end(up, cur, dn, k);
+                        out[k] = c;
+                        any |= c;
                     }
                 } else {
+                    // rows r - 1 and r + 1 live in the other plane at i + p - 1 and i + p
+                    if dflag[p][i] | dflag[q][i + p - 1] | dflag[q].get(i + p).copied().unwrap_or(0) == 0 {
+                        return;
+                    }
                     let (du, dc, dd) = (d.row(r - 1), d.row(r), d.row(r + 1));
                     let mut prev = 0u64;
                     let mut this = du[1] | dc[1] | dd[1];
                     for k in 1..ww - 1 {
                         let next = du[k + 1] | dc[k + 1] | dd[k + 1];
                         let near = this | (this << 1) | (prev >> 63) | (this >> 1) | (next << 63);
-                        out[k] = if near == 0 { 0 } else { border_non_end(up, cur, dn, k) & near };
+                        let c = if near == 0 { 0 } else { border_non_end(up, cur, dn, k) & near };
+                        out[k] = c;
+                        any |= c;
                         prev = this;
                         this = next;
                     }
                 }
+                *flag = (any != 0) as u8;
             };
-            let rows = &mut self.c.rows[p];
+            let (rows, flags) = (&mut self.c.rows[p], &mut self.cflag[p]);
             if self.parallel {
-                rows.par_chunks_mut(ww).enumerate().for_each(work);
+                rows.par_chunks_mut(ww).zip(flags.par_iter_mut()).enumerate().for_each(|(i, (o, fl))| work(i, o, fl));
             } else {
-                rows.chunks_mut(ww).enumerate().for_each(work);
+                rows.chunks_mut(ww).zip(flags.iter_mut()).enumerate().for_each(|(i, (o, fl))| work(i, o, fl));
             }
         }
         for p in 0..2 {
+            let clear = |(row, fl): (&mut [u64], &mut u8)| {
+                if *fl != 0 {
+                    row.fill(0);
+                    *fl = 0;
+                }
+            };
+            let (rows, flags) = (&mut self.d.rows[p], &mut self.dflag[p]);
             if self.parallel {
-                self.d.rows[p].par_chunks_mut(1 << 14).for_each(|c| c.fill(0));
+                rows.par_chunks_mut(ww).zip(flags.par_iter_mut()).for_each(clear);
             } else {
-                self.d.rows[p].fill(0);
+                rows.chunks_mut(ww).zip(flags.iter_mut()).for_each(clear);
             }
         }
     }
@@ -282,51 +273,57 @@ impl Thinner {
     /// anything was deleted.
     fn pass(&mut self, p: usize, mask: u64) -> bool {
         let (ww, h) = (self.f.ww, self.h);
-        let q = 1 - p;
         let [f0, f1] = &mut self.f.rows;
         let (fp, fq): (&mut Vec<u64>, &Vec<u64>) = if p == 0 { (f0, &*f1) } else { (f1, &*f0) };
         let cp = &self.c.rows[p];
+        let cf = &self.cflag[p];
         let dp = &mut self.d.rows[p];
-        let nq = rows_of(q, h + 2);
-        let task = |t: usize, fchunk: &mut [u64], dchunk: &mut [u64]| -> bool {
+        let df = &mut self.dflag[p];
+        let task = |t: usize, fchunk: &mut [u64], dchunk: &mut [u64], dfl: &mut [u8]| -> bool {
             let mut any = false;
-            for (j, (cur, drow)) in fchunk.chunks_mut(ww).zip(dchunk.chunks_mut(ww)).enumerate() {
+            for (j, ((cur, drow), dfj)) in fchunk.chunks_mut(ww).zip(dchunk.chunks_mut(ww)).zip(dfl.iter_mut()).enumerate() {
                 let i = t * ROWS_PER_TASK + j;
                 let r = 2 * i + p;
-                if r == 0 || r > h {
+                if r == 0 || r > h || cf[i] == 0 {
                     continue;
                 }
                 let cand = &cp[i * ww..(i + 1) * ww];
                 let iu = i + p - 1; // row r - 1 in the other plane
                 let id = i + p; // row r + 1
-                debug_assert!(id < nq);
                 let up = &fq[iu * ww..(iu + 1) * ww];
                 let dn = &fq[id * ww..(id + 1) * ww];
+                let mut row_any = 0u64;
                 for k in 1..ww - 1 {
                     let c = cand[k] & mask & cur[k];
                     if c == 0 {
                         continue;
                     }
                     let del = c & simple(up, cur, dn, k);
-                    if del != 0 {
-                        cur[k] &= !del;
-                        drow[k] |= del;
-                        any = true;
-                    }
+                    cur[k] &= !del;
+                    drow[k] |= del;
+                    row_any |= del;
+                }
+                if row_any != 0 {
+                    *dfj = 1;
+                    any = true;
                 }
             }
             any
         };
-        let _ = nq;
         let chunk = ROWS_PER_TASK * ww;
         if self.parallel {
             fp.par_chunks_mut(chunk)
                 .zip(dp.par_chunks_mut(chunk))
+                .zip(df.par_chunks_mut(ROWS_PER_TASK))
                 .enumerate()
-                .map(|(t, (fc, dc))| task(t, fc, dc))
+                .map(|(t, ((fc, dc), dfl))| task(t, fc, dc, dfl))
                 .reduce(|| false, |a, b| a | b)
         } else {
-            fp.chunks_mut(chunk).zip(dp.chunks_mut(chunk)).enumerate().fold(false, |a, (t, (fc, dc))| task(t, fc, dc) | a)
+            let mut any = false;
+            for (t, ((fc, dc), dfl)) in fp.chunks_mut(chunk).zip(dp.chunks_mut(chunk)).zip(df.chunks_mut(ROWS_PER_TASK)).enumerate() {
+                any |= task(t, fc, dc, dfl);
+            }
+            any
         }
     }
 
@@ -346,6 +343,208 @@ impl Thinner {
             }
         }
     }
+
+    /// Thin `img` (`w` x `h`, nonzero = road) into the state; returns the iteration count.
+    fn thin_state(&mut self, img: &[u8], w: usize, h: usize) -> Result<usize> {
+        check_image(img, w, h)?;
+        self.reset(w, h)?;
+        self.load(img, w);
+        Ok(self.run())
+    }
+
+    /// Thin `img` (`w` x `h`, nonzero = road) into `out` (0/1, every byte written).
+    pub fn thin(&mut self, img: &[u8], w: usize, h: usize, out: &mut [u8]) -> Result<()> {
+        self.thin_with(img, w, h, out, true)
+    }
+
+    /// [`Thinner::thin`], optionally without the small-image fast path (for tests).
+    fn thin_with(&mut self, img: &[u8], w: usize, h: usize, out: &mut [u8], fast: bool) -> Result<()> {
+        if out.len() != img.len() {
+            return Err(Error::arg("out", "output buffer size differs from the image's"));
+        }
+        #[cfg(target_arch = "x86_64")]
+        if fast && w <= 128 && !self.parallel {
+            check_image(img, w, h)?;
+            self.small.thin(img, w, h, out);
+            return Ok(());
+        }
+        let _ = fast;
+        self.thin_state(img, w, h)?;
+        self.store(out, w);
+        Ok(())
+    }
+}
+
+
+/// The same algorithm for images at most 128 px wide (the layouts' size), one row per SSE2
+/// register (x86_64 baseline): no padding words, no bounds checks, `andnot` in one
+/// instruction. Results are bit-identical to the general path (tested).
+#[cfg(target_arch = "x86_64")]
+mod small {
+    use super::{EVEN, ODD};
+    use crate::raster::bits;
+    use std::arch::x86_64::*;
+
+    #[derive(Default)]
+    pub struct Small {
+        f: Vec<__m128i>,
+        c: Vec<__m128i>,
+        d: Vec<__m128i>,
+        cflag: Vec<bool>,
+        dflag: Vec<bool>,
+    }
+
+    // SAFETY (all functions here): SSE2 is part of the x86_64 baseline.
+    #[inline(always)]
+    fn west(v: __m128i) -> __m128i {
+        unsafe { _mm_or_si128(_mm_slli_epi64(v, 1), _mm_srli_epi64(_mm_slli_si128(v, 8), 63)) }
+    }
+    #[inline(always)]
+    fn east(v: __m128i) -> __m128i {
+        unsafe { _mm_or_si128(_mm_srli_epi64(v, 1), _mm_slli_epi64(_mm_srli_si128(v, 8), 63)) }
+    }
+    #[inline(always)]
+    fn or(a: __m128i, b: __m128i) -> __m128i {
+        unsafe { _mm_or_si128(a, b) }
+    }
+    #[inline(always)]
+    fn and(a: __m128i, b: __m128i) -> __m128i {
+        unsafe { _mm_and_si128(a, b) }
+    }
+    /// `!a & b`
+    #[inline(always)]
+    fn andnot(a: __m128i, b: __m128i) -> __m128i {
+        unsafe { _mm_andnot_si128(a, b) }
+    }
+    #[inline(always)]
+    fn zero() -> __m128i {
+        unsafe { _mm_setzero_si128() }
+    }
+    #[inline(always)]
+    fn is_zero(v: __m128i) -> bool {
+        unsafe { _mm_movemask_epi8(_mm_cmpeq_epi8(v, _mm_setzero_si128())) == 0xffff }
+    }
+    #[inline(always)]
+    fn splat(m: u64) -> __m128i {
+        unsafe { _mm_set1_epi64x(m as i64) }
+    }
+
+    #[inline(always)]
+    fn simple(up: __m128i, cur: __m128i, dn: __m128i) -> __m128i {
+        let (n, s, e, w) = (up, dn, east(cur), west(cur));
+        let (ne, nw, se, sw) = (east(up), west(up), east(dn), west(dn));
+        let t1 = andnot(e, or(ne, n));
+        let t3 = andnot(n, or(nw, w));
+        let t5 = andnot(w, or(sw, s));
+        let t7 = andnot(s, or(se, e));
+        let ab = or(t1, t3);
+        let cd = or(t5, t7);
+        let two = or(or(and(t1, t3), and(t5, t7)), and(ab, cd));
+        andnot(two, or(ab, cd))
+    }
+
+    #[inline(always)]
+    fn border_non_end(up: __m128i, cur: __m128i, dn: __m128i) -> __m128i {
+        let (n, s, e, w) = (up, dn, east(cur), west(cur));
+        let border = andnot(and(and(n, s), and(e, w)), cur);
+        if is_zero(border) {
+            return border;
+        }
+        let mut one8 = zero();
+        let mut two8 = zero();
+        for v in [n, s, e, w, east(up), west(up), east(dn), west(dn)] {
+            two8 = or(two8, and(one8, v));
+            one8 = or(one8, v);
+        }
+        and(border, two8)
+    }
+
+    impl Small {
+        /// Thin `img` (`w <= 128` wide) into `out`.
+        pub fn thin(&mut self, img: &[u8], w: usize, h: usize, out: &mut [u8]) {
+            debug_assert!(w <= 128);
+            let nr = h + 2;
+            for v in [&mut self.f, &mut self.c, &mut self.d] {
+                v.clear();
+                v.resize(nr, zero());
+            }
+            for v in [&mut self.cflag, &mut self.dflag] {
+                v.clear();
+                v.resize(nr, false);
+            }
+            let mut words = [0u64; 2];
+            for y in 0..h {
+                bits::pack(&img[y * w..(y + 1) * w], &mut words);
+                if w <= 64 {
+                    words[1] = 0;
+                }
+                self.f[y + 1] = unsafe { _mm_set_epi64x(words[1] as i64, words[0] as i64) };
+            }
+            let mut first = true;
+            loop {
+                self.candidates(h, first);
+                first = false;
+                let mut changed = false;
+                for (p, m) in [(0, EVEN), (1, ODD), (0, ODD), (1, EVEN)] {
+                    changed |= self.pass(h, p, splat(m));
+                }
+                if !changed {
+                    break;
+                }
+            }
+            for y in 0..h {
+                unsafe { _mm_storeu_si128(words.as_mut_ptr() as *mut __m128i, self.f[y + 1]) };
+                bits::expand(&words, &mut out[y * w..(y + 1) * w], true);
+            }
+            bits::fence();
+        }
+
+        fn candidates(&mut self, h: usize, first: bool) {
+            let (f, d) = (&self.f, &self.d);
+            for r in 1..=h {
+                if !first && !(self.dflag[r - 1] | self.dflag[r] | self.dflag[r + 1]) {
+                    self.cflag[r] = false;
+                    continue;
+                }
+                let mut c = border_non_end(f[r - 1], f[r], f[r + 1]);
+                if !first {
+                    let near = or(or(d[r - 1], d[r]), d[r + 1]);
+                    c = and(c, or(or(near, west(near)), east(near)));
+                }
+                self.c[r] = c;
+                self.cflag[r] = !is_zero(c);
+            }
+            for r in 0..h + 2 {
+                if self.dflag[r] {
+                    self.d[r] = zero();
+                    self.dflag[r] = false;
+                }
+            }
+        }
+
+        fn pass(&mut self, h: usize, p: usize, mask: __m128i) -> bool {
+            let mut any = false;
+            let start = if p == 0 { 2 } else { 1 };
+            let mut r = start;
+            while r <= h {
+                if self.cflag[r] {
+                    let cur = self.f[r];
+                    let c = and(and(self.c[r], mask), cur);
+                    if !is_zero(c) {
+                        let del = and(c, simple(self.f[r - 1], cur, self.f[r + 1]));
+                        if !is_zero(del) {
+                            self.f[r] = andnot(del, cur);
+                            self.d[r] = or(self.d[r], del);
+                            self.dflag[r] = true;
+                            any = true;
+                        }
+                    }
+                }
+                r += 2;
+            }
+            any
+        }
+    }
 }
 
 fn check_image(img: &[u8], w: usize, h: usize) -> Result<()> {
@@ -359,15 +558,7 @@ fn check_image(img: &[u8], w: usize, h: usize) -> Result<()> {
 /// Thin one `w` x `h` road mask (row-major, nonzero = road) into `out` (0/1), using rayon
 /// across rows when `parallel`.
 pub fn thin_into(img: &[u8], w: usize, h: usize, out: &mut [u8], parallel: bool) -> Result<()> {
-    check_image(img, w, h)?;
-    if out.len() != img.len() {
-        return Err(Error::arg("out", "output buffer size differs from the image's"));
-    }
-    let mut t = Thinner::new(w, h, parallel)?;
-    t.load(img, w);
-    t.run();
-    t.store(out, w);
-    Ok(())
+    Thinner::new(parallel).thin(img, w, h, out)
 }
 
 /// Thin one `w` x `h` road mask (row-major, nonzero = road): a new 0/1 image. Rows are
@@ -398,10 +589,16 @@ pub fn thin_batch_into(imgs: &[u8], n: usize, w: usize, h: usize, out: &mut [u8]
         return Ok(());
     }
     let inner_parallel = n < rayon::current_num_threads() * 2 && px >= 1 << 16;
-    imgs.par_chunks(px)
-        .zip(out.par_chunks_mut(px))
-        .with_max_len(1)
-        .try_for_each(|(src, dst)| thin_into(src, w, h, dst, inner_parallel))
+    let per = (n / (rayon::current_num_threads() * 8)).clamp(1, 64);
+    imgs.par_chunks(px * per).zip(out.par_chunks_mut(px * per)).try_for_each_init(
+        || Thinner::new(inner_parallel),
+        |t, (src, dst)| {
+            for (s, d) in src.chunks(px).zip(dst.chunks_mut(px)) {
+                t.thin(s, w, h, d)?;
+            }
+            Ok(())
+        },
+    )
 }
 
 /// Thin a batch: a new (n, h, w) 0/1 buffer.
@@ -489,7 +686,7 @@ fn stamp_discs(sk: &Planes, w: usize, h: usize, width: f32, out: &mut [u8], para
         if w % 64 != 0 {
             acc[last] &= (1u64 << (w % 64)) - 1;
         }
-        unpack_row(&acc, dst);
+        bits::expand(&acc[1..ww - 1], dst, false);
     };
     if parallel {
         out.par_chunks_mut(w).enumerate().for_each(work);
@@ -513,9 +710,8 @@ pub fn normalize_width_into(img: &[u8], w: usize, h: usize, width: f32, out: &mu
     if out.len() != img.len() {
         return Err(Error::arg("out", "output buffer size differs from the image's"));
     }
-    let mut t = Thinner::new(w, h, parallel)?;
-    t.load(img, w);
-    t.run();
+    let mut t = Thinner::new(parallel);
+    t.thin_state(img, w, h)?;
     stamp_discs(&t.f, w, h, width, out, parallel);
     Ok(())
 }
@@ -664,26 +860,6 @@ mod tests {
     }
 
     #[test]
-    fn pack_roundtrip() {
-        for x in [0u64, 1, 0x0100_0000_0000_00ff, u64::MAX, 0x8000_0000_0000_0000, 0x0001_0203_0405_0607] {
-            let bytes = x.to_le_bytes();
-            let mut want = 0u64;
-            for (j, b) in bytes.iter().enumerate() {
-                if *b != 0 {
-                    want |= 1 << j;
-                }
-            }
-            assert_eq!(pack8(x), want, "{x:#x}");
-        }
-        let src: Vec<u8> = (0..200).map(|i| ((i * 7) % 3 == 0) as u8 * (1 + (i % 200) as u8)).collect();
-        let mut row = vec![0u64; 200usize.div_ceil(64) + 2];
-        pack_row(&src, &mut row);
-        let mut back = vec![0u8; 200];
-        unpack_row(&row, &mut back);
-        assert!(src.iter().zip(&back).all(|(a, b)| (*a != 0) == (*b == 1)));
-    }
-
-    #[test]
     fn bar_becomes_centre_line() {
         let (w, h) = (40, 20);
         let mut img = vec![0u8; w * h];
@@ -775,6 +951,18 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(200))]
+        #[test]
+        fn small_path_equals_general(w in 1usize..=128, h in 1usize..50, seed in any::<u64>(), density in 0.2f64..0.95) {
+            let mut s = seed | 1;
+            let img: Vec<u8> = (0..w * h).map(|_| { s ^= s << 13; s ^= s >> 7; s ^= s << 17; ((s % 1000) as f64 / 1000.0 < density) as u8 }).collect();
+            let mut a = vec![7u8; w * h];
+            let mut b = vec![7u8; w * h];
+            let mut t = Thinner::new(false);
+            t.thin_with(&img, w, h, &mut a, true).unwrap();
+            t.thin_with(&img, w, h, &mut b, false).unwrap();
+            prop_assert_eq!(a, b);
+        }
+
         #[test]
         fn preserves_topology_random(w in 1usize..80, h in 1usize..40, seed in any::<u64>(), density in 0.2f64..0.9) {
             let mut s = seed | 1;
