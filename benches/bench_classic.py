@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benches/bench_classic.py [--data ../shared/data/argoverse-dev] [--repeats 5]
+    python benches/bench_classic.py [--data ../shared/data/argoverse-dev] [--repeats 7]
                                     [--overlays DIR]
 
 Both pipelines run untuned in the same process on the same images. Accuracy uses the
@@ -44,7 +44,7 @@ def reference_graph(mask: np.ndarray):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", default=DEFAULT_DATA)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--overlays", default=None, help="write overlays of misclassified layouts here")
     args = ap.parse_args(argv)
 
@@ -57,17 +57,15 @@ def main(argv=None) -> int:
     labels = [r.label for r in rows]
     n = len(rows)
 
-    # ours: batched, warm-up first
+    # warm-up, then repeats interleaved (ours batched, reference per layout) so that both
+    # pipelines see the same machine load
     parse_batch(images, method="classic")
-    t_ours = []
+    reference_graph(images[0])
+    t_ours, t_ref = [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
         ours = parse_batch(images, method="classic")
         t_ours.append((time.perf_counter() - t0) / n)
-    # reference: per layout
-    reference_graph(images[0])
-    t_ref = []
-    for _ in range(args.repeats):
         t0 = time.perf_counter()
         ref = [reference_graph(m) for m in images]
         t_ref.append((time.perf_counter() - t0) / n)

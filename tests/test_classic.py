@@ -57,6 +57,16 @@ def test_node_positions():
     assert len(bend) == 1 and np.allclose(bend[0], C, atol=4)
 
 
+def test_dead_end_at_centre_line_end():
+    # a 7 px road drawn up to (64, 64) has its round cap out to y = 60.5; the node is the
+    # centre line's end, not the cap's tip
+    g = parse(CASES["dead_end"][0])
+    end = min(g.nodes.tolist(), key=lambda p: p[1])
+    assert np.allclose(end, C, atol=1.5), end
+    tip = parse(CASES["dead_end"][0], end_retract=0.0)
+    assert min(tip.nodes[:, 1]) < 62.5
+
+
 def test_short_spur_pruned_but_border_exit_kept():
     # a 12 px stub off the straight road (< 3 road widths) is an artefact ...
     m = mask([BOTTOM, TOP], [(64, 90), (76, 90)])

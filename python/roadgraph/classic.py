@@ -39,29 +39,26 @@ class ClassicParams:
     exit_margin: float = 0.75
     loop_factor: float = 4.0
     min_component: float = 2.0
+    end_retract: float = 0.5
 
 
 def as_mask_batch(images: Any, name: str = "images") -> np.ndarray:
-    """Binary masks (n, h, w) uint8 {0, 1} from a batch (array or sequence of 2-D arrays);
-    road = nonzero."""
+    """Masks (n, h, w) as C-contiguous uint8, road = nonzero (see :mod:`roadgraph._validate`);
+    a sequence of equally shaped 2-D masks is stacked. A C-contiguous uint8 batch is used as
+    is (no copy)."""
+    from ._validate import as_mask
+
     if isinstance(images, (list, tuple)):
         if not images:
             return np.zeros((0, 1, 1), np.uint8)
-        shapes = {np.asarray(a).shape for a in images}
+        shapes = {np.shape(a) for a in images}
         if len(shapes) != 1:
             raise ValueError(f"{name}: all images must have the same shape, got {sorted(shapes)}")
-        arr = np.stack([np.asarray(a) for a in images])
-    else:
-        arr = np.asarray(images)
-    if arr.ndim != 3:
-        raise ValueError(f"{name}: expected shape (n, h, w), got {arr.shape}")
-    if arr.shape[0] and (arr.shape[1] < 2 or arr.shape[2] < 2):
-        raise ValueError(f"{name}: images must be at least 2 x 2, got {arr.shape[1]} x {arr.shape[2]}")
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    if arr.dtype.kind not in "biuf":
-        raise TypeError(f"{name}: expected a numeric or bool array, got dtype {arr.dtype}")
-    return np.ascontiguousarray(arr != 0, dtype=np.uint8)
+        images = np.stack([np.asarray(a) for a in images])
+    arr = images if isinstance(images, np.ndarray) else np.asarray(images)
+    if arr.ndim == 3 and arr.shape[0] == 0:
+        return np.zeros((0,) + arr.shape[1:], np.uint8)
+    return as_mask(arr, name, ndim=(3,))
 
 
 def _unpack(packed: tuple[np.ndarray, ...], h: int, w: int) -> list[Graph]:
@@ -134,8 +131,8 @@ def graphs_from_skeletons(skeletons: Any, masks: Any, params: ClassicParams | No
     n, h, w = skels.shape
     if n == 0:
         return []
-    area = masks.reshape(n, -1).sum(1).astype(np.float64)
-    length = skels.reshape(n, -1).sum(1).astype(np.float64)
+    area = np.count_nonzero(masks.reshape(n, -1), axis=1).astype(np.float64)
+    length = np.count_nonzero(skels.reshape(n, -1), axis=1).astype(np.float64)
     widths = np.maximum(area / np.maximum(length, 1), 1.0).astype(np.float32)
     packed = _native.graph_from_skeleton_batch(skels, widths, masks, **asdict(p))
     return _unpack(packed, h, w)

@@ -40,6 +40,10 @@ pub struct ClassicParams {
     pub loop_factor: f32,
     /// Components shorter than this times the road width are dropped.
     pub min_component: f32,
+    /// Dead ends (not border exits) are moved back along their road by this times the road
+    /// width: a road drawn `w` wide ends `w / 2` beyond its centre line's end, and the
+    /// thinning keeps that tip.
+    pub end_retract: f32,
 }
 
 impl Default for ClassicParams {
@@ -51,6 +55,7 @@ impl Default for ClassicParams {
             exit_margin: 0.75,
             loop_factor: 4.0,
             min_component: 2.0,
+            end_retract: 0.5,
         }
     }
 }
@@ -65,6 +70,7 @@ impl ClassicParams {
             ("exit_margin", self.exit_margin),
             ("loop_factor", self.loop_factor),
             ("min_component", self.min_component),
+            ("end_retract", self.end_retract),
         ];
         for (name, v) in all {
             if !(v.is_finite() && v >= 0.0) {
@@ -82,14 +88,16 @@ struct Node {
     count: f64,
     /// Snapped position of a border exit.
     exit: Option<[f32; 2]>,
+    /// Retracted position of a dead end.
+    end: Option<[f32; 2]>,
     alive: bool,
 }
 
 impl Node {
     fn pos(&self) -> [f32; 2] {
-        match self.exit {
-            Some(p) => p,
-            None => [(self.sum[0] / self.count) as f32, (self.sum[1] / self.count) as f32],
+        match (self.exit, self.end) {
+            (Some(p), _) | (None, Some(p)) => p,
+            _ => [(self.sum[0] / self.count) as f32, (self.sum[1] / self.count) as f32],
         }
     }
 }
@@ -141,11 +149,24 @@ impl Work {
         let mut pix: Vec<usize> = Vec::new();
         for y in 0..height {
             let row = &skel[y * width..(y + 1) * width];
-            for (x, &v) in row.iter().enumerate() {
+            let base = (y + 1) * w2 + 1;
+            // skeletons are sparse: skip 8 background bytes at a time
+            let mut x = 0;
+            for chunk in row.chunks_exact(8) {
+                if u64::from_ne_bytes(chunk.try_into().unwrap()) != 0 {
+                    for (j, &v) in chunk.iter().enumerate() {
+                        if v != 0 {
+                            grid[base + x + j] = 1;
+                            pix.push(base + x + j);
+                        }
+                    }
+                }
+                x += 8;
+            }
+            for (j, &v) in row[x..].iter().enumerate() {
                 if v != 0 {
-                    let i = (y + 1) * w2 + x + 1;
-                    grid[i] = 1;
-                    pix.push(i);
+                    grid[base + x + j] = 1;
+                    pix.push(base + x + j);
                 }
             }
         }
@@ -160,8 +181,9 @@ impl Work {
         let is_node = |i: usize| grid[i] != 0 && grid[i] != 3;
         let pt = |i: usize| [((i % w2) - 1) as f32, ((i / w2) - 1) as f32];
         // mark: cluster id for node pixels, VISITED for traced path pixels
-        const NONE: u32 = u32::MAX;
-        const VISITED: u32 = u32::MAX - 1;
+        // (0 = unmarked, so the array starts zeroed; cluster `id` is stored as `id + 1`)
+        const NONE: u32 = 0;
+        const VISITED: u32 = u32::MAX;
         let mut mark = vec![NONE; grid.len()];
         let mut nodes: Vec<Node> = Vec::new();
         let mut stack = Vec::new();
@@ -169,8 +191,8 @@ impl Work {
             if !is_node(start) || mark[start] != NONE {
                 continue;
             }
-            let id = nodes.len() as u32;
-            let mut node = Node { sum: [0.0; 2], count: 0.0, exit: None, alive: true };
+            let id = nodes.len() as u32 + 1;
+            let mut node = Node { sum: [0.0; 2], count: 0.0, exit: None, end: None, alive: true };
             mark[start] = id;
             stack.push(start);
             while let Some(i) = stack.pop() {
@@ -223,7 +245,7 @@ impl Work {
                 }
                 let (pts, end) = walk(q, r, &mut mark);
                 if is_node(end) {
-                    branches.push(Branch::new(mark[q] as usize, mark[end] as usize, pts));
+                    branches.push(Branch::new(mark[q] as usize - 1, mark[end] as usize - 1, pts));
                 }
             }
         }
@@ -234,7 +256,7 @@ impl Work {
             }
             let id = nodes.len();
             let p = pt(s0);
-            nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, alive: true });
+            nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, alive: true });
             mark[s0] = VISITED;
             let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
             if let Some(r) = first {
@@ -482,6 +504,49 @@ impl Work {
         }
     }
 
+    /// Move each dead end (degree 1, not a border exit) back by `d` along its branch,
+    /// cutting the branch there; branches shorter than `2 d` are left alone.
+    fn retract_ends(&mut self, d: f32) {
+        if d <= 0.0 {
+            return;
+        }
+        for n in 0..self.nodes.len() {
+            if !self.nodes[n].alive || self.nodes[n].exit.is_some() || self.at[n].len() != 1 {
+                continue;
+            }
+            let k = self.at[n][0];
+            let b = &mut self.branches[k];
+            if b.a == b.b || b.len < 2.0 * d {
+                continue;
+            }
+            let at_end = b.b == n;
+            if at_end {
+                b.pts.reverse();
+            }
+            // pts now start at the dead end: walk d along it
+            let mut acc = 0.0f32;
+            let mut cut = None;
+            for i in 1..b.pts.len() {
+                let l = dist(b.pts[i - 1], b.pts[i]);
+                if acc + l >= d {
+                    let t = if l > 0.0 { (d - acc) / l } else { 0.0 };
+                    let (p0, p1) = (b.pts[i - 1], b.pts[i]);
+                    cut = Some((i, [p0[0] + t * (p1[0] - p0[0]), p0[1] + t * (p1[1] - p0[1])]));
+                    break;
+                }
+                acc += l;
+            }
+            if let Some((i, q)) = cut {
+                b.pts.drain(..i);
+                b.pts.insert(0, q);
+                self.nodes[n].end = Some(q);
+            }
+            if at_end {
+                b.pts.reverse();
+            }
+        }
+    }
+
     fn into_graph(self, p: &ClassicParams) -> Graph {
         let eps = (p.bend_factor * self.w).max(1.0);
         let mut g = Graph::new(self.width as u32, self.height as u32);
@@ -575,10 +640,24 @@ fn check_image(buf: &[u8], width: usize, height: usize, what: &'static str) -> R
     Ok(())
 }
 
+/// Number of nonzero bytes, 8 at a time.
+fn count_nonzero(buf: &[u8]) -> usize {
+    const LO7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    const HI: u64 = 0x8080_8080_8080_8080;
+    let mut chunks = buf.chunks_exact(8);
+    let mut n = 0usize;
+    for c in &mut chunks {
+        let x = u64::from_ne_bytes(c.try_into().unwrap());
+        // high bit of each byte set iff the byte is nonzero
+        n += ((((x & LO7) + LO7) | x) & HI).count_ones() as usize;
+    }
+    n + chunks.remainder().iter().filter(|&&v| v != 0).count()
+}
+
 /// Road width estimate: road pixels per skeleton pixel (at least 1).
 pub fn road_width(mask: &[u8], skel: &[u8]) -> f32 {
-    let area = mask.iter().filter(|&&v| v != 0).count();
-    let len = skel.iter().filter(|&&v| v != 0).count();
+    let area = count_nonzero(mask);
+    let len = count_nonzero(skel);
     if len == 0 {
         return 1.0;
     }
@@ -607,6 +686,7 @@ pub fn graph_from_skeleton(
     let mut work = Work::trace(skel, width, height, road_width);
     work.mark_exits(p.exit_margin * road_width + 1.0, mask);
     work.cleanup(p);
+    work.retract_ends(p.end_retract * road_width);
     Ok(work.into_graph(p))
 }
 
@@ -744,6 +824,14 @@ mod tests {
     }
 
     #[test]
+    fn counts_nonzero_bytes() {
+        let v: Vec<u8> = (0..37u32).map(|i| if i % 3 == 0 { (i * 7 % 256) as u8 | 1 } else { 0 }).collect();
+        assert_eq!(count_nonzero(&v), v.iter().filter(|&&x| x != 0).count());
+        assert_eq!(count_nonzero(&[255u8; 16]), 16);
+        assert_eq!(count_nonzero(&[128u8, 0, 1, 0, 0, 0, 0, 0, 2]), 3);
+    }
+
+    #[test]
     fn dp_keeps_corner() {
         let pts = [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [10.0, 5.0], [10.0, 10.0]];
         assert_eq!(douglas_peucker(&pts, 1.0), vec![0, 2, 4]);
@@ -752,6 +840,20 @@ mod tests {
 
 #[cfg(test)]
 mod timing {
+    fn min_us(n: usize, mut f: impl FnMut(usize)) -> f64 {
+        let mut best = f64::MAX;
+        for _ in 0..15 {
+            let t = std::time::Instant::now();
+            for k in 0..n {
+                f(k);
+            }
+            best = best.min(t.elapsed().as_secs_f64() * 1e6 / n as f64);
+        }
+        best
+    }
+
+    /// `cargo test -p roadgraph-core --release time_dev_set -- --ignored --nocapture` after
+    /// dumping (n, 128, 128) masks and skeletons to /tmp/masks.raw and /tmp/skels.raw.
     #[test]
     #[ignore]
     fn time_dev_set() {
@@ -759,24 +861,29 @@ mod timing {
         let m = std::fs::read("/tmp/masks.raw").unwrap();
         let n = sk.len() / (128 * 128);
         let p = super::ClassicParams::default();
-        for _ in 0..3 {
-            let t = std::time::Instant::now();
-            for k in 0..n {
-                let s = &sk[k * 16384..(k + 1) * 16384];
-                let _ = super::graph_from_skeleton(s, Some(&m[k * 16384..(k + 1) * 16384]), 128, 128, 7.0, &p).unwrap();
-            }
-            eprintln!("graph: {:.1} us/layout", t.elapsed().as_secs_f64() * 1e6 / n as f64);
-            let t = std::time::Instant::now();
-            for k in 0..n {
-                let s = &sk[k * 16384..(k + 1) * 16384];
-                let _ = super::Work::trace(s, 128, 128, 7.0);
-            }
-            eprintln!("trace: {:.1} us/layout", t.elapsed().as_secs_f64() * 1e6 / n as f64);
-            let t = std::time::Instant::now();
-            for k in 0..n {
-                let _ = crate::thin::thin(&m[k * 16384..(k + 1) * 16384], 128, 128).unwrap();
-            }
-            eprintln!("thin: {:.1} us/layout", t.elapsed().as_secs_f64() * 1e6 / n as f64);
-        }
+        let px = 128 * 128;
+        let graph = min_us(n, |k| {
+            let _ = super::graph_from_skeleton(&sk[k * px..(k + 1) * px], Some(&m[k * px..(k + 1) * px]), 128, 128, 7.0, &p).unwrap();
+        });
+        let trace = min_us(n, |k| {
+            let _ = super::Work::trace(&sk[k * px..(k + 1) * px], 128, 128, 7.0);
+        });
+        let thin = min_us(n, |k| {
+            let _ = crate::thin::thin(&m[k * px..(k + 1) * px], 128, 128).unwrap();
+        });
+        let full = min_us(n, |k| {
+            let _ = super::parse_mask(&m[k * px..(k + 1) * px], 128, 128, &p).unwrap();
+        });
+        let rw = min_us(n, |k| {
+            std::hint::black_box(super::road_width(&m[k * px..(k + 1) * px], &sk[k * px..(k + 1) * px]));
+        });
+        let manual = min_us(n, |k| {
+            let mk = &m[k * px..(k + 1) * px];
+            let s = crate::thin::thin(mk, 128, 128).unwrap();
+            let w = super::road_width(mk, &s);
+            let _ = super::graph_from_skeleton(&s, Some(mk), 128, 128, w, &p).unwrap();
+        });
+        eprintln!("road_width {rw:.1}, thin+width+graph {manual:.1}");
+        eprintln!("min us/layout: graph {graph:.1} (trace {trace:.1}), thin {thin:.1}, parse_mask {full:.1}");
     }
 }

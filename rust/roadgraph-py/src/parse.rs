@@ -43,8 +43,17 @@ fn pack<'py>(py: Python<'py>, graphs: &[Graph]) -> PyResult<Packed<'py>> {
     Ok((nodes, PyArray1::from_vec(py, no), edges, PyArray1::from_vec(py, eo)))
 }
 
-fn params(spur_factor: f32, merge_factor: f32, bend_factor: f32, exit_margin: f32, loop_factor: f32, min_component: f32) -> ClassicParams {
-    ClassicParams { spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component }
+#[allow(clippy::too_many_arguments)]
+fn params(
+    spur_factor: f32,
+    merge_factor: f32,
+    bend_factor: f32,
+    exit_margin: f32,
+    loop_factor: f32,
+    min_component: f32,
+    end_retract: f32,
+) -> ClassicParams {
+    ClassicParams { spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component, end_retract }
 }
 
 fn contiguous<'a>(a: &'a PyReadonlyArray3<'_, u8>, name: &str) -> PyResult<&'a [u8]> {
@@ -54,7 +63,7 @@ fn contiguous<'a>(a: &'a PyReadonlyArray3<'_, u8>, name: &str) -> PyResult<&'a [
 /// Road-joint graphs of already-thinned skeletons (B, H, W) uint8 with road widths (B,).
 #[pyfunction]
 #[pyo3(signature = (skeletons, road_widths, masks = None, spur_factor = 3.0, merge_factor = 1.5, bend_factor = 1.5,
-    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0))]
+    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0, end_retract = 0.5))]
 #[allow(clippy::too_many_arguments)]
 fn graph_from_skeleton_batch<'py>(
     py: Python<'py>,
@@ -67,12 +76,13 @@ fn graph_from_skeleton_batch<'py>(
     exit_margin: f32,
     loop_factor: f32,
     min_component: f32,
+    end_retract: f32,
 ) -> PyResult<Packed<'py>> {
     let shape = skeletons.shape().to_vec();
     let (n, h, w) = (shape[0], shape[1], shape[2]);
     let s = contiguous(&skeletons, "skeletons")?;
     let rw = road_widths.as_array().to_vec();
-    let p = params(spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component);
+    let p = params(spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component, end_retract);
     let m = match &masks {
         Some(m) => Some(contiguous(m, "masks")?),
         None => None,
@@ -84,8 +94,9 @@ fn graph_from_skeleton_batch<'py>(
 /// The classic parser on road masks (B, H, W) uint8 (nonzero = road): Rust thinning, then
 /// the skeleton graph rules; images in parallel, GIL released.
 #[pyfunction]
+#[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (masks, spur_factor = 3.0, merge_factor = 1.5, bend_factor = 1.5,
-    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0))]
+    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0, end_retract = 0.5))]
 fn parse_classic_batch<'py>(
     py: Python<'py>,
     masks: PyReadonlyArray3<'py, u8>,
@@ -95,11 +106,12 @@ fn parse_classic_batch<'py>(
     exit_margin: f32,
     loop_factor: f32,
     min_component: f32,
+    end_retract: f32,
 ) -> PyResult<Packed<'py>> {
     let shape = masks.shape().to_vec();
     let (n, h, w) = (shape[0], shape[1], shape[2]);
     let m = contiguous(&masks, "masks")?;
-    let p = params(spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component);
+    let p = params(spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component, end_retract);
     let graphs = py.detach(|| skeleton::parse_batch(m, n, w, h, &p)).py()?;
     pack(py, &graphs)
 }
