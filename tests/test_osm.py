@@ -19,6 +19,7 @@ from roadgraph.cli import main
 FIX = os.path.join(os.path.dirname(__file__), "fixtures")
 SMALL = os.path.join(FIX, "helsinki-small.osm.pbf")
 FOOT = os.path.join(FIX, "helsinki-footways.osm.pbf")
+TOWN = os.path.join(FIX, "synthetic-town.osm.pbf")  # made up: tests/fixtures/make_synthetic_town.py
 
 
 @pytest.fixture(scope="module")
@@ -265,3 +266,24 @@ def test_classic_parser_agrees_with_ground_truth(batch):
 
     pred = np.array([topology_label(g) for g in graphs])
     assert (pred == batch.labels).mean() >= 0.92
+
+
+def test_another_region():
+    """A made-up southern-hemisphere town with long blocks, a motorway on bridges over the grid,
+    a roundabout, parking aisles and footways: extraction must not depend on Helsinki."""
+    net = osm.read(TOWN)
+    assert net.origin[0] < -33
+    _, cls = net.edges()
+    names = {osm.CLASSES[c] for c in np.unique(cls)}
+    assert {"motorway", "residential", "secondary", "service"} <= names
+    b = net.patches(400, seed=5)
+    assert b.rejected["crossing"] > 0  # the motorway bridges are never drawn as junctions
+    assert len(np.unique(b.labels)) >= 4
+    try:
+        graphs = roadgraph.parse_batch(b.images, method="classic")
+    except (ImportError, AttributeError, NotImplementedError) as e:  # pragma: no cover
+        pytest.skip(f"classic parser not available: {e}")
+    from roadgraph.topology import topology_label
+
+    pred = np.array([topology_label(g) for g in graphs])
+    assert (pred == b.labels).mean() >= 0.92

@@ -735,6 +735,21 @@ mod tests {
     }
 
     #[test]
+    fn one_way_roads_are_driven_their_way() {
+        let mut ow = info(RoadClass::Primary);
+        ow.oneway = 1;
+        // node order north -> south: the ego must head south (180 deg)
+        let net = RoadNetwork::from_parts(Projection::new(0.0, 0.0), vec![[0.0, 500.0], [0.0, -500.0]], vec![1, 2], vec![(ow, vec![0, 1])], "t").unwrap();
+        let (ps, _) = extract_patches(&net, &cfg0(), 9, 0, 30).unwrap();
+        assert!(ps.iter().all(|p| (p.heading_deg - 180.0).abs() < 1e-6), "{:?}", ps.iter().map(|p| p.heading_deg).collect::<Vec<_>>());
+        let mut two = info(RoadClass::Primary);
+        two.oneway = 0;
+        let net = RoadNetwork::from_parts(Projection::new(0.0, 0.0), vec![[0.0, 500.0], [0.0, -500.0]], vec![1, 2], vec![(two, vec![0, 1])], "t").unwrap();
+        let (ps, _) = extract_patches(&net, &cfg0(), 9, 0, 30).unwrap();
+        assert!(ps.iter().any(|p| p.heading_deg < 1.0 || p.heading_deg > 359.0) && ps.iter().any(|p| (p.heading_deg - 180.0).abs() < 1.0));
+    }
+
+    #[test]
     fn bad_config_and_count() {
         let net = cross();
         assert!(extract_patches(&net, &cfg0(), 1, 0, 0).is_err());
