@@ -496,6 +496,37 @@ fn douglas_peucker(chain: &[u32], pts: &[[f32; 2]], tol2: f32, min_one: bool, ke
     }
 }
 
+/// A small multiplicative hasher for integer keys (deterministic, no DoS concerns here).
+#[derive(Default, Clone, Copy)]
+struct FastHash;
+
+#[derive(Default)]
+struct FastHasher(u64);
+
+impl std::hash::Hasher for FastHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.0 = (self.0.rotate_left(32) ^ v as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0 ^ v).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+}
+
+impl std::hash::BuildHasher for FastHash {
+    type Hasher = FastHasher;
+    fn build_hasher(&self) -> FastHasher {
+        FastHasher(0)
+    }
+}
+
 /// Remove redundant degree-2 nodes (see the module docs). Returns the simplified graph.
 pub fn simplify(nodes: &[[f32; 2]], edges: &[[u32; 2]], tol: f32) -> (Vec<[f32; 2]>, Vec<[u32; 2]>) {
     let n = nodes.len();
@@ -521,7 +552,7 @@ pub fn simplify(nodes: &[[f32; 2]], edges: &[[u32; 2]], tol: f32) -> (Vec<[f32; 
     let mut used = vec![false; edges.len()];
     let tol2 = tol * tol;
     let mut out_edges: Vec<[u32; 2]> = Vec::with_capacity(edges.len());
-    let mut direct: std::collections::HashSet<(u32, u32)> = Default::default();
+    let mut direct: std::collections::HashSet<(u32, u32), FastHash> = Default::default();
     let mut chain: Vec<u32> = Vec::new();
 
     let walk = |s: u32, first: (u32, u32), used: &mut [bool], chain: &mut Vec<u32>| {
@@ -719,7 +750,7 @@ fn fuse(
         })
         .filter(|e| e[0] != e[1])
         .collect();
-    out_edges.par_sort_unstable();
+    out_edges.sort_unstable();
     out_edges.dedup();
     let cut_only = sums.iter().map(|s| s[2] == 0.0).collect();
     (out_nodes, out_edges, cut_only, tiles)
@@ -813,7 +844,7 @@ struct EdgeGrid {
 
 impl EdgeGrid {
     /// Only cells in `interest` are listed.
-    fn new(nodes: &[[f32; 2]], edges: &[[u32; 2]], cell: f32, interest: &std::collections::HashSet<u64>) -> Self {
+    fn new(nodes: &[[f32; 2]], edges: &[[u32; 2]], cell: f32, interest: &std::collections::HashSet<u64, FastHash>) -> Self {
         let inv = 1.0 / cell;
         let mut keys = Vec::new();
         for (k, e) in edges.iter().enumerate() {
@@ -890,7 +921,7 @@ fn prune_duplicates(
     }
     let cell = (2.0 * radius).max(64.0);
     // Cells the chains can query (their cells and the 8 around): only those are indexed.
-    let mut interest = std::collections::HashSet::new();
+    let mut interest: std::collections::HashSet<u64, FastHash> = Default::default();
     {
         let inv = 1.0 / cell;
         let mut mark = |p: [f32; 2]| {
@@ -1024,6 +1055,7 @@ pub fn merge_tiles(grid: &TileGrid, tiles: TileGraphs<'_>, params: MergeParams) 
     let cy = axis_cuts(&grid.ys, grid.tile);
     let pieces: Vec<Piece> = (0..tiles.origins.len())
         .into_par_iter()
+        .with_min_len(64)
         .map(|k| {
             let o = tiles.origins[k];
             let (ix, iy) = grid.index_of(o).expect("validated");
