@@ -414,15 +414,20 @@ def main(argv=None) -> int:
         graphs += list(gs)
     origins = np.concatenate(origins)
     n_in = int(sum(g.num_nodes for g in graphs))
-    mt = []
+    mt, mc = [], []
     for _ in range(args.repeats * 3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         merged = maps.merge_tile_graphs(graphs, origins, args.size, args.size, args.tile, args.overlap)
         mt.append(time.perf_counter() - t0)
+        mc.append(time.process_time() - c0)
     t_merge = statistics.median(mt)
+    c_merge = statistics.median(mc)
     res.update({"merge_tiles": len(graphs), "merge_nodes_in": n_in, "merge_seconds": t_merge,
-                "merge_nodes_per_s": n_in / t_merge, "merged_nodes": merged.num_nodes})
-    rows.append((f"Rust merge, all {len(graphs)} tiles ({n_in} nodes)", f"{n_in / t_merge / 1e6:.2f} M nodes/s", ">= 1 M/s"))
+                "merge_nodes_per_s": n_in / t_merge, "merge_cpu_seconds": c_merge,
+                "merge_nodes_per_cpu_s": n_in / c_merge, "merged_nodes": merged.num_nodes})
+    rows.append((f"merge (maps.merge_tile_graphs), all {len(graphs)} tiles ({n_in} nodes), wall",
+                 f"{n_in / t_merge / 1e6:.2f} M nodes/s", ">= 1 M/s"))
+    rows.append(("  same, per CPU second (all threads)", f"{n_in / c_merge / 1e6:.2f} M nodes/s", ""))
 
     # reference block
     xs = np.unique(origins[:, 0])
@@ -488,6 +493,9 @@ def main(argv=None) -> int:
         res.update({"big_seconds": secs, "big_peak_rss_gib": gib})
         rows.append(("16384^2 end to end (in process) / peak RSS", f"{secs:.1f} s / {gib:.2f} GiB", "<= 24 GiB"))
 
+    load = os.getloadavg()
+    res["loadavg"] = list(load)
+    rows.append(("load average at the end (1, 5, 15 min)", " ".join(f"{v:.1f}" for v in load), ""))
     w = max(len(r[0]) for r in rows)
     print(f"{'measure':<{w}}  {'value':<28}  target")
     for r in rows:
