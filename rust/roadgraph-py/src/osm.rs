@@ -129,15 +129,17 @@ impl PyOsmNetwork {
             max_tries,
         };
         let net = self.inner.clone();
-        let (ps, st) = py.detach(|| osm::extract_patches(&net, &cfg, seed, first, count as usize)).py()?;
-        let n = ps.len();
         let s = size as usize;
-        let mut images = Vec::with_capacity(n * s * s);
+        let total = (count as usize).checked_mul(s * s).ok_or_else(|| PyValueError::new_err("count: too large"))?;
+        let mut images: Vec<u8> = Vec::new();
+        images.try_reserve_exact(total).map_err(|_| PyValueError::new_err(format!("count: cannot allocate {total} bytes of images")))?;
+        images.resize(total, 0);
+        let (ps, st) = py.detach(|| osm::extract_patches_into(&net, &cfg, seed, first, &mut images)).py()?;
+        let n = ps.len();
         let (mut nodes, mut edges) = (Vec::new(), Vec::new());
         let (mut no, mut eo) = (vec![0i64], vec![0i64]);
         let (mut labels, mut ego, mut widths, mut tries) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for p in &ps {
-            images.extend_from_slice(&p.image);
             nodes.extend(p.graph.nodes.iter().flat_map(|q| [q[0], q[1]]));
             edges.extend(p.graph.edges.iter().flat_map(|e| [e[0] as i64, e[1] as i64]));
             no.push(no.last().unwrap() + p.graph.nodes.len() as i64);

@@ -21,7 +21,7 @@ pub mod rng;
 pub mod write;
 
 pub use network::{RoadEdge, RoadNetwork};
-pub use patch::{extract_patch, extract_patches, Patch, PatchConfig, PatchStats};
+pub use patch::{extract_patch, extract_patches, extract_patches_into, Patch, PatchConfig, PatchStats};
 pub use project::Projection;
 pub use read::{read_pbf, read_pbf_bytes, RoadClass, WayInfo};
 pub use region::{rasterize_region, RegionConfig, RegionRaster};

@@ -510,16 +510,34 @@ fn build_local(net: &RoadNetwork, cfg: &PatchConfig, ego: P, h: P, s: f64, width
     l
 }
 
-fn draw(l: &Local, size: u32, width: f64) -> Vec<u8> {
-    let mut img = vec![0u8; (size * size) as usize];
-    let mut canvas = Canvas::new(&mut img, size as usize, size as usize).expect("size checked");
+/// Draw into `out` (a zeroed `size * size` buffer) when given, else into a new image.
+fn draw(l: &Local, size: u32, width: f64, out: Option<&mut [u8]>) -> Vec<u8> {
+    let mut own = Vec::new();
+    let img: &mut [u8] = match out {
+        Some(o) => o,
+        None => {
+            own = vec![0u8; (size * size) as usize];
+            &mut own
+        }
+    };
+    let mut canvas = Canvas::new(img, size as usize, size as usize).expect("size checked");
     for seg in &l.draw {
         canvas.capsule(&Capsule::new_f64(seg[0], seg[1], width / 2.0), 255);
     }
-    img
+    own
 }
 
-fn one_patch(net: &RoadNetwork, table: &EgoTable, cfg: &PatchConfig, seed: u64, index: u64, scr: &mut Scratch, stats: &mut PatchStats) -> Result<Patch> {
+#[allow(clippy::too_many_arguments)]
+fn one_patch(
+    net: &RoadNetwork,
+    table: &EgoTable,
+    cfg: &PatchConfig,
+    seed: u64,
+    index: u64,
+    scr: &mut Scratch,
+    stats: &mut PatchStats,
+    out: Option<&mut [u8]>,
+) -> Result<Patch> {
     let mut rng = Rng::new(seed, index);
     for attempt in 1..=cfg.max_tries {
         let (k, t) = table.pick(rng.f64());
@@ -596,7 +614,7 @@ fn one_patch(net: &RoadNetwork, table: &EgoTable, cfg: &PatchConfig, seed: u64, 
         stats.accepted += 1;
         let (lat, lon) = net.projection.inverse(ego[0], ego[1]);
         let heading_deg = h[0].atan2(h[1]).to_degrees().rem_euclid(360.0);
-        return Ok(Patch { image: draw(&l, cfg.size, width), graph, label: topo.label, ego_lat: lat, ego_lon: lon, heading_deg, width_px: width as f32, tries: attempt });
+        return Ok(Patch { image: draw(&l, cfg.size, width, out), graph, label: topo.label, ego_lat: lat, ego_lon: lon, heading_deg, width_px: width as f32, tries: attempt });
     }
     Err(Error::InvalidData(format!(
         "could not place patch {index} after {} tries (roads cross without junctions or touch everywhere tried; \
@@ -611,7 +629,7 @@ pub fn extract_patch(net: &RoadNetwork, cfg: &PatchConfig, seed: u64, index: u64
     let table = EgoTable::new(net, cfg)?;
     let mut scr = Scratch::default();
     let mut st = PatchStats::default();
-    let p = one_patch(net, &table, cfg, seed, index, &mut scr, &mut st)?;
+    let p = one_patch(net, &table, cfg, seed, index, &mut scr, &mut st, None)?;
     Ok((p, st))
 }
 
@@ -629,13 +647,46 @@ pub fn extract_patches(net: &RoadNetwork, cfg: &PatchConfig, seed: u64, first: u
             Scratch::default,
             |scr, i| {
                 let mut st = PatchStats::default();
-                let r = one_patch(net, &table, cfg, seed, first + i, scr, &mut st);
+                let r = one_patch(net, &table, cfg, seed, first + i, scr, &mut st, None);
                 (r, st)
             },
         )
         .collect();
     let mut stats = PatchStats::default();
     let mut out = Vec::with_capacity(count);
+    for (r, st) in results {
+        stats.add(&st);
+        out.push(r?);
+    }
+    Ok((out, stats))
+}
+
+/// [`extract_patches`] drawing straight into `images` (`count * size * size` bytes, zeroed;
+/// patch `i` at `i * size * size`): the returned patches have empty `image`s.
+pub fn extract_patches_into(
+    net: &RoadNetwork,
+    cfg: &PatchConfig,
+    seed: u64,
+    first: u64,
+    images: &mut [u8],
+) -> Result<(Vec<Patch>, PatchStats)> {
+    cfg.validate()?;
+    let px = (cfg.size * cfg.size) as usize;
+    if images.is_empty() || images.len() % px != 0 {
+        return Err(Error::arg("images", format!("buffer of {} bytes is not a whole number (>= 1) of {px}-pixel patches", images.len())));
+    }
+    let table = EgoTable::new(net, cfg)?;
+    let results: Vec<(Result<Patch>, PatchStats)> = images
+        .par_chunks_mut(px)
+        .enumerate()
+        .map_init(Scratch::default, |scr, (i, img)| {
+            let mut st = PatchStats::default();
+            let r = one_patch(net, &table, cfg, seed, first + i as u64, scr, &mut st, Some(img));
+            (r, st)
+        })
+        .collect();
+    let mut stats = PatchStats::default();
+    let mut out = Vec::with_capacity(results.len());
     for (r, st) in results {
         stats.add(&st);
         out.push(r?);
@@ -699,6 +750,12 @@ mod tests {
         assert_eq!(a, b);
         let (one, _) = extract_patch(&net, &cfg, 11, 5).unwrap();
         assert_eq!(one, a[5]);
+        let mut buf = vec![0u8; 64 * 128 * 128];
+        let (c, _) = extract_patches_into(&net, &cfg, 11, 0, &mut buf).unwrap();
+        for (k, p) in a.iter().enumerate() {
+            assert_eq!(&buf[k * 128 * 128..(k + 1) * 128 * 128], &p.image[..]);
+            assert_eq!(c[k].graph, p.graph);
+        }
         let mut seen = [0usize; 9];
         for p in &a {
             seen[p.label as usize] += 1;
