@@ -211,6 +211,8 @@ def test_cli_osm_patches(tmp_path, capsys):
         (["--count", "0"], "count"),
         (["--count", "-3"], "count"),
         (["--count", "5", "--width", "0"], "width"),
+        (["--count", "5", "--width", "nan"], "width"),
+        (["--count", "5", "--seed", str(2**70)], "seed"),
     ],
 )
 def test_cli_osm_patches_bad_args(tmp_path, capsys, args, msg):

@@ -264,8 +264,8 @@ class RoadNetwork:
         settings, ``count < 1``, or a region where no valid ego place is found."""
         if int(count) != count or count < 1:
             raise ValueError(f"count: must be a positive integer, got {count!r}")
-        if seed < 0 or first < 0:
-            raise ValueError("seed/first: must be >= 0")
+        if not (0 <= seed < 2**63 and 0 <= first < 2**63):
+            raise ValueError(f"seed/first: must be in [0, 2^63), got {seed} / {first}")
         d = self._n.patches(
             int(count), int(seed), int(first), int(size), float(extent_m), float(width), float(width_jitter),
             float(simplify_px), float(merge_px), (float(lane_offset_m[0]), float(lane_offset_m[1])),

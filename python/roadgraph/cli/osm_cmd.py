@@ -42,8 +42,8 @@ def _cmd_patches(args: argparse.Namespace) -> int:
 
     if args.count < 1:
         raise CLIError(f"--count: must be >= 1, got {args.count}")
-    if args.seed < 0:
-        raise CLIError(f"--seed: must be >= 0, got {args.seed}")
+    if not 0 <= args.seed < 2**63:
+        raise CLIError(f"--seed: must be in [0, 2^63), got {args.seed}")
     _check_out_dir(args.out, args.overwrite)
     net = _read(args.file, args.minor_service)
 

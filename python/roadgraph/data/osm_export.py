@@ -116,6 +116,8 @@ def export_patches(
 
     if int(count) != count or count < 1:
         raise ValueError(f"count: must be a positive integer, got {count!r}")
+    if not 0 <= seed < 2**63:
+        raise ValueError(f"seed: must be in [0, 2^63), got {seed}")
     if not prefix or os.sep in prefix or prefix.startswith("."):
         raise ValueError(f"prefix: must be a plain file name prefix, got {prefix!r}")
     t0 = time.perf_counter()
