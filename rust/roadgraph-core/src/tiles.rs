@@ -1356,6 +1356,11 @@ mod tests {
             prop_assert_eq!(components(g.nodes.len(), &g.edges), components(gt.nodes.len(), &gt.edges));
             let deg_gt = |gr: &Graph| { let mut d = vec![0; gr.nodes.len()]; for e in &gr.edges { d[e[0] as usize] += 1; d[e[1] as usize] += 1; } d.iter().filter(|&&x| x != 2).count() };
             prop_assert_eq!(deg_gt(&g), deg_gt(&gt));
+            // The default parameters (dedup, bridge, coarser radii) keep a perfect merge intact.
+            let gd = merge_tiles(&grid, tiles, MergeParams::default()).unwrap();
+            prop_assert_eq!(components(gd.nodes.len(), &gd.edges), components(gt.nodes.len(), &gt.edges));
+            let ld = total_length(&gd);
+            prop_assert!((l0 - ld).abs() < 0.02 * l0, "length {} -> {} (defaults)", l0, ld);
             // Same result whatever the thread count.
             let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
             let g1 = pool.install(|| merge_tiles(&grid, tiles, params).unwrap());
