@@ -56,6 +56,15 @@ def test_folder_reads_any_format_and_size(folder):
     assert item["label"] == int(ds.labels[0]) and item["exits"].tolist() in ([1, 0, 0], [-1, -1, -1])
 
 
+def test_dataloader_batches(folder):
+    import torch
+
+    ds = BevFolder(folder, augment=True, seed=1)
+    batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=3, shuffle=False)))
+    assert tuple(batch["image"].shape) == (3, 1, 128, 128) and batch["label"].shape == (3,)
+    assert tuple(batch["exits"].shape) == (3, 3) and len(batch["path"]) == 3
+
+
 def test_width_none_keeps_drawing_and_threshold(folder):
     ds = BevFolder(folder, width=None)
     m, _, _ = ds.sample(ds.files.index("a.png"))
