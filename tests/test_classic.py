@@ -63,8 +63,9 @@ def test_dead_end_at_centre_line_end():
     g = parse(CASES["dead_end"][0])
     end = min(g.nodes.tolist(), key=lambda p: p[1])
     assert np.allclose(end, C, atol=1.5), end
-    tip = parse(CASES["dead_end"][0], end_retract=0.0)
-    assert min(tip.nodes[:, 1]) < 62.5
+    # end_retract moves it back along the road by that many road widths
+    back = parse(CASES["dead_end"][0], end_retract=0.5)
+    assert min(back.nodes[:, 1]) > end[1] + 2
 
 
 def test_short_spur_pruned_but_border_exit_kept():

@@ -39,7 +39,7 @@ class ClassicParams:
     exit_margin: float = 0.75
     loop_factor: float = 4.0
     min_component: float = 2.0
-    end_retract: float = 0.5
+    end_retract: float = 0.0
 
 
 def as_mask_batch(images: Any, name: str = "images") -> np.ndarray:

@@ -41,8 +41,8 @@ pub struct ClassicParams {
     /// Components shorter than this times the road width are dropped.
     pub min_component: f32,
     /// Dead ends (not border exits) are moved back along their road by this times the road
-    /// width: a road drawn `w` wide ends `w / 2` beyond its centre line's end, and the
-    /// thinning keeps that tip.
+    /// width. 0 by default: thinning already stops about `w / 2` short of a round cap's
+    /// tip, i.e. at the centre line's end; use 0.5 for skeletons that keep the tip.
     pub end_retract: f32,
 }
 
@@ -55,7 +55,7 @@ impl Default for ClassicParams {
             exit_margin: 0.75,
             loop_factor: 4.0,
             min_component: 2.0,
-            end_retract: 0.5,
+            end_retract: 0.0,
         }
     }
 }
@@ -138,6 +138,9 @@ struct Work {
     w: f32,
     width: usize,
     height: usize,
+    /// Skeleton pixels, and those with exactly one neighbour (tips).
+    skel_len: usize,
+    tips: usize,
 }
 
 impl Work {
@@ -272,7 +275,8 @@ impl Work {
             at[b.a].push(k);
             at[b.b].push(k);
         }
-        Work { nodes, branches, at, w, width, height }
+        let tips = pix.iter().filter(|&&i| grid[i] == 2).count();
+        Work { nodes, branches, at, w, width, height, skel_len: pix.len(), tips }
     }
 
     fn degree(&self, n: usize) -> usize {
@@ -664,6 +668,17 @@ pub fn road_width(mask: &[u8], skel: &[u8]) -> f32 {
     (area as f32 / len as f32).max(1.0)
 }
 
+/// Road width `w` from the road area `A`, skeleton length `L` and number of skeleton tips
+/// `t`: thinning stops about `w / 2` short of each road end, so `A = w (L + t w / 2)`.
+pub fn road_width_from(area: usize, len: usize, tips: usize) -> f32 {
+    if len == 0 {
+        return 1.0;
+    }
+    let (a, l, t) = (area as f64, len as f64, tips as f64);
+    let w = if t > 0.0 { (-l + (l * l + 2.0 * t * a).sqrt()) / t } else { a / l };
+    (w as f32).max(1.0)
+}
+
 /// The road-joint graph of an already-thinned, 8-connected skeleton (nonzero = skeleton)
 /// of a `width` x `height` image, for roads `road_width` pixels wide. With the road `mask`
 /// the skeleton came from, border exits sit at the centre of the road's border crossing.
@@ -683,11 +698,8 @@ pub fn graph_from_skeleton(
     if !(road_width.is_finite() && road_width > 0.0) {
         return Err(Error::arg("road_width", format!("must be finite and > 0, got {road_width}")));
     }
-    let mut work = Work::trace(skel, width, height, road_width);
-    work.mark_exits(p.exit_margin * road_width + 1.0, mask);
-    work.cleanup(p);
-    work.retract_ends(p.end_retract * road_width);
-    Ok(work.into_graph(p))
+    let work = Work::trace(skel, width, height, road_width);
+    Ok(finish(work, mask, p))
 }
 
 /// Skeleton graphs of a batch of skeletons `(n, height, width)` with per-image road widths,
@@ -722,15 +734,25 @@ pub fn graph_from_skeleton_batch(
         .collect()
 }
 
+fn finish(mut work: Work, mask: Option<&[u8]>, p: &ClassicParams) -> Graph {
+    let w = work.w;
+    work.mark_exits(p.exit_margin * w + 1.0, mask);
+    work.cleanup(p);
+    work.retract_ends(p.end_retract * w);
+    work.into_graph(p)
+}
+
 /// Parse one road mask (nonzero = road) with the classic parser: thinning
-/// ([`crate::thin`]), road width estimate, then [`graph_from_skeleton`].
+/// ([`crate::thin`]), the road width estimate of [`road_width_from`], then the rules of
+/// [`graph_from_skeleton`].
 pub fn parse_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Graph> {
     check_image(mask, width, height, "mask")?;
     p.validate()?;
     let mut skel = vec![0u8; width * height];
     crate::thin::thin_into(mask, width, height, &mut skel, false)?;
-    let rw = road_width(mask, &skel);
-    graph_from_skeleton(&skel, Some(mask), width, height, rw, p)
+    let mut work = Work::trace(&skel, width, height, 1.0);
+    work.w = road_width_from(count_nonzero(mask), work.skel_len, work.tips);
+    Ok(finish(work, Some(mask), p))
 }
 
 /// [`parse_mask`] over a batch `(n, height, width)`, images in parallel (the result does
@@ -821,6 +843,15 @@ mod tests {
     fn empty_is_empty() {
         let g = graph_from_skeleton(&canvas(8, 8), None, 8, 8, 1.0, &ClassicParams::default()).unwrap();
         assert!(g.nodes.is_empty() && g.edges.is_empty());
+    }
+
+    #[test]
+    fn width_from_area_length_and_tips() {
+        // a 7 px road whose skeleton (60 px, 2 tips) stops 3.5 px short of both ends
+        let w = road_width_from(7 * 67, 60, 2);
+        assert!((w - 7.0).abs() < 0.05, "{w}");
+        assert_eq!(road_width_from(0, 0, 0), 1.0);
+        assert!((road_width_from(500, 100, 0) - 5.0).abs() < 1e-6);
     }
 
     #[test]

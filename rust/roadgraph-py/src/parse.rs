@@ -63,7 +63,7 @@ fn contiguous<'a>(a: &'a PyReadonlyArray3<'_, u8>, name: &str) -> PyResult<&'a [
 /// Road-joint graphs of already-thinned skeletons (B, H, W) uint8 with road widths (B,).
 #[pyfunction]
 #[pyo3(signature = (skeletons, road_widths, masks = None, spur_factor = 3.0, merge_factor = 1.5, bend_factor = 1.5,
-    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0, end_retract = 0.5))]
+    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0, end_retract = 0.0))]
 #[allow(clippy::too_many_arguments)]
 fn graph_from_skeleton_batch<'py>(
     py: Python<'py>,
@@ -96,7 +96,7 @@ fn graph_from_skeleton_batch<'py>(
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (masks, spur_factor = 3.0, merge_factor = 1.5, bend_factor = 1.5,
-    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0, end_retract = 0.5))]
+    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0, end_retract = 0.0))]
 fn parse_classic_batch<'py>(
     py: Python<'py>,
     masks: PyReadonlyArray3<'py, u8>,
