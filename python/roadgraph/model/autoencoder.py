@@ -78,13 +78,14 @@ class GraphAutoEncoder(nn.Module):
 
     def forward_supervised(
         self, x: torch.Tensor, gt_nodes: torch.Tensor, gt_valid: torch.Tensor, gt_adj: torch.Tensor,
-        generator: torch.Generator | None = None, relation_weight: float = 1.0,
+        generator: torch.Generator | None = None, relation_weight: float = 1.0, student_pos_weight: float = 1.0,
     ) -> tuple[torch.Tensor, dict]:
         """Fully-supervised baseline: BCE of the student map against the ground-truth node map,
         and BCE of the relation classifier on every pair of (jittered) ground-truth nodes."""
         feats = self.trunk(x)
-        target = node_map(gt_nodes, gt_valid, self.grid)
-        st = student_loss(self.student(feats), target)
+        # the joint's cell and its 8 neighbours, like the teacher-derived blobs of the AE
+        target = F.max_pool2d(node_map(gt_nodes, gt_valid, self.grid), 3, 1, 1)
+        st = student_loss(self.student(feats), target, student_pos_weight)
         terms = {"student": st.item()}
         loss = st
         if relation_weight > 0:

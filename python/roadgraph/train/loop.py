@@ -287,7 +287,7 @@ def train(
             loss, terms = model.forward_supervised(
                 x, torch.from_numpy(np.asarray(b.nodes, np.float32)).to(device), gv.to(device),
                 torch.from_numpy(np.asarray(b.adjacency)).to(device), generator=gen,
-                relation_weight=0.0 if step < node_steps else 1.0,
+                relation_weight=0.0 if step < node_steps else 1.0, student_pos_weight=cfg.student_pos_weight,
             )
         else:
             x = torch.from_numpy(batches.images(step).astype(np.float32))[:, None].to(device)
