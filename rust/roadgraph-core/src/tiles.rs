@@ -834,6 +834,59 @@ fn bridge(
     (out_nodes, out_edges)
 }
 
+/// A dense set of grid cells over a bounding box (cells outside it are never in the set).
+struct CellMask {
+    inv: f32,
+    x0: i64,
+    y0: i64,
+    nx: i64,
+    ny: i64,
+    bits: Vec<bool>,
+}
+
+impl CellMask {
+    fn new(nodes: &[[f32; 2]], cell: f32) -> Self {
+        let inv = 1.0 / cell;
+        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for p in nodes {
+            for d in 0..2 {
+                lo[d] = lo[d].min(p[d]);
+                hi[d] = hi[d].max(p[d]);
+            }
+        }
+        if nodes.is_empty() {
+            lo = [0.0; 2];
+            hi = [0.0; 2];
+        }
+        let x0 = (lo[0] * inv).floor() as i64 - 1;
+        let y0 = (lo[1] * inv).floor() as i64 - 1;
+        let nx = (hi[0] * inv).floor() as i64 + 2 - x0;
+        let ny = (hi[1] * inv).floor() as i64 + 2 - y0;
+        CellMask { inv, x0, y0, nx, ny, bits: vec![false; (nx * ny) as usize] }
+    }
+    fn cell(&self, p: [f32; 2]) -> (i64, i64) {
+        ((p[0] * self.inv).floor() as i64, (p[1] * self.inv).floor() as i64)
+    }
+    fn slot(&self, cx: i64, cy: i64) -> Option<usize> {
+        let (x, y) = (cx - self.x0, cy - self.y0);
+        (x >= 0 && y >= 0 && x < self.nx && y < self.ny).then(|| (y * self.nx + x) as usize)
+    }
+    /// Mark the cell of `p` and the 8 around it.
+    fn mark_around(&mut self, p: [f32; 2]) {
+        let (cx, cy) = self.cell(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                if let Some(k) = self.slot(cx + dx, cy + dy) {
+                    self.bits[k] = true;
+                }
+            }
+        }
+    }
+    fn contains(&self, cx: i64, cy: i64) -> bool {
+        self.slot(cx, cy).is_some_and(|k| self.bits[k])
+    }
+}
+
 /// Edges bucketed by grid cell: each edge is sampled every `cell / 2` and listed in the cells
 /// of its samples. With `cell >= 2 radius`, every edge within `radius` of a point is listed in
 /// the 3 x 3 cells around the point's cell.
@@ -844,7 +897,7 @@ struct EdgeGrid {
 
 impl EdgeGrid {
     /// Only cells in `interest` are listed.
-    fn new(nodes: &[[f32; 2]], edges: &[[u32; 2]], cell: f32, interest: &std::collections::HashSet<u64, FastHash>) -> Self {
+    fn new(nodes: &[[f32; 2]], edges: &[[u32; 2]], cell: f32, interest: &CellMask) -> Self {
         let inv = 1.0 / cell;
         let mut keys = Vec::new();
         for (k, e) in edges.iter().enumerate() {
@@ -855,9 +908,10 @@ impl EdgeGrid {
             for j in 0..=steps {
                 let t = j as f32 / steps as f32;
                 let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
-                let key = SpatialHash::key((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64);
+                let (cx, cy) = ((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64);
+                let key = SpatialHash::key(cx, cy);
                 if key != last {
-                    if interest.contains(&key) {
+                    if interest.contains(cx, cy) {
                         keys.push((key, k as u32));
                     }
                     last = key;
@@ -921,17 +975,9 @@ fn prune_duplicates(
     }
     let cell = (2.0 * radius).max(64.0);
     // Cells the chains can query (their cells and the 8 around): only those are indexed.
-    let mut interest: std::collections::HashSet<u64, FastHash> = Default::default();
+    let mut interest = CellMask::new(&nodes, cell);
     {
-        let inv = 1.0 / cell;
-        let mut mark = |p: [f32; 2]| {
-            let (cx, cy) = ((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64);
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    interest.insert(SpatialHash::key(cx + dx, cy + dy));
-                }
-            }
-        };
+        let mut mark = |p: [f32; 2]| interest.mark_around(p);
         for &s0 in &starts {
             let (mut prev, mut cur, mut steps) = (u32::MAX, s0, 0usize);
             mark(nodes[s0 as usize]);
