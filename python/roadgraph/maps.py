@@ -133,18 +133,16 @@ class _Collector:
     def add(self, origins: np.ndarray, graphs: Sequence[Graph]) -> None:
         if len(graphs) != len(origins):
             raise ValueError(f"parser returned {len(graphs)} graphs for {len(origins)} tiles")
-        for g in graphs:
-            if not isinstance(g, Graph):
-                raise TypeError(f"parser must return roadgraph.Graph objects, got {type(g).__name__}")
+        bad = next((g for g in graphs if not isinstance(g, Graph)), None)
+        if bad is not None:
+            raise TypeError(f"parser must return roadgraph.Graph objects, got {type(bad).__name__}")
         self.parts.append((np.asarray(origins, np.int64).reshape(-1, 2), *_pack(graphs)))
 
     def merge(self, width: int, height: int, tile: int, overlap: int, **params: float) -> Graph:
-        if self.parts:
-            origins = np.concatenate([p[0] for p in self.parts])
-            nodes = np.concatenate([p[1] for p in self.parts])
-            nn = np.concatenate([p[2] for p in self.parts])
-            edges = np.concatenate([p[3] for p in self.parts])
-            ne = np.concatenate([p[4] for p in self.parts])
+        if len(self.parts) == 1:
+            origins, nodes, nn, edges, ne = self.parts[0]
+        elif self.parts:
+            origins, nodes, nn, edges, ne = (np.concatenate([p[k] for p in self.parts]) for k in range(5))
         else:
             origins = np.zeros((0, 2), np.int64)
             nodes, nn = np.zeros((0, 2), np.float32), np.zeros(0, np.int64)
