@@ -288,3 +288,9 @@ def test_parse_map_classic_on_a_drawn_street_lattice():
     assert s["junction_f1"] >= 0.9, s
     assert s["apls"] >= 0.9, s
     assert 0.95 <= s["length_ratio"] <= 1.05, s
+
+
+def test_parser_returning_non_graphs_is_an_error():
+    m = np.ones((200, 200), np.uint8)
+    with pytest.raises(TypeError, match="Graph"):
+        maps.parse_map(m, lambda t: [None] * len(t))

@@ -133,9 +133,9 @@ class _Collector:
     def add(self, origins: np.ndarray, graphs: Sequence[Graph]) -> None:
         if len(graphs) != len(origins):
             raise ValueError(f"parser returned {len(graphs)} graphs for {len(origins)} tiles")
-        bad = next((g for g in graphs if not isinstance(g, Graph)), None)
-        if bad is not None:
-            raise TypeError(f"parser must return roadgraph.Graph objects, got {type(bad).__name__}")
+        bad = [g for g in graphs if not isinstance(g, Graph)]
+        if bad:
+            raise TypeError(f"parser must return roadgraph.Graph objects, got {type(bad[0]).__name__}")
         self.parts.append((np.asarray(origins, np.int64).reshape(-1, 2), *_pack(graphs)))
 
     def merge(self, width: int, height: int, tile: int, overlap: int, **params: float) -> Graph:
