@@ -347,6 +347,12 @@ pub(crate) fn simplify(l: &Local, width: u32, height: u32, tol: f64, merge: f64)
             keep.resize(chain.len(), false);
             keep[0] = true;
             *keep.last_mut().unwrap() = true;
+            if chain.len() > 3 && chain[0] == *chain.last().unwrap() {
+                // a loop back to its start (a ring, a loop road): keep it a polygon, not a stub
+                let m = chain.len() - 1;
+                keep[m / 3] = true;
+                keep[(2 * m) / 3] = true;
+            }
             douglas_peucker(&pts, tol, &mut keep);
             let mut last = chain[0];
             keep_node[last as usize] = true;
@@ -804,6 +810,39 @@ mod tests {
         let net = RoadNetwork::from_parts(Projection::new(0.0, 0.0), vec![[0.0, 500.0], [0.0, -500.0]], vec![1, 2], vec![(two, vec![0, 1])], "t").unwrap();
         let (ps, _) = extract_patches(&net, &cfg0(), 9, 0, 30).unwrap();
         assert!(ps.iter().any(|p| p.heading_deg < 1.0 || p.heading_deg > 359.0) && ps.iter().any(|p| (p.heading_deg - 180.0).abs() < 1.0));
+    }
+
+    #[test]
+    fn loops_stay_loops() {
+        // a road from the south to a junction with a loop road (a "lollipop" end) north of it
+        let mut nodes = vec![[0.0, -300.0], [0.0, 10.0]];
+        let mut ring = vec![1u32];
+        for k in 1..16 {
+            let t = k as f64 / 16.0 * std::f64::consts::TAU;
+            nodes.push([8.0 * t.sin(), 10.0 + 8.0 - 8.0 * t.cos()]);
+            ring.push(nodes.len() as u32 - 1);
+        }
+        ring.push(1);
+        let ways = vec![(info(RoadClass::Residential), vec![0, 1]), (info(RoadClass::Residential), ring)];
+        let n = nodes.len();
+        let net = RoadNetwork::from_parts(Projection::new(0.0, 0.0), nodes, (0..n as i64).collect(), ways, "t").unwrap();
+        // ego 20 m south of the junction, heading north
+        let cfg = PatchConfig { lane_offset_m: [0.0, 0.0], heading_jitter_deg: 0.0, ..PatchConfig::default() };
+        let mut found = false;
+        for i in 0..200 {
+            let (p, _) = extract_patch(&net, &cfg, 1, i).unwrap();
+            if p.heading_deg < 1.0 || p.heading_deg > 359.0 {
+                if p.graph.nodes.iter().any(|q| q[1] < 60.0) {
+                    // the loop is in view: a cycle of >= 3 nodes, no stub
+                    let deg = |k: usize| p.graph.edges.iter().filter(|e| e[0] as usize == k || e[1] as usize == k).count();
+                    assert!(p.graph.edges.len() >= p.graph.nodes.len() - 1 + 1, "{:?}", p.graph);
+                    assert!((0..p.graph.nodes.len()).filter(|&k| deg(k) == 1).count() <= 2, "{:?}", p.graph);
+                    found = true;
+                    break;
+                }
+            }
+        }
+        assert!(found);
     }
 
     #[test]
