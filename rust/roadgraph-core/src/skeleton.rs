@@ -143,12 +143,39 @@ struct Work {
     tips: usize,
 }
 
+/// Images up to this many (padded) pixels reuse per-thread scratch buffers.
+const SCRATCH_MAX: usize = 1 << 20;
+
+thread_local! {
+    /// Per-thread (grid, mark) buffers, all zero between calls.
+    static SCRATCH: std::cell::RefCell<(Vec<u8>, Vec<u32>)> = const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
+}
+
 impl Work {
     fn trace(skel: &[u8], width: usize, height: usize, w: f32) -> Work {
+        let n = (width + 2) * (height + 2);
+        if n > SCRATCH_MAX {
+            let (mut grid, mut mark) = (vec![0u8; n], vec![0u32; n]);
+            return Self::trace_in(skel, width, height, w, &mut grid, &mut mark);
+        }
+        SCRATCH.with(|c| {
+            let mut c = c.borrow_mut();
+            let (grid, mark) = &mut *c;
+            if grid.len() < n {
+                grid.resize(n, 0);
+                mark.resize(n, 0);
+            }
+            Self::trace_in(skel, width, height, w, &mut grid[..n], &mut mark[..n])
+        })
+    }
+
+    /// Trace with zeroed work buffers `grid` and `mark` of `(width + 2) * (height + 2)`
+    /// entries; they are left zeroed again.
+    fn trace_in(skel: &[u8], width: usize, height: usize, w: f32, gridm: &mut [u8], mark: &mut [u32]) -> Work {
+        let grid = &mut *gridm;
         // A padded copy (1 px of background around) so the 8 neighbours of any skeleton
         // pixel are constant offsets; grid value = 0 off the skeleton, else 1 + #neighbours.
         let w2 = width + 2;
-        let mut grid = vec![0u8; w2 * (height + 2)];
         let mut pix: Vec<usize> = Vec::new();
         for y in 0..height {
             let row = &skel[y * width..(y + 1) * width];
@@ -181,13 +208,13 @@ impl Work {
             let c = (0..8).filter(|&k| grid[nbr(i, k)] != 0).count();
             grid[i] = 1 + c as u8;
         }
+        let grid: &[u8] = &*grid;
         let is_node = |i: usize| grid[i] != 0 && grid[i] != 3;
         let pt = |i: usize| [((i % w2) - 1) as f32, ((i / w2) - 1) as f32];
         // mark: cluster id for node pixels, VISITED for traced path pixels
         // (0 = unmarked, so the array starts zeroed; cluster `id` is stored as `id + 1`)
         const NONE: u32 = 0;
         const VISITED: u32 = u32::MAX;
-        let mut mark = vec![NONE; grid.len()];
         let mut nodes: Vec<Node> = Vec::new();
         let mut stack = Vec::new();
         for &start in &pix {
@@ -215,7 +242,7 @@ impl Work {
         }
         let mut branches: Vec<Branch> = Vec::new();
         // walk from node pixel `q` into path pixel `r`; returns the polyline and last pixel
-        let walk = |q: usize, r: usize, mark: &mut Vec<u32>| -> (Vec<[f32; 2]>, usize) {
+        let walk = |q: usize, r: usize, mark: &mut [u32]| -> (Vec<[f32; 2]>, usize) {
             let mut pts = vec![pt(q), pt(r)];
             mark[r] = VISITED;
             let (mut prev, mut cur) = (q, r);
@@ -246,7 +273,7 @@ impl Work {
                 if grid[r] == 0 || is_node(r) || mark[r] == VISITED {
                     continue;
                 }
-                let (pts, end) = walk(q, r, &mut mark);
+                let (pts, end) = walk(q, r, mark);
                 if is_node(end) {
                     branches.push(Branch::new(mark[q] as usize - 1, mark[end] as usize - 1, pts));
                 }
@@ -264,7 +291,7 @@ impl Work {
             let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
             if let Some(r) = first {
                 if mark[r] != VISITED {
-                    let (mut pts, _) = walk(s0, r, &mut mark);
+                    let (mut pts, _) = walk(s0, r, mark);
                     *pts.last_mut().unwrap() = p;
                     branches.push(Branch::new(id, id, pts));
                 }
@@ -276,6 +303,11 @@ impl Work {
             at[b.b].push(k);
         }
         let tips = pix.iter().filter(|&&i| grid[i] == 2).count();
+        // leave the buffers zeroed (only skeleton pixels were written)
+        for &i in &pix {
+            mark[i] = 0;
+            gridm[i] = 0;
+        }
         Work { nodes, branches, at, w, width, height, skel_len: pix.len(), tips }
     }
 
@@ -837,6 +869,24 @@ mod tests {
         assert!(graph_from_skeleton(&s, None, w, h, f32::NAN, &ClassicParams::default()).is_err());
         let bad = ClassicParams { spur_factor: -1.0, ..Default::default() };
         assert!(graph_from_skeleton(&s, None, w, h, 3.0, &bad).is_err());
+    }
+
+    #[test]
+    fn scratch_buffers_are_left_clean() {
+        let (w, h) = (40, 30);
+        let mut a = canvas(w, h);
+        vline(&mut a, w, 20, 0, 29);
+        hline(&mut a, w, 15, 0, 39);
+        let mut b = canvas(w, h);
+        hline(&mut b, w, 5, 3, 30);
+        let p = ClassicParams::default();
+        let ga = graph_from_skeleton(&a, None, w, h, 3.0, &p).unwrap();
+        let gb = graph_from_skeleton(&b, None, w, h, 3.0, &p).unwrap();
+        assert_eq!(graph_from_skeleton(&a, None, w, h, 3.0, &p).unwrap(), ga);
+        // a larger, then a smaller image on the same thread
+        let big = canvas(90, 70);
+        graph_from_skeleton(&big, None, 90, 70, 3.0, &p).unwrap();
+        assert_eq!(graph_from_skeleton(&b, None, w, h, 3.0, &p).unwrap(), gb);
     }
 
     #[test]
