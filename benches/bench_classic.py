@@ -2,13 +2,14 @@
 
 Usage::
 
-    python benches/bench_classic.py [--data ../shared/data/argoverse-dev] [--repeats 7]
+    python benches/bench_classic.py [--data ../shared/data/argoverse-dev] [--repeats 7] [--inner 10]
                                     [--overlays DIR]
 
 Both pipelines run untuned in the same process on the same images. Accuracy uses the
 project's topology rule engine on each graph; speed is the median over ``--repeats`` of
-the time per layout (ours: one batched call over all layouts after a warm-up; reference:
-skeletonize + sknw per layout). Prints a table and a final JSON line.
+the time per layout (ours: batched calls over all layouts after a warm-up, ``--inner`` calls
+per sample so a sample lasts about as long as a reference one; reference: skeletonize + sknw
+per layout; samples of the two interleaved). Prints a table and a final JSON line.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", default=DEFAULT_DATA)
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--inner", type=int, default=10, help="batched calls per timing sample of ours")
     ap.add_argument("--overlays", default=None, help="write overlays of misclassified layouts here")
     args = ap.parse_args(argv)
 
@@ -61,11 +63,14 @@ def main(argv=None) -> int:
     # pipelines see the same machine load
     parse_batch(images, method="classic")
     reference_graph(images[0])
+    # each of our samples is `inner` consecutive batched calls, so that a sample lasts about
+    # as long as a reference sample and both average over the same kind of machine noise
     t_ours, t_ref = [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        ours = parse_batch(images, method="classic")
-        t_ours.append((time.perf_counter() - t0) / n)
+        for _ in range(args.inner):
+            ours = parse_batch(images, method="classic")
+        t_ours.append((time.perf_counter() - t0) / (n * args.inner))
         t0 = time.perf_counter()
         ref = [reference_graph(m) for m in images]
         t_ref.append((time.perf_counter() - t0) / n)
@@ -79,7 +84,7 @@ def main(argv=None) -> int:
     print(f"{'skimage skeletonize + sknw':<28}{mr['accuracy']*100:>9.1f}%{mr['avg_nodes']:>8.2f}"
           f"{mr['exceeding_ratio']*100:>10.1f}%{ms_r:>11.4f}")
     print(f"speed-up: {ms_r / ms_o:.1f}x  (n = {n}, median of {args.repeats} repeats, "
-          f"{os.cpu_count()} CPUs)")
+          f"{os.cpu_count()} CPUs; best samples: {min(t_ref) / min(t_ours):.1f}x)")
 
     if args.overlays:
         os.makedirs(args.overlays, exist_ok=True)
@@ -93,7 +98,7 @@ def main(argv=None) -> int:
         "accuracy": mo["accuracy"], "avg_nodes": mo["avg_nodes"], "exceeding_ratio": mo["exceeding_ratio"],
         "ms_per_layout": ms_o,
         "ref_accuracy": mr["accuracy"], "ref_avg_nodes": mr["avg_nodes"], "ref_ms_per_layout": ms_r,
-        "speedup": ms_r / ms_o,
+        "speedup": ms_r / ms_o, "speedup_best": min(t_ref) / min(t_ours),
     }))
     return 0
 
