@@ -144,37 +144,51 @@ def _py_prune(nodes, es, cut_only, g_tile, radius):
 
 
 def _py_bridge(nodes, es, cut_only, g_tile, radius):
-    """Fuse unjoined dead ends at cuts with the mutually nearest one of another tile (all pairs)."""
-    deg = [0] * len(nodes)
-    for a, b in es:
-        deg[a] += 1
-        deg[b] += 1
-    ends = [i for i in range(len(nodes)) if deg[i] == 1 and cut_only[i] and g_tile[i] is not None]
-    if radius <= 0 or len(ends) < 2:
-        return nodes, es
-    P = np.array([nodes[i] for i in ends], dtype=np.float64)
-    T = np.array([g_tile[i] for i in ends])
-    best = []
-    for a in range(len(ends)):
-        d2 = ((P - P[a]) ** 2).sum(1)
-        d2[(T == T[a]) | (d2 > radius**2)] = np.inf
-        d2[a] = np.inf
-        b = int(np.argmin(d2))
-        best.append(b if np.isfinite(d2[b]) else None)
-    nodes = list(nodes)
-    target = list(range(len(nodes)))
-    for a, b in enumerate(best):
-        if b is not None and b > a and best[b] == a:
-            i, j = ends[a], ends[b]
-            nodes[i] = ((nodes[i][0] + nodes[j][0]) / 2, (nodes[i][1] + nodes[j][1]) / 2)
-            target[j] = i
-    idx = {}
-    for i in range(len(nodes)):
-        if target[i] == i:
-            idx[i] = len(idx)
-    out = sorted({(min(idx[target[a]], idx[target[b]]), max(idx[target[a]], idx[target[b]]))
-                  for a, b in es if idx[target[a]] != idx[target[b]]})
-    return [nodes[i] for i in range(len(nodes)) if target[i] == i], out
+    """Fuse unjoined dead ends / fragments at cuts with the mutually nearest one of another
+    tile (all pairs), two rounds; drop fragments left alone."""
+    nodes, cut_only, g_tile = list(nodes), list(cut_only), list(g_tile)
+    for _ in range(2 if radius > 0 else 0):
+        deg = [0] * len(nodes)
+        for a, b in es:
+            deg[a] += 1
+            deg[b] += 1
+        ends = [i for i in range(len(nodes)) if deg[i] <= 1 and cut_only[i]]
+        if len(ends) < 2:
+            break
+        P = np.array([nodes[i] for i in ends], dtype=np.float64)
+        best = []
+        for a in range(len(ends)):
+            d2 = ((P - P[a]) ** 2).sum(1)
+            ta = g_tile[ends[a]]
+            same = np.array([ta is not None and g_tile[e] == ta for e in ends])
+            d2[same | (d2 > radius**2)] = np.inf
+            d2[a] = np.inf
+            b = int(np.argmin(d2))
+            best.append(b if np.isfinite(d2[b]) else None)
+        target = list(range(len(nodes)))
+        for a, b in enumerate(best):
+            if b is not None and b > a and best[b] == a:
+                i, j = ends[a], ends[b]
+                nodes[i] = ((nodes[i][0] + nodes[j][0]) / 2, (nodes[i][1] + nodes[j][1]) / 2)
+                target[j] = i
+                g_tile[i] = None
+        if target == list(range(len(nodes))):
+            break
+        keep = [i for i in range(len(nodes)) if target[i] == i]
+        idx = {i: k for k, i in enumerate(keep)}
+        es = sorted({(min(idx[target[a]], idx[target[b]]), max(idx[target[a]], idx[target[b]]))
+                     for a, b in es if idx[target[a]] != idx[target[b]]})
+        nodes, cut_only, g_tile = [nodes[i] for i in keep], [cut_only[i] for i in keep], [g_tile[i] for i in keep]
+    if radius > 0:
+        deg = [0] * len(nodes)
+        for a, b in es:
+            deg[a] += 1
+            deg[b] += 1
+        keep = [i for i in range(len(nodes)) if not (deg[i] == 0 and cut_only[i])]
+        idx = {i: k for k, i in enumerate(keep)}
+        es = [(idx[a], idx[b]) for a, b in es]
+        nodes = [nodes[i] for i in keep]
+    return nodes, es
 
 
 # ------------------------------------------------------- Python reference merge
