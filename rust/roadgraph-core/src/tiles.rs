@@ -1340,6 +1340,21 @@ mod tests {
     }
 
     #[test]
+    fn lone_corner_fragment_is_dropped() {
+        // A tile whose edge only clips the corner of its core by 1.7 px: both ends are cut
+        // nodes, fused into one isolated node, which is no road of its own.
+        let grid = TileGrid::new(240, 240, 128, 16).unwrap();
+        let origins = vec![[112, 112]];
+        let nodes = vec![[20.0, 0.0], [0.0, 13.5]];
+        let edges = vec![[0, 1]];
+        let tiles = TileGraphs { origins: &origins, nodes: &nodes, edges: &edges, node_offsets: &[0, 2], edge_offsets: &[0, 1] };
+        let g = merge_tiles(&grid, tiles, MergeParams { bridge_radius: 0.0, ..Default::default() }).unwrap();
+        assert_eq!((g.nodes.len(), g.edges.len()), (1, 0));
+        let g = merge_tiles(&grid, tiles, MergeParams::default()).unwrap();
+        assert_eq!((g.nodes.len(), g.edges.len()), (0, 0), "{g:?}");
+    }
+
+    #[test]
     fn bad_tile_graphs_are_errors() {
         let grid = TileGrid::new(128, 128, 128, 16).unwrap();
         let nodes = vec![[1.0, 1.0]];
