@@ -912,6 +912,50 @@ mod tests {
         assert_eq!(count_nonzero(&[128u8, 0, 1, 0, 0, 0, 0, 0, 2]), 3);
     }
 
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+        /// Any mask (random blobs and noise): no panic, a valid canonical graph, nodes inside
+        /// the image, the same result on a second call and in a batch.
+        #[test]
+        fn any_mask_gives_a_valid_graph(
+            w in 2usize..48, h in 2usize..48,
+            seed in any::<u64>(), density in 0u32..100,
+        ) {
+            let mut x = seed | 1;
+            let mut m = vec![0u8; w * h];
+            for v in m.iter_mut() {
+                x ^= x << 13; x ^= x >> 7; x ^= x << 17;
+                *v = ((x % 100) < density as u64) as u8 * 255;
+            }
+            let p = ClassicParams::default();
+            let g = parse_mask(&m, w, h, &p).unwrap();
+            g.validate().unwrap();
+            let mut c = g.clone();
+            c.canonicalize();
+            prop_assert_eq!(&c, &g);
+            for q in &g.nodes {
+                prop_assert!(q[0] >= -0.5 && q[0] <= w as f32 - 0.5 && q[1] >= -0.5 && q[1] <= h as f32 - 0.5, "{q:?}");
+            }
+            prop_assert_eq!(&parse_mask(&m, w, h, &p).unwrap(), &g);
+            let mut two = m.clone();
+            two.extend_from_slice(&m);
+            let b = parse_batch(&two, 2, w, h, &p).unwrap();
+            prop_assert_eq!(&b[0], &g);
+            prop_assert_eq!(&b[1], &g);
+        }
+    }
+
+    #[test]
+    fn parse_mask_errors() {
+        let p = ClassicParams::default();
+        assert!(parse_mask(&[0u8; 10], 4, 4, &p).is_err());
+        assert!(parse_mask(&[], 0, 0, &p).is_err());
+        assert!(parse_batch(&[0u8; 31], 2, 4, 4, &p).is_err());
+        assert!(graph_from_skeleton_batch(&[0u8; 32], None, 2, 4, 4, &[1.0], &p).is_err());
+    }
+
     #[test]
     fn dp_keeps_corner() {
         let pts = [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [10.0, 5.0], [10.0, 10.0]];
