@@ -620,19 +620,33 @@ pub mod bits {
         #[cfg(target_arch = "x86_64")]
         if stream && (dst.as_ptr() as usize) % 16 == 0 {
             use std::arch::x86_64::*;
-            let full = dst.len() / 16;
-            // SAFETY: SSE2 is part of x86_64; stores stay inside `dst` and are aligned.
+            let n = dst.len();
+            let full = n / 64;
+            // SAFETY: SSE2 is part of x86_64; stores stay inside `dst` (64 * full <= n) and
+            // are 16-byte aligned.
             unsafe {
                 let p = dst.as_mut_ptr();
-                for c in 0..full {
-                    let word = src[c / 4] >> (16 * (c % 4));
-                    let lo = SPREAD[(word & 0xff) as usize];
-                    let hi = SPREAD[((word >> 8) & 0xff) as usize];
-                    _mm_stream_si128(p.add(16 * c) as *mut __m128i, _mm_set_epi64x(hi as i64, lo as i64));
+                let z = _mm_setzero_si128();
+                for (k, &word) in src[..full].iter().enumerate() {
+                    let base = p.add(64 * k) as *mut __m128i;
+                    if word == 0 {
+                        // a blank 64-pixel run (most of a layout): no table look-ups
+                        _mm_stream_si128(base, z);
+                        _mm_stream_si128(base.add(1), z);
+                        _mm_stream_si128(base.add(2), z);
+                        _mm_stream_si128(base.add(3), z);
+                    } else {
+                        for q in 0..4 {
+                            let h = word >> (16 * q);
+                            let lo = SPREAD[(h & 0xff) as usize];
+                            let hi = SPREAD[((h >> 8) & 0xff) as usize];
+                            _mm_stream_si128(base.add(q), _mm_set_epi64x(hi as i64, lo as i64));
+                        }
+                    }
                 }
             }
-            for x in 16 * full..dst.len() {
-                dst[x] = ((src[x / 64] >> (x % 64)) & 1) as u8;
+            if n > 64 * full {
+                expand_portable(&src[full..], &mut dst[64 * full..]);
             }
             return;
         }
@@ -657,6 +671,15 @@ pub mod bits {
             return;
         }
         let (k0, k1) = (c0 / 64, (c1 - 1) / 64);
+        if k0 == k1 {
+            let m = (u64::MAX >> (63 - (c1 - 1) % 64)) & (u64::MAX << (c0 % 64));
+            if value {
+                row[k0] |= m;
+            } else {
+                row[k0] &= !m;
+            }
+            return;
+        }
         for k in k0..=k1 {
             let lo = if k == k0 { c0 % 64 } else { 0 };
             let hi = if k == k1 { (c1 - 1) % 64 + 1 } else { 64 };

@@ -33,7 +33,7 @@
 
 use rayon::prelude::*;
 
-use crate::raster::{bits, clip_cols, BodyRows, Capsule};
+use crate::raster::{bits, clip_cols, Capsule};
 use crate::{Error, Graph, Result};
 
 /// Parameters of the generator; [`Default`] is the paper's setting.
@@ -284,69 +284,79 @@ pub fn layout(p: &SynthParams, rng: &mut Rng, out: &mut Layout) {
     }
 }
 
-/// A capsule prepared for row-major drawing.
-#[derive(Debug, Clone, Copy)]
-pub struct Prepared {
-    r0: i64,
-    r1: i64,
-    cap: Capsule,
-    body: Option<BodyRows>,
-    value: u8,
-}
-
-/// Per-thread scratch space of [`render`].
+/// Per-thread scratch space of [`render`]: the sample as a bit image.
 #[derive(Debug, Default)]
 pub struct Scratch {
-    row: Vec<u64>,
-    prep: Vec<Prepared>,
+    bits: Vec<u64>,
 }
 
-/// Rasterise a layout into a `size` x `size` image, row by row in a bit row (every byte of
-/// `img` written once, with streaming stores), gaps after roads, then pixel noise.
-pub fn render(p: &SynthParams, lay: &Layout, rng: &mut Rng, img: &mut [u8], sc: &mut Scratch) {
-    let size = p.size;
-    sc.row.resize(size.div_ceil(64), 0);
-    sc.prep.clear();
-    for (caps, value) in [(&lay.roads, 1u8), (&lay.gaps, 0u8)] {
-        for cap in caps.iter() {
-            if let Some((r0, r1)) = cap.row_range() {
-                let (r0, r1) = (r0.max(0), r1.min(size as i64 - 1));
-                if r0 <= r1 {
-                    sc.prep.push(Prepared { r0, r1, cap: *cap, body: cap.body_rows(), value });
+/// Draw `cap` into the bit image (`words` words per row), setting or clearing pixels.
+#[inline]
+fn draw_bits(cap: &Capsule, img: &mut [u64], words: usize, size: usize, value: bool) {
+    let Some((r0, r1)) = cap.row_range() else { return };
+    let (r0, r1) = (r0.max(0), r1.min(size as i64 - 1));
+    if r0 > r1 {
+        return;
+    }
+    let mut put = |r: i64, span: Option<(f64, f64)>| {
+        if let Some((lo, hi)) = span {
+            if let Some((c0, c1)) = clip_cols(lo, hi, size) {
+                let o = r as usize * words;
+                bits::fill_range(&mut img[o..o + words], c0, c1, value);
+            }
+        }
+    };
+    match cap.body_rows() {
+        Some(b) => {
+            let (b0, b1) = (b.r0.max(r0), b.r1.min(r1));
+            for r in r0..b0.min(r1 + 1) {
+                put(r, cap.row_span(r as f64));
+            }
+            for r in b0..=b1 {
+                put(r, Some(b.span(r as f64)));
+            }
+            for r in (b1 + 1).max(r0)..=r1 {
+                if r >= b0 && r <= b1 {
+                    continue;
                 }
+                put(r, cap.row_span(r as f64));
+            }
+        }
+        None => {
+            for r in r0..=r1 {
+                put(r, cap.row_span(r as f64));
             }
         }
     }
+}
+
+/// Rasterise a layout into a `size` x `size` image: roads, then gaps, into a bit image in
+/// the cache, then pixel noise, then every byte of `img` written once with streaming stores
+/// (measured: faster than writing only the road runs into fresh zeroed memory).
+pub fn render(p: &SynthParams, lay: &Layout, rng: &mut Rng, img: &mut [u8], sc: &mut Scratch) {
+    let size = p.size;
+    let words = size.div_ceil(64);
+    sc.bits.clear();
+    sc.bits.resize(words * size, 0);
+    for cap in lay.roads.iter() {
+        draw_bits(cap, &mut sc.bits, words, size, true);
+    }
+    for cap in lay.gaps.iter() {
+        draw_bits(cap, &mut sc.bits, words, size, false);
+    }
     let noise = p.noise as f64;
-    let noise_l = if noise > 0.0 && noise < 1.0 { (1.0 - noise).ln() } else { 0.0 };
-    let total = size * size;
-    let mut next_flip = if noise > 0.0 { geometric(rng, noise, noise_l) } else { usize::MAX };
-    let row = &mut sc.row[..];
+    if noise > 0.0 {
+        let l = if noise < 1.0 { (1.0 - noise).ln() } else { 0.0 };
+        let total = size * size;
+        let mut pos = geometric(rng, noise, l);
+        while pos < total {
+            let (r, x) = (pos / size, pos % size);
+            sc.bits[r * words + x / 64] ^= 1 << (x % 64);
+            pos = pos.saturating_add(1).saturating_add(geometric(rng, noise, l));
+        }
+    }
     for (r, out) in img.chunks_exact_mut(size).enumerate() {
-        let ri = r as i64;
-        let rf = r as f64;
-        row.fill(0);
-        for c in sc.prep.iter() {
-            if ri < c.r0 || ri > c.r1 {
-                continue;
-            }
-            let span = match c.body {
-                Some(b) if ri >= b.r0 && ri <= b.r1 => Some(b.span(rf)),
-                _ => c.cap.row_span(rf),
-            };
-            if let Some((lo, hi)) = span {
-                if let Some((c0, c1)) = clip_cols(lo, hi, size) {
-                    bits::fill_range(row, c0, c1, c.value != 0);
-                }
-            }
-        }
-        let end = (r + 1) * size;
-        while next_flip < end && next_flip < total {
-            let x = next_flip - r * size;
-            row[x / 64] ^= 1 << (x % 64);
-            next_flip = next_flip.saturating_add(1).saturating_add(geometric(rng, noise, noise_l));
-        }
-        bits::expand(row, out, true);
+        bits::expand(&sc.bits[r * words..(r + 1) * words], out, true);
     }
 }
 
@@ -392,7 +402,9 @@ pub fn generate_into(p: &SynthParams, seed: u64, offset: u64, normalize: bool, o
     }
     let scale = 1.0 / p.size as f32;
     // fixed chunking (independent of the thread count); results do not depend on it anyway
-    let per = 64usize;
+    // chunks of 2 MiB of images: one transparent huge page per task, so the two threads do
+    // not fault on (and wait for the zeroing of) the same page
+    let per = ((2usize << 20) / px).clamp(1, 4096);
     out.images
         .par_chunks_mut(px * per)
         .zip(out.nodes.par_chunks_mut(k * 2 * per))
