@@ -136,6 +136,18 @@ def test_determinism_and_chunks(net, batch):
     assert not np.array_equal(other.images, batch.images[:20])
 
 
+def test_patches_stay_inside_the_data(net, batch):
+    # no patch reaches past the bounding box of the extract (where its roads were cut off)
+    from roadgraph import _native
+
+    assert batch.rejected["outside"] > 0
+    xy = _native.osm_project(*net.origin, np.ascontiguousarray(batch.ego[:, :2]))
+    x0, y0, x1, y1 = net.bounds_m
+    assert (xy[:, 0] >= x0).all() and (xy[:, 0] <= x1).all() and (xy[:, 1] >= y0).all() and (xy[:, 1] <= y1).all()
+    free = net.patches(300, seed=7, inside_data=False)
+    assert free.rejected.get("outside", 0) == 0
+
+
 def test_width_jitter_and_settings(net):
     b = net.patches(50, seed=1, width=5.0, width_jitter=1.0)
     assert b.widths.min() >= 4.0 and b.widths.max() <= 6.0 and b.widths.std() > 0.1

@@ -18,7 +18,9 @@ measures), cut at the border. Its ground-truth :class:`~roadgraph.Graph` has nod
 junctions, dead ends, border exits and bends (Douglas-Peucker, 1.5 px); the label is
 :func:`roadgraph.topology.topology_label` of that graph. Places where the drawing would
 disagree with the graph (roads crossing without a junction, i.e. bridges and tunnels, or
-unconnected roads touching) are skipped; the counts are in :attr:`OsmPatches.rejected`.
+unconnected roads touching), places with a dead end right ahead, and patches reaching past the
+bounding box of the data (where the extract was cut off) are skipped; the counts are in
+:attr:`OsmPatches.rejected`.
 
 Data (c) OpenStreetMap contributors, ODbL 1.0: files derived from OSM carry that attribution.
 
@@ -96,7 +98,8 @@ class OsmPatches:
     rejected : dict
         ``accepted``, and rejected candidates by reason: ``crossing`` (bridge / tunnel),
         ``touching`` (unconnected roads closer than a road width), ``no_ego`` (the ego road is
-        not the bottom road nearest the centre), ``short`` (a dead end right ahead).
+        not the bottom road nearest the centre), ``short`` (a dead end right ahead), ``outside``
+        (the patch would reach past the bounding box of the data, where the extract was cut).
     """
 
     images: np.ndarray
@@ -257,6 +260,7 @@ class RoadNetwork:
         heading_jitter_deg: float = 2.0,
         ego_on_service: bool = False,
         min_ego_road_m: float = 8.0,
+        inside_data: bool = True,
         max_tries: int = 200,
     ) -> OsmPatches:
         """Patches ``first .. first + count - 1`` of ``seed`` (patch ``i`` depends only on
@@ -269,7 +273,7 @@ class RoadNetwork:
         d = self._n.patches(
             int(count), int(seed), int(first), int(size), float(extent_m), float(width), float(width_jitter),
             float(simplify_px), float(merge_px), (float(lane_offset_m[0]), float(lane_offset_m[1])),
-            float(heading_jitter_deg), bool(ego_on_service), float(min_ego_road_m), int(max_tries),
+            float(heading_jitter_deg), bool(ego_on_service), float(min_ego_road_m), bool(inside_data), int(max_tries),
         )
         return OsmPatches(
             images=d["images"], graphs=_unpack_graphs(d, size), labels=d["labels"], ego=d["ego"],

@@ -92,7 +92,7 @@ impl PyOsmNetwork {
     /// Ego patches; see the module docs for the returned dict.
     #[pyo3(signature = (count, seed = 0, first = 0, size = 128, extent_m = 40.0, width = 7.0, width_jitter = 0.0,
                         simplify_px = 1.5, merge_px = 2.0, lane_offset_m = (0.0, 2.0), heading_jitter_deg = 2.0,
-                        ego_on_service = false, min_ego_road_m = 8.0, max_tries = 200))]
+                        ego_on_service = false, min_ego_road_m = 8.0, inside_data = true, max_tries = 200))]
     #[allow(clippy::too_many_arguments)]
     fn patches<'py>(
         &self,
@@ -110,6 +110,7 @@ impl PyOsmNetwork {
         heading_jitter_deg: f64,
         ego_on_service: bool,
         min_ego_road_m: f64,
+        inside_data: bool,
         max_tries: u32,
     ) -> PyResult<Bound<'py, PyDict>> {
         if count < 1 {
@@ -126,6 +127,7 @@ impl PyOsmNetwork {
             heading_jitter_deg,
             ego_on_service,
             min_ego_road_m,
+            inside_data,
             max_tries,
         };
         let net = self.inner.clone();
@@ -167,6 +169,7 @@ impl PyOsmNetwork {
         sd.set_item("touching", st.touching)?;
         sd.set_item("no_ego", st.no_ego)?;
         sd.set_item("short", st.short)?;
+        sd.set_item("outside", st.outside)?;
         d.set_item("rejected", sd)?;
         Ok(d)
     }
@@ -176,7 +179,7 @@ impl PyOsmNetwork {
     /// `patches` (without images and graphs).
     #[pyo3(signature = (dir, prefix, digits, count, seed = 0, first = 0, size = 128, extent_m = 40.0, width = 7.0,
                         width_jitter = 0.0, simplify_px = 1.5, merge_px = 2.0, lane_offset_m = (0.0, 2.0),
-                        heading_jitter_deg = 2.0, ego_on_service = false, min_ego_road_m = 8.0, max_tries = 200))]
+                        heading_jitter_deg = 2.0, ego_on_service = false, min_ego_road_m = 8.0, inside_data = true, max_tries = 200))]
     #[allow(clippy::too_many_arguments)]
     fn export_chunk<'py>(
         &self,
@@ -197,6 +200,7 @@ impl PyOsmNetwork {
         heading_jitter_deg: f64,
         ego_on_service: bool,
         min_ego_road_m: f64,
+        inside_data: bool,
         max_tries: u32,
     ) -> PyResult<Bound<'py, PyDict>> {
         if count < 1 {
@@ -213,6 +217,7 @@ impl PyOsmNetwork {
             heading_jitter_deg,
             ego_on_service,
             min_ego_road_m,
+            inside_data,
             max_tries,
         };
         let net = self.inner.clone();
@@ -238,6 +243,7 @@ impl PyOsmNetwork {
         sd.set_item("touching", st.touching)?;
         sd.set_item("no_ego", st.no_ego)?;
         sd.set_item("short", st.short)?;
+        sd.set_item("outside", st.outside)?;
         d.set_item("rejected", sd)?;
         Ok(d)
     }

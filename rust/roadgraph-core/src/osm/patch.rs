@@ -49,6 +49,9 @@ pub struct PatchConfig {
     /// Reject places where less than this much road is reachable from the ego in the patch
     /// (a car does not stand 2 m before a dead end), metres.
     pub min_ego_road_m: f64,
+    /// Keep patches inside the bounding box of the road network (regions larger than three
+    /// patches), so none shows where the extract was cut off.
+    pub inside_data: bool,
     /// Tries per patch before giving up.
     pub max_tries: u32,
 }
@@ -66,6 +69,7 @@ impl Default for PatchConfig {
             heading_jitter_deg: 2.0,
             ego_on_service: false,
             min_ego_road_m: 8.0,
+            inside_data: true,
             max_tries: 200,
         }
     }
@@ -138,6 +142,8 @@ pub struct PatchStats {
     pub no_ego: u64,
     /// The ego's road ends right ahead (less than `min_ego_road_m` of road reachable).
     pub short: u64,
+    /// The patch would reach past the data (the bounding box of the road network).
+    pub outside: u64,
 }
 
 impl PatchStats {
@@ -147,6 +153,7 @@ impl PatchStats {
         self.touching += o.touching;
         self.no_ego += o.no_ego;
         self.short += o.short;
+        self.outside += o.outside;
     }
 }
 
@@ -181,6 +188,8 @@ struct Scratch {
 struct EgoTable {
     edges: Vec<u32>,
     cum: Vec<f64>,
+    /// Patches must lie inside these bounds (the road network's), when it is large enough.
+    bounds: Option<[f64; 4]>,
 }
 
 impl EgoTable {
@@ -196,7 +205,7 @@ impl EgoTable {
                     cum.push(total);
                 }
             }
-            EgoTable { edges, cum }
+            EgoTable { edges, cum, bounds: None }
         };
         let mut t = build(cfg.ego_on_service);
         if t.edges.is_empty() {
@@ -204,6 +213,13 @@ impl EgoTable {
         }
         if t.edges.is_empty() {
             return Err(Error::InvalidData("no drivable road to put the ego on".into()));
+        }
+        if cfg.inside_data {
+            let b = net.bounds();
+            // the region must hold a patch comfortably, else every place would be refused
+            if b[2] - b[0] > 3.0 * cfg.extent_m && b[3] - b[1] > 3.0 * cfg.extent_m {
+                t.bounds = Some(b);
+            }
         }
         Ok(t)
     }
@@ -579,6 +595,21 @@ fn one_patch(
         let s = cfg.extent_m / cfg.size as f64 * k_scale; // projected metres per pixel
         let right = [h[1], -h[0]];
         let ego = [p[0] + right[0] * offset_m * k_scale, p[1] + right[1] * offset_m * k_scale];
+        if let Some(b) = table.bounds {
+            // all four corners inside the data: no patch shows the extract's cut-off edge
+            let e = cfg.extent_m * k_scale;
+            let (r2, f) = ([right[0] * e / 2.0, right[1] * e / 2.0], [h[0] * e, h[1] * e]);
+            let corners = [
+                [ego[0] - r2[0], ego[1] - r2[1]],
+                [ego[0] + r2[0], ego[1] + r2[1]],
+                [ego[0] - r2[0] + f[0], ego[1] - r2[1] + f[1]],
+                [ego[0] + r2[0] + f[0], ego[1] + r2[1] + f[1]],
+            ];
+            if corners.iter().any(|c| c[0] < b[0] || c[0] > b[2] || c[1] < b[1] || c[1] > b[3]) {
+                stats.outside += 1;
+                continue;
+            }
+        }
         let l = build_local(net, cfg, ego, h, s, width, scr);
         match check_consistency(&l, width, cfg.size as f64) {
             Err(Reject::Crossing) => {
@@ -624,8 +655,8 @@ fn one_patch(
     }
     Err(Error::InvalidData(format!(
         "could not place patch {index} after {} tries (roads cross without junctions or touch everywhere tried; \
-         rejected so far: {} crossing, {} touching, {} without an ego road, {} dead end ahead)",
-        cfg.max_tries, stats.crossing, stats.touching, stats.no_ego, stats.short
+         rejected so far: {} crossing, {} touching, {} without an ego road, {} dead end ahead, {} outside the data)",
+        cfg.max_tries, stats.crossing, stats.touching, stats.no_ego, stats.short, stats.outside
     )))
 }
 
