@@ -1,7 +1,7 @@
 """Batched inference throughput of ``parse_batch_ae`` (masks -> list of Graph), CPU.
 Prints a table and, last, a JSON line ``{"layouts_per_s": ...}``.
 
-    python benches/bench_infer.py --n 512 --batch 256 --json
+    python benches/bench_infer.py --n 1024 --batch 32 --json
 
 Reference: the released research code parses ~3.5 layouts/s (0.28 s per layout, batch 1,
 2 threads); the target is >= 300 batched. Median over repeats.
@@ -27,7 +27,7 @@ REFERENCE_LAYOUTS_PER_S = 3.5
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=512)
-    ap.add_argument("--batch", type=int, default=256)
+    ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--checkpoint", default=None, help="model file (default: the shipped model)")

@@ -26,6 +26,7 @@ def write_checkpoint_atomic(path: str, tensors: dict[str, torch.Tensor], metadat
     save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, tmp, metadata=metadata)
     with open(tmp, "rb") as f:
         os.fsync(f.fileno())
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 

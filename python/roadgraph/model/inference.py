@@ -91,7 +91,7 @@ def predictions_to_graphs(pred, sizes: list[tuple[int, int]]) -> list[Graph]:
 
 
 def parse_batch_ae(
-    images: Any, checkpoint: Any = None, *, batch_size: int = 256, device: str = "cpu", **overrides: Any
+    images: Any, checkpoint: Any = None, *, batch_size: int = 32, device: str = "cpu", **overrides: Any
 ) -> list[Graph]:
     """Parse road masks with the graph auto-encoder.
 
