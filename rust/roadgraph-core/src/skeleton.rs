@@ -1,14 +1,17 @@
 //! The classic parser: road mask -> thinning -> pixel graph -> road-joint graph.
 //!
-//! Steps (all lengths relative to the road width `w`, estimated as road area / skeleton
-//! length, so the same rules hold at any resolution and road width):
+//! Steps (all lengths relative to the road width `w`, so the same rules hold at any
+//! resolution and road width; [`parse_mask`] estimates `w` from the road area `A`, the
+//! skeleton length `L` and its number of tips `t` as the solution of `A = w (L + t w / 2)`,
+//! thinning stopping about `w / 2` short of each road end):
 //!
 //! 1. **Pixel graph.** Skeleton pixels with exactly two 8-neighbours are *path* pixels;
 //!    all others (ends, junctions, clumps) are *node* pixels, and 8-connected node pixels
 //!    form one node (a junction cluster). Branches are traced from node to node along
 //!    path pixels; closed rings without node pixels get one node.
 //! 2. **Border exits.** An end within `exit_margin * w` (+ 1 px) of the image border is a
-//!    border exit: it is snapped onto the border and never pruned.
+//!    border exit: it is moved onto the border, at the centre of the road's crossing of it
+//!    (the run of road pixels on that border line nearest the end), and never pruned.
 //! 3. **Clean-up**, shortest first and repeated until nothing changes: spurs (a branch
 //!    from a junction to a free end that is not a border exit) shorter than
 //!    `spur_factor * w` are removed; junctions joined by a branch shorter than
@@ -18,6 +21,8 @@
 //! 4. **Bends.** Each branch is simplified with Douglas-Peucker at tolerance
 //!    `bend_factor * w`; the vertices it keeps become bend nodes (a loop is first split at
 //!    its farthest point so it is drawn with at least three nodes).
+//!
+//! 5. Optionally (`end_retract`, off by default) dead ends are moved back along their road.
 //!
 //! The result has nodes at junctions, dead ends, border exits and where a road turns.
 
@@ -444,6 +449,11 @@ impl Work {
 
     fn cleanup(&mut self, p: &ClassicParams) {
         let w = self.w;
+        // clumps with two branches (staircase corners) are not junctions: dissolve them
+        // first, so a spur split by one is still seen whole
+        for n in 0..self.nodes.len() {
+            self.dissolve(n);
+        }
         loop {
             let mut best: Option<(f32, usize, u8)> = None; // (length, branch, kind)
             for k in 0..self.branches.len() {
@@ -488,8 +498,8 @@ impl Work {
                     self.kill_branch(k);
                     if self.at[a].is_empty() {
                         self.nodes[a].alive = false;
-                    } else if !self.dissolve(a) && self.degree(a) == 1 {
-                        // a loop removed from a junction may leave a spur end: re-check exits
+                    } else {
+                        self.dissolve(a);
                     }
                 }
             }
