@@ -140,3 +140,49 @@ def test_eval_errors(data, capsys):
     _one_line_error(rc, err, "cross.png", "64 x 64")
     rc, _, err = run(capsys, "eval", "--labels", str(data / "labels.csv"), str(data / "nodir"))
     _one_line_error(rc, err, "nodir")
+
+
+# ------------------------------------------------------------ data.io directly
+def test_read_mask_formats(tmp_path):
+    from roadgraph.data.io import DataError, read_mask
+
+    m = draw(LAYOUTS["cross"][0])
+    rgb = np.zeros((S, S, 3), np.uint8)
+    rgb[..., 1] = m  # road in the green channel only
+    cv2.imwrite(str(tmp_path / "rgb.png"), rgb)
+    cv2.imwrite(str(tmp_path / "u16.png"), (m > 0).astype(np.uint16) * 1000)
+    cv2.imwrite(str(tmp_path / "grey.png"), m)
+    for name in ("rgb.png", "u16.png", "grey.png"):
+        got = read_mask(tmp_path / name)
+        assert got.dtype == np.uint8 and got.shape == (S, S)
+        assert np.array_equal(got > 0, m > 0), name
+        assert set(np.unique(got).tolist()) <= {0, 255}
+    with pytest.raises(DataError, match="expected 64 x 64"):
+        read_mask(tmp_path / "grey.png", size=(64, 64))
+    (tmp_path / "empty.png").write_bytes(b"")
+    with pytest.raises(DataError, match="empty.png: empty file"):
+        read_mask(tmp_path / "empty.png")
+    with pytest.raises(DataError, match="is a folder"):
+        read_mask(tmp_path)
+    with pytest.raises(FileNotFoundError, match="nope.png"):
+        read_mask(tmp_path / "nope.png")
+
+
+def test_read_labels_checks_rows(tmp_path):
+    from roadgraph.data.io import DataError, LabelRow, read_labels
+
+    p = tmp_path / "l.csv"
+    p.write_text("file,label,left,front,right,notes\na.png,6,1,1,0,x\nb.png,8,0,0,0,\n")
+    assert read_labels(p) == [LabelRow("a.png", 6, 1, 1, 0), LabelRow("b.png", 8, 0, 0, 0)]
+    bad = {
+        "file,label,left,front,right\na.png,6,1,0,0\n": "disagrees",
+        "file,label,left,front,right\na.png,2,0,1,0\na.png,2,0,1,0\n": "listed twice",
+        "file,label,left,front,right\na.png,x,0,1,0\n": "integer",
+        "file,label,left,front,right\na.png,2,0,2,0\n": "must be 0..1",
+        "file,label,left,front,right\n": "no rows",
+        "": "empty file",
+    }
+    for text, words in bad.items():
+        p.write_text(text)
+        with pytest.raises(DataError, match=words):
+            read_labels(p)
