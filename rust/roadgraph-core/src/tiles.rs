@@ -411,7 +411,7 @@ impl SpatialHash {
             .enumerate()
             .map(|(i, p)| (Self::key((p[0] * inv).floor() as i64, (p[1] * inv).floor() as i64), i as u32))
             .collect();
-        keys.sort_unstable();
+        sort_big(&mut keys);
         let mut cells = Vec::new();
         let mut start = Vec::new();
         for (k, e) in keys.iter().enumerate() {
@@ -460,6 +460,15 @@ impl SpatialHash {
                 }
             }
         }
+    }
+}
+
+/// Sort in parallel where it pays (the result is the same either way: a total order).
+fn sort_big<T: Ord + Send>(v: &mut [T]) {
+    if v.len() > 16_384 {
+        v.par_sort_unstable();
+    } else {
+        v.sort_unstable();
     }
 }
 
@@ -750,7 +759,7 @@ fn fuse(
         })
         .filter(|e| e[0] != e[1])
         .collect();
-    out_edges.sort_unstable();
+    sort_big(&mut out_edges);
     out_edges.dedup();
     let cut_only = sums.iter().map(|s| s[2] == 0.0).collect();
     (out_nodes, out_edges, cut_only, tiles)
