@@ -69,6 +69,7 @@ impl PyOsmNetwork {
         Array1::from_vec(self.inner.osm_ids.clone()).into_pyarray(py)
     }
     /// Edges (E, 2) int64 and their road class index (E,) uint8 into `CLASSES`.
+    #[allow(clippy::type_complexity)]
     fn edges<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, numpy::PyArray2<i64>>, Bound<'py, numpy::PyArray1<u8>>)> {
         let e = &self.inner.edges;
         let v: Vec<i64> = e.iter().flat_map(|e| [e.a as i64, e.b as i64]).collect();
@@ -249,6 +250,7 @@ impl PyOsmNetwork {
     }
 
     /// The whole region as one map; see the module docs.
+    #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (mpp = 0.3125, width = 7.0, margin_px = 16, simplify_px = 1.5, merge_px = 2.0, max_pixels = 1u64 << 32))]
     fn rasterize<'py>(
         &self,

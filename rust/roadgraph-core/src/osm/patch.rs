@@ -412,6 +412,7 @@ pub(crate) fn simplify(l: &Local, width: u32, height: u32, tol: f64, merge: f64)
         }
     }
     let mut sum: Vec<[f64; 3]> = vec![[0.0; 3]; n];
+    #[allow(clippy::needless_range_loop)]
     for i in 0..n {
         if keep_node[i] {
             let r = find(&mut parent, i as u32) as usize;
@@ -709,7 +710,7 @@ pub fn extract_patches_into(
 ) -> Result<(Vec<Patch>, PatchStats)> {
     cfg.validate()?;
     let px = (cfg.size * cfg.size) as usize;
-    if images.is_empty() || images.len() % px != 0 {
+    if images.is_empty() || !images.len().is_multiple_of(px) {
         return Err(Error::arg("images", format!("buffer of {} bytes is not a whole number (>= 1) of {px}-pixel patches", images.len())));
     }
     let table = EgoTable::new(net, cfg)?;

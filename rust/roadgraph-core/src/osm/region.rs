@@ -68,6 +68,7 @@ pub fn rasterize_region(net: &RoadNetwork, cfg: &RegionConfig) -> Result<RegionR
     let m = cfg.margin_px as f64;
     let wf = ((b[2] - b[0]) / cfg.mpp).ceil() + 1.0 + 2.0 * m;
     let hf = ((b[3] - b[1]) / cfg.mpp).ceil() + 1.0 + 2.0 * m;
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail too
     if !(wf * hf <= cfg.max_pixels as f64) {
         return Err(Error::arg(
             "mpp",
