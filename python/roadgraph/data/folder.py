@@ -24,6 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .io import DataError  # one error type for unreadable / malformed data files in the package
 from .transforms import FITS, Augment, binarize, resize_mask
 
 __all__ = ["BevFolder", "IMAGE_EXTENSIONS", "read_image", "read_label_file"]
@@ -36,8 +37,6 @@ except ImportError:  # pragma: no cover
     _Base = object  # type: ignore[misc,assignment]
 
 
-class DataError(ValueError):
-    """An input file is unreadable or malformed; the message starts with its path."""
 
 
 def read_image(path: str) -> np.ndarray:
