@@ -294,3 +294,9 @@ def test_parser_returning_non_graphs_is_an_error():
     m = np.ones((200, 200), np.uint8)
     with pytest.raises(TypeError, match="Graph"):
         maps.parse_map(m, lambda t: [None] * len(t))
+
+
+def test_tile_graph_far_outside_its_tile_is_an_error():
+    g0 = Graph([[1e9, 1.0], [2.0, 2.0]], [[0, 1]], 128, 128)
+    with pytest.raises(ValueError, match="far outside"):
+        maps.merge_tile_graphs([g0], [[0, 0]], 300, 300, 128, 16)

@@ -263,8 +263,13 @@ impl TileGraphs<'_> {
                 }
             }
         }
-        if let Some(p) = self.nodes.iter().find(|p| !(p[0].is_finite() && p[1].is_finite())) {
-            return Err(Error::InvalidData(format!("tile graph node ({}, {}) is not finite", p[0], p[1])));
+        // Nodes must lie in (or near) their tile: finite, within one tile size of it.
+        let (lo, hi) = (-(grid.tile as f32), 2.0 * grid.tile as f32);
+        if let Some(p) = self.nodes.iter().find(|p| !(p[0] >= lo && p[0] <= hi && p[1] >= lo && p[1] <= hi)) {
+            return Err(Error::InvalidData(format!(
+                "tile graph node ({}, {}) is not finite or lies far outside its {} x {} tile",
+                p[0], p[1], grid.tile, grid.tile
+            )));
         }
         Ok(())
     }
@@ -684,6 +689,7 @@ fn fuse(
     let mut uf = UnionFind::new(n);
     let cell = fuse_radius.max(join_radius);
     if cell > 0.0 && n > 1 {
+        let cell = cell.max(1e-2); // a coarser cell is still correct, and keeps keys in range
         let hash = SpatialHash::new(nodes, cell);
         let (f2, j2) = (fuse_radius * fuse_radius, join_radius * join_radius);
         // Nearest cut partner of each cut node (another tile's, within join radius).
@@ -796,7 +802,7 @@ fn bridge(
             break;
         }
         let pts: Vec<[f32; 2]> = ends.iter().map(|&i| nodes[i as usize]).collect();
-        let hash = SpatialHash::new(&pts, radius);
+        let hash = SpatialHash::new(&pts, radius.max(1e-2));
         let r2 = radius * radius;
         let mut best = vec![(f32::INFINITY, u32::MAX); ends.len()];
         hash.for_pairs(|a, b| {
@@ -1373,6 +1379,12 @@ mod tests {
         let t = TileGraphs { origins: &[[3, 0]], nodes: &nodes, edges: &[], node_offsets: &[0, 1], edge_offsets: &[0, 0] };
         assert!(merge_tiles(&grid, t, MergeParams::default()).is_err());
         let t = TileGraphs { origins: &[[0, 0]], nodes: &nodes, edges: &[], node_offsets: &[0, 2], edge_offsets: &[0, 0] };
+        assert!(merge_tiles(&grid, t, MergeParams::default()).is_err());
+        let far = vec![[1e30f32, 1.0]];
+        let t = TileGraphs { origins: &[[0, 0]], nodes: &far, edges: &[], node_offsets: &[0, 1], edge_offsets: &[0, 0] };
+        assert!(merge_tiles(&grid, t, MergeParams::default()).is_err());
+        let nan = vec![[f32::NAN, 1.0]];
+        let t = TileGraphs { origins: &[[0, 0]], nodes: &nan, edges: &[], node_offsets: &[0, 1], edge_offsets: &[0, 0] };
         assert!(merge_tiles(&grid, t, MergeParams::default()).is_err());
         let bad = MergeParams { fuse_radius: f32::NAN, ..Default::default() };
         let t = TileGraphs { origins: &[[0, 0]], nodes: &nodes, edges: &[], node_offsets: &[0, 1], edge_offsets: &[0, 0] };
