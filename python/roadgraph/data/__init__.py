@@ -21,6 +21,7 @@ _LAZY = {
     "rotate_about_ego": "transforms",
     "export_patches": "osm_export",
     "ExportSummary": "osm_export",
+    "patch_sheet": "osm_export",
 }
 
 __all__ = sorted(_LAZY)
