@@ -622,6 +622,14 @@ pub mod bits {
             use std::arch::x86_64::*;
             let n = dst.len();
             let full = n / 64;
+            if std::is_x86_feature_detected!("ssse3") {
+                // SAFETY: the CPU has SSSE3 (checked); same bounds as below.
+                unsafe { expand_stream_ssse3(&src[..full], dst.as_mut_ptr()) };
+                if n > 64 * full {
+                    expand_portable(&src[full..], &mut dst[64 * full..]);
+                }
+                return;
+            }
             // SAFETY: SSE2 is part of x86_64; stores stay inside `dst` (64 * full <= n) and
             // are 16-byte aligned.
             unsafe {
@@ -652,6 +660,37 @@ pub mod bits {
         }
         let _ = stream;
         expand_portable(src, dst);
+    }
+
+    /// Streaming expansion of `words.len()` full 64-pixel words to `p` (16-byte aligned):
+    /// one byte shuffle, AND and unsigned min per 16 pixels.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "ssse3")]
+    unsafe fn expand_stream_ssse3(words: &[u64], p: *mut u8) {
+        use std::arch::x86_64::*;
+        let z = _mm_setzero_si128();
+        let ones = _mm_set1_epi8(1);
+        let bitsel = _mm_set1_epi64x(0x8040_2010_0804_0201u64 as i64);
+        let sh = [
+            _mm_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1),
+            _mm_setr_epi8(2, 2, 2, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3, 3, 3),
+            _mm_setr_epi8(4, 4, 4, 4, 4, 4, 4, 4, 5, 5, 5, 5, 5, 5, 5, 5),
+            _mm_setr_epi8(6, 6, 6, 6, 6, 6, 6, 6, 7, 7, 7, 7, 7, 7, 7, 7),
+        ];
+        for (k, &word) in words.iter().enumerate() {
+            let base = p.add(64 * k) as *mut __m128i;
+            if word == 0 {
+                for q in 0..4 {
+                    _mm_stream_si128(base.add(q), z);
+                }
+                continue;
+            }
+            let v = _mm_set1_epi64x(word as i64);
+            for q in 0..4 {
+                let t = _mm_and_si128(_mm_shuffle_epi8(v, sh[q]), bitsel);
+                _mm_stream_si128(base.add(q), _mm_min_epu8(t, ones));
+            }
+        }
     }
 
     /// Order earlier non-temporal stores before later stores.

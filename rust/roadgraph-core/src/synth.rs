@@ -33,7 +33,7 @@
 
 use rayon::prelude::*;
 
-use crate::raster::{bits, clip_cols, Capsule};
+use crate::raster::{bits, Capsule};
 use crate::{Error, Graph, Result};
 
 /// Parameters of the generator; [`Default`] is the paper's setting.
@@ -290,6 +290,23 @@ pub struct Scratch {
     bits: Vec<u64>,
 }
 
+/// Set or clear the pixels of row `r` whose centres lie in `[lo, hi]` (clipped).
+#[inline(always)]
+fn put_span(img: &mut [u64], words: usize, size: usize, r: i64, lo: f64, hi: f64, value: bool) {
+    // clamp first (f64::max / min return the number when the other side is NaN), so the
+    // truncating conversions below are exact and in range
+    let lim = size as f64 + 1.0;
+    let l = lo.max(-1.0).min(lim);
+    let h = hi.max(-1.0).min(lim);
+    let (tl, th) = (l as i32, h as i32);
+    let c0 = (tl + ((tl as f64) < l) as i32).max(0);
+    let c1 = (th - ((th as f64) > h) as i32 + 1).min(size as i32);
+    if c0 < c1 {
+        let o = r as usize * words;
+        bits::fill_range(&mut img[o..o + words], c0 as usize, c1 as usize, value);
+    }
+}
+
 /// Draw `cap` into the bit image (`words` words per row), setting or clearing pixels.
 #[inline]
 fn draw_bits(cap: &Capsule, img: &mut [u64], words: usize, size: usize, value: bool) {
@@ -298,35 +315,24 @@ fn draw_bits(cap: &Capsule, img: &mut [u64], words: usize, size: usize, value: b
     if r0 > r1 {
         return;
     }
-    let mut put = |r: i64, span: Option<(f64, f64)>| {
-        if let Some((lo, hi)) = span {
-            if let Some((c0, c1)) = clip_cols(lo, hi, size) {
-                let o = r as usize * words;
-                bits::fill_range(&mut img[o..o + words], c0, c1, value);
+    let ends = |img: &mut [u64], a: i64, b: i64| {
+        for r in a..=b {
+            if let Some((lo, hi)) = cap.row_span(r as f64) {
+                put_span(img, words, size, r, lo, hi, value);
             }
         }
     };
     match cap.body_rows() {
-        Some(b) => {
+        Some(b) if b.r0.max(r0) <= b.r1.min(r1) => {
             let (b0, b1) = (b.r0.max(r0), b.r1.min(r1));
-            for r in r0..b0.min(r1 + 1) {
-                put(r, cap.row_span(r as f64));
-            }
+            ends(img, r0, b0 - 1);
             for r in b0..=b1 {
-                put(r, Some(b.span(r as f64)));
+                let (lo, hi) = b.span(r as f64);
+                put_span(img, words, size, r, lo, hi, value);
             }
-            for r in (b1 + 1).max(r0)..=r1 {
-                if r >= b0 && r <= b1 {
-                    continue;
-                }
-                put(r, cap.row_span(r as f64));
-            }
+            ends(img, b1 + 1, r1);
         }
-        None => {
-            for r in r0..=r1 {
-                put(r, cap.row_span(r as f64));
-            }
-        }
+        _ => ends(img, r0, r1),
     }
 }
 
@@ -355,8 +361,13 @@ pub fn render(p: &SynthParams, lay: &Layout, rng: &mut Rng, img: &mut [u8], sc: 
             pos = pos.saturating_add(1).saturating_add(geometric(rng, noise, l));
         }
     }
-    for (r, out) in img.chunks_exact_mut(size).enumerate() {
-        bits::expand(&sc.bits[r * words..(r + 1) * words], out, true);
+    if size % 64 == 0 {
+        // rows are whole words: the bit image and the byte image are one long row each
+        bits::expand(&sc.bits, img, true);
+    } else {
+        for (r, out) in img.chunks_exact_mut(size).enumerate() {
+            bits::expand(&sc.bits[r * words..(r + 1) * words], out, true);
+        }
     }
 }
 
