@@ -22,8 +22,15 @@ def _layout(pts, edges, width, size=128):
     return draw_graph(g, width=width)
 
 
+def _star(pts, sub, width):
+    """Centre node 0 joined to node 1 and to a subset of the others; unused nodes dropped
+    (an isolated node would be drawn as a blob)."""
+    keep = [0] + [i for i in range(1, len(pts)) if i == 1 or sub[i % len(sub)]]
+    return [pts[i] for i in keep], [[0, j] for j in range(1, len(keep))], width
+
+
 layouts = st.builds(
-    lambda pts, sub, width: (pts, [[0, i] for i in range(1, len(pts)) if i == 1 or sub[i % len(sub)]], width),
+    _star,
     st.lists(st.tuples(st.floats(0, 127), st.floats(0, 127)), min_size=3, max_size=7),
     st.lists(st.booleans(), min_size=1, max_size=6),
     st.floats(2, 12),
