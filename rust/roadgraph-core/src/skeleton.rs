@@ -331,10 +331,6 @@ impl Work {
         }
     }
 
-    fn len(&self, k: usize) -> f32 {
-        self.branches[k].len
-    }
-
     /// Mark degree-1 nodes near the border as exits and snap them onto it: to the centre
     /// of the road's crossing of that border (the run of mask pixels on the border line
     /// nearest the end) when a mask is given, else to the end's projection.
@@ -447,52 +443,62 @@ impl Work {
         self.nodes[m].alive = false;
     }
 
+    /// What the clean-up does with branch `k` now: 0 = prune a spur, 1 = merge its two
+    /// junctions, 2 = remove a small loop; `None` = keep.
+    fn action(&self, k: usize, p: &ClassicParams) -> Option<u8> {
+        let br = &self.branches[k];
+        if !br.alive {
+            return None;
+        }
+        let (a, b, l, w) = (br.a, br.b, br.len, self.w);
+        if a == b {
+            return (l < p.loop_factor * w).then_some(2);
+        }
+        let (da, db) = (self.degree(a), self.degree(b));
+        let free = |n: usize, d: usize| d == 1 && self.nodes[n].exit.is_none();
+        if (free(a, da) && db >= 3) || (free(b, db) && da >= 3) {
+            (l < p.spur_factor * w).then_some(0)
+        } else if da >= 3 && db >= 3 && l < p.merge_factor * w {
+            Some(1)
+        } else {
+            None
+        }
+    }
+
     fn cleanup(&mut self, p: &ClassicParams) {
-        let w = self.w;
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
         // clumps with two branches (staircase corners) are not junctions: dissolve them
         // first, so a spur split by one is still seen whole
         for n in 0..self.nodes.len() {
             self.dissolve(n);
         }
-        loop {
-            let mut best: Option<(f32, usize, u8)> = None; // (length, branch, kind)
-            for k in 0..self.branches.len() {
-                if !self.branches[k].alive {
-                    continue;
-                }
-                let (a, b) = (self.branches[k].a, self.branches[k].b);
-                let l = self.len(k);
-                let kind = if a == b {
-                    if l < p.loop_factor * w { Some(2u8) } else { None }
-                } else {
-                    let (da, db) = (self.degree(a), self.degree(b));
-                    let free = |n: usize, d: usize| d == 1 && self.nodes[n].exit.is_none();
-                    if (free(a, da) && db >= 3) || (free(b, db) && da >= 3) {
-                        if l < p.spur_factor * w { Some(0u8) } else { None }
-                    } else if da >= 3 && db >= 3 && l < p.merge_factor * w {
-                        Some(1u8)
-                    } else {
-                        None
-                    }
-                };
-                if let Some(kind) = kind {
-                    if best.map_or(true, |(bl, _, _)| l < bl) {
-                        best = Some((l, k, kind));
-                    }
-                }
+        // Shortest applicable branch first. Lengths never change, so each branch sits in
+        // the heap under a fixed key; a popped branch is re-checked (its ends may have
+        // changed) and branches at a node whose degree changes are pushed again.
+        // Lengths are >= 0, so their bit patterns order like the values.
+        let mut heap: BinaryHeap<Reverse<(u32, usize)>> = BinaryHeap::new();
+        for (k, b) in self.branches.iter().enumerate() {
+            if b.alive {
+                heap.push(Reverse((b.len.to_bits(), k)));
             }
-            let Some((_, k, kind)) = best else { break };
+        }
+        while let Some(Reverse((_, k))) = heap.pop() {
+            let Some(kind) = self.action(k, p) else { continue };
             let (a, b) = (self.branches[k].a, self.branches[k].b);
-            match kind {
+            let before = self.branches.len();
+            let touched = match kind {
                 0 => {
                     let (end, junction) = if self.degree(a) == 1 && self.nodes[a].exit.is_none() { (a, b) } else { (b, a) };
                     self.kill_branch(k);
                     self.nodes[end].alive = false;
                     self.dissolve(junction);
+                    junction
                 }
                 1 => {
                     self.merge(k, a, b);
                     self.dissolve(a);
+                    a
                 }
                 _ => {
                     self.kill_branch(k);
@@ -501,25 +507,34 @@ impl Work {
                     } else {
                         self.dissolve(a);
                     }
+                    a
+                }
+            };
+            if self.nodes[touched].alive {
+                for &j in &self.at[touched] {
+                    heap.push(Reverse((self.branches[j].len.to_bits(), j)));
+                }
+            }
+            for j in before..self.branches.len() {
+                if self.branches[j].alive {
+                    heap.push(Reverse((self.branches[j].len.to_bits(), j)));
                 }
             }
         }
         for n in 0..self.nodes.len() {
             self.dissolve(n);
         }
-        self.drop_small_components(p.min_component * w);
+        self.drop_small_components(p.min_component * self.w);
     }
 
     fn drop_small_components(&mut self, min_len: f32) {
         let n = self.nodes.len();
         let mut comp = vec![usize::MAX; n];
         let mut c = 0;
-        let mut lens = Vec::new();
         for s in 0..n {
             if !self.nodes[s].alive || comp[s] != usize::MAX {
                 continue;
             }
-            let mut total = 0.0f32;
             let mut stack = vec![s];
             comp[s] = c;
             while let Some(i) = stack.pop() {
@@ -532,13 +547,11 @@ impl Work {
                     }
                 }
             }
-            for (k, b) in self.branches.iter().enumerate() {
-                if b.alive && comp[b.a] == c {
-                    total += self.len(k);
-                }
-            }
-            lens.push(total);
             c += 1;
+        }
+        let mut lens = vec![0.0f32; c];
+        for b in self.branches.iter().filter(|b| b.alive && comp[b.a] != usize::MAX) {
+            lens[comp[b.a]] += b.len;
         }
         for s in 0..n {
             if self.nodes[s].alive && lens[comp[s]] < min_len {
