@@ -3,12 +3,19 @@
 Everything runs in Rust, one call per batch, in parallel over the images
 (:mod:`roadgraph_core::skeleton`): the mask is thinned to an 8-connected skeleton, the
 skeleton becomes a pixel graph (junction clusters, ends, branches), border exits are
-snapped onto the border, spurs shorter than ``spur_factor`` road widths are pruned (never
-a border exit), junctions closer than ``merge_factor`` road widths are merged, small
-loops and specks are dropped, and each remaining road is simplified by Douglas-Peucker at
-``bend_factor`` road widths, its kept vertices becoming bend nodes. The road width is
-estimated per image (road area / skeleton length), so the rules do not depend on the
-resolution.
+moved onto the border at the centre of the road's crossing, spurs shorter than
+``spur_factor`` road widths are pruned (never a border exit), junctions closer than
+``merge_factor`` road widths are merged, small loops and specks are dropped, and each
+remaining road is simplified by Douglas-Peucker at ``bend_factor`` road widths, its kept
+vertices becoming bend nodes. The road width ``w`` is estimated per image from the road
+area ``A``, skeleton length ``L`` and number of skeleton tips ``t`` (``A = w (L + t w / 2)``),
+so the rules do not depend on the resolution or the drawn width.
+
+The defaults are round multiples of the road width chosen from what the rules mean
+(a stub under 3 widths is an intersection artefact, two junctions within 1.5 widths are one
+crossing, a road bends where its centre line leaves the chord by 1.5 widths), not fitted to
+any data set; topology accuracy on the Argoverse dev split stays the same for each of them
+halved or doubled.
 
 >>> import numpy as np, cv2
 >>> from roadgraph.classic import parse_classic
@@ -31,7 +38,15 @@ __all__ = ["ClassicParams", "parse_batch_classic", "parse_classic", "graphs_from
 
 @dataclass(frozen=True)
 class ClassicParams:
-    """Rules of the classic parser; each length is a multiple of the estimated road width."""
+    """Rules of the classic parser; each length is a multiple of the estimated road width.
+
+    spur_factor: dead-end branches off a junction shorter than this are pruned (border
+    exits never are). merge_factor: junctions joined by a shorter branch are merged.
+    bend_factor: Douglas-Peucker tolerance for bend nodes. exit_margin: ends closer to the
+    border (+ 1 px) are border exits. loop_factor: shorter loops (small holes) are removed.
+    min_component: shorter components (specks) are dropped. end_retract: dead ends are moved
+    back along their road by this much (0: the thinning already ends at the centre line's end).
+    """
 
     spur_factor: float = 3.0
     merge_factor: float = 1.5
