@@ -14,8 +14,9 @@ so the rules do not depend on the resolution or the drawn width.
 The defaults are round multiples of the road width chosen from what the rules mean
 (a stub under 3 widths is an intersection artefact, two junctions within 1.5 widths are one
 crossing, a road bends where its centre line leaves the chord by 1.5 widths), not fitted to
-any data set; topology accuracy on the Argoverse dev split stays the same for each of them
-halved or doubled.
+any data set; topology accuracy on the Argoverse dev split stays the same (92 %) with any
+one of them moved to the ends of these ranges: spur 2-4, merge 1-2, bend 1-2, exit margin
+0.5-1 (the node count moves, 4.01-4.28).
 
 >>> import numpy as np, cv2
 >>> from roadgraph.classic import parse_classic
