@@ -165,7 +165,7 @@ class TripletEvaluator:
     """Accumulates :func:`triplet_counts` over a data set.
 
     >>> ev = TripletEvaluator()
-    >>> ev.add(Graph([[0, 0], [50, 50]], [[0, 1]]), Graph([[0, 0], [50, 50]], [[0, 1]]))
+    >>> _ = ev.add(Graph([[0, 0], [50, 50]], [[0, 1]]), Graph([[0, 0], [50, 50]], [[0, 1]]))
     >>> ev.scores()["precision"]
     1.0
     """
