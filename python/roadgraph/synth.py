@@ -168,6 +168,7 @@ def generate(
     seed = check_int(seed, "seed") & _MASK64
     offset = check_int(offset, "offset") & _MASK64
     p = _params(params)
+    fresh = out is None
     if out is None:
         batch = _empty(n, p)
     else:
@@ -185,7 +186,7 @@ def generate(
         batch.images, batch.nodes, batch.adjacency, batch.num_nodes, seed, offset,
         p["size"], p["width"], p["width_jitter"], p["border_margin"], p["border_inset"],
         p["center_jitter"], p["p_branch"], p["extra_exits"], p["zigzag"], p["zigzag_amp"],
-        p["curvature"], p["dropout"], p["noise"],
+        p["curvature"], p["dropout"], p["noise"], fresh,
     )
     return batch
 

@@ -612,61 +612,35 @@ pub mod bits {
     }
 
     /// Expand bits into a byte row of 0/1 (`dst.len()` pixels from `src`). With `stream`,
-    /// a 16-byte aligned row is written with non-temporal stores (call [`fence`] before
-    /// handing the data over): the callers' outputs are far larger than the caches.
+    /// non-temporal stores (call [`fence`] before handing the data over): right for outputs
+    /// far larger than the caches that are not in the cache; wrong for freshly faulted pages,
+    /// which the kernel has just zeroed through the cache (plain stores then hit the cache).
     #[inline]
     pub fn expand(src: &[u64], dst: &mut [u8], stream: bool) {
         assert!(src.len() >= dst.len().div_ceil(64));
         #[cfg(target_arch = "x86_64")]
-        if stream && (dst.as_ptr() as usize) % 16 == 0 {
-            use std::arch::x86_64::*;
+        {
             let n = dst.len();
             let full = n / 64;
-            if std::is_x86_feature_detected!("ssse3") {
-                // SAFETY: the CPU has SSSE3 (checked); same bounds as below.
-                unsafe { expand_stream_ssse3(&src[..full], dst.as_mut_ptr()) };
+            let aligned = (dst.as_ptr() as usize) % 16 == 0;
+            if full > 0 && std::is_x86_feature_detected!("ssse3") {
+                // SAFETY: the CPU has SSSE3 (checked); 64 * full <= n bytes are written.
+                unsafe { expand_ssse3(&src[..full], dst.as_mut_ptr(), stream && aligned) };
                 if n > 64 * full {
                     expand_portable(&src[full..], &mut dst[64 * full..]);
                 }
                 return;
             }
-            // SAFETY: SSE2 is part of x86_64; stores stay inside `dst` (64 * full <= n) and
-            // are 16-byte aligned.
-            unsafe {
-                let p = dst.as_mut_ptr();
-                let z = _mm_setzero_si128();
-                for (k, &word) in src[..full].iter().enumerate() {
-                    let base = p.add(64 * k) as *mut __m128i;
-                    if word == 0 {
-                        // a blank 64-pixel run (most of a layout): no table look-ups
-                        _mm_stream_si128(base, z);
-                        _mm_stream_si128(base.add(1), z);
-                        _mm_stream_si128(base.add(2), z);
-                        _mm_stream_si128(base.add(3), z);
-                    } else {
-                        for q in 0..4 {
-                            let h = word >> (16 * q);
-                            let lo = SPREAD[(h & 0xff) as usize];
-                            let hi = SPREAD[((h >> 8) & 0xff) as usize];
-                            _mm_stream_si128(base.add(q), _mm_set_epi64x(hi as i64, lo as i64));
-                        }
-                    }
-                }
-            }
-            if n > 64 * full {
-                expand_portable(&src[full..], &mut dst[64 * full..]);
-            }
-            return;
         }
         let _ = stream;
         expand_portable(src, dst);
     }
 
-    /// Streaming expansion of `words.len()` full 64-pixel words to `p` (16-byte aligned):
-    /// one byte shuffle, AND and unsigned min per 16 pixels.
+    /// Expansion of `words.len()` full 64-pixel words to `p`, with a byte shuffle, an AND
+    /// and an unsigned min per 16 pixels; non-temporal stores when `nt` (`p` 16-aligned).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "ssse3")]
-    unsafe fn expand_stream_ssse3(words: &[u64], p: *mut u8) {
+    unsafe fn expand_ssse3(words: &[u64], p: *mut u8, nt: bool) {
         use std::arch::x86_64::*;
         let z = _mm_setzero_si128();
         let ones = _mm_set1_epi8(1);
@@ -679,16 +653,14 @@ pub mod bits {
         ];
         for (k, &word) in words.iter().enumerate() {
             let base = p.add(64 * k) as *mut __m128i;
-            if word == 0 {
-                for q in 0..4 {
-                    _mm_stream_si128(base.add(q), z);
-                }
-                continue;
-            }
             let v = _mm_set1_epi64x(word as i64);
             for q in 0..4 {
-                let t = _mm_and_si128(_mm_shuffle_epi8(v, sh[q]), bitsel);
-                _mm_stream_si128(base.add(q), _mm_min_epu8(t, ones));
+                let x = if word == 0 { z } else { _mm_min_epu8(_mm_and_si128(_mm_shuffle_epi8(v, sh[q]), bitsel), ones) };
+                if nt {
+                    _mm_stream_si128(base.add(q), x);
+                } else {
+                    _mm_storeu_si128(base.add(q), x);
+                }
             }
         }
     }

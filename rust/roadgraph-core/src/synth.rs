@@ -338,8 +338,8 @@ fn draw_bits(cap: &Capsule, img: &mut [u64], words: usize, size: usize, value: b
 
 /// Rasterise a layout into a `size` x `size` image: roads, then gaps, into a bit image in
 /// the cache, then pixel noise, then every byte of `img` written once with streaming stores
-/// (measured: faster than writing only the road runs into fresh zeroed memory).
-pub fn render(p: &SynthParams, lay: &Layout, rng: &mut Rng, img: &mut [u8], sc: &mut Scratch) {
+/// (`stream`: for buffers that are not in the cache; plain stores for freshly faulted pages).
+pub fn render(p: &SynthParams, lay: &Layout, rng: &mut Rng, img: &mut [u8], sc: &mut Scratch, stream: bool) {
     let size = p.size;
     let words = size.div_ceil(64);
     sc.bits.clear();
@@ -363,10 +363,10 @@ pub fn render(p: &SynthParams, lay: &Layout, rng: &mut Rng, img: &mut [u8], sc: 
     }
     if size % 64 == 0 {
         // rows are whole words: the bit image and the byte image are one long row each
-        bits::expand(&sc.bits, img, true);
+        bits::expand(&sc.bits, img, stream);
     } else {
         for (r, out) in img.chunks_exact_mut(size).enumerate() {
-            bits::expand(&sc.bits[r * words..(r + 1) * words], out, true);
+            bits::expand(&sc.bits[r * words..(r + 1) * words], out, stream);
         }
     }
 }
@@ -401,6 +401,20 @@ pub struct BatchMut<'a> {
 /// Generate samples `offset .. offset + n` of `seed` into `out` (all of it overwritten).
 /// With `normalize`, node coordinates are written as `((x + 0.5) / size, (y + 0.5) / size)`.
 pub fn generate_into(p: &SynthParams, seed: u64, offset: u64, normalize: bool, out: BatchMut<'_>) -> Result<()> {
+    generate_into_opts(p, seed, offset, normalize, false, out)
+}
+
+/// [`generate_into`]; `fresh` says `out.images` is newly allocated memory, never touched:
+/// its pages are faulted in (and zeroed by the kernel, through the cache) as they are
+/// written, so plain stores beat the streaming stores used for a reused buffer.
+pub fn generate_into_opts(
+    p: &SynthParams,
+    seed: u64,
+    offset: u64,
+    normalize: bool,
+    fresh: bool,
+    out: BatchMut<'_>,
+) -> Result<()> {
     p.validate()?;
     let k = p.max_nodes();
     let px = p.size * p.size;
@@ -429,7 +443,7 @@ pub fn generate_into(p: &SynthParams, seed: u64, offset: u64, normalize: bool, o
                     let index = offset.wrapping_add((ci * per + j) as u64);
                     let mut rng = Rng::for_sample(seed, index);
                     layout(p, &mut rng, lay);
-                    render(p, lay, &mut rng, &mut imgs[j * px..(j + 1) * px], scratch);
+                    render(p, lay, &mut rng, &mut imgs[j * px..(j + 1) * px], scratch, !fresh);
                     let nd = &mut nodes[j * k * 2..(j + 1) * k * 2];
                     nd.fill(0.0);
                     for (q, v) in lay.nodes.iter().enumerate() {

@@ -1,11 +1,13 @@
 //! Synthetic generator binding: `synth_generate_into(images, nodes, adjacency, num_nodes,
 //! seed, offset, **params)` fills caller-allocated arrays (the Python facade allocates them
 //! with numpy, so an allocation failure is a clean MemoryError) with the GIL released.
+//! `fresh=True`: the arrays were just allocated (never touched), which picks plain stores
+//! over streaming ones (see `roadgraph_core::synth::generate_into_opts`).
 
 use numpy::{PyArray1, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use roadgraph_core::synth::{generate_into, BatchMut, SynthParams};
+use roadgraph_core::synth::{generate_into_opts, BatchMut, SynthParams};
 
 use crate::errors::IntoPyResult;
 
@@ -19,7 +21,7 @@ fn expect_shape(name: &str, got: &[usize], want: &[usize]) -> PyResult<()> {
 #[pyfunction]
 #[pyo3(signature = (images, nodes, adjacency, num_nodes, seed, offset, size, width, width_jitter,
     border_margin, border_inset, center_jitter, p_branch, extra_exits, zigzag, zigzag_amp,
-    curvature, dropout, noise))]
+    curvature, dropout, noise, fresh=false))]
 #[allow(clippy::too_many_arguments)]
 fn synth_generate_into(
     py: Python<'_>,
@@ -42,6 +44,7 @@ fn synth_generate_into(
     curvature: f32,
     dropout: f32,
     noise: f32,
+    fresh: bool,
 ) -> PyResult<()> {
     let p = SynthParams {
         size,
@@ -75,7 +78,7 @@ fn synth_generate_into(
     // SAFETY: bool is one byte; the core writes only 0 or 1 into it.
     let ad: &mut [u8] = unsafe { std::slice::from_raw_parts_mut(ad.as_mut_ptr() as *mut u8, ad.len()) };
     py.detach(|| {
-        generate_into(&p, seed, offset, true, BatchMut { images: im, nodes: nd, adjacency: ad, num_nodes: nn })
+        generate_into_opts(&p, seed, offset, true, fresh, BatchMut { images: im, nodes: nd, adjacency: ad, num_nodes: nn })
     })
     .py()
 }
