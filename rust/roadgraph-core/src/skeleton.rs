@@ -383,7 +383,9 @@ impl Work {
                 }
                 if let Some((dd, c)) = best {
                     if dd <= margin {
-                        t = c;
+                        // a road running along the border has a long run: never move the
+                        // exit further than the margin along the border
+                        t = c.clamp(along - margin, along + margin);
                     }
                 }
             }
@@ -910,6 +912,23 @@ mod tests {
         let big = canvas(90, 70);
         graph_from_skeleton(&big, None, 90, 70, 3.0, &p).unwrap();
         assert_eq!(graph_from_skeleton(&b, None, w, h, 3.0, &p).unwrap(), gb);
+    }
+
+    #[test]
+    fn exit_stays_near_its_end_on_a_road_along_the_border() {
+        // a road hugging the left border from y = 20 down to the bottom
+        let (w, h) = (64, 64);
+        let mut s = canvas(w, h);
+        let mut m = canvas(w, h);
+        vline(&mut s, w, 1, 20, 63);
+        for y in 18..64 {
+            for x in 0..3 {
+                m[y * w + x] = 1;
+            }
+        }
+        let g = graph_from_skeleton(&s, Some(&m), w, h, 3.0, &ClassicParams::default()).unwrap();
+        // its top end stays near y = 20 (not moved to the middle of the long left-border run)
+        assert!(g.nodes.iter().any(|p| p[1] < 25.0), "{g:?}");
     }
 
     #[test]
