@@ -194,7 +194,7 @@ impl Thinner {
 
     fn store(&self, out: &mut [u8], w: usize) {
         let ww = self.f.ww;
-        let work = |(y, dst): (usize, &mut [u8])| bits::expand(&self.f.row(y + 1)[1..ww - 1], dst, true);
+        let work = |(y, dst): (usize, &mut [u8])| bits::expand(&self.f.row(y + 1)[1..ww - 1], dst, false);
         if self.parallel {
             out.par_chunks_mut(w).enumerate().for_each(work);
         } else {
@@ -494,7 +494,7 @@ mod small {
             }
             for y in 0..h {
                 unsafe { _mm_storeu_si128(words.as_mut_ptr() as *mut __m128i, self.f[y + 1]) };
-                bits::expand(&words, &mut out[y * w..(y + 1) * w], true);
+                bits::expand(&words, &mut out[y * w..(y + 1) * w], false);
             }
             bits::fence();
         }
