@@ -3,7 +3,7 @@
 Usage::
 
     python benches/bench_classic.py [--data ../shared/data/argoverse-dev] [--repeats 7] [--inner 10]
-                                    [--overlays DIR]
+                                    [--overlays DIR] [--osm ../shared/data/osm/helsinki.osm.pbf]
 
 Both pipelines run untuned in the same process on the same images. Accuracy uses the
 project's topology rule engine on each graph; speed is the median over ``--repeats`` of
@@ -48,6 +48,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--inner", type=int, default=10, help="batched calls per timing sample of ours")
     ap.add_argument("--overlays", default=None, help="write overlays of misclassified layouts here")
+    ap.add_argument("--osm", default=None, metavar="PBF",
+                    help="also score on ego patches of this OSM extract against their exact ground truth")
+    ap.add_argument("--osm-n", type=int, default=1000)
     args = ap.parse_args(argv)
 
     from roadgraph import parse_batch
@@ -93,12 +96,27 @@ def main(argv=None) -> int:
                 name = os.path.splitext(r.file)[0]
                 g.save_overlay(os.path.join(args.overlays, f"{name}_true{r.label}_ours{p}_ref{gr}.png"),
                                read_mask(os.path.join(args.data, r.file)))
+    extra = {}
+    if args.osm:
+        import roadgraph.osm as osm
+        from roadgraph.metrics import triplet_scores
+
+        b = osm.read(args.osm).patches(args.osm_n, seed=7)
+        gs = parse_batch(b.images, method="classic")
+        mo2 = evaluate_topology(gs, b.labels)
+        f1 = triplet_scores(gs, list(b.graphs))["f1"]
+        gt_nodes = float(np.mean([g.num_nodes for g in b.graphs]))
+        print(f"OSM ego patches ({len(gs)}, exact ground truth): topology accuracy "
+              f"{mo2['accuracy']*100:.1f}%, {mo2['avg_nodes']:.2f} nodes (ground truth {gt_nodes:.2f}), "
+              f"triplet F1 {f1:.3f}")
+        extra = {"osm_n": len(gs), "osm_accuracy": mo2["accuracy"], "osm_avg_nodes": mo2["avg_nodes"],
+                 "osm_gt_avg_nodes": gt_nodes, "osm_triplet_f1": f1}
     print(json.dumps({
         "bench": "classic", "n": n,
         "accuracy": mo["accuracy"], "avg_nodes": mo["avg_nodes"], "exceeding_ratio": mo["exceeding_ratio"],
         "ms_per_layout": ms_o,
         "ref_accuracy": mr["accuracy"], "ref_avg_nodes": mr["avg_nodes"], "ref_ms_per_layout": ms_r,
-        "speedup": ms_r / ms_o, "speedup_best": min(t_ref) / min(t_ours),
+        "speedup": ms_r / ms_o, "speedup_best": min(t_ref) / min(t_ours), **extra,
     }))
     return 0
 

@@ -247,20 +247,28 @@ impl Work {
         }
         let mut branches: Vec<Branch> = Vec::new();
         // walk from node pixel `q` into path pixel `r`; returns the polyline and last pixel
+        // neighbour k's offset in (x, y), in the order of `off`
+        const DXY: [[f32; 2]; 8] =
+            [[-1.0, -1.0], [0.0, -1.0], [1.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1.0], [0.0, 1.0], [1.0, 1.0]];
         let walk = |q: usize, r: usize, mark: &mut [u32]| -> (Vec<[f32; 2]>, usize) {
-            let mut pts = vec![pt(q), pt(r)];
+            let mut p = pt(r);
+            let mut pts = Vec::with_capacity(32);
+            pts.push(pt(q));
+            pts.push(p);
             mark[r] = VISITED;
             let (mut prev, mut cur) = (q, r);
             loop {
-                let mut next = None;
+                let mut next: Option<(usize, usize)> = None;
                 for k in 0..8 {
                     let j = nbr(cur, k);
                     if grid[j] != 0 && j != prev && (next.is_none() || is_node(j)) {
-                        next = Some(j);
+                        next = Some((j, k));
                     }
                 }
-                let Some(nxt) = next else { return (pts, cur) };
-                pts.push(pt(nxt));
+                let Some((nxt, k)) = next else { return (pts, cur) };
+                // coordinates step with the offset (no division per pixel)
+                p = [p[0] + DXY[k][0], p[1] + DXY[k][1]];
+                pts.push(p);
                 if is_node(nxt) || mark[nxt] == VISITED {
                     return (pts, nxt);
                 }
