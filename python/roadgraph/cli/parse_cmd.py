@@ -91,6 +91,8 @@ def _parse(images: np.ndarray, method: str, kw: dict) -> list:
 
     try:
         return parse_batch(images, method=method, **kw)
+    except ImportError as e:
+        raise CLIError(f"--method {method}: not available in this installation ({e})") from None
     except (ValueError, TypeError, FileNotFoundError) as e:
         raise CLIError(f"--method {method}: {e}") from None
 
