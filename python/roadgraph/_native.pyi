@@ -1,0 +1,300 @@
+"""Type stubs for the compiled extension ``roadgraph._native`` (rust/roadgraph-py).
+
+Array arguments must already have the stated dtype (the extension does not cast: a wrong
+dtype is a ``TypeError``); 2-D/3-D image inputs must be C-contiguous. Coordinates are pixels
+(x right, y down). A "packed batch" of B graphs is ``nodes`` (M, 2) float32 stacked,
+``node_offsets`` (B + 1,) int64, ``edges`` (K, 2) int64 with graph-local indices stacked,
+``edge_offsets`` (B + 1,) int64. Bad input raises ``ValueError``; I/O failures ``OSError``.
+
+Keep in sync with the Rust signatures: tests/test_stubs.py checks names and parameters.
+"""
+
+import os
+from collections.abc import Sequence
+from typing import TypedDict, final
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "__version__",
+    "draw_graph",
+    "synth_generate_into",
+    "synth_max_nodes",
+    "thin",
+    "thin_batch",
+    "normalize_width",
+    "normalize_width_batch",
+    "graph_from_skeleton_batch",
+    "parse_classic_batch",
+    "topology_batch",
+    "minimal_nodes",
+    "tile_origins",
+    "extract_tiles",
+    "merge_tiles",
+    "OsmNetwork",
+    "osm_read",
+    "osm_read_bytes",
+    "osm_project",
+    "OSM_CLASSES",
+]
+
+__version__: str
+"""Version of the roadgraph-py crate the extension was built from."""
+
+OSM_CLASSES: list[str]
+"""Drivable OSM ``highway=`` classes, most important first; ``OsmNetwork.edges`` indexes it."""
+
+# --- raster.rs ---------------------------------------------------------------------------
+
+def draw_graph(
+    nodes: NDArray[np.float32],
+    edges: NDArray[np.int64],
+    width: int,
+    height: int,
+    line_width: float,
+) -> NDArray[np.uint8]:
+    """Rasterise nodes (N, 2) float32 + edges (E, 2) int64 into a new (height, width) uint8 0/1 image."""
+
+# --- thin.rs -----------------------------------------------------------------------------
+
+def thin(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """Thin one (h, w) uint8 mask (nonzero = road) to a 1-px 8-connected skeleton, (h, w) uint8 0/1."""
+
+def thin_batch(images: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """Thin a batch (n, h, w) uint8 of masks in parallel; returns (n, h, w) uint8 0/1."""
+
+def normalize_width(image: NDArray[np.uint8], width: float) -> NDArray[np.uint8]:
+    """Thin one (h, w) uint8 mask, then redraw it at line width ``width`` px; (h, w) uint8 0/1."""
+
+def normalize_width_batch(images: NDArray[np.uint8], width: float) -> NDArray[np.uint8]:
+    """Thin a batch (n, h, w) uint8, then redraw each at line width ``width`` px; (n, h, w) uint8 0/1."""
+
+# --- synth.rs ----------------------------------------------------------------------------
+
+def synth_generate_into(
+    images: NDArray[np.uint8],
+    nodes: NDArray[np.float32],
+    adjacency: NDArray[np.bool_],
+    num_nodes: NDArray[np.int64],
+    seed: int,
+    offset: int,
+    size: int,
+    width: float,
+    width_jitter: float,
+    border_margin: float,
+    border_inset: float,
+    center_jitter: float,
+    p_branch: float,
+    extra_exits: int,
+    zigzag: int,
+    zigzag_amp: float,
+    curvature: float,
+    dropout: float,
+    noise: float,
+    fresh: bool = False,
+) -> None:
+    """Fill writable C-contiguous images (n, S, S) uint8, nodes (n, K, 2) float32, adjacency (n, K, K) bool, num_nodes (n,) int64 in place."""
+
+def synth_max_nodes(extra_exits: int, zigzag: int) -> int:
+    """``K``, the padded node count of ``synth_generate_into`` for these parameters."""
+
+# --- parse.rs ----------------------------------------------------------------------------
+
+def graph_from_skeleton_batch(
+    skeletons: NDArray[np.uint8],
+    road_widths: NDArray[np.float32],
+    masks: NDArray[np.uint8] | None = None,
+    spur_factor: float = 3.0,
+    merge_factor: float = 1.5,
+    bend_factor: float = 1.5,
+    exit_margin: float = 0.75,
+    loop_factor: float = 4.0,
+    min_component: float = 2.0,
+    end_retract: float = 0.0,
+) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Graphs of thinned skeletons (B, H, W) uint8 with road widths (B,) float32 (masks (B, H, W) uint8 optional); packed (nodes, node_offsets, edges, edge_offsets)."""
+
+def parse_classic_batch(
+    masks: NDArray[np.uint8],
+    spur_factor: float = 3.0,
+    merge_factor: float = 1.5,
+    bend_factor: float = 1.5,
+    exit_margin: float = 0.75,
+    loop_factor: float = 4.0,
+    min_component: float = 2.0,
+    end_retract: float = 0.0,
+) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Classic parser on road masks (B, H, W) uint8 (nonzero = road); packed (nodes, node_offsets, edges, edge_offsets)."""
+
+# --- topology.rs -------------------------------------------------------------------------
+
+def topology_batch(
+    nodes: NDArray[np.float32],
+    node_offsets: NDArray[np.int64],
+    edges: NDArray[np.int64],
+    edge_offsets: NDArray[np.int64],
+    sizes: NDArray[np.int64],
+    band: float = 0.2,
+) -> tuple[NDArray[np.uint8], NDArray[np.int64]]:
+    """Labels (B,) uint8 0..=8 and ego node indices (B,) int64 (-1 for label 8) of a packed batch with sizes (B, 2) int64 (width, height)."""
+
+def minimal_nodes(label: int) -> int:
+    """Node count of the minimal ideal graph of topology label 0..=8 (``ValueError`` otherwise)."""
+
+# --- tiles.rs ----------------------------------------------------------------------------
+
+def tile_origins(width: int, height: int, tile: int, overlap: int) -> NDArray[np.int64]:
+    """Tile origins (T, 2) int64 ``(x0, y0)``, row-major, covering a ``width`` x ``height`` map."""
+
+def extract_tiles(map: NDArray[np.uint8], origins: NDArray[np.int64], tile: int) -> NDArray[np.uint8]:
+    """Tiles (T, tile, tile) uint8 0/1 cut from a C-contiguous (h, w) uint8 map at origins (T, 2) int64."""
+
+def merge_tiles(
+    nodes: NDArray[np.float32],
+    node_offsets: NDArray[np.int64],
+    edges: NDArray[np.int64],
+    edge_offsets: NDArray[np.int64],
+    origins: NDArray[np.int64],
+    width: int,
+    height: int,
+    tile: int,
+    overlap: int,
+    fuse_radius: float = 2.0,
+    join_radius: float = 12.0,
+    simplify_tol: float = 1.0,
+    dedup_radius: float = 6.0,
+    bridge_radius: float = 36.0,
+) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
+    """Merge packed tile graphs (tile coords, origins (T, 2) int64) into one map graph: nodes (M, 2) float32, edges (K, 2) int64."""
+
+# --- osm.rs ------------------------------------------------------------------------------
+
+class _Rejected(TypedDict):
+    accepted: int
+    crossing: int
+    touching: int
+    no_ego: int
+    short: int
+    outside: int
+
+class _PatchBatch(TypedDict):
+    images: NDArray[np.uint8]
+    nodes: NDArray[np.float32]
+    node_offsets: NDArray[np.int64]
+    edges: NDArray[np.int64]
+    edge_offsets: NDArray[np.int64]
+    labels: NDArray[np.uint8]
+    ego: NDArray[np.float64]
+    widths: NDArray[np.float32]
+    tries: NDArray[np.uint32]
+    rejected: _Rejected
+
+class _ChunkMeta(TypedDict):
+    names: list[str]
+    labels: NDArray[np.uint8]
+    ego: NDArray[np.float64]
+    widths: NDArray[np.float32]
+    tries: NDArray[np.uint32]
+    rejected: _Rejected
+
+class _Region(TypedDict):
+    image: NDArray[np.uint8]
+    nodes: NDArray[np.float32]
+    edges: NDArray[np.int64]
+    mpp: float
+    x0_m: float
+    y0_m: float
+    lat0: float
+    lon0: float
+
+@final
+class OsmNetwork:
+    """A drivable road network read from OpenStreetMap, in local metres (made by ``osm_read``; no constructor)."""
+
+    @property
+    def num_nodes(self) -> int:
+        """Number of network nodes."""
+    @property
+    def num_edges(self) -> int:
+        """Number of network edges."""
+    @property
+    def num_ways(self) -> int:
+        """Number of OSM ways kept."""
+    @property
+    def total_length_m(self) -> float:
+        """Total drivable length, metres."""
+    @property
+    def origin(self) -> tuple[float, float]:
+        """Projection centre ``(lat0, lon0)`` in degrees."""
+    @property
+    def bounds_m(self) -> tuple[float, float, float, float]:
+        """``(x0, y0, x1, y1)`` metres."""
+    def nodes_m(self) -> NDArray[np.float64]:
+        """Node positions (N, 2) float64, metres (x east, y north)."""
+    def osm_ids(self) -> NDArray[np.int64]:
+        """Node OSM ids (N,) int64."""
+    def edges(self) -> tuple[NDArray[np.int64], NDArray[np.uint8]]:
+        """Edges (E, 2) int64 and their road class index (E,) uint8 into ``OSM_CLASSES``."""
+    def to_latlon(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Local metres (N, 2) float64 -> (lat, lon) degrees (N, 2) float64."""
+    def patches(
+        self,
+        count: int,
+        seed: int = 0,
+        first: int = 0,
+        size: int = 128,
+        extent_m: float = 40.0,
+        width: float = 7.0,
+        width_jitter: float = 0.0,
+        simplify_px: float = 1.5,
+        merge_px: float = 2.0,
+        lane_offset_m: tuple[float, float] = (0.0, 2.0),
+        heading_jitter_deg: float = 2.0,
+        ego_on_service: bool = False,
+        min_ego_road_m: float = 8.0,
+        inside_data: bool = True,
+        max_tries: int = 200,
+    ) -> _PatchBatch:
+        """Ego patches ``first .. first + count``: images (N, S, S) uint8 0/255, packed graphs (pixels), labels (N,) uint8, ego (N, 3) float64 lat/lon/heading, widths (N,) float32, tries (N,) uint32, rejected counts."""
+    def export_chunk(
+        self,
+        dir: str | os.PathLike[str],
+        prefix: str,
+        digits: int,
+        count: int,
+        seed: int = 0,
+        first: int = 0,
+        size: int = 128,
+        extent_m: float = 40.0,
+        width: float = 7.0,
+        width_jitter: float = 0.0,
+        simplify_px: float = 1.5,
+        merge_px: float = 2.0,
+        lane_offset_m: tuple[float, float] = (0.0, 2.0),
+        heading_jitter_deg: float = 2.0,
+        ego_on_service: bool = False,
+        min_ego_road_m: float = 8.0,
+        inside_data: bool = True,
+        max_tries: int = 200,
+    ) -> _ChunkMeta:
+        """Write patches ``first .. first + count`` as ``dir/{prefix}_{index:0digits}.png``/``.json``; returns their metadata (as ``patches``, less images and graphs, plus names)."""
+    def rasterize(
+        self,
+        mpp: float = 0.3125,
+        width: float = 7.0,
+        margin_px: int = 16,
+        simplify_px: float = 1.5,
+        merge_px: float = 2.0,
+        max_pixels: int = 4294967296,
+    ) -> _Region:
+        """The whole region: image (H, W) uint8 0/255, nodes (M, 2) float32, edges (K, 2) int64; east = x0_m + x * mpp, north = y0_m - y * mpp."""
+
+def osm_read(path: str | os.PathLike[str], minor_service: bool = False) -> OsmNetwork:
+    """Read the drivable roads of an ``.osm.pbf`` file."""
+
+def osm_read_bytes(data: bytes | bytearray | memoryview | Sequence[int], minor_service: bool = False) -> OsmNetwork:
+    """``osm_read`` on the bytes of a PBF file."""
+
+def osm_project(lat0: float, lon0: float, latlon: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(lat, lon) degrees (N, 2) float64 -> local metres (x east, y north) (N, 2) float64 of a projection centred at (lat0, lon0)."""
