@@ -54,16 +54,6 @@ def reference(n: int, seed: int = 0, size: int = 128, width: int = 5):
     return images, nodes, adj, num
 
 
-def rate(fn, n: int, repeats: int) -> float:
-    fn()  # warm
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return n / statistics.median(ts)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--chunk", type=int, default=20000)
@@ -74,6 +64,7 @@ def main() -> None:
     a = ap.parse_args()
     if a.quick:
         a.total, a.ref_total, a.repeats = 200_000, 20000, 3
+    a.ref_total = max(a.ref_total, a.chunk)
     chunks = max(1, a.total // a.chunk)
     n_ours = chunks * a.chunk
 
@@ -94,9 +85,19 @@ def main() -> None:
         for c in range(rchunks):
             reference(a.chunk, seed=c)
 
-    r_ref = rate(ref, rchunks * a.chunk, max(1, a.repeats // 2))
-    r_fresh = rate(fresh, n_ours, a.repeats)
-    r_reuse = rate(reused, n_ours, a.repeats)
+    # timed alternately, so load drifts on a shared machine hit all three alike
+    fns = {"ref": ref, "fresh": fresh, "reused": reused}
+    for fn in fns.values():
+        fn()  # warm
+    ts: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(a.repeats):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            ts[k].append(time.perf_counter() - t)
+    r_ref = rchunks * a.chunk / statistics.median(ts["ref"])
+    r_fresh = n_ours / statistics.median(ts["fresh"])
+    r_reuse = n_ours / statistics.median(ts["reused"])
     t_1m = 1_000_000 / r_fresh
     rows = [
         ("python + cv2.line loop (reference)", r_ref, 1.0),

@@ -44,13 +44,16 @@ def make_map(size: int, frac: float = 0.2, seed: int = 0) -> np.ndarray:
     return img
 
 
-def median_time(fn, repeats: int) -> float:
-    ts = []
+def interleaved(fa, fb, repeats: int) -> tuple[float, float]:
+    """Median seconds of ``fa`` and ``fb``, timed alternately (so load drifts on a shared
+    machine hit both alike)."""
+    ta, tb = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
+        for fn, ts in ((fa, ta), (fb, tb)):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+    return statistics.median(ta), statistics.median(tb)
 
 
 _PEAK = r"""
@@ -102,17 +105,16 @@ def main() -> None:
 
     imgs = generate(a.n, seed=0).images
     thin_batch(imgs[:100])  # warm
-    t_ours = median_time(lambda: thin_batch(imgs), a.repeats)
-    n_ref = min(a.n, 1000)
-    t_ref = median_time(lambda: [skeletonize(im > 0) for im in imgs[:n_ref]], max(1, a.repeats // 2)) * a.n / n_ref
+    n_ref = min(a.n, 500)
+    t_ours, t_ref = interleaved(lambda: thin_batch(imgs), lambda: [skeletonize(im > 0) for im in imgs[:n_ref]], a.repeats)
+    t_ref *= a.n / n_ref
     px_ours = int(thin_batch(imgs[:n_ref]).sum())
     px_ref = int(sum(int(skeletonize(im > 0).sum()) for im in imgs[:n_ref]))
 
     big = make_map(a.map_size)
     frac = float(big.mean())
     thin(big)  # warm (page cache of the allocator)
-    tm_ours = median_time(lambda: thin(big), a.repeats)
-    tm_ref = median_time(lambda: skeletonize(big > 0), 1 if a.repeats <= 3 else 2)
+    tm_ours, tm_ref = interleaved(lambda: thin(big), lambda: skeletonize(big > 0), 1 if a.repeats <= 3 else 3)
     mpx_ours = int(thin(big).sum())
     mpx_ref = int(skeletonize(big > 0).sum())
     total_x = peak_memory(big)
