@@ -129,7 +129,7 @@ def test_bad_folders(tmp_path):
     bad.mkdir()
     (bad / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n garbage")
     ds = BevFolder(bad)
-    with pytest.raises(DataError, match="broken.png: not a readable image"):
+    with pytest.raises(DataError, match="broken.png: not an image"):
         ds[0]
     with pytest.raises(ValueError):
         BevFolder(bad, width=-1)
@@ -140,7 +140,7 @@ def test_bad_folders(tmp_path):
     with pytest.raises(DataError, match="columns"):
         BevFolder(lab)
     (lab / "labels.csv").write_text("file,label\nx.png,banana\n")
-    with pytest.raises(DataError, match="bad label row"):
+    with pytest.raises(DataError, match="line 2: column .label.: expected an integer"):
         BevFolder(lab)
     (lab / "labels.csv").write_text("file,label\ny.png,2\n")
     with pytest.raises(DataError, match="no row"):
@@ -158,3 +158,68 @@ def test_osm_export_feeds_the_folder_loader(tmp_path):
     assert imgs.shape == (12, 128, 128) and (labels >= 0).all()
     with pytest.raises(FileExistsError):
         export_patches(fix, tmp_path / "p", 3)
+
+
+def test_folder_reads_through_data_io(folder, tmp_path, monkeypatch):
+    """BevFolder has no image / label reader of its own: data.io.read_mask / read_labels."""
+    import roadgraph.data.folder as folder_mod
+    import roadgraph.data.io as io
+
+    seen = []
+    real = io.read_mask
+
+    def spy(path, *a, **kw):
+        seen.append(os.path.basename(os.fspath(path)))
+        return real(path, *a, **kw)
+
+    monkeypatch.setattr(folder_mod, "read_mask", spy)
+    ds = BevFolder(folder, width=None)
+    ds.arrays()
+    assert sorted(seen) == sorted(os.path.basename(f) for f in ds.files)
+    assert not hasattr(folder_mod, "read_image") and not hasattr(folder_mod, "read_label_file")
+    # the threshold goes to read_mask: grey 100 is road at 0, background at 150
+    g = tmp_path / "grey"
+    g.mkdir()
+    cv2.imwrite(str(g / "g.png"), np.full((32, 32), 100, np.uint8))
+    assert BevFolder(g, width=None).arrays()[0].all()
+    assert not BevFolder(g, width=None, threshold=150).arrays()[0].any()
+    assert np.array_equal(io.read_mask(g / "g.png", threshold=150), np.zeros((32, 32), np.uint8))
+
+
+def test_folder_labels_via_read_labels(tmp_path):
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    for n in ("x.png", "y.png", "z.png"):
+        cv2.imwrite(str(lab / n), _t_layout())
+    # left,front,right optional (derived from the label) for the folder loader
+    (lab / "labels.csv").write_text("file,label\nx.png,6\ny.png,8\n")
+    ds = BevFolder(lab)
+    assert ds.labels.tolist() == [6, 8, -1] and ds.exits.tolist() == [[1, 1, 0], [0, 0, 0], [-1, -1, -1]]
+    (lab / "labels.csv").write_text("file,label,left,front,right\nx.png,6,,,\nz.png,1,0,0,1\n")
+    assert BevFolder(lab).exits.tolist() == [[1, 1, 0], [-1, -1, -1], [0, 0, 1]]
+    # read_labels' checks apply: duplicates, inconsistent bits; the message names the file
+    (lab / "labels.csv").write_text("file,label\nx.png,6\nx.png,6\n")
+    with pytest.raises(DataError, match=r"labels.csv line 3: file 'x.png' listed twice"):
+        BevFolder(lab)
+    (lab / "labels.csv").write_text("file,label,left,front,right\nx.png,6,0,0,1\n")
+    with pytest.raises(DataError, match="labels.csv line 2: label 6 disagrees"):
+        BevFolder(lab)
+
+
+def test_folder_native_size_and_file_list(tmp_path):
+    d = tmp_path / "d"
+    d.mkdir()
+    cv2.imwrite(str(d / "a.png"), _t_layout(96))
+    cv2.imwrite(str(d / "b.png"), _t_layout(96))
+    cv2.imwrite(str(d / "c.png"), _t_layout(64))
+    ds = BevFolder(d, size=None, width=None, files=["b.png", "a.png"])
+    imgs, _ = ds.arrays()
+    assert ds.files == ["b.png", "a.png"] and imgs.shape == (2, 96, 96) and set(np.unique(imgs)) == {0, 1}
+    assert np.array_equal(imgs[0], (_t_layout(96) > 0).astype(np.uint8))
+    with pytest.raises(DataError, match=r"c.png: expected 96 x 96 px, got 64 x 64"):
+        BevFolder(d, size=None, width=None).arrays()
+    assert BevFolder(d, size=128, width=None).arrays()[0].shape == (3, 128, 128)
+    with pytest.raises(FileNotFoundError, match="nope.png"):
+        BevFolder(d, files=["nope.png"])
+    with pytest.raises(ValueError, match="size"):
+        BevFolder(d, size=4)

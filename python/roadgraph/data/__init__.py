@@ -9,10 +9,12 @@ from typing import Any
 
 _LAZY = {
     "BevFolder": "folder",
-    "DataError": "folder",
-    "IMAGE_EXTENSIONS": "folder",
-    "read_image": "folder",
-    "read_label_file": "folder",
+    "list_images": "folder",
+    "DataError": "io",
+    "IMAGE_EXTENSIONS": "io",
+    "LabelRow": "io",
+    "read_mask": "io",
+    "read_labels": "io",
     "Augment": "transforms",
     "binarize": "transforms",
     "resize_mask": "transforms",

@@ -1,35 +1,37 @@
 """A torch Dataset over a folder (recursive) of BEV road-layout masks.
 
 Every image OpenCV reads (PNG, JPEG, BMP, TIFF, ...; grey, colour, alpha; 8 / 16 bit; any size)
-goes through: :func:`~roadgraph.data.transforms.binarize` (``threshold``) ->
+is read by :func:`roadgraph.data.io.read_mask` (the package's one image reader, errors name the
+file) and goes through: :func:`~roadgraph.data.transforms.binarize` (``threshold``) ->
 :func:`~roadgraph.data.transforms.resize_mask` to ``size`` -> optional augmentation (rotation
 about the ego, left-right flip with the label's left / right swapped) -> road width
 normalisation with the Rust thinning (:func:`roadgraph.imaging.normalize_width`, ``width`` px,
-jittered by the augmentation). Labels come from a ``labels.csv`` (``file,label,left,front,right``)
-in the folder when there is one.
+jittered by the augmentation). Labels come from a ``labels.csv`` (``file,label,left,front,right``;
+``left,front,right`` may be left out) in the folder when there is one, read by
+:func:`roadgraph.data.io.read_labels`.
 
 The same loader feeds training and evaluation::
 
-    ds = BevFolder("../shared/data/argoverse-dev")             # eval: no augmentation
+    ds = BevFolder("../shared/data/argoverse-dev")             # no augmentation
+    ev = BevFolder(d, files=names, size=None, width=None)      # `roadgraph eval` defaults: native size
     images, labels = ds.arrays()                               # (N, 128, 128) uint8 0/1, (N,) int64
     train = BevFolder("patches/", augment=Augment(), seed=0)   # train: seeded augmentation
     item = train[0]  # {"image": (1, 128, 128) float32, "label": int, "exits": (3,), "path": str}
+
+``roadgraph eval`` (``--size``, ``--normalize-width``) loads its images through this class.
 """
 
 from __future__ import annotations
 
-import csv
 import os
 from typing import Any, Sequence
 
 import numpy as np
 
-from .io import DataError  # one error type for unreadable / malformed data files in the package
+from .io import IMAGE_EXTENSIONS, DataError, read_labels, read_mask
 from .transforms import FITS, Augment, binarize, resize_mask
 
-__all__ = ["BevFolder", "IMAGE_EXTENSIONS", "read_image", "read_label_file"]
-
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".pbm", ".webp", ".jp2", ".exr")
+__all__ = ["BevFolder", "IMAGE_EXTENSIONS", "DataError", "list_images"]
 
 try:  # torch is a dependency of the package; the loader works without it for arrays()
     from torch.utils.data import Dataset as _Base
@@ -37,43 +39,18 @@ except ImportError:  # pragma: no cover
     _Base = object  # type: ignore[misc,assignment]
 
 
-
-
-def read_image(path: str) -> np.ndarray:
-    """Read an image as OpenCV decodes it (any depth, channels kept); DataError if unreadable."""
-    import cv2
-
-    try:
-        data = np.fromfile(path, dtype=np.uint8)
-    except OSError as e:
-        raise DataError(f"{path}: cannot read ({e.strerror or e})") from None
-    im = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if im is None:
-        raise DataError(f"{path}: not a readable image (empty, truncated or an unknown format)")
-    return im
-
-
-def read_label_file(path: str) -> dict[str, tuple[int, int, int, int]]:
-    """``labels.csv`` -> {file: (label, left, front, right)}; DataError on a malformed file."""
-    out: dict[str, tuple[int, int, int, int]] = {}
-    with open(path, newline="") as f:
-        r = csv.DictReader(f)
-        need = ["file", "label"]
-        if r.fieldnames is None or any(k not in r.fieldnames for k in need):
-            raise DataError(f"{path}: expected the columns file,label[,left,front,right], got {r.fieldnames}")
-        for n, row in enumerate(r, start=2):
-            try:
-                lab = int(row["label"])
-                if not 0 <= lab <= 8:
-                    raise ValueError
-                if all(row.get(k) not in (None, "") for k in ("left", "front", "right")):
-                    bits = tuple(int(row[k]) for k in ("left", "front", "right"))
-                else:
-                    bits = ((lab >> 2) & 1, (lab >> 1) & 1, lab & 1) if lab < 8 else (0, 0, 0)
-            except (TypeError, ValueError):
-                raise DataError(f"{path}:{n}: bad label row {row}") from None
-            out[row["file"]] = (lab, *bits)  # type: ignore[assignment]
-    return out
+def list_images(root: str | os.PathLike, extensions: Sequence[str] = IMAGE_EXTENSIONS) -> list[str]:
+    """Image files under ``root`` (recursive; hidden files and folders skipped) as paths
+    relative to ``root``, sorted; the extension match ignores case."""
+    root = os.fspath(root)
+    exts = tuple(e.lower() for e in extensions)
+    files = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
+        for fn in filenames:
+            if fn.lower().endswith(exts) and not fn.startswith("."):
+                files.append(os.path.relpath(os.path.join(dirpath, fn), root))
+    return sorted(files)
 
 
 def _normalize_batch(masks: np.ndarray, width: float) -> np.ndarray:
@@ -87,6 +64,11 @@ def _normalize_batch(masks: np.ndarray, width: float) -> np.ndarray:
     return np.ascontiguousarray(out[:, pad:-pad, pad:-pad]).astype(np.uint8)
 
 
+def _label_table(path: str) -> dict[str, tuple[int, int, int, int]]:
+    """``labels.csv`` -> {file: (label, left, front, right)} (``left,front,right`` optional)."""
+    return {r.file: (r.label, r.left, r.front, r.right) for r in read_labels(path, require_exits=False)}
+
+
 class BevFolder(_Base):  # type: ignore[misc,valid-type]
     """Dataset of the BEV masks under ``root`` (sorted by relative path).
 
@@ -94,8 +76,9 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
     ----------
     root : path
         A folder, searched recursively (hidden folders skipped).
-    size : int
-        Output side, pixels (128).
+    size : int or None
+        Output side, pixels (128). None: keep every image's own size (then all images must
+        have the same size for :meth:`arrays`; a different one is a DataError naming the file).
     threshold : float
         Binarisation: road = value > threshold on a 0..255 scale (0: nonzero is road).
     width : float or None
@@ -109,6 +92,9 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
         ``(seed, epoch, index)``; call :meth:`set_epoch` between epochs.
     require_labels : bool
         Raise when an image has no label row.
+    files : sequence of paths, optional
+        These files (relative to ``root``, in this order, any extension) instead of the
+        recursive search.
 
     Raises
     ------
@@ -120,7 +106,7 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
         self,
         root: str | os.PathLike,
         *,
-        size: int = 128,
+        size: int | None = 128,
         threshold: float = 0.0,
         width: float | None = 5.0,
         fit: str = "stretch",
@@ -129,36 +115,40 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
         seed: int = 0,
         require_labels: bool = False,
         extensions: Sequence[str] = IMAGE_EXTENSIONS,
+        files: Sequence[str | os.PathLike] | None = None,
     ) -> None:
         self.root = os.fspath(root)
         if not os.path.isdir(self.root):
             raise FileNotFoundError(f"{self.root}: no such folder")
-        if int(size) != size or not 8 <= size <= 4096:
-            raise ValueError(f"size: must be an integer in [8, 4096], got {size}")
+        if size is not None and (isinstance(size, bool) or int(size) != size or not 8 <= size <= 4096):
+            raise ValueError(f"size: must be an integer in [8, 4096] or None, got {size}")
         if fit not in FITS:
             raise ValueError(f"fit: expected one of {', '.join(FITS)}, got {fit!r}")
-        if width is not None and not (np.isfinite(width) and 0 < width <= size / 4):
+        if width is not None and not (np.isfinite(width) and 0 < width <= (size or 4096) / 4):
             raise ValueError(f"width: must be in (0, size / 4] or None, got {width}")
         binarize(np.zeros((1, 1), np.uint8), threshold)  # validates threshold
-        self.size, self.threshold, self.width, self.fit = int(size), float(threshold), width, fit
+        self.size = None if size is None else int(size)
+        self.threshold, self.width, self.fit = float(threshold), width, fit
         self.augment = Augment() if augment is True else (augment or None)
         self.seed, self.epoch = int(seed), 0
-        exts = tuple(e.lower() for e in extensions)
-        files = []
-        for dirpath, dirnames, filenames in os.walk(self.root):
-            dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
-            for fn in filenames:
-                if fn.lower().endswith(exts) and not fn.startswith("."):
-                    files.append(os.path.relpath(os.path.join(dirpath, fn), self.root))
-        self.files = sorted(files)
-        if not self.files:
-            raise DataError(f"{self.root}: no images ({', '.join(exts[:4])}, ...) in this folder")
+        if files is None:
+            self.files = list_images(self.root, extensions)
+            if not self.files:
+                exts = tuple(e.lower() for e in extensions)
+                raise DataError(f"{self.root}: no images ({', '.join(exts[:4])}, ...) in this folder")
+        else:
+            self.files = [os.fspath(f) for f in files]
+            if not self.files:
+                raise DataError(f"{self.root}: no images (an empty file list)")
+            for f in self.files:
+                if not os.path.isfile(os.path.join(self.root, f)):
+                    raise FileNotFoundError(f"{os.path.join(self.root, f)}: no such file")
         table: dict = {}
         if labels == "auto":
             p = os.path.join(self.root, "labels.csv")
-            table = read_label_file(p) if os.path.exists(p) else {}
+            table = _label_table(p) if os.path.exists(p) else {}
         elif labels is not None:
-            table = read_label_file(os.fspath(labels))
+            table = _label_table(os.fspath(labels))
         self.labels = np.full(len(self.files), -1, np.int64)
         self.exits = np.full((len(self.files), 3), -1, np.int64)
         for i, f in enumerate(self.files):
@@ -179,15 +169,18 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
     def path(self, i: int) -> str:
         return os.path.join(self.root, self.files[i])
 
-    def load_mask(self, i: int) -> np.ndarray:
-        """Image ``i`` binarised and resized (no augmentation, no width normalisation), uint8 0/1."""
-        p = self.path(i)
-        im = read_image(p)
-        try:
-            m = binarize(im, self.threshold)
-        except (ValueError, TypeError) as e:
-            raise DataError(f"{p}: {e}") from None
-        return resize_mask(m, self.size, self.fit)
+    def load_mask(self, i: int, expect: Sequence[int] | None = None) -> np.ndarray:
+        """Image ``i`` binarised and resized (no augmentation, no width normalisation), uint8 0/1.
+        ``expect`` = (width, height): the image must have that size (a DataError otherwise)."""
+        m = read_mask(self.path(i), size=expect, threshold=self.threshold) // np.uint8(255)
+        return m if self.size is None else resize_mask(m, self.size, self.fit)
+
+    def _load_all(self) -> np.ndarray:
+        """(N, h, w) uint8 0/1 of every image, unaugmented; with ``size=None`` all images
+        must have the first one's size."""
+        first = self.load_mask(0)
+        expect = None if self.size is not None else (first.shape[1], first.shape[0])
+        return np.stack([first] + [self.load_mask(i, expect) for i in range(1, len(self))])
 
     def _normalize(self, m: np.ndarray, width: float) -> np.ndarray:
         return _normalize_batch(m[None], width)[0]
@@ -208,7 +201,7 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
             if flip and exits[0] >= 0:
                 exits = exits[[2, 1, 0]]
             if width is not None:
-                width = float(np.clip(width + dw, 1.0, self.size / 4))
+                width = float(np.clip(width + dw, 1.0, min(m.shape) / 4))
         if width is not None:
             m = self._normalize(m, width)
         return m, label, exits
@@ -227,9 +220,11 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """All items (augmented when set) as ``(images (N, size, size) uint8 0/1, labels (N,))``.
         Width normalisation runs as one Rust batch when there is no augmentation."""
-        if self.augment is None and self.width is not None:
-            raw = np.stack([self.load_mask(i) for i in range(len(self))])
-            return _normalize_batch(raw, self.width), self.labels.copy()
+        if self.augment is None:
+            raw = self._load_all()
+            if self.width is not None:
+                raw = _normalize_batch(raw, self.width)
+            return raw, self.labels.copy()
         out = np.stack([self.sample(i)[0] for i in range(len(self))])
         labels = np.array([self.sample(i)[1] for i in range(len(self))]) if self.augment else self.labels.copy()
         return out, labels

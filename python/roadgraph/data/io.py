@@ -20,7 +20,7 @@ import numpy as np
 __all__ = ["DataError", "LabelRow", "read_mask", "read_labels", "LABEL_COLUMNS", "IMAGE_EXTENSIONS"]
 
 LABEL_COLUMNS = ("file", "label", "left", "front", "right")
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".pbm", ".webp", ".jp2", ".exr")
 
 
 class DataError(ValueError):
@@ -35,19 +35,25 @@ class LabelRow(NamedTuple):
     right: int
 
 
-def read_mask(path: str | os.PathLike, size: Sequence[int] | None = None) -> np.ndarray:
-    """Read a road mask image.
+def read_mask(
+    path: str | os.PathLike, size: Sequence[int] | None = None, *, threshold: float = 0.0
+) -> np.ndarray:
+    """Read a road mask image (the one image reader of the package: ``roadgraph eval``,
+    :class:`~roadgraph.data.BevFolder` and the training folder all go through it).
 
     Parameters
     ----------
     path : path-like
-        Any image OpenCV decodes (PNG, JPEG, ...), grey, RGB or RGBA, 8 or 16 bit.
+        Any image OpenCV decodes (PNG, JPEG, ...), grey, RGB or RGBA, 8 or 16 bit, float.
     size : (width, height), optional
         Expected size; a different one is an error.
+    threshold : float
+        Road = brightest colour channel (alpha ignored) ``> threshold`` on a 0..255 scale
+        (see :func:`~roadgraph.data.transforms.binarize`); 0: nonzero is road.
 
     Returns
     -------
-    np.ndarray, shape (h, w), uint8, values 0 (background) and 255 (road = nonzero).
+    np.ndarray, shape (h, w), uint8, values 0 (background) and 255 (road).
 
     Raises
     ------
@@ -57,6 +63,8 @@ def read_mask(path: str | os.PathLike, size: Sequence[int] | None = None) -> np.
         A folder, an empty or undecodable file, or the wrong size.
     """
     import cv2
+
+    from .transforms import binarize
 
     p = os.fspath(path)
     if not os.path.exists(p):
@@ -72,15 +80,17 @@ def read_mask(path: str | os.PathLike, size: Sequence[int] | None = None) -> np.
     img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if img is None:
         raise DataError(f"{p}: not an image (cannot decode)")
-    if img.ndim == 3:
-        img = img[:, :, : min(3, img.shape[2])].max(axis=2)
-    if img.ndim != 2 or img.size == 0:
+    if img.ndim not in (2, 3) or img.size == 0:
         raise DataError(f"{p}: unsupported image layout {img.shape}")
     if size is not None:
         w, h = int(size[0]), int(size[1])
-        if img.shape != (h, w):
+        if img.shape[:2] != (h, w):
             raise DataError(f"{p}: expected {w} x {h} px, got {img.shape[1]} x {img.shape[0]}")
-    return np.where(img != 0, 255, 0).astype(np.uint8)
+    try:
+        m = binarize(img, threshold)
+    except (ValueError, TypeError) as e:
+        raise DataError(f"{p}: {e}") from None
+    return m * np.uint8(255)
 
 
 def _int01(p: str, line: int, col: str, value: str, lo: int, hi: int) -> int:
@@ -93,12 +103,18 @@ def _int01(p: str, line: int, col: str, value: str, lo: int, hi: int) -> int:
     return v
 
 
-def read_labels(path: str | os.PathLike) -> list[LabelRow]:
+def _exits_of(label: int) -> tuple[int, int, int]:
+    return ((label >> 2) & 1, (label >> 1) & 1, label & 1) if label < 8 else (0, 0, 0)
+
+
+def read_labels(path: str | os.PathLike, *, require_exits: bool = True) -> list[LabelRow]:
     """Read a topology label CSV with the columns ``file,label,left,front,right``.
 
     Extra columns are ignored. Each row is checked: ``label`` in 0..8, ``left/front/right``
     in {0, 1} and, for labels 0..7, consistent with ``label = 4 left + 2 front + right``;
-    file names must be unique.
+    file names must be unique. With ``require_exits=False`` the ``left,front,right`` columns
+    (or their values in a row) may be missing; they are then derived from the label
+    (label 8: 0, 0, 0).
 
     Raises
     ------
@@ -120,16 +136,19 @@ def read_labels(path: str | os.PathLike) -> list[LabelRow]:
     header = [h.strip() for h in (reader.fieldnames or [])]
     if not header:
         raise DataError(f"{p}: empty file (expected the columns {','.join(LABEL_COLUMNS)})")
-    missing = [c for c in LABEL_COLUMNS if c not in header]
+    needed = LABEL_COLUMNS if require_exits else LABEL_COLUMNS[:2]
+    missing = [c for c in needed if c not in header]
     if missing:
+        expected = ",".join(LABEL_COLUMNS) if require_exits else "file,label[,left,front,right]"
         raise DataError(
-            f"{p}: missing column(s) {', '.join(missing)} (expected {','.join(LABEL_COLUMNS)}, got {','.join(header)})"
+            f"{p}: missing column(s) {', '.join(missing)} (expected the columns {expected}, got {','.join(header)})"
         )
+    has_exits = all(c in header for c in LABEL_COLUMNS[2:])
     reader.fieldnames = header
     rows: list[LabelRow] = []
     seen: dict[str, int] = {}
     for line, r in enumerate(reader, start=2):
-        if None in r or any(r.get(c) is None for c in LABEL_COLUMNS):
+        if None in r or any(r.get(c) is None for c in needed):
             raise DataError(f"{p} line {line}: expected {len(header)} fields")
         name = r["file"].strip()
         if not name:
@@ -138,7 +157,11 @@ def read_labels(path: str | os.PathLike) -> list[LabelRow]:
             raise DataError(f"{p} line {line}: file {name!r} listed twice (first on line {seen[name]})")
         seen[name] = line
         label = _int01(p, line, "label", r["label"], 0, 8)
-        left, front, right = (_int01(p, line, c, r[c], 0, 1) for c in ("left", "front", "right"))
+        given = has_exits and all((r.get(c) or "").strip() for c in LABEL_COLUMNS[2:])
+        if given or require_exits:
+            left, front, right = (_int01(p, line, c, r[c], 0, 1) for c in LABEL_COLUMNS[2:])
+        else:
+            left, front, right = _exits_of(label)
         if label < 8 and label != 4 * left + 2 * front + right:
             raise DataError(
                 f"{p} line {line}: label {label} disagrees with left/front/right = {left}{front}{right}"
