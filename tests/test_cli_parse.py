@@ -119,6 +119,61 @@ def test_eval_json(data, capsys):
     assert "topology accuracy" in stdout
 
 
+def test_eval_reads_through_the_shared_loader(data, capsys, monkeypatch):
+    """``roadgraph eval`` loads its images with BevFolder (the loader training uses): a folder
+    with a non-128 image needs --size 128, which resizes it like the training loader does."""
+    import roadgraph.data.folder as folder_mod
+    from roadgraph.data import BevFolder
+
+    labels, images = str(data / "labels.csv"), str(data / "images")
+    big = cv2.resize(draw(LAYOUTS["cross"][0]), (300, 300), interpolation=cv2.INTER_NEAREST)
+    cv2.imwrite(str(data / "images" / "cross.png"), cv2.cvtColor(big, cv2.COLOR_GRAY2BGR))
+    rc, _, err = run(capsys, "eval", "--labels", labels, images)
+    _one_line_error(rc, err, "cross.png", "300 x 300", "--size")
+    loaded = []
+    real_arrays = folder_mod.BevFolder.arrays
+
+    def spy(self):
+        out = real_arrays(self)
+        loaded.append((self.files, self.size, self.width, out[0]))
+        return out
+
+    monkeypatch.setattr(folder_mod.BevFolder, "arrays", spy)
+    rc, stdout, err = run(capsys, "eval", "--labels", labels, images, "--size", "128", "--json")
+    assert rc == 0, err
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert res["n"] == 4 and res["accuracy"] == 1.0
+    (files, size, width, imgs), = loaded
+    assert files == [f"{n}.png" for n in LAYOUTS] and size == 128 and width is None
+    assert imgs.shape == (4, 128, 128)
+    monkeypatch.setattr(folder_mod.BevFolder, "arrays", real_arrays)
+    want = BevFolder(images, files=files, labels=None, size=128, width=None).arrays()[0]
+    assert np.array_equal(imgs, want)  # exactly what the shared loader gives
+    # --normalize-width goes to the same loader
+    loaded.clear()
+    monkeypatch.setattr(folder_mod.BevFolder, "arrays", spy)
+    rc, stdout, err = run(capsys, "eval", "--labels", labels, images, "--size", "128", "--normalize-width", "5", "--json")
+    assert rc == 0, err
+    (_, _, width, imgs), = loaded
+    assert width == 5.0 and 4 <= imgs[0][100].sum() <= 7
+    for bad in (["--size", "4"], ["--size", "128", "--normalize-width", "0"], ["--size", "128", "--normalize-width", "40"]):
+        rc, _, err = run(capsys, "eval", "--labels", labels, images, *bad)
+        _one_line_error(rc, err, bad[-2])
+
+
+def test_eval_default_keeps_native_size(data, capsys):
+    """Without --size the images are parsed at their own size, as before the shared loader."""
+    d = data / "big"
+    d.mkdir()
+    for name, (polys, _) in LAYOUTS.items():
+        cv2.imwrite(str(d / f"{name}.png"), draw([[(2 * x, 2 * y) for x, y in pl] for pl in polys], size=256))
+    rc, stdout, err = run(capsys, "eval", "--labels", str(data / "labels.csv"), str(d), "--json")
+    assert rc == 0, err
+    assert json.loads(stdout.strip().splitlines()[-1])["n"] == 4
+    rc, _, err = run(capsys, "eval", "--labels", str(data / "labels.csv"), str(d), "--normalize-width", "100")
+    _one_line_error(rc, err, "--normalize-width")
+
+
 def test_eval_errors(data, capsys):
     images = str(data / "images")
     bad_cols = data / "bad_cols.csv"

@@ -2,9 +2,12 @@
 
 - ``roadgraph parse IMAGE... --method classic --out DIR`` -> ``DIR/NAME.json`` (the graph)
   and ``DIR/NAME.png`` (overlay: layout grey, edges white, nodes red).
-- ``roadgraph eval --method classic --labels LABELS.csv IMAGE_DIR`` -> topology accuracy,
-  average node count, exceeding ratio, 9 x 9 confusion matrix and parse time per layout
-  (one batched call, image loading excluded, after a one-image warm-up).
+- ``roadgraph eval --method classic --labels LABELS.csv IMAGE_DIR [--size N] [--normalize-width PX]``
+  -> topology accuracy, average node count, exceeding ratio, 9 x 9 confusion matrix and parse
+  time per layout (one batched call, image loading excluded, after a one-image warm-up).
+  Images are loaded by :class:`roadgraph.data.BevFolder`, the loader training uses: by default
+  at their native size (all the same) and as drawn; ``--size`` resizes, ``--normalize-width``
+  redraws every road at that width with the Rust thinning.
 
 With ``--json`` the last line of stdout is one JSON object. Every input is read and checked
 before anything is written; outputs are staged in a temporary folder and renamed into
@@ -60,6 +63,20 @@ def register(sub: Any) -> None:
     e.add_argument("image_dir", metavar="IMAGE_DIR", help="folder with the images LABELS.csv lists")
     e.add_argument("--labels", required=True, metavar="LABELS.csv")
     e.add_argument("--band", type=float, default=0.2, help="border band of the topology rule (default 0.2)")
+    e.add_argument(
+        "--size",
+        type=int,
+        default=None,
+        metavar="N",
+        help="resize every image to N x N px (default: keep the native size; all images must share it)",
+    )
+    e.add_argument(
+        "--normalize-width",
+        type=float,
+        default=None,
+        metavar="PX",
+        help="redraw every road PX px wide (Rust thinning) before parsing (default: as drawn)",
+    )
     _add_method_args(e)
     e.set_defaults(func=run_eval)
 
@@ -184,6 +201,32 @@ def run_parse(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------- eval
+def _load_eval_images(args: argparse.Namespace, files: list[str]) -> np.ndarray:
+    """The eval images through the shared loader (:class:`~roadgraph.data.BevFolder`):
+    (n, h, w) uint8 0/1."""
+    from ..data.folder import BevFolder
+    from ..data.io import DataError
+
+    size, width = args.size, args.normalize_width
+    if size is not None and not 8 <= size <= 4096:
+        raise CLIError(f"--size: must be 8..4096, got {size}")
+    if width is not None and not (np.isfinite(width) and 0 < width <= (size or 4096) / 4):
+        raise CLIError(f"--normalize-width: must be in (0, size / 4], got {width}")
+    try:
+        ds = BevFolder(args.image_dir, files=files, labels=None, size=size, width=width)
+        images, _ = ds.arrays()
+    except FileNotFoundError as e:
+        raise CLIError(str(e)) from None
+    except DataError as e:
+        hint = "; pass --size N to resize them all" if size is None and " px, got " in str(e) else ""
+        raise CLIError(f"{e}{hint}") from None
+    except ValueError as e:
+        raise CLIError(f"{args.image_dir}: {e}") from None
+    if width is not None and size is None and width > min(images.shape[1:]) / 4:
+        raise CLIError(f"--normalize-width: must be at most a quarter of the image side, got {width}")
+    return images
+
+
 def run_eval(args: argparse.Namespace) -> int:
     from ..data.io import DataError, read_labels
     from ..metrics import evaluate_topology
@@ -202,9 +245,7 @@ def run_eval(args: argparse.Namespace) -> int:
         path = os.path.join(args.image_dir, r.file)
         if not os.path.isfile(path):
             raise CLIError(f"{path}: no such file (listed in {args.labels} line {line})")
-    first = _read(os.path.join(args.image_dir, rows[0].file))
-    size = (first.shape[1], first.shape[0])
-    images = np.stack([first] + [_read(os.path.join(args.image_dir, r.file), size=size) for r in rows[1:]])
+    images = _load_eval_images(args, [r.file for r in rows])
     truth = [r.label for r in rows]
 
     graphs, ms = _timed_parse(images, args.method, kw)
