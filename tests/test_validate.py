@@ -58,6 +58,9 @@ def test_errors_name_argument():
         as_mask(np.array([[np.nan, 1.0]]), "image")
     with pytest.raises(ValueError, match="image"):
         as_mask(np.zeros(5), "image")
+    # enormous (a broadcast view: no memory behind it); rejected before any copy
+    with pytest.raises(ValueError, match="images.*too large"):
+        as_mask(np.broadcast_to(np.uint8(1), (2**10, 2**13, 2**12)), "images", ndim=(3,))
 
 
 def test_scalars():

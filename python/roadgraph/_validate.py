@@ -18,7 +18,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["as_mask", "check_int", "check_float"]
+__all__ = ["as_mask", "check_int", "check_float", "MAX_ELEMENTS"]
+
+#: Largest mask accepted (pixels): 16 Gi, checked before any copy is made.
+MAX_ELEMENTS = 1 << 34
 
 _NDIM_WORDS = {2: "(h, w)", 3: "(n, h, w)"}
 
@@ -64,6 +67,8 @@ def as_mask(arr: Any, name: str, ndim: Sequence[int] = (2,)) -> np.ndarray:
         raise ValueError(f"{name}: expected a {_shape_words(ndim)} array, got shape {a.shape}")
     if a.size == 0:
         raise ValueError(f"{name}: empty array (shape {a.shape})")
+    if a.size > MAX_ELEMENTS:
+        raise ValueError(f"{name}: array too large ({a.size} pixels, shape {a.shape}; max {MAX_ELEMENTS})")
     if kind == "u" and a.itemsize == 1:
         return np.ascontiguousarray(a)
     if kind == "b" or (kind == "i" and a.itemsize == 1):

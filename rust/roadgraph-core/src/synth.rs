@@ -425,11 +425,33 @@ pub fn generate_into_opts(
     if n == 0 {
         return Ok(());
     }
+    // Tasks of 2 MiB of images, aligned to 2 MiB of address: one transparent huge page
+    // each, so the threads do not fault on (and wait for the zeroing of) the same page.
+    // (Chunking never changes the output: every sample depends on its index only.)
+    const HUGE: usize = 2 << 20;
+    let per = (HUGE / px).clamp(1, 4096);
+    let misalign = out.images.as_ptr() as usize % HUGE;
+    let head = if misalign == 0 { 0 } else { ((HUGE - misalign) / px).min(n) };
+    let BatchMut { images, nodes, adjacency, num_nodes } = out;
+    let (i0, i1) = images.split_at_mut(head * px);
+    let (n0, n1) = nodes.split_at_mut(head * k * 2);
+    let (a0, a1) = adjacency.split_at_mut(head * k * k);
+    let (c0, c1) = num_nodes.split_at_mut(head);
+    rayon::join(
+        || run_chunks(p, seed, offset, normalize, fresh, head.max(1), BatchMut { images: i0, nodes: n0, adjacency: a0, num_nodes: c0 }),
+        || run_chunks(p, seed, offset.wrapping_add(head as u64), normalize, fresh, per, BatchMut { images: i1, nodes: n1, adjacency: a1, num_nodes: c1 }),
+    );
+    Ok(())
+}
+
+/// Generate into `out` in parallel tasks of `per` samples; sample `j` is index `offset + j`.
+fn run_chunks(p: &SynthParams, seed: u64, offset: u64, normalize: bool, fresh: bool, per: usize, out: BatchMut<'_>) {
+    let k = p.max_nodes();
+    let px = p.size * p.size;
     let scale = 1.0 / p.size as f32;
-    // fixed chunking (independent of the thread count); results do not depend on it anyway
-    // chunks of 2 MiB of images: one transparent huge page per task, so the two threads do
-    // not fault on (and wait for the zeroing of) the same page
-    let per = ((2usize << 20) / px).clamp(1, 4096);
+    if out.num_nodes.is_empty() {
+        return;
+    }
     out.images
         .par_chunks_mut(px * per)
         .zip(out.nodes.par_chunks_mut(k * 2 * per))
@@ -467,7 +489,6 @@ pub fn generate_into_opts(
                 bits::fence();
             },
         );
-    Ok(())
 }
 
 /// An owned batch (see [`BatchMut`] for the layout).
