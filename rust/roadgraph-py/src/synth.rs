@@ -11,6 +11,28 @@ use roadgraph_core::synth::{generate_into_opts, BatchMut, SynthParams};
 
 use crate::errors::IntoPyResult;
 
+static MAIN_PID: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+static CHILD_POOL: std::sync::OnceLock<(u32, Option<rayon::ThreadPool>)> = std::sync::OnceLock::new();
+
+/// Run `f` (which uses rayon) safely after `fork()`: rayon's global pool does not survive a
+/// fork (its threads stay in the parent; a forked child -- a torch DataLoader worker --
+/// would wait for them forever). In a process other than the one that loaded the module,
+/// `f` runs in a pool of that process's own.
+pub(crate) fn in_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    let pid = std::process::id();
+    if *MAIN_PID.get_or_init(|| pid) == pid {
+        return f();
+    }
+    let (owner, pool) = CHILD_POOL.get_or_init(|| (pid, rayon::ThreadPoolBuilder::new().build().ok()));
+    match pool {
+        Some(pool) if *owner == pid => pool.install(f),
+        _ => match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+            Ok(pool) => pool.install(f),
+            Err(_) => f(),
+        },
+    }
+}
+
 fn expect_shape(name: &str, got: &[usize], want: &[usize]) -> PyResult<()> {
     if got != want {
         return Err(PyValueError::new_err(format!("out.{name}: expected shape {want:?}, got {got:?}")));
@@ -77,9 +99,9 @@ fn synth_generate_into(
     let nn = nn.as_slice_mut().map_err(|_| PyValueError::new_err("out.num_nodes: must be C-contiguous"))?;
     // SAFETY: bool is one byte; the core writes only 0 or 1 into it.
     let ad: &mut [u8] = unsafe { std::slice::from_raw_parts_mut(ad.as_mut_ptr() as *mut u8, ad.len()) };
-    py.detach(|| {
+    py.detach(|| in_pool(|| {
         generate_into_opts(&p, seed, offset, true, fresh, BatchMut { images: im, nodes: nd, adjacency: ad, num_nodes: nn })
-    })
+    }))
     .py()
 }
 
@@ -90,6 +112,7 @@ fn synth_max_nodes(extra_exits: usize, zigzag: usize) -> usize {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    MAIN_PID.get_or_init(std::process::id);
     m.add_function(wrap_pyfunction!(synth_generate_into, m)?)?;
     m.add_function(wrap_pyfunction!(synth_max_nodes, m)?)?;
     Ok(())

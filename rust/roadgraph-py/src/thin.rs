@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use roadgraph_core::{raster, thin as core};
 
 use crate::errors::IntoPyResult;
+use crate::synth::in_pool;
 
 fn contiguous<'a>(a: &'a [u8]) -> &'a [u8] {
     a
@@ -23,7 +24,7 @@ fn thin<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, u8>) -> PyResult<Boun
     // SAFETY: `out` is a fresh array owned here; every byte is written by thin_into.
     let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
     let src = contiguous(src);
-    py.detach(|| core::thin_into(src, w, h, dst, w * h >= 1 << 16)).py()?;
+    py.detach(|| in_pool(|| core::thin_into(src, w, h, dst, w * h >= 1 << 16))).py()?;
     Ok(out)
 }
 
@@ -36,7 +37,7 @@ fn thin_batch<'py>(py: Python<'py>, images: PyReadonlyArray3<'py, u8>) -> PyResu
     let out = unsafe { PyArray3::<u8>::new(py, [n, h, w], false) };
     // SAFETY: fresh array; every byte is written by thin_batch_into.
     let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
-    py.detach(|| core::thin_batch_into(src, n, w, h, dst)).py()?;
+    py.detach(|| in_pool(|| core::thin_batch_into(src, n, w, h, dst))).py()?;
     Ok(out)
 }
 
@@ -49,7 +50,7 @@ fn normalize_width<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, u8>, width
     let out = unsafe { PyArray2::<u8>::new(py, [h, w], false) };
     // SAFETY: fresh array; every byte is written by normalize_width_into (or it errors first).
     let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
-    py.detach(|| core::normalize_width_into(src, w, h, width, dst, w * h >= 1 << 16)).py()?;
+    py.detach(|| in_pool(|| core::normalize_width_into(src, w, h, width, dst, w * h >= 1 << 16))).py()?;
     Ok(out)
 }
 
@@ -59,7 +60,7 @@ fn normalize_width_batch<'py>(py: Python<'py>, images: PyReadonlyArray3<'py, u8>
     let (n, h, w) = (images.shape()[0], images.shape()[1], images.shape()[2]);
     raster::check_size("images", w, h).py()?;
     let src = images.as_slice().map_err(|_| PyValueError::new_err("images: must be C-contiguous"))?;
-    let v = py.detach(|| core::normalize_width_batch(src, n, w, h, width)).py()?;
+    let v = py.detach(|| in_pool(|| core::normalize_width_batch(src, n, w, h, width))).py()?;
     let arr = numpy::ndarray::Array3::from_shape_vec((n, h, w), v).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(numpy::IntoPyArray::into_pyarray(arr, py))
 }
