@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 mod errors;
 mod osm;
 mod parse;
+mod pool;
 mod raster;
 mod synth;
 mod thin;
@@ -17,6 +18,7 @@ mod topology;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    pool::init();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     raster::register(m)?;
     synth::register(m)?;

@@ -17,6 +17,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use roadgraph_core::osm::{self, PatchConfig, RegionConfig, RoadNetwork};
 
+use crate::pool::in_pool;
 use crate::errors::IntoPyResult;
 
 /// A drivable road network read from OpenStreetMap, in local metres.
@@ -137,7 +138,7 @@ impl PyOsmNetwork {
         let mut images: Vec<u8> = Vec::new();
         images.try_reserve_exact(total).map_err(|_| PyValueError::new_err(format!("count: cannot allocate {total} bytes of images")))?;
         images.resize(total, 0);
-        let (ps, st) = py.detach(|| osm::extract_patches_into(&net, &cfg, seed, first, &mut images)).py()?;
+        let (ps, st) = py.detach(|| in_pool(|| osm::extract_patches_into(&net, &cfg, seed, first, &mut images))).py()?;
         let n = ps.len();
         let (mut nodes, mut edges) = (Vec::new(), Vec::new());
         let (mut no, mut eo) = (vec![0i64], vec![0i64]);
@@ -224,11 +225,11 @@ impl PyOsmNetwork {
         let net = self.inner.clone();
         let names: Vec<String> = (0..count as u64).map(|i| format!("{prefix}_{:0digits$}", first + i)).collect();
         let (ps, st) = py
-            .detach(|| -> roadgraph_core::Result<_> {
+            .detach(|| in_pool(|| -> roadgraph_core::Result<_> {
                 let (ps, st) = osm::extract_patches(&net, &cfg, seed, first, count as usize)?;
                 osm::write_patch_files(&dir, &names, &ps, size)?;
                 Ok((ps, st))
-            })
+            }))
             .py()?;
         let n = ps.len();
         let d = PyDict::new(py);
@@ -264,7 +265,7 @@ impl PyOsmNetwork {
     ) -> PyResult<Bound<'py, PyDict>> {
         let cfg = RegionConfig { mpp, width_px: width, margin_px, simplify_px, merge_px, max_pixels };
         let net = self.inner.clone();
-        let r = py.detach(|| osm::rasterize_region(&net, &cfg)).py()?;
+        let r = py.detach(|| in_pool(|| osm::rasterize_region(&net, &cfg))).py()?;
         let d = PyDict::new(py);
         let (w, h) = (r.width as usize, r.height as usize);
         let nodes: Vec<f32> = r.graph.nodes.iter().flat_map(|q| [q[0], q[1]]).collect();
@@ -294,7 +295,7 @@ impl PyOsmNetwork {
 #[pyfunction]
 #[pyo3(signature = (path, minor_service = false))]
 fn osm_read(py: Python<'_>, path: PathBuf, minor_service: bool) -> PyResult<PyOsmNetwork> {
-    let net = py.detach(|| osm::read_pbf(&path, minor_service)).py()?;
+    let net = py.detach(|| in_pool(|| osm::read_pbf(&path, minor_service))).py()?;
     Ok(PyOsmNetwork { inner: Arc::new(net) })
 }
 
@@ -302,7 +303,7 @@ fn osm_read(py: Python<'_>, path: PathBuf, minor_service: bool) -> PyResult<PyOs
 #[pyfunction]
 #[pyo3(signature = (data, minor_service = false))]
 fn osm_read_bytes(py: Python<'_>, data: Vec<u8>, minor_service: bool) -> PyResult<PyOsmNetwork> {
-    let net = py.detach(|| osm::read_pbf_bytes(&data, minor_service)).py()?;
+    let net = py.detach(|| in_pool(|| osm::read_pbf_bytes(&data, minor_service))).py()?;
     Ok(PyOsmNetwork { inner: Arc::new(net) })
 }
 

@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 use roadgraph_core::skeleton::{self, ClassicParams};
 use roadgraph_core::Graph;
 
+use crate::pool::in_pool;
 use crate::errors::IntoPyResult;
 
 type Packed<'py> = (
@@ -87,7 +88,7 @@ fn graph_from_skeleton_batch<'py>(
         Some(m) => Some(contiguous(m, "masks")?),
         None => None,
     };
-    let graphs = py.detach(|| skeleton::graph_from_skeleton_batch(s, m, n, w, h, &rw, &p)).py()?;
+    let graphs = py.detach(|| in_pool(|| skeleton::graph_from_skeleton_batch(s, m, n, w, h, &rw, &p))).py()?;
     pack(py, &graphs)
 }
 
@@ -112,7 +113,7 @@ fn parse_classic_batch<'py>(
     let (n, h, w) = (shape[0], shape[1], shape[2]);
     let m = contiguous(&masks, "masks")?;
     let p = params(spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component, end_retract);
-    let graphs = py.detach(|| skeleton::parse_batch(m, n, w, h, &p)).py()?;
+    let graphs = py.detach(|| in_pool(|| skeleton::parse_batch(m, n, w, h, &p))).py()?;
     pack(py, &graphs)
 }
 

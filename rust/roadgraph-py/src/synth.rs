@@ -10,28 +10,7 @@ use pyo3::prelude::*;
 use roadgraph_core::synth::{generate_into_opts, BatchMut, SynthParams};
 
 use crate::errors::IntoPyResult;
-
-static MAIN_PID: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-static CHILD_POOL: std::sync::OnceLock<(u32, Option<rayon::ThreadPool>)> = std::sync::OnceLock::new();
-
-/// Run `f` (which uses rayon) safely after `fork()`: rayon's global pool does not survive a
-/// fork (its threads stay in the parent; a forked child -- a torch DataLoader worker --
-/// would wait for them forever). In a process other than the one that loaded the module,
-/// `f` runs in a pool of that process's own.
-pub(crate) fn in_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
-    let pid = std::process::id();
-    if *MAIN_PID.get_or_init(|| pid) == pid {
-        return f();
-    }
-    let (owner, pool) = CHILD_POOL.get_or_init(|| (pid, rayon::ThreadPoolBuilder::new().build().ok()));
-    match pool {
-        Some(pool) if *owner == pid => pool.install(f),
-        _ => match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
-            Ok(pool) => pool.install(f),
-            Err(_) => f(),
-        },
-    }
-}
+use crate::pool::in_pool;
 
 fn expect_shape(name: &str, got: &[usize], want: &[usize]) -> PyResult<()> {
     if got != want {
@@ -112,7 +91,6 @@ fn synth_max_nodes(extra_exits: usize, zigzag: usize) -> usize {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    MAIN_PID.get_or_init(std::process::id);
     m.add_function(wrap_pyfunction!(synth_generate_into, m)?)?;
     m.add_function(wrap_pyfunction!(synth_max_nodes, m)?)?;
     Ok(())

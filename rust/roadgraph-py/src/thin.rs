@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use roadgraph_core::{raster, thin as core};
 
 use crate::errors::IntoPyResult;
-use crate::synth::in_pool;
+use crate::pool::in_pool;
 
 fn contiguous<'a>(a: &'a [u8]) -> &'a [u8] {
     a

@@ -10,6 +10,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use roadgraph_core::tiles::{self, MergeParams, TileGraphs, TileGrid};
 
+use crate::pool::in_pool;
 use crate::errors::IntoPyResult;
 
 fn to_u32(name: &str, v: i64) -> PyResult<u32> {
@@ -60,7 +61,7 @@ fn extract_tiles<'py>(
     let src = map.as_slice().map_err(|_| PyValueError::new_err("map: must be C-contiguous"))?;
     let t = tile as usize;
     let mut out = vec![0u8; o.len() * t * t];
-    py.detach(|| tiles::extract_tiles(src, w as u32, h as u32, &o, tile, &mut out)).py()?;
+    py.detach(|| in_pool(|| tiles::extract_tiles(src, w as u32, h as u32, &o, tile, &mut out))).py()?;
     Ok(Array3::from_shape_vec((o.len(), t, t), out).expect("shape").into_pyarray(py))
 }
 
@@ -113,10 +114,10 @@ fn merge_tiles<'py>(
     let eo = offsets_of("edge_offsets", &edge_offsets)?;
     let params = MergeParams { fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius };
     let g = py
-        .detach(|| {
+        .detach(|| in_pool(|| {
             let t = TileGraphs { origins: &o, nodes: &ns, edges: &es, node_offsets: &no, edge_offsets: &eo };
             tiles::merge_tiles(&grid, t, params)
-        })
+        }))
         .py()?;
     let n = g.nodes.len();
     let k = g.edges.len();

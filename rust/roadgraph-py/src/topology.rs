@@ -9,6 +9,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use roadgraph_core::{topology, Graph};
 
+use crate::pool::in_pool;
 use crate::errors::IntoPyResult;
 
 fn offsets(name: &str, o: &[i64], total: usize, batch: usize) -> PyResult<()> {
@@ -78,7 +79,7 @@ fn topology_batch<'py>(
     band: f32,
 ) -> PyResult<(Bound<'py, PyArray1<u8>>, Bound<'py, PyArray1<i64>>)> {
     let graphs = unpack_graphs(&nodes, &node_offsets, &edges, &edge_offsets, &sizes)?;
-    let topo = py.detach(|| topology::topology_batch(&graphs, band)).py()?;
+    let topo = py.detach(|| in_pool(|| topology::topology_batch(&graphs, band))).py()?;
     let labels: Vec<u8> = topo.iter().map(|t| t.label).collect();
     let ego: Vec<i64> = topo.iter().map(|t| t.ego.map_or(-1, |e| e as i64)).collect();
     Ok((PyArray1::from_vec(py, labels), PyArray1::from_vec(py, ego)))
