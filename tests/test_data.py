@@ -223,3 +223,34 @@ def test_folder_native_size_and_file_list(tmp_path):
         BevFolder(d, files=["nope.png"])
     with pytest.raises(ValueError, match="size"):
         BevFolder(d, size=4)
+
+
+def test_training_folder_reads_through_bevfolder(tmp_path, monkeypatch):
+    """``roadgraph train --real DIR`` (train.data.load_mask_folder) loads through BevFolder,
+    the loader of ``roadgraph eval``: any format / size, binarised at half range, same array."""
+    import roadgraph.data.folder as folder_mod
+    from roadgraph.train.data import load_mask_folder
+
+    d = tmp_path / "real"
+    (d / "sub").mkdir(parents=True)
+    t = _t_layout()
+    cv2.imwrite(str(d / "a.png"), t)
+    cv2.imwrite(str(d / "sub" / "b.jpg"), cv2.resize(t, (300, 300), interpolation=cv2.INTER_NEAREST))
+    cv2.imwrite(str(d / "c.png"), np.full((128, 128), 100, np.uint8))  # below half range: background
+    (d / "labels.csv").write_text("not,a,labels,file\n")  # training ignores labels
+    calls = []
+    real_arrays = folder_mod.BevFolder.arrays
+
+    def spy(self):
+        calls.append((list(self.files), self.size, self.threshold, self.width))
+        return real_arrays(self)
+
+    monkeypatch.setattr(folder_mod.BevFolder, "arrays", spy)
+    m = load_mask_folder(str(d))
+    assert calls == [(["a.png", "c.png", os.path.join("sub", "b.jpg")], 128, 127.5, None)]
+    assert m.shape == (3, 128, 128) and m.dtype == np.uint8 and set(np.unique(m)) == {0, 1}
+    assert np.array_equal(m[0], (t > 0).astype(np.uint8)) and m[1].sum() == 0
+    want = BevFolder(d, size=128, threshold=127.5, width=None, labels=None).arrays()[0]
+    assert np.array_equal(m, want)
+    assert load_mask_folder(str(d), size=64, limit=2).shape == (2, 64, 64)
+    assert load_mask_folder(str(tmp_path / "missing")).shape == (0, 128, 128)

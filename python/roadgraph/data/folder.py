@@ -18,7 +18,8 @@ The same loader feeds training and evaluation::
     train = BevFolder("patches/", augment=Augment(), seed=0)   # train: seeded augmentation
     item = train[0]  # {"image": (1, 128, 128) float32, "label": int, "exits": (3,), "path": str}
 
-``roadgraph eval`` (``--size``, ``--normalize-width``) loads its images through this class.
+``roadgraph eval`` (``--size``, ``--normalize-width``) and the ``--real`` folder of ``roadgraph
+train`` (:func:`roadgraph.train.data.load_mask_folder`) load their images through this class.
 """
 
 from __future__ import annotations

@@ -4,7 +4,6 @@ exactly the batches the uninterrupted run would have seen."""
 
 from __future__ import annotations
 
-import glob
 import os
 from typing import Callable, Optional
 
@@ -28,26 +27,20 @@ def default_synth() -> Callable:
 
 
 def load_mask_folder(path: str, size: int = 128, limit: Optional[int] = None) -> np.ndarray:
-    """All PNG masks under ``path`` (recursively, sorted by path) as (n, size, size) uint8 0/1:
-    binarised at half range, resized with area averaging, re-binarised at 0.5."""
-    import cv2
+    """All road masks under ``path`` (recursively, sorted by path; any format OpenCV reads) as
+    (n, size, size) uint8 0/1, loaded by :class:`roadgraph.data.BevFolder` (the loader of
+    ``roadgraph eval``): binarised at half range (``threshold=127.5`` on the 0..255 scale),
+    resized with :func:`roadgraph.data.resize_mask`, roads as drawn (no width normalisation).
+    An empty or missing folder gives an empty array."""
+    from ..data.folder import BevFolder, list_images
 
-    files = sorted(glob.glob(os.path.join(path, "**", "*.png"), recursive=True))
+    files = list_images(path) if os.path.isdir(path) else []
     if limit is not None:
         files = files[:limit]
-    out = np.zeros((len(files), size, size), np.uint8)
-    for i, f in enumerate(files):
-        im = cv2.imread(f, cv2.IMREAD_UNCHANGED)
-        if im is None:
-            raise ValueError(f"{f}: not a readable image")
-        if im.ndim == 3:
-            im = im[..., :3].max(axis=2) if im.shape[2] >= 3 else im[..., 0]
-        hi = float(np.iinfo(im.dtype).max) if np.issubdtype(im.dtype, np.integer) else 1.0
-        m = (im > (0.5 if hi == 1.0 else hi / 2)).astype(np.float32)
-        if m.shape != (size, size):
-            m = cv2.resize(m, (size, size), interpolation=cv2.INTER_AREA)
-        out[i] = m >= 0.5
-    return out
+    if not files:
+        return np.zeros((0, size, size), np.uint8)
+    ds = BevFolder(path, files=files, size=size, threshold=127.5, width=None, labels=None)
+    return ds.arrays()[0]
 
 
 class MixedBatches:
