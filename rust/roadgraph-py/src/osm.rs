@@ -15,7 +15,7 @@ use numpy::IntoPyArray;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use roadgraph_core::osm::{self, PatchConfig, RegionConfig, RoadNetwork};
+use roadgraph_core::osm::{self, Patch, PatchConfig, PatchStats, RegionConfig, RoadNetwork};
 
 use crate::pool::in_pool;
 use crate::errors::IntoPyResult;
@@ -28,6 +28,60 @@ pub struct PyOsmNetwork {
 
 fn shape_err(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
+}
+
+/// The patch settings shared by `patches` and `export_chunk`, with `count` checked.
+#[allow(clippy::too_many_arguments)]
+fn patch_config(
+    count: i64,
+    size: u32,
+    extent_m: f64,
+    width: f32,
+    width_jitter: f32,
+    simplify_px: f64,
+    merge_px: f64,
+    lane_offset_m: (f64, f64),
+    heading_jitter_deg: f64,
+    ego_on_service: bool,
+    min_ego_road_m: f64,
+    inside_data: bool,
+    max_tries: u32,
+) -> PyResult<PatchConfig> {
+    if count < 1 {
+        return Err(PyValueError::new_err(format!("count: must be >= 1, got {count}")));
+    }
+    Ok(PatchConfig {
+        size,
+        extent_m,
+        width_px: width,
+        width_jitter_px: width_jitter,
+        simplify_px,
+        merge_px,
+        lane_offset_m: [lane_offset_m.0, lane_offset_m.1],
+        heading_jitter_deg,
+        ego_on_service,
+        min_ego_road_m,
+        inside_data,
+        max_tries,
+    })
+}
+
+/// Per-patch metadata (labels, ego, widths, tries) and the rejection counts, into `d`.
+fn set_patch_meta(d: &Bound<'_, PyDict>, ps: &[Patch], st: &PatchStats) -> PyResult<()> {
+    let py = d.py();
+    let ego: Vec<f64> = ps.iter().flat_map(|p| [p.ego_lat, p.ego_lon, p.heading_deg]).collect();
+    d.set_item("labels", Array1::from_vec(ps.iter().map(|p| p.label).collect()).into_pyarray(py))?;
+    d.set_item("ego", Array2::from_shape_vec((ps.len(), 3), ego).map_err(shape_err)?.into_pyarray(py))?;
+    d.set_item("widths", Array1::from_vec(ps.iter().map(|p| p.width_px).collect()).into_pyarray(py))?;
+    d.set_item("tries", Array1::from_vec(ps.iter().map(|p| p.tries).collect()).into_pyarray(py))?;
+    let sd = PyDict::new(py);
+    sd.set_item("accepted", st.accepted)?;
+    sd.set_item("crossing", st.crossing)?;
+    sd.set_item("touching", st.touching)?;
+    sd.set_item("no_ego", st.no_ego)?;
+    sd.set_item("short", st.short)?;
+    sd.set_item("outside", st.outside)?;
+    d.set_item("rejected", sd)
 }
 
 #[pymethods]
@@ -115,23 +169,10 @@ impl PyOsmNetwork {
         inside_data: bool,
         max_tries: u32,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if count < 1 {
-            return Err(PyValueError::new_err(format!("count: must be >= 1, got {count}")));
-        }
-        let cfg = PatchConfig {
-            size,
-            extent_m,
-            width_px: width,
-            width_jitter_px: width_jitter,
-            simplify_px,
-            merge_px,
-            lane_offset_m: [lane_offset_m.0, lane_offset_m.1],
-            heading_jitter_deg,
-            ego_on_service,
-            min_ego_road_m,
-            inside_data,
-            max_tries,
-        };
+        let cfg = patch_config(
+            count, size, extent_m, width, width_jitter, simplify_px, merge_px, lane_offset_m,
+            heading_jitter_deg, ego_on_service, min_ego_road_m, inside_data, max_tries,
+        )?;
         let net = self.inner.clone();
         let s = size as usize;
         let total = (count as usize).checked_mul(s * s).ok_or_else(|| PyValueError::new_err("count: too large"))?;
@@ -142,16 +183,11 @@ impl PyOsmNetwork {
         let n = ps.len();
         let (mut nodes, mut edges) = (Vec::new(), Vec::new());
         let (mut no, mut eo) = (vec![0i64], vec![0i64]);
-        let (mut labels, mut ego, mut widths, mut tries) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for p in &ps {
             nodes.extend(p.graph.nodes.iter().flat_map(|q| [q[0], q[1]]));
             edges.extend(p.graph.edges.iter().flat_map(|e| [e[0] as i64, e[1] as i64]));
             no.push(no.last().unwrap() + p.graph.nodes.len() as i64);
             eo.push(eo.last().unwrap() + p.graph.edges.len() as i64);
-            labels.push(p.label);
-            ego.extend([p.ego_lat, p.ego_lon, p.heading_deg]);
-            widths.push(p.width_px);
-            tries.push(p.tries);
         }
         let d = PyDict::new(py);
         let nn = nodes.len() / 2;
@@ -161,18 +197,7 @@ impl PyOsmNetwork {
         d.set_item("node_offsets", Array1::from_vec(no).into_pyarray(py))?;
         d.set_item("edges", Array2::from_shape_vec((ne, 2), edges).map_err(shape_err)?.into_pyarray(py))?;
         d.set_item("edge_offsets", Array1::from_vec(eo).into_pyarray(py))?;
-        d.set_item("labels", Array1::from_vec(labels).into_pyarray(py))?;
-        d.set_item("ego", Array2::from_shape_vec((n, 3), ego).map_err(shape_err)?.into_pyarray(py))?;
-        d.set_item("widths", Array1::from_vec(widths).into_pyarray(py))?;
-        d.set_item("tries", Array1::from_vec(tries).into_pyarray(py))?;
-        let sd = PyDict::new(py);
-        sd.set_item("accepted", st.accepted)?;
-        sd.set_item("crossing", st.crossing)?;
-        sd.set_item("touching", st.touching)?;
-        sd.set_item("no_ego", st.no_ego)?;
-        sd.set_item("short", st.short)?;
-        sd.set_item("outside", st.outside)?;
-        d.set_item("rejected", sd)?;
+        set_patch_meta(&d, &ps, &st)?;
         Ok(d)
     }
 
@@ -205,23 +230,10 @@ impl PyOsmNetwork {
         inside_data: bool,
         max_tries: u32,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if count < 1 {
-            return Err(PyValueError::new_err(format!("count: must be >= 1, got {count}")));
-        }
-        let cfg = PatchConfig {
-            size,
-            extent_m,
-            width_px: width,
-            width_jitter_px: width_jitter,
-            simplify_px,
-            merge_px,
-            lane_offset_m: [lane_offset_m.0, lane_offset_m.1],
-            heading_jitter_deg,
-            ego_on_service,
-            min_ego_road_m,
-            inside_data,
-            max_tries,
-        };
+        let cfg = patch_config(
+            count, size, extent_m, width, width_jitter, simplify_px, merge_px, lane_offset_m,
+            heading_jitter_deg, ego_on_service, min_ego_road_m, inside_data, max_tries,
+        )?;
         let net = self.inner.clone();
         let names: Vec<String> = (0..count as u64).map(|i| format!("{prefix}_{:0digits$}", first + i)).collect();
         let (ps, st) = py
@@ -231,22 +243,9 @@ impl PyOsmNetwork {
                 Ok((ps, st))
             }))
             .py()?;
-        let n = ps.len();
         let d = PyDict::new(py);
         d.set_item("names", names)?;
-        d.set_item("labels", Array1::from_vec(ps.iter().map(|p| p.label).collect()).into_pyarray(py))?;
-        let ego: Vec<f64> = ps.iter().flat_map(|p| [p.ego_lat, p.ego_lon, p.heading_deg]).collect();
-        d.set_item("ego", Array2::from_shape_vec((n, 3), ego).map_err(shape_err)?.into_pyarray(py))?;
-        d.set_item("widths", Array1::from_vec(ps.iter().map(|p| p.width_px).collect()).into_pyarray(py))?;
-        d.set_item("tries", Array1::from_vec(ps.iter().map(|p| p.tries).collect()).into_pyarray(py))?;
-        let sd = PyDict::new(py);
-        sd.set_item("accepted", st.accepted)?;
-        sd.set_item("crossing", st.crossing)?;
-        sd.set_item("touching", st.touching)?;
-        sd.set_item("no_ego", st.no_ego)?;
-        sd.set_item("short", st.short)?;
-        sd.set_item("outside", st.outside)?;
-        d.set_item("rejected", sd)?;
+        set_patch_meta(&d, &ps, &st)?;
         Ok(d)
     }
 
