@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 
 mod errors;
 mod osm;
+mod packed;
 mod parse;
 mod pool;
 mod raster;

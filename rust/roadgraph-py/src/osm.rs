@@ -17,6 +17,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use roadgraph_core::osm::{self, Patch, PatchConfig, PatchStats, RegionConfig, RoadNetwork};
 
+use crate::packed::pack;
 use crate::pool::in_pool;
 use crate::errors::IntoPyResult;
 
@@ -181,22 +182,13 @@ impl PyOsmNetwork {
         images.resize(total, 0);
         let (ps, st) = py.detach(|| in_pool(|| osm::extract_patches_into(&net, &cfg, seed, first, &mut images))).py()?;
         let n = ps.len();
-        let (mut nodes, mut edges) = (Vec::new(), Vec::new());
-        let (mut no, mut eo) = (vec![0i64], vec![0i64]);
-        for p in &ps {
-            nodes.extend(p.graph.nodes.iter().flat_map(|q| [q[0], q[1]]));
-            edges.extend(p.graph.edges.iter().flat_map(|e| [e[0] as i64, e[1] as i64]));
-            no.push(no.last().unwrap() + p.graph.nodes.len() as i64);
-            eo.push(eo.last().unwrap() + p.graph.edges.len() as i64);
-        }
+        let (nodes, no, edges, eo) = pack(py, ps.iter().map(|p| &p.graph))?;
         let d = PyDict::new(py);
-        let nn = nodes.len() / 2;
-        let ne = edges.len() / 2;
         d.set_item("images", Array3::from_shape_vec((n, s, s), images).map_err(shape_err)?.into_pyarray(py))?;
-        d.set_item("nodes", Array2::from_shape_vec((nn, 2), nodes).map_err(shape_err)?.into_pyarray(py))?;
-        d.set_item("node_offsets", Array1::from_vec(no).into_pyarray(py))?;
-        d.set_item("edges", Array2::from_shape_vec((ne, 2), edges).map_err(shape_err)?.into_pyarray(py))?;
-        d.set_item("edge_offsets", Array1::from_vec(eo).into_pyarray(py))?;
+        d.set_item("nodes", nodes)?;
+        d.set_item("node_offsets", no)?;
+        d.set_item("edges", edges)?;
+        d.set_item("edge_offsets", eo)?;
         set_patch_meta(&d, &ps, &st)?;
         Ok(d)
     }

@@ -1,48 +1,18 @@
 //! Binding of the classic parser (`roadgraph_core::skeleton`).
 //!
-//! Graphs come back as one packed batch (the layout `topology.rs` documents): nodes (M, 2)
+//! Graphs come back as one packed batch (the layout `packed.rs` documents): nodes (M, 2)
 //! float32, node offsets (B + 1) int64, edges (K, 2) int64 with graph-local indices, edge
 //! offsets (B + 1) int64.
 
 use numpy::prelude::*;
-use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray3};
+use numpy::{PyReadonlyArray1, PyReadonlyArray3};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use roadgraph_core::skeleton::{self, ClassicParams};
-use roadgraph_core::Graph;
 
+use crate::packed::{pack, Packed};
 use crate::pool::in_pool;
 use crate::errors::IntoPyResult;
-
-type Packed<'py> = (
-    Bound<'py, PyArray2<f32>>,
-    Bound<'py, PyArray1<i64>>,
-    Bound<'py, PyArray2<i64>>,
-    Bound<'py, PyArray1<i64>>,
-);
-
-fn pack<'py>(py: Python<'py>, graphs: &[Graph]) -> PyResult<Packed<'py>> {
-    let mut nodes = Vec::new();
-    let mut edges = Vec::new();
-    let mut no = vec![0i64];
-    let mut eo = vec![0i64];
-    for g in graphs {
-        for p in &g.nodes {
-            nodes.extend_from_slice(p);
-        }
-        for e in &g.edges {
-            edges.push(e[0] as i64);
-            edges.push(e[1] as i64);
-        }
-        no.push(no.last().unwrap() + g.nodes.len() as i64);
-        eo.push(eo.last().unwrap() + g.edges.len() as i64);
-    }
-    let m = nodes.len() / 2;
-    let k = edges.len() / 2;
-    let nodes = PyArray1::from_vec(py, nodes).reshape([m, 2])?;
-    let edges = PyArray1::from_vec(py, edges).reshape([k, 2])?;
-    Ok((nodes, PyArray1::from_vec(py, no), edges, PyArray1::from_vec(py, eo)))
-}
 
 #[allow(clippy::too_many_arguments)]
 fn params(
