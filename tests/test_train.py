@@ -15,7 +15,8 @@ from roadgraph import Graph
 from roadgraph.model.checkpoint import load_model, read_checkpoint
 from roadgraph.train.data import MixedBatches, load_mask_folder, step_seed
 from roadgraph.train.loop import TrainConfig, train
-from roadgraph.train.validate import topology_label, triplet_f1
+from roadgraph.topology import topology_label
+from roadgraph.train.validate import triplet_f1
 
 torch.set_num_threads(1)
 
