@@ -20,6 +20,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from ._fs import write_bytes_atomic
+
 __all__ = ["Graph"]
 
 
@@ -43,19 +45,6 @@ def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
     if len(e) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     return np.unique(e, axis=0)
-
-
-def _write_atomic(path: str, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder + rename."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
 
 
 @dataclass(eq=False)
@@ -261,7 +250,7 @@ class Graph:
 
     def save_geojson(self, path: str | os.PathLike, transform: Any = None) -> None:
         """Write :meth:`to_geojson` atomically."""
-        _write_atomic(os.fspath(path), json.dumps(self.to_geojson(transform)).encode())
+        write_bytes_atomic(path, json.dumps(self.to_geojson(transform)).encode())
 
     # ----------------------------------------------------------------- drawing
     def draw(
@@ -324,7 +313,7 @@ class Graph:
         ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]))
         if not ok:  # pragma: no cover
             raise OSError(f"{os.fspath(path)}: PNG encoding failed")
-        _write_atomic(os.fspath(path), buf.tobytes())
+        write_bytes_atomic(path, buf.tobytes())
 
     # -------------------------------------------------------------------- JSON
     def to_dict(self) -> dict:
@@ -363,11 +352,7 @@ class Graph:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the JSON form atomically (temporary file + rename)."""
-        path = os.fspath(path)
-        tmp = f"{path}.tmp{os.getpid()}"
-        with open(tmp, "w") as f:
-            f.write(self.to_json())
-        os.replace(tmp, path)
+        write_bytes_atomic(path, self.to_json().encode())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Graph":

@@ -159,8 +159,7 @@ class _Collector:
             int(overlap),
             **params,
         )
-        trusted = getattr(Graph, "_trusted", None)  # Rust output is canonical already
-        return trusted(n, e, width, height) if trusted is not None else Graph(n, e, width, height)
+        return Graph._trusted(n, e, width, height)  # the Rust merge returns canonical graphs
 
 
 def _merge_params(

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .._fs import write_bytes_atomic
 from ._common import CLIError, print_json
 
 
@@ -87,12 +88,8 @@ def run(args: Any) -> int:
     ok, buf = cv2.imencode(".png", _grid(tiles, cols=8)[:, :, ::-1])
     if not ok:  # pragma: no cover
         raise CLIError(f"{picture}: PNG encoding failed")
-    tmp = picture + ".tmp"
-    with open(tmp, "wb") as f:
-        f.write(buf.tobytes())
-    os.replace(tmp, picture)
-    with open(os.path.join(args.out, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
+    write_bytes_atomic(picture, buf.tobytes())
+    write_bytes_atomic(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=2).encode())
     if args.json:
         print_json(summary)
     else:

@@ -26,6 +26,7 @@ import sys
 import time
 from typing import Any
 
+from .._fs import write_bytes_atomic
 from ._common import CLIError, print_json
 
 _SCALE_KEYS = ("metres_per_pixel", "meters_per_pixel", "mpp", "m_per_px", "resolution", "pixel_size")
@@ -172,35 +173,9 @@ def _load_graph(path: str, what: str):
     return g, doc
 
 
-def _geojson(g, transform: list[float] | None) -> dict:
-    if hasattr(g, "to_geojson"):
-        return g.to_geojson(transform)
-    import numpy as np
-
-    pts = g.nodes.astype(np.float64)
-    if transform is not None:
-        a, b, c, d, e, f = transform
-        pts = np.stack([a * pts[:, 0] + b * pts[:, 1] + c, d * pts[:, 0] + e * pts[:, 1] + f], 1)
-    deg = g.degrees()
-    feats = [
-        {"type": "Feature", "geometry": {"type": "Point", "coordinates": pts[i].tolist()},
-         "properties": {"kind": "node", "id": i, "degree": int(deg[i])}}
-        for i in range(g.num_nodes)
-    ]
-    feats += [
-        {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [pts[u].tolist(), pts[v].tolist()]},
-         "properties": {"kind": "edge", "id": k, "source": int(u), "target": int(v)}}
-        for k, (u, v) in enumerate(g.edges.tolist())
-    ]
-    return {"type": "FeatureCollection", "features": feats}
-
-
 def _write_json(path: str, obj: Any) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
     try:
-        with open(tmp, "w") as f:
-            json.dump(obj, f)
-        os.replace(tmp, path)
+        write_bytes_atomic(path, json.dumps(obj).encode())
     except OSError as e:
         raise CLIError(f"{path}: cannot write ({e})") from None
 
@@ -248,7 +223,7 @@ def _parse_map(args: argparse.Namespace) -> int:
         doc["transform"] = transform
     _write_json(args.out, doc)
     if args.geojson:
-        _write_json(args.geojson, _geojson(g, transform))
+        _write_json(args.geojson, g.to_geojson(transform))
     total = time.perf_counter() - t0
     deg = g.degrees()
     print(f"map {m.shape[1]} x {m.shape[0]} px: {g.num_nodes} nodes, {g.num_edges} edges, "

@@ -7,6 +7,7 @@ import json
 import os
 import sys
 
+from .._fs import atomic_write
 from ._common import CLIError, print_json
 
 
@@ -72,16 +73,8 @@ def _cmd_patches(args: argparse.Namespace) -> int:
 
 
 def _atomic_write(path: str, write) -> None:  # noqa: ANN001
-    d = os.path.dirname(os.path.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    tmp = os.path.join(d, f".{os.path.basename(path)}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    atomic_write(path, write)
 
 
 def _cmd_raster(args: argparse.Namespace) -> int:

@@ -9,6 +9,7 @@ from typing import Any
 
 import torch
 
+from .._fs import atomic_write, write_bytes_atomic
 from .config import ModelConfig
 
 __all__ = ["save_model", "load_model", "read_checkpoint", "write_checkpoint_atomic"]
@@ -20,14 +21,15 @@ def write_checkpoint_atomic(path: str, tensors: dict[str, torch.Tensor], metadat
     """safetensors file written to a temporary name, fsync'ed, then renamed over ``path``."""
     from safetensors.torch import save_file
 
-    d = os.path.dirname(os.path.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    tmp = os.path.join(d, f".{os.path.basename(path)}.tmp{os.getpid()}")
-    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, tmp, metadata=metadata)
-    with open(tmp, "rb") as f:
-        os.fsync(f.fileno())
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+
+    def write(tmp: str) -> None:
+        save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, tmp, metadata=metadata)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+
+    atomic_write(path, write)
 
 
 def read_checkpoint(path: str) -> tuple[dict[str, torch.Tensor], dict[str, str]]:
@@ -51,10 +53,8 @@ def save_model(model: torch.nn.Module, path: str, extra: dict[str, Any] | None =
     tensors = {_MODEL_PREFIX + k: v for k, v in model.state_dict().items()}
     write_checkpoint_atomic(path, tensors, meta)
     side = os.path.splitext(path)[0] + ".json"
-    tmp = side + f".tmp{os.getpid()}"
-    with open(tmp, "w") as f:
-        json.dump({"config": model.cfg.to_dict(), **({"extra": extra} if extra else {})}, f, indent=2, sort_keys=True)
-    os.replace(tmp, side)
+    doc = {"config": model.cfg.to_dict(), **({"extra": extra} if extra else {})}
+    write_bytes_atomic(side, json.dumps(doc, indent=2, sort_keys=True).encode())
 
 
 def load_model(path: str, device: str | torch.device = "cpu") -> torch.nn.Module:
