@@ -22,7 +22,7 @@ import numpy as np
 
 from ._fs import write_bytes_atomic
 
-__all__ = ["Graph"]
+__all__ = ["Graph", "pack_graphs"]
 
 
 def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
@@ -362,3 +362,29 @@ class Graph:
             return cls.from_json(text)
         except ValueError as e:
             raise ValueError(f"{os.fspath(path)}: {e}") from None
+
+
+def pack_graphs(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Stack graphs into the packed batch the Rust binding takes.
+
+    Returns ``nodes`` (M, 2) float32, ``node_offsets`` (B + 1,) int64, ``edges`` (K, 2) int64
+    with graph-local indices and ``edge_offsets`` (B + 1,) int64; graph ``k`` owns nodes
+    ``node_offsets[k]:node_offsets[k + 1]`` and likewise edges. All C-contiguous.
+    """
+    nn = np.fromiter((g.num_nodes for g in graphs), dtype=np.int64, count=len(graphs))
+    ne = np.fromiter((g.num_edges for g in graphs), dtype=np.int64, count=len(graphs))
+    node_off = np.zeros(len(graphs) + 1, dtype=np.int64)
+    edge_off = np.zeros(len(graphs) + 1, dtype=np.int64)
+    np.cumsum(nn, out=node_off[1:])
+    np.cumsum(ne, out=edge_off[1:])
+    nodes = (
+        np.ascontiguousarray(np.concatenate([g.nodes for g in graphs]), dtype=np.float32).reshape(-1, 2)
+        if node_off[-1]
+        else np.zeros((0, 2), np.float32)
+    )
+    edges = (
+        np.ascontiguousarray(np.concatenate([g.edges for g in graphs]), dtype=np.int64).reshape(-1, 2)
+        if edge_off[-1]
+        else np.zeros((0, 2), np.int64)
+    )
+    return nodes, node_off, edges, edge_off

@@ -34,7 +34,7 @@ from typing import Any, Callable, Iterator, Sequence, Union
 import numpy as np
 
 from ._validate import as_mask, check_float, check_int
-from .graph import Graph
+from .graph import Graph, pack_graphs
 
 __all__ = ["load_map", "tile_origins", "iter_tiles", "merge_tile_graphs", "parse_map", "Parser"]
 
@@ -109,13 +109,10 @@ def iter_tiles(
 
 
 def _pack(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    na = [g.nodes for g in graphs]
-    ea = [g.edges for g in graphs]
-    nn = np.array([len(a) for a in na], dtype=np.int64)
-    ne = np.array([len(a) for a in ea], dtype=np.int64)
-    nodes = np.concatenate(na).astype(np.float32, copy=False) if nn.sum() else np.zeros((0, 2), np.float32)
-    edges = np.concatenate(ea).astype(np.int64, copy=False) if ne.sum() else np.zeros((0, 2), np.int64)
-    return nodes.reshape(-1, 2), nn, edges.reshape(-1, 2), ne
+    """:func:`~roadgraph.graph.pack_graphs` with per-graph counts instead of offsets (batches
+    of tiles are concatenated before the merge)."""
+    nodes, no, edges, eo = pack_graphs(graphs)
+    return nodes, np.diff(no), edges, np.diff(eo)
 
 
 def _offsets(counts: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .graph import Graph
+from .graph import Graph, pack_graphs
 
 __all__ = [
     "OTHER",
@@ -49,26 +49,12 @@ LABEL_NAMES = (
 _MINIMAL = (2, 3, 2, 4, 3, 4, 4, 5, 2)
 
 
-def _pack(graphs: Sequence[Graph]) -> tuple[np.ndarray, ...]:
+def _pack(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     for k, g in enumerate(graphs):
         if not isinstance(g, Graph):
             raise TypeError(f"graphs[{k}]: expected roadgraph.Graph, got {type(g).__name__}")
-    n = np.fromiter((g.num_nodes for g in graphs), dtype=np.int64, count=len(graphs))
-    e = np.fromiter((g.num_edges for g in graphs), dtype=np.int64, count=len(graphs))
-    node_off = np.concatenate([[0], np.cumsum(n)]).astype(np.int64)
-    edge_off = np.concatenate([[0], np.cumsum(e)]).astype(np.int64)
-    nodes = (
-        np.ascontiguousarray(np.concatenate([g.nodes for g in graphs]), dtype=np.float32)
-        if int(n.sum())
-        else np.zeros((0, 2), np.float32)
-    )
-    edges = (
-        np.ascontiguousarray(np.concatenate([g.edges for g in graphs]), dtype=np.int64)
-        if int(e.sum())
-        else np.zeros((0, 2), np.int64)
-    )
     sizes = np.array([[g.width, g.height] for g in graphs], dtype=np.int64).reshape(-1, 2)
-    return nodes, node_off, edges, edge_off, sizes
+    return (*pack_graphs(graphs), sizes)
 
 
 def _run(graphs: Sequence[Graph], band: float) -> tuple[np.ndarray, np.ndarray]:
