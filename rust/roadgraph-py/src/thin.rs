@@ -10,10 +10,6 @@ use roadgraph_core::{raster, thin as core};
 use crate::errors::IntoPyResult;
 use crate::pool::in_pool;
 
-fn contiguous<'a>(a: &'a [u8]) -> &'a [u8] {
-    a
-}
-
 /// Thin one (h, w) mask to a 1-px, 8-connected, topology-preserving skeleton.
 #[pyfunction]
 fn thin<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, u8>) -> PyResult<Bound<'py, PyArray2<u8>>> {
@@ -23,7 +19,6 @@ fn thin<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, u8>) -> PyResult<Boun
     let out = unsafe { PyArray2::<u8>::new(py, [h, w], false) };
     // SAFETY: `out` is a fresh array owned here; every byte is written by thin_into.
     let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let src = contiguous(src);
     py.detach(|| in_pool(|| core::thin_into(src, w, h, dst, w * h >= 1 << 16))).py()?;
     Ok(out)
 }
