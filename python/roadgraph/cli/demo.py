@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._fs import write_bytes_atomic
+from .._pictures import tile_grid
 from ._common import CLIError, print_json
 
 
@@ -31,17 +32,6 @@ def register(sub: Any) -> None:
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae/supervised")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line")
     p.set_defaults(func=run)
-
-
-def _grid(tiles: list[np.ndarray], cols: int, pad: int = 4) -> np.ndarray:
-    h, w, _ = tiles[0].shape
-    rows = (len(tiles) + cols - 1) // cols
-    canvas = np.full((rows * (h + pad) + pad, cols * (w + pad) + pad, 3), 40, np.uint8)
-    for k, t in enumerate(tiles):
-        r, c = divmod(k, cols)
-        y, x = pad + r * (h + pad), pad + c * (w + pad)
-        canvas[y : y + h, x : x + w] = t
-    return canvas
 
 
 def run(args: Any) -> int:
@@ -85,7 +75,7 @@ def run(args: Any) -> int:
         tiles.append(truth[i].draw(batch.images[i], scale=2))
         tiles.append(pred[i].draw(batch.images[i], scale=2))
     picture = os.path.join(args.out, "demo.png")
-    ok, buf = cv2.imencode(".png", _grid(tiles, cols=8)[:, :, ::-1])
+    ok, buf = cv2.imencode(".png", tile_grid(tiles, cols=8)[:, :, ::-1])
     if not ok:  # pragma: no cover
         raise CLIError(f"{picture}: PNG encoding failed")
     write_bytes_atomic(picture, buf.tobytes())

@@ -170,12 +170,13 @@ def patch_sheet(images: Any, graphs: Any = None, labels: Any = None, cols: int =
     corner of each tile."""
     import cv2
 
+    from .._pictures import tile_grid
+
     imgs = np.asarray(images)
     n = len(imgs)
-    rows = (n + cols - 1) // cols
     h, w = imgs.shape[1:3]
     th, tw = h * scale, w * scale
-    sheet = np.full((rows * (th + gap) + gap, cols * (tw + gap) + gap, 3), 90, np.uint8)
+    tiles = []
     for i in range(n):
         t = cv2.resize(((imgs[i] > 0) * 255).astype(np.uint8), (tw, th), interpolation=cv2.INTER_NEAREST)
         t = cv2.cvtColor(t, cv2.COLOR_GRAY2BGR)
@@ -190,7 +191,5 @@ def patch_sheet(images: Any, graphs: Any = None, labels: Any = None, cols: int =
         if labels is not None:
             cv2.putText(t, str(int(labels[i])), (4, 14 * scale // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.3 * scale,
                         (255, 200, 0), 1, cv2.LINE_AA)
-        r, c = divmod(i, cols)
-        y, x = gap + r * (th + gap), gap + c * (tw + gap)
-        sheet[y : y + th, x : x + tw] = t
-    return sheet
+        tiles.append(t)
+    return tile_grid(tiles, cols, gap=gap, fill=90, tile_shape=(th, tw))
