@@ -49,26 +49,28 @@ def get_model(checkpoint: Any = None, device: str = "cpu") -> torch.nn.Module:
 
 
 def prepare_images(images: Any, size: int) -> tuple[torch.Tensor, list[tuple[int, int]]]:
-    """(n, h, w) masks (road = nonzero) -> (n, 1, size, size) float in {0, 1} (resized with
-    area interpolation when h, w differ from size, then binarised at 0.5) and the original sizes."""
+    """(n, h, w) masks (validated by :func:`roadgraph._validate.as_mask`, n may be 0) ->
+    (n, 1, size, size) float in {0, 1} (resized with area interpolation when h, w differ from
+    size, then binarised at 0.5) and the original sizes."""
+    from .._validate import as_mask
+
     if isinstance(images, (list, tuple)):
-        arrs = [np.asarray(a) for a in images]
+        arrs = [as_mask(a, f"images[{k}]") for k, a in enumerate(images)]
     else:
         arr = np.asarray(images)
+        if arr.ndim == 3 and arr.shape[0] == 0:
+            return torch.zeros(0, 1, size, size), []
+        arr = as_mask(arr, "images", ndim=(2, 3))
         if arr.ndim == 2:
             arr = arr[None]
-        if arr.ndim != 3:
-            raise ValueError(f"images: expected (n, h, w) masks, got shape {arr.shape}")
         arrs = list(arr) if arr.shape[1:] != (size, size) else None
         if arrs is None:
-            t = torch.from_numpy(np.ascontiguousarray(arr != 0)).to(torch.float32)[:, None]
+            t = torch.from_numpy(arr != 0).to(torch.float32)[:, None]
             return t, [(size, size)] * len(arr)
     sizes, out = [], []
     for a in arrs:
-        if a.ndim != 2:
-            raise ValueError(f"images: expected 2-D masks, got shape {a.shape}")
         sizes.append(a.shape)
-        t = torch.from_numpy(np.ascontiguousarray(a != 0)).to(torch.float32)[None, None]
+        t = torch.from_numpy(a != 0).to(torch.float32)[None, None]
         if a.shape != (size, size):
             t = (F.interpolate(t, size=(size, size), mode="area") >= 0.5).to(torch.float32)
         out.append(t)
