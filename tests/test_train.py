@@ -13,7 +13,7 @@ import torch
 
 from roadgraph import Graph
 from roadgraph.model.checkpoint import load_model, read_checkpoint
-from roadgraph.train.data import MixedBatches, load_mask_folder, step_seed
+from roadgraph.train.data import MixedBatches, load_mask_folder, split_counts, step_seed, synth_mix
 from roadgraph.train.loop import TrainConfig, train
 from roadgraph.topology import topology_label
 from roadgraph.train.validate import triplet_f1
@@ -59,6 +59,42 @@ def test_step_seed_and_batches_are_deterministic(tmp_path):
     assert MixedBatches(8, 0.75, 1, None, fake_synth).n_syn == 8  # synthetic-only without a folder
     with pytest.raises(ValueError):
         MixedBatches(8, 1.5, 1, real, fake_synth)
+
+
+def test_synth_mix_and_split_counts():
+    assert synth_mix(None) == [(1.0, {})] and synth_mix({"width": 6}) == [(1.0, {"width": 6})]
+    assert synth_mix([{"weight": 3}, {"width": 6}]) == [(3.0, {}), (1.0, {"width": 6})]
+    for bad in ([], [{"weight": 0}], [{"weight": "2"}], [{"weight": float("nan")}], [3]):
+        with pytest.raises(ValueError):
+            synth_mix(bad)
+    assert split_counts(24, [1, 1]) == [12, 12]
+    assert split_counts(24, [1, 2]) == [8, 16]
+    assert split_counts(5, [1, 1, 1]) == [2, 2, 1]  # largest remainders, ties to the earlier part
+    assert split_counts(0, [1, 3]) == [0, 0]
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        n, w = int(rng.integers(0, 100)), rng.uniform(0.01, 5, int(rng.integers(1, 6)))
+        parts = split_counts(n, w)
+        assert sum(parts) == n and all(abs(p - n * x / w.sum()) < 1 for p, x in zip(parts, w))
+
+
+def test_mixed_synthetic_params_split_each_batch():
+    calls = []
+
+    def synth(n, *, seed, size=128, **params):
+        calls.append((n, params))
+        out = fake_synth(n, seed=seed, size=size)
+        out.images[:] = params.get("fill", 0)  # which set drew which image
+        return out
+
+    mix = [{"weight": 1, "fill": 1}, {"weight": 3, "fill": 0}]
+    mb = MixedBatches(10, 0.8, 1, fake_synth(5, seed=9).images, synth, synth_params=mix)
+    a = mb.images(2)
+    assert calls == [(2, {"fill": 1}), (6, {"fill": 0})]  # 8 synthetic = 2 + 6
+    assert (a[:2] == 1).all() and (a[2:8] == 0).all() and a.shape == (10, 128, 128)
+    assert np.array_equal(a, mb.images(2))  # still a pure function of (seed, step)
+    mb.synthetic(3, 0, train=False)
+    assert calls[-1] == (3, {})  # validation: the generator's defaults
 
 
 def test_load_mask_folder(tmp_path):
@@ -128,6 +164,13 @@ def test_cli_errors(tmp_path, capsys):
     assert "no last.safetensors" in capsys.readouterr().err
     assert main(["train", "--out", str(tmp_path), "--real", str(tmp_path / "missing")]) == 2
     assert main(["train", "--out", str(tmp_path), "--synthetic-ratio", "2"]) == 2
+    for bad, says in [("[{\"weight\": 1}, {\"widht\": 3}]", "set 1: generate: unexpected parameter(s) widht"),
+                      ("[{\"weight\": -1}]", "weight must be a positive number"),
+                      ("{\"width\": -3}", "set 0: width"), ("3", "expected an object"), ("{", "not JSON")]:
+        capsys.readouterr()
+        assert main(["train", "--out", str(tmp_path), "--synth-params", bad]) == 2
+        assert says in capsys.readouterr().err
+    assert not os.path.exists(tmp_path / "last.safetensors")
 
 
 def test_triplet_f1_and_topology():

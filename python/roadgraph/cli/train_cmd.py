@@ -36,8 +36,9 @@ def register(sub) -> None:  # noqa: ANN001
     p.add_argument("--checkpoint-every", type=int, default=50)
     p.add_argument("--teacher-nodes", type=int, default=7, help="K, the teacher's node count (new runs)")
     p.add_argument("--synth-params", default="{}", metavar="JSON",
-                   help='roadgraph.synth.generate parameters of training batches, e.g. \'{"center_jitter": 0.3}\' '
-                   "(validation uses the defaults)")
+                   help='roadgraph.synth.generate parameters of training batches, e.g. \'{"center_jitter": 0.3}\', '
+                   'or a weighted mix split over every synthetic sub-batch, e.g. '
+                   '\'[{"weight": 1}, {"weight": 1, "width": 6}]\' (validation uses the defaults)')
     p.add_argument("--init", metavar="MODEL", help="start from this model file's weights and config (fine-tuning)")
     p.add_argument("--resume", action="store_true", help="continue OUT/last.safetensors exactly")
     p.add_argument("--no-progress", action="store_true")
@@ -69,8 +70,21 @@ def run(args: argparse.Namespace) -> int:
         synth_params = json.loads(args.synth_params)
     except json.JSONDecodeError as e:
         raise CLIError(f"--synth-params: not JSON ({e})") from None
-    if not isinstance(synth_params, dict):
-        raise CLIError("--synth-params: expected a JSON object")
+    from ..train.data import synth_mix
+
+    try:
+        mix = synth_mix(synth_params if isinstance(synth_params, (dict, list)) else [synth_params])
+    except ValueError as e:
+        raise CLIError(f"--synth-params: {e} (expected a JSON object or a list of objects)") from None
+    from ..synth import generate
+
+    for k, (_, kw) in enumerate(mix):  # fail now, not at the first batch
+        try:
+            generate(1, seed=0, **kw)
+        except (TypeError, ValueError) as e:
+            raise CLIError(f"--synth-params: set {k}: {e}") from None
+    if args.supervised and isinstance(synth_params, list) and len(synth_params) > 1:
+        raise CLIError("--supervised takes one --synth-params set, not a mix")
     if args.init and not os.path.isfile(args.init):
         raise CLIError(f"{args.init}: no such model file")
     import torch

@@ -5,16 +5,53 @@ exactly the batches the uninterrupted run would have seen."""
 from __future__ import annotations
 
 import os
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-__all__ = ["step_seed", "load_mask_folder", "MixedBatches", "default_synth"]
+__all__ = ["step_seed", "load_mask_folder", "MixedBatches", "default_synth", "synth_mix", "split_counts"]
 
 
 def step_seed(seed: int, step: int, stream: int = 0) -> int:
     """A well-mixed 32-bit seed for (seed, step, stream)."""
     return int(np.random.SeedSequence([int(seed), int(step), int(stream)]).generate_state(1)[0])
+
+
+def synth_mix(params: "dict | Sequence[dict] | None") -> list[tuple[float, dict]]:
+    """Normalise generator parameters to a weighted mix ``[(weight, params), ...]``.
+
+    ``None`` / ``{}`` -> the generator's defaults; one dict -> that set alone; a list of dicts
+    -> a mix, each dict's optional ``"weight"`` key (default 1) giving its share of every
+    synthetic sub-batch, e.g. ``[{"weight": 1}, {"weight": 1, "width": 6, "width_jitter": 1.5}]``
+    = half paper defaults, half wide roads.
+    """
+    if params is None:
+        return [(1.0, {})]
+    items = [params] if isinstance(params, dict) else list(params)
+    if not items:
+        raise ValueError("synthetic parameters: empty list")
+    out = []
+    for k, it in enumerate(items):
+        if not isinstance(it, dict):
+            raise ValueError(f"synthetic parameters[{k}]: expected an object, got {type(it).__name__}")
+        it = dict(it)
+        w = it.pop("weight", 1.0)
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not w > 0 or w != w or w == float("inf"):
+            raise ValueError(f"synthetic parameters[{k}]: weight must be a positive number, got {w!r}")
+        out.append((float(w), it))
+    return out
+
+
+def split_counts(n: int, weights: Sequence[float]) -> list[int]:
+    """Split ``n`` into integer parts proportional to ``weights`` (largest remainders, ties to
+    the earlier part); the parts sum to ``n``."""
+    w = np.asarray(weights, dtype=np.float64)
+    exact = n * w / w.sum()
+    parts = np.floor(exact).astype(np.int64)
+    rest = n - int(parts.sum())
+    order = np.argsort(-(exact - parts), kind="stable")
+    parts[order[:rest]] += 1
+    return parts.tolist()
 
 
 def default_synth() -> Callable:
@@ -47,11 +84,13 @@ class MixedBatches:
     """Batch ``step`` = ``n_syn`` synthetic layouts (seeded by (seed, step)) followed by
     ``batch - n_syn`` real masks drawn with replacement from ``real`` (and flipped left-right
     at random: the ego vehicle stays at the bottom centre). Without real masks the whole batch
-    is synthetic."""
+    is synthetic. ``synth_params`` is one generator parameter set or a weighted mix of them
+    (:func:`synth_mix`); a mix splits every synthetic sub-batch by :func:`split_counts`, each
+    part from its own seed stream."""
 
     def __init__(self, batch: int, synthetic_ratio: float, seed: int, real: Optional[np.ndarray] = None,
                  synth: Optional[Callable] = None, size: int = 128, flip: bool = True,
-                 synth_params: Optional[dict] = None) -> None:
+                 synth_params: "dict | Sequence[dict] | None" = None) -> None:
         if batch < 1:
             raise ValueError("batch size must be >= 1")
         if not 0.0 <= synthetic_ratio <= 1.0:
@@ -62,7 +101,7 @@ class MixedBatches:
         if self.real is None and synthetic_ratio < 1.0 and real is not None:
             raise ValueError("real data folder holds no masks")
         self.synth = synth
-        self.synth_params = dict(synth_params or {})
+        self.mix = synth_mix(synth_params)
 
     def _gen(self):
         if self.synth is None:
@@ -70,16 +109,27 @@ class MixedBatches:
         return self.synth
 
     def synthetic(self, n: int, seed: int, train: bool = True):
-        """``n`` synthetic layouts; training batches use ``synth_params``, validation
-        (``train=False``) the generator's defaults (the paper's samples)."""
-        kw = self.synth_params if train else {}
+        """``n`` synthetic layouts of one parameter set: the first of the mix for training
+        batches, the generator's defaults (the paper's samples) for validation (``train=False``)."""
+        kw = self.mix[0][1] if train else {}
         return self._gen()(n, seed=seed, size=self.size, **kw)
+
+    def synthetic_images(self, n: int, step: int) -> np.ndarray:
+        """(n, size, size) uint8: the synthetic part of batch ``step``, split over the mix."""
+        if len(self.mix) == 1:
+            return np.asarray(self.synthetic(n, step_seed(self.seed, step, 0)).images, np.uint8)
+        parts = []
+        for k, (cnt, (_, kw)) in enumerate(zip(split_counts(n, [w for w, _ in self.mix]), self.mix)):
+            if cnt:
+                seed = step_seed(self.seed, step, 2 + k)
+                parts.append(np.asarray(self._gen()(cnt, seed=seed, size=self.size, **kw).images, np.uint8))
+        return np.concatenate(parts, axis=0)
 
     def images(self, step: int) -> np.ndarray:
         """(batch, size, size) uint8 0/1."""
         parts = []
         if self.n_syn:
-            parts.append(np.asarray(self.synthetic(self.n_syn, step_seed(self.seed, step, 0)).images, np.uint8))
+            parts.append(self.synthetic_images(self.n_syn, step))
         n_real = self.batch - self.n_syn
         if n_real:
             rng = np.random.default_rng(step_seed(self.seed, step, 1))

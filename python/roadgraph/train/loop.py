@@ -12,7 +12,7 @@ import math
 import os
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 import torch
@@ -37,7 +37,7 @@ class TrainConfig:
     batch_size: int = 32
     synthetic_ratio: float = 0.75
     real_dir: Optional[str] = None
-    synth_params: dict = field(default_factory=dict)  # generator parameters of training batches
+    synth_params: Any = field(default_factory=dict)  # generator parameters of training batches: a dict or a weighted list (train.data.synth_mix)
     init: Optional[str] = None  # model file whose weights (and config) start a new run
     lr: float = 5e-4
     betas: tuple = (0.6, 0.9)
