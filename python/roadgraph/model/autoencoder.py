@@ -104,34 +104,56 @@ class GraphAutoEncoder(nn.Module):
     # ---------------------------------------------------------------- inference
     @torch.no_grad()
     def predict(self, x: torch.Tensor, **overrides) -> Prediction:
-        """Student nodes + relation classifier -> graph tensors (vectorised over the batch)."""
+        """Student nodes + relation classifier -> graph tensors (vectorised over the batch).
+
+        The composition of :meth:`node_heatmap`, :meth:`detect_nodes`, :meth:`edge_probabilities`
+        and :meth:`graph_from` (which :func:`roadgraph.train.calibrate.calibrate` runs stage by
+        stage to try many settings on one forward pass)."""
+        prob = self.node_heatmap(x)
+        nodes, valid, scores = self.detect_nodes(prob, **overrides)
+        edge_prob = self.edge_probabilities(x, nodes, valid)
+        valid, adj = self.graph_from(nodes, valid, edge_prob, **overrides)
+        return Prediction(nodes, valid, adj, scores, edge_prob)
+
+    @torch.no_grad()
+    def node_heatmap(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, 1, S, S) masks -> (B, 1, S/4, S/4) student node probabilities."""
+        return torch.sigmoid(self.student(self.trunk(x)))
+
+    def detect_nodes(self, prob: torch.Tensor, **overrides) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Peaks of the heat map (``node_threshold``, ``max_nodes``, ``nms_box``) -> nodes
+        (B, M, 2) normalised, valid (B, M), scores (B, M)."""
         cfg = self.cfg
-        thr = overrides.get("node_threshold", cfg.node_threshold)
-        adj_thr = overrides.get("adj_threshold", cfg.adj_threshold)
-        nms_box = overrides.get("nms_box", cfg.nms_box)
-        max_nodes = overrides.get("max_nodes", cfg.max_nodes)
-        prune = overrides.get("prune_collinear", cfg.prune_collinear)
-        drop_isolated = overrides.get("drop_isolated", cfg.drop_isolated)
-        feats = self.trunk(x)
-        prob = torch.sigmoid(self.student(feats))
-        nodes, valid, scores = detect_peaks(prob, thr, max_nodes, nms_box)
+        return detect_peaks(prob, overrides.get("node_threshold", cfg.node_threshold),
+                            overrides.get("max_nodes", cfg.max_nodes), overrides.get("nms_box", cfg.nms_box))
+
+    @torch.no_grad()
+    def edge_probabilities(self, x: torch.Tensor, nodes: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+        """Relation classifier on every pair of valid nodes -> (B, M, M) symmetric probabilities."""
         m = nodes.shape[1]
         ia, ib = pair_index(m, x.device)
         p = torch.sigmoid(self.relation(x, nodes[:, ia], nodes[:, ib], mask=valid[:, ia] & valid[:, ib]))
-        bsz = x.shape[0]
-        edge_prob = torch.zeros(bsz, m, m, dtype=p.dtype, device=x.device)
+        edge_prob = torch.zeros(x.shape[0], m, m, dtype=p.dtype, device=x.device)
         edge_prob[:, ia, ib] = p
-        edge_prob = edge_prob + edge_prob.transpose(1, 2)
+        return edge_prob + edge_prob.transpose(1, 2)
+
+    def graph_from(self, nodes: torch.Tensor, valid: torch.Tensor, edge_prob: torch.Tensor,
+                   **overrides) -> tuple[torch.Tensor, torch.Tensor]:
+        """Threshold (``adj_threshold``) and clean up (``prune_collinear``, ``merge_straight``,
+        ``drop_isolated``) edge probabilities -> (valid (B, M), adjacency (B, M, M) bool)."""
+        cfg = self.cfg
+        adj_thr = overrides.get("adj_threshold", cfg.adj_threshold)
+        prune = overrides.get("prune_collinear", cfg.prune_collinear)
+        straight = overrides.get("merge_straight", cfg.merge_straight)
         vv = valid[:, :, None] & valid[:, None, :]
         adj = (edge_prob > adj_thr) & vv
         if prune is not None and prune > 0:
             adj = prune_collinear_edges(nodes, adj, prune)
-        straight = overrides.get("merge_straight", cfg.merge_straight)
         if straight is not None and straight > 0:
             valid, adj = merge_straight_nodes(nodes, valid, adj, straight)
-        if drop_isolated:
+        if overrides.get("drop_isolated", cfg.drop_isolated):
             valid = valid & adj.any(dim=2)
-        return Prediction(nodes, valid, adj, scores, edge_prob)
+        return valid, adj
 
 
 def prune_collinear_edges(nodes: torch.Tensor, adj: torch.Tensor, cos_limit: float) -> torch.Tensor:
