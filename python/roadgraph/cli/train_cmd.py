@@ -43,6 +43,7 @@ def register(sub) -> None:  # noqa: ANN001
     p.add_argument("--resume", action="store_true", help="continue OUT/last.safetensors exactly")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    register_calibrate(sub)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -108,4 +109,90 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, FileNotFoundError, RuntimeError) as e:
         raise CLIError(str(e)) from None
     print_json({"step": res["step"], "out": args.out, **{k: v for k, v in res["val"].items()}})
+    return 0
+
+
+def register_calibrate(sub) -> None:  # noqa: ANN001
+    p = sub.add_parser(
+        "calibrate",
+        help="choose a model's inference thresholds on validation data and write them into a copy",
+        description="Sweep the inference settings (node / edge thresholds, straight-node merging) of "
+        "MODEL on fresh synthetic layouts (triplet F1) and labelled folders (topology accuracy, node "
+        "count), pick one by the rule of roadgraph.train.calibrate (highest labelled accuracy with "
+        "synthetic F1 >= --min-f1 and no more nodes than --max-nodes), and write MODEL with those "
+        "settings to OUT (weights untouched). Use validation data, never your evaluation set.",
+    )
+    p.add_argument("model", metavar="MODEL", help='model file, or "ae" / "supervised" for a shipped one')
+    p.add_argument("--out", required=True, metavar="OUT.safetensors", help="calibrated copy (plus OUT.json)")
+    p.add_argument("--synthetic", type=int, default=2000, help="synthetic validation layouts (default 2000)")
+    p.add_argument("--seed", type=int, default=12_345, help="seed of the synthetic layouts (default 12345)")
+    p.add_argument("--labelled", action="append", default=[], metavar="DIR",
+                   help="folder with labels.csv (repeatable), e.g. OSM patches from `roadgraph osm-patches`")
+    p.add_argument("--min-f1", type=float, default=0.955, help="synthetic F1 floor (default 0.955)")
+    p.add_argument("--max-nodes", type=float, help="mean node count ceiling on the labelled folders "
+                   "(default: the model's current count times 1 + --node-slack)")
+    p.add_argument("--node-slack", type=float, default=0.05)
+    p.add_argument("--grid", metavar="JSON", help='settings to sweep, e.g. \'{"node_threshold": [0.3, 0.4]}\' '
+                   "(default: roadgraph.train.calibrate.DEFAULT_GRID)")
+    p.add_argument("--top", type=int, default=10, help="rows of the table to print (default 10)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the chosen row as one JSON line at the end")
+    p.set_defaults(func=run_calibrate)
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    import json
+
+    from ._common import CLIError, print_json
+
+    if args.synthetic < 0:
+        raise CLIError("--synthetic must be >= 0")
+    if not args.synthetic and not args.labelled:
+        raise CLIError("nothing to calibrate on: give --synthetic N > 0 and/or --labelled DIR")
+    for d in args.labelled:
+        if not os.path.isfile(os.path.join(d, "labels.csv")):
+            raise CLIError(f"{d}: no labels.csv")
+    if os.path.exists(args.out) and not args.overwrite:
+        raise CLIError(f"{args.out}: exists (pass --overwrite)")
+    grid = None
+    if args.grid:
+        try:
+            grid = json.loads(args.grid)
+        except json.JSONDecodeError as e:
+            raise CLIError(f"--grid: not JSON ({e})") from None
+        if not isinstance(grid, dict) or not grid:
+            raise CLIError("--grid: expected a non-empty JSON object of setting -> list of values")
+    from ..model.inference import get_model
+    from ..train.calibrate import calibrate, write_calibrated
+
+    try:
+        model = get_model(args.model)
+        cal = calibrate(model, synthetic=args.synthetic, seed=args.seed, labelled=args.labelled, grid=grid,
+                        min_f1=args.min_f1, max_nodes=args.max_nodes, node_slack=args.node_slack,
+                        progress=not args.no_progress)
+    except (ValueError, FileNotFoundError) as e:
+        raise CLIError(str(e)) from None
+
+    def line(tag: str, r: dict) -> str:
+        s = " ".join(f"{k}={v}" for k, v in sorted(r["settings"].items()))
+        parts = [f"{tag:8s} {s}"]
+        if "f1" in r:
+            parts.append(f"F1 {r['f1']:.4f}")
+        if "accuracy" in r:
+            parts.append(f"accuracy {r['accuracy']:.3f}  nodes {r['nodes']:.3f}")
+        return "  ".join(parts)
+
+    print(line("current", cal.current))
+    key = (lambda r: (r.get("accuracy", 0.0), r.get("f1", 0.0)))
+    for r in sorted(cal.rows, key=key, reverse=True)[: max(args.top, 0)]:
+        print(line("", r))
+    print(line("chosen", cal.chosen) + ("" if cal.feasible else "  (NO setting met the constraints)"))
+    note = {"synthetic": args.synthetic, "seed": args.seed, "labelled": [os.path.basename(os.path.normpath(d)) for d in args.labelled],
+            "min_f1": args.min_f1, "max_nodes": cal.max_nodes, "feasible": cal.feasible,
+            **{k: cal.chosen[k] for k in ("f1", "accuracy", "nodes") if k in cal.chosen}}
+    write_calibrated(args.model, args.out, cal.chosen["settings"], note)
+    print(f"wrote {args.out}")
+    if args.json:
+        print_json({"out": args.out, "settings": cal.chosen["settings"], **note})
     return 0
