@@ -140,6 +140,9 @@ def load_training_checkpoint(path: str, model, opt) -> tuple[int, dict, dict]:
 
 # ------------------------------------------------------------------- validation
 class Validator:
+    """Periodic validation: triplet F1 on a fixed synthetic set (generator defaults, ``VAL_SEED``)
+    and topology accuracy on a labelled folder, with the model's own inference settings."""
+
     def __init__(self, cfg: TrainConfig, batches: MixedBatches) -> None:
         self.cfg = cfg
         self.syn = None
@@ -147,21 +150,19 @@ class Validator:
             b = batches.synthetic(cfg.val_synthetic, VAL_SEED, train=False)
             self.syn_images = np.asarray(b.images)
             nn_ = np.asarray(b.num_nodes)
+            s = batches.size
             self.syn_graphs = [
-                Graph.from_adjacency(b.nodes[i, : nn_[i]], b.adjacency[i, : nn_[i], : nn_[i]], 128, 128, normalized=True)
+                Graph.from_adjacency(b.nodes[i, : nn_[i]], b.adjacency[i, : nn_[i], : nn_[i]], s, s, normalized=True)
                 for i in range(len(nn_))
             ]
             self.syn = True
         self.lab = None
         if cfg.val_labelled:
-            path = os.path.join(cfg.val_labelled, "labels.csv")
-            with open(path) as f:
-                rows = list(csv.DictReader(f))
-            import cv2
+            from ..data.io import read_labels, read_mask
 
-            ims = [cv2.imread(os.path.join(cfg.val_labelled, r["file"]), cv2.IMREAD_GRAYSCALE) for r in rows]
-            self.lab_images = ims
-            self.lab_labels = [int(r["label"]) for r in rows]
+            rows = read_labels(os.path.join(cfg.val_labelled, "labels.csv"), require_exits=False)
+            self.lab_images = [read_mask(os.path.join(cfg.val_labelled, r.file)) for r in rows]
+            self.lab_labels = [r.label for r in rows]
             self.lab = True
 
     def __call__(self, model) -> dict:
