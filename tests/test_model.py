@@ -199,6 +199,31 @@ def test_shipped_model_loads_if_present():
     assert len(g) == 2
 
 
+@pytest.mark.parametrize("name", ["ae", "supervised"])
+def test_shipped_models_parse_synthetic_layouts(name):
+    """The shipped weights + their calibrated settings: a regression guard on fresh layouts
+    (measured 0.96-0.97 on 500; a broken model, loader or post-processing falls far below)."""
+    import json
+    import os
+
+    from roadgraph import Graph
+    from roadgraph.model.checkpoint import read_checkpoint
+    from roadgraph.model.inference import resolve_checkpoint
+    from roadgraph.synth import generate
+    from roadgraph.train.validate import triplet_f1
+
+    path = resolve_checkpoint(name)
+    _, meta = read_checkpoint(path)
+    with open(os.path.splitext(path)[0] + ".json") as f:
+        side = json.load(f)
+    assert json.loads(meta["config"]) == side["config"]  # the sidecar tells the truth
+    b = generate(300, seed=4242)
+    k = np.asarray(b.num_nodes)
+    gts = [Graph.from_adjacency(b.nodes[i, : k[i]], b.adjacency[i, : k[i], : k[i]], 128, 128, normalized=True)
+           for i in range(300)]
+    assert triplet_f1(parse_batch_ae(np.asarray(b.images), name), gts)["f1"] >= 0.93
+
+
 def test_merge_straight_nodes():
     from roadgraph.model.autoencoder import merge_straight_nodes
 
