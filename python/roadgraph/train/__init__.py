@@ -1,13 +1,19 @@
 """Training of the graph auto-encoder: :func:`~.loop.train` / :class:`~.loop.TrainConfig`
 (mixed synthetic + real batches, checkpoints, exact resume, supervised baseline),
-:mod:`.data` (batches, mask folders), :mod:`.validate` (triplet F1, topology accuracy)."""
+:mod:`.data` (batches, mask folders, weighted mixes of generator settings), :mod:`.validate`
+(triplet F1, topology accuracy), :mod:`.calibrate` (inference settings chosen on validation
+data: :func:`~.calibrate.calibrate`, :func:`~.calibrate.write_calibrated`)."""
 
-__all__ = ["train", "TrainConfig"]
+__all__ = ["train", "TrainConfig", "write_calibrated"]
+
+# ``roadgraph.train.calibrate`` stays the module (a same-named function would be shadowed by
+# it once imported); call ``roadgraph.train.calibrate.calibrate(...)``.
+_FROM = {"train": "loop", "TrainConfig": "loop", "write_calibrated": "calibrate"}
 
 
 def __getattr__(name):
-    if name in __all__:
-        from . import loop
+    if name in _FROM:
+        import importlib
 
-        return getattr(loop, name)
+        return getattr(importlib.import_module(f"{__name__}.{_FROM[name]}"), name)
     raise AttributeError(f"module 'roadgraph.train' has no attribute {name!r}")
