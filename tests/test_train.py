@@ -39,7 +39,8 @@ def fake_synth(n, *, seed, size=128, width=5, out=None, **params):
                 p = tuple(int(round(v)) for v in pts[i] * size - 0.5)
                 q = tuple(int(round(v)) for v in c * size - 0.5)
                 cv2.line(images[b], p, q, 1, width)
-    return SimpleNamespace(images=images, nodes=nodes, adjacency=adj, num_nodes=np.full(n, 5))
+    graphs = [Graph.from_adjacency(nodes[b], adj[b], size, size, normalized=True) for b in range(n)]
+    return SimpleNamespace(images=images, nodes=nodes, adjacency=adj, num_nodes=np.full(n, 5), graphs=lambda: graphs)
 
 
 def _cfg(tmp_path, **kw):

@@ -67,14 +67,10 @@ def _check_grid(grid: Mapping[str, Sequence[Any]]) -> dict[str, list]:
 
 
 def _synthetic_set(n: int, seed: int, size: int):
-    from ..graph import Graph
     from ..synth import generate
 
     b = generate(n, seed=seed, size=size)
-    k = np.asarray(b.num_nodes)
-    gts = [Graph.from_adjacency(b.nodes[i, : k[i]], b.adjacency[i, : k[i], : k[i]], size, size, normalized=True)
-           for i in range(n)]
-    return np.asarray(b.images), gts
+    return np.asarray(b.images), b.graphs()
 
 
 def _labelled_set(folder: str, size: int):

@@ -17,7 +17,6 @@ from typing import Any, Callable, Optional
 import numpy as np
 import torch
 
-from ..graph import Graph
 from ..model.autoencoder import GraphAutoEncoder
 from ..model.checkpoint import read_checkpoint, save_model, write_checkpoint_atomic
 from ..model.config import ModelConfig
@@ -149,12 +148,7 @@ class Validator:
         if cfg.val_synthetic > 0:
             b = batches.synthetic(cfg.val_synthetic, VAL_SEED, train=False)
             self.syn_images = np.asarray(b.images)
-            nn_ = np.asarray(b.num_nodes)
-            s = batches.size
-            self.syn_graphs = [
-                Graph.from_adjacency(b.nodes[i, : nn_[i]], b.adjacency[i, : nn_[i], : nn_[i]], s, s, normalized=True)
-                for i in range(len(nn_))
-            ]
+            self.syn_graphs = b.graphs()
             self.syn = True
         self.lab = None
         if cfg.val_labelled:

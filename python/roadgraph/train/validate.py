@@ -53,10 +53,7 @@ def evaluate_synthetic(n: int = 500, seed: int = 987_654_321, checkpoint=None, *
     from ..synth import generate
 
     b = generate(n, seed=seed)
-    k = np.asarray(b.num_nodes)
-    gts = [Graph.from_adjacency(b.nodes[i, : k[i]], b.adjacency[i, : k[i], : k[i]], 128, 128, normalized=True)
-           for i in range(n)]
-    out = triplet_f1(parse_batch_ae(np.asarray(b.images), checkpoint, **overrides), gts)
+    out = triplet_f1(parse_batch_ae(np.asarray(b.images), checkpoint, **overrides), b.graphs())
     out["n"] = n
     return out
 
