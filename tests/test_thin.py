@@ -150,3 +150,40 @@ def test_bad_input():
     with pytest.raises(ValueError, match="image"):
         # enormous shape, no memory behind it (a broadcast view)
         thin(np.broadcast_to(np.uint8(0), (1, 2**21)))
+
+
+# ------------------------------------------------------------------ road regions
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.floats(0.2, 0.7), st.integers(0, 2**31 - 1))
+def test_label_components_matches_opencv(h, w, p, seed):
+    import cv2
+
+    from roadgraph.imaging import label_components
+
+    img = (np.random.default_rng(seed).random((h, w)) < p).astype(np.uint8)
+    labels, count = label_components(img)
+    n_cv, ref = cv2.connectedComponents(img, connectivity=8)
+    assert labels.dtype == np.int32 and labels.shape == (h, w) and count == n_cv - 1
+    # the same partition: a one-to-one map between the two labellings
+    pairs = set(zip(labels[img > 0].tolist(), ref[img > 0].tolist()))
+    assert len(pairs) == count == len({a for a, _ in pairs}) == len({b for _, b in pairs})
+    assert (labels[img == 0] == 0).all()
+    # raster order of first pixels
+    first = [labels.ravel()[i] for i in np.flatnonzero(labels.ravel())]
+    assert list(dict.fromkeys(first)) == list(range(1, count + 1))
+
+
+def test_label_components_batch_and_errors():
+    from roadgraph.imaging import label_components
+
+    a = np.zeros((8, 8), np.uint8)
+    a[1, 1:7] = 1
+    a[5:7, 2] = 1
+    b = np.eye(8, dtype=np.uint8)
+    labels, counts = label_components(np.stack([a, b, np.zeros_like(a)]))
+    assert counts.tolist() == [2, 1, 0] and labels.shape == (3, 8, 8)
+    assert np.array_equal(labels[0], label_components(a)[0]) and set(np.unique(labels[1])) == {0, 1}
+    with pytest.raises(ValueError):
+        label_components(np.zeros((2, 2, 2, 2)))
+    with pytest.raises(TypeError, match="expected a bool, integer or float mask"):
+        label_components("road")

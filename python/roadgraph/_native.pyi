@@ -25,6 +25,7 @@ __all__ = [
     "thin_batch",
     "normalize_width",
     "normalize_width_batch",
+    "label_components_batch",
     "graph_from_skeleton_batch",
     "parse_classic_batch",
     "topology_batch",
@@ -66,6 +67,10 @@ def thin_batch(images: NDArray[np.uint8]) -> NDArray[np.uint8]:
 
 def normalize_width(image: NDArray[np.uint8], width: float) -> NDArray[np.uint8]:
     """Thin one (h, w) uint8 mask, then redraw it at line width ``width`` px; (h, w) uint8 0/1."""
+
+def label_components_batch(images: NDArray[np.uint8]) -> tuple[NDArray[np.int32], NDArray[np.int64]]:
+    """8-connected road regions of a batch (n, h, w) uint8: labels (n, h, w) int32 (0 = background,
+    1..count in raster order of each region's first pixel) and counts (n,) int64."""
 
 def normalize_width_batch(images: NDArray[np.uint8], width: float) -> NDArray[np.uint8]:
     """Thin a batch (n, h, w) uint8, then redraw each at line width ``width`` px; (n, h, w) uint8 0/1."""

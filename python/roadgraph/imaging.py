@@ -5,9 +5,10 @@
   skeleton.
 - :func:`normalize_width` — thin, then redraw every skeleton pixel at a fixed width (what the
   paper does to real layouts).
+- :func:`label_components` — 8-connected road regions (int32 labels).
 
 Masks: see :mod:`roadgraph._validate` (bool; integers: nonzero = road; floats: >= 0.5 = road).
-All functions return ``uint8`` arrays of 0/1.
+All functions but :func:`label_components` return ``uint8`` arrays of 0/1.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from ._validate import as_mask, check_float
 from .graph import Graph
 
-__all__ = ["draw_graph", "thin", "thin_batch", "normalize_width"]
+__all__ = ["draw_graph", "thin", "thin_batch", "normalize_width", "label_components"]
 
 
 def _native():
@@ -69,7 +70,7 @@ def thin(image: Any) -> np.ndarray:
     --------
     >>> img = np.zeros((32, 32), np.uint8); img[10:17, 2:30] = 1
     >>> sk = thin(img)
-    >>> int(sk.sum()) < 40, sk[13, 5:27].all()
+    >>> int(sk.sum()) < 40, bool(sk[13, 5:27].all())
     (True, True)
     """
     img = as_mask(image, "image", ndim=(2,))
@@ -94,3 +95,27 @@ def normalize_width(image: Any, width: float = 5) -> np.ndarray:
     if img.ndim == 3:
         return _native().normalize_width_batch(img, w)
     return _native().normalize_width(img, w)
+
+
+def label_components(images: Any) -> tuple[np.ndarray, Any]:
+    """8-connected road regions of one mask ``(h, w)`` or a batch ``(n, h, w)``.
+
+    Returns
+    -------
+    labels : ndarray, same shape, int32
+        0 on background; ``1..count`` on roads, numbered in raster order of each region's
+        first pixel (so they depend on the image only).
+    count : int for one mask, ndarray (n,) int64 for a batch
+
+    Examples
+    --------
+    >>> img = np.array([[1, 0, 1], [0, 1, 0], [0, 0, 0], [1, 1, 0]])
+    >>> labels, count = label_components(img)
+    >>> labels.tolist(), count
+    ([[1, 0, 1], [0, 1, 0], [0, 0, 0], [2, 2, 0]], 2)
+    """
+    img = as_mask(images, "images", ndim=(2, 3))
+    if img.ndim == 2:
+        labels, counts = _native().label_components_batch(img[None])
+        return labels[0], int(counts[0])
+    return _native().label_components_batch(img)

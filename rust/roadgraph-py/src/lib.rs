@@ -6,6 +6,7 @@
 
 use pyo3::prelude::*;
 
+mod components;
 mod errors;
 mod osm;
 mod packed;
@@ -24,6 +25,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     raster::register(m)?;
     synth::register(m)?;
     thin::register(m)?;
+    components::register(m)?;
     parse::register(m)?;
     topology::register(m)?;
     tiles::register(m)?;
