@@ -50,10 +50,11 @@ def test_sweep_matches_plain_inference():
            for i in range(24)]
     labels = np.asarray(topology_labels(gts))
     images = list(np.asarray(b.images))
-    grid = {"node_threshold": [0.3, 0.6], "adj_threshold": [0.02, 0.5], "merge_straight": [0.87]}
+    grid = {"node_threshold": [0.3, 0.6], "adj_threshold": [0.02, 0.5], "merge_straight": [0.87],
+            "same_region": [True, False]}
     rows = sweep(model, [{"name": "syn", "images": images, "gts": gts},
                          {"name": "lab", "images": images, "labels": labels}], grid, batch_size=10)
-    assert len(rows) == 4
+    assert len(rows) == 8
     f1s = set()
     for r in rows:
         preds = parse_batch_ae(images, model, **r["settings"])

@@ -244,3 +244,38 @@ def test_merge_straight_nodes():
         adj[0, i, j] = adj[0, j, i] = True
     v, a = merge_straight_nodes(chain, valid, adj, 0.87)
     assert v[0].tolist() == [True, True, False, False, False] and a[0, 0, 1]
+
+
+def test_node_regions_and_same_region_pairs():
+    from roadgraph.model.autoencoder import node_regions, same_region_pairs
+
+    x = torch.zeros(1, 1, 32, 32)
+    x[0, 0, :, 4:7] = 1  # road A: columns 4-6
+    x[0, 0, :, 20:23] = 1  # road B: columns 20-22
+    px = lambda c, r: [(c + 0.5) / 32, (r + 0.5) / 32]  # noqa: E731  pixel centre -> normalised
+    nodes = torch.tensor([[px(5, 0), px(5, 31), px(21, 3), px(9, 10), px(13, 13)]])
+    # on A, on A, on B, 3 px right of A (snapped to A), 7 px from both (no region)
+    assert node_regions(x, nodes, 3).tolist() == [[1, 1, 2, 1, 0]]
+    assert node_regions(x, nodes, 2).tolist() == [[1, 1, 2, 0, 0]]
+    j = same_region_pairs(x, nodes, 3)[0]
+    assert j[0, 1] and j[0, 3] and not j[0, 2] and not j[2, 3] and j[4].all() and j.equal(j.T)
+
+
+def test_predict_never_joins_separate_roads():
+    torch.manual_seed(0)
+    m = GraphAutoEncoder(ModelConfig(node_threshold=0.0, max_nodes=8, adj_threshold=0.0, drop_isolated=False,
+                                     merge_straight=0.0, prune_collinear=0.0)).eval()
+    x = torch.zeros(2, 1, 128, 128)
+    x[:, 0, :, 20:26] = 1
+    x[:, 0, :, 90:96] = 1
+    both = m.predict(x, same_region=False)
+    one = m.predict(x)
+    from roadgraph.model.autoencoder import node_regions
+
+    reg = node_regions(x, one.nodes)
+    for b in range(2):
+        i, j = torch.nonzero(one.adjacency[b], as_tuple=True)
+        r = reg[b]
+        assert ((r[i] == r[j]) | (r[i] == 0) | (r[j] == 0)).all()
+        i, j = torch.nonzero(both.adjacency[b], as_tuple=True)
+        assert ((r[i] != r[j]) & (r[i] > 0) & (r[j] > 0)).any()  # without the rule it does join them

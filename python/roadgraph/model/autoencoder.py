@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -13,7 +14,7 @@ from .decoder import Decoder
 from .encoder import RelationClassifier, StudentHead, TeacherHead, Trunk, detect_peaks, pair_index
 from .losses import ms_ssim, node_map, student_loss, student_target
 
-__all__ = ["GraphAutoEncoder", "TrainOutput", "Prediction"]
+__all__ = ["GraphAutoEncoder", "TrainOutput", "Prediction", "node_regions", "same_region_pairs"]
 
 
 @dataclass
@@ -112,7 +113,10 @@ class GraphAutoEncoder(nn.Module):
         prob = self.node_heatmap(x)
         nodes, valid, scores = self.detect_nodes(prob, **overrides)
         edge_prob = self.edge_probabilities(x, nodes, valid)
-        valid, adj = self.graph_from(nodes, valid, edge_prob, **overrides)
+        join = None
+        if overrides.get("same_region", self.cfg.same_region):
+            join = same_region_pairs(x, nodes, overrides.get("region_snap_px", self.cfg.region_snap_px))
+        valid, adj = self.graph_from(nodes, valid, edge_prob, join, **overrides)
         return Prediction(nodes, valid, adj, scores, edge_prob)
 
     @torch.no_grad()
@@ -138,15 +142,19 @@ class GraphAutoEncoder(nn.Module):
         return edge_prob + edge_prob.transpose(1, 2)
 
     def graph_from(self, nodes: torch.Tensor, valid: torch.Tensor, edge_prob: torch.Tensor,
-                   **overrides) -> tuple[torch.Tensor, torch.Tensor]:
+                   joinable: torch.Tensor | None = None, **overrides) -> tuple[torch.Tensor, torch.Tensor]:
         """Threshold (``adj_threshold``) and clean up (``prune_collinear``, ``merge_straight``,
-        ``drop_isolated``) edge probabilities -> (valid (B, M), adjacency (B, M, M) bool)."""
+        ``drop_isolated``) edge probabilities -> (valid (B, M), adjacency (B, M, M) bool).
+        ``joinable`` (B, M, M) bool (:func:`same_region_pairs`) vetoes pairs when
+        ``same_region`` is on."""
         cfg = self.cfg
         adj_thr = overrides.get("adj_threshold", cfg.adj_threshold)
         prune = overrides.get("prune_collinear", cfg.prune_collinear)
         straight = overrides.get("merge_straight", cfg.merge_straight)
         vv = valid[:, :, None] & valid[:, None, :]
         adj = (edge_prob > adj_thr) & vv
+        if joinable is not None and overrides.get("same_region", cfg.same_region):
+            adj = adj & joinable
         if prune is not None and prune > 0:
             adj = prune_collinear_edges(nodes, adj, prune)
         if straight is not None and straight > 0:
@@ -154,6 +162,41 @@ class GraphAutoEncoder(nn.Module):
         if overrides.get("drop_isolated", cfg.drop_isolated):
             valid = valid & adj.any(dim=2)
         return valid, adj
+
+
+def node_regions(x: torch.Tensor, nodes: torch.Tensor, snap_px: int = 3) -> torch.Tensor:
+    """Road region (:func:`roadgraph.imaging.label_components` of ``x >= 0.5``) under each node:
+    x (B, 1, H, W), nodes (B, M, 2) normalised -> (B, M) int64, 0 where no road pixel lies
+    within ``snap_px`` (Chebyshev) of the node; otherwise the region of the nearest one
+    (Euclidean; ties to the earlier offset in row-major order)."""
+    from ..imaging import label_components
+
+    bsz, _, h, w = x.shape
+    if bsz == 0 or nodes.shape[1] == 0:
+        return torch.zeros(nodes.shape[:2], dtype=torch.long, device=nodes.device)
+    mask = (x[:, 0] >= 0.5).to(torch.uint8).cpu().numpy()
+    labels = torch.from_numpy(label_components(mask)[0].astype(np.int64)).to(nodes.device)
+    px = (nodes[..., 0] * w - 0.5).round().long().clamp(0, w - 1)
+    py = (nodes[..., 1] * h - 0.5).round().long().clamp(0, h - 1)
+    r = max(int(snap_px), 0)
+    offs = sorted(((dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1)),
+                  key=lambda t: (t[0] ** 2 + t[1] ** 2, t))
+    flat = labels.reshape(bsz, -1)
+    out = torch.zeros(nodes.shape[:2], dtype=torch.long, device=nodes.device)
+    for dy, dx in reversed(offs):  # the nearest offset is written last and wins
+        yy, xx = py + dy, px + dx
+        inside = (yy >= 0) & (yy < h) & (xx >= 0) & (xx < w)
+        v = flat.gather(1, (yy.clamp(0, h - 1) * w + xx.clamp(0, w - 1))) * inside
+        out = torch.where(v > 0, v, out)
+    return out
+
+
+def same_region_pairs(x: torch.Tensor, nodes: torch.Tensor, snap_px: int = 3) -> torch.Tensor:
+    """(B, M, M) bool: node pairs that may be joined, i.e. on one road region of ``x``, or with
+    either node off every road (no evidence, no veto). See :func:`node_regions`."""
+    reg = node_regions(x, nodes, snap_px)
+    a, b = reg[:, :, None], reg[:, None, :]
+    return (a == b) | (a == 0) | (b == 0)
 
 
 def prune_collinear_edges(nodes: torch.Tensor, adj: torch.Tensor, cos_limit: float) -> torch.Tensor:

@@ -35,6 +35,8 @@ class ModelConfig:
     prune_collinear: float = 0.97  # drop edge i-k when i-j-k is a path with cos(angle) <= -this
     merge_straight: float = 0.87  # drop degree-2 nodes whose edges meet at >= ~150 degrees (cos <= -this); 0 = off
     drop_isolated: bool = True
+    same_region: bool = True  # edges only between nodes of one 8-connected road region of the input
+    region_snap_px: int = 3  # a node off the road takes the region of the nearest road pixel this close
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -34,8 +34,8 @@ DEFAULT_GRID: dict[str, list] = {
     "adj_threshold": [0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5],
     "merge_straight": [0.87, 0.9, 0.93, 0.95, 0.97],
 }
-_NODE_KEYS = ("node_threshold", "nms_box", "max_nodes")
-_GRAPH_KEYS = ("adj_threshold", "prune_collinear", "merge_straight", "drop_isolated")
+_NODE_KEYS = ("node_threshold", "nms_box", "max_nodes", "region_snap_px")
+_GRAPH_KEYS = ("adj_threshold", "prune_collinear", "merge_straight", "drop_isolated", "same_region")
 
 
 @dataclass
@@ -89,7 +89,7 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
     node count). Returns one row per setting: ``{"settings", name: metrics, ...}``.
     """
     from ..metrics import TripletEvaluator
-    from ..model.autoencoder import Prediction
+    from ..model.autoencoder import Prediction, same_region_pairs
     from ..model.inference import predictions_to_graphs, prepare_images
     from ..topology import topology_labels
 
@@ -115,9 +115,12 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
                     nkw = dict(nc)
                     nodes, valid0, scores = model.detect_nodes(prob, **nkw)
                     ep = model.edge_probabilities(xb, nodes, valid0)
+                    join = None
+                    if any(dict(gc).get("same_region", model.cfg.same_region) for gc in graph_combos):
+                        join = same_region_pairs(xb, nodes, nkw.get("region_snap_px", model.cfg.region_snap_px))
                     for gc in graph_combos:
                         kw = {**nkw, **dict(gc)}
-                        valid, adj = model.graph_from(nodes, valid0, ep, **kw)
+                        valid, adj = model.graph_from(nodes, valid0, ep, join, **kw)
                         graphs = predictions_to_graphs(Prediction(nodes, valid, adj, scores, ep),
                                                        sizes[lo : lo + batch_size])
                         key = (tuple(sorted(kw.items())), s["name"])
