@@ -64,6 +64,13 @@ def test_bad_inputs(tmp_path):
     for bad in (data[: len(data) // 2], data[:100], b"", b"<?xml version='1.0'?><osm></osm>", os.urandom(3000)):
         with pytest.raises(ValueError, match="not a valid OSM PBF|no drivable"):
             osm.read_bytes(bad)
+    with pytest.raises(TypeError, match="got str"):
+        osm.read_bytes("tests/fixtures/helsinki-small.osm.pbf")
+    with pytest.raises(TypeError, match="expected bytes"):
+        osm.read_bytes(3.5)
+    ref = osm.read_bytes(data)
+    for same in (bytearray(data), memoryview(data)):
+        assert np.array_equal(osm.read_bytes(same).nodes_m(), ref.nodes_m())
     with pytest.raises(ValueError, match="count"):
         osm.read(SMALL).patches(0)
 

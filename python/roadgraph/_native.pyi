@@ -10,7 +10,6 @@ Keep in sync with the Rust signatures: tests/test_stubs.py checks names and para
 """
 
 import os
-from collections.abc import Sequence
 from typing import TypedDict, final
 
 import numpy as np
@@ -298,7 +297,7 @@ class OsmNetwork:
 def osm_read(path: str | os.PathLike[str], minor_service: bool = False) -> OsmNetwork:
     """Read the drivable roads of an ``.osm.pbf`` file."""
 
-def osm_read_bytes(data: bytes | bytearray | memoryview | Sequence[int], minor_service: bool = False) -> OsmNetwork:
+def osm_read_bytes(data: bytes | bytearray, minor_service: bool = False) -> OsmNetwork:
     """``osm_read`` on the bytes of a PBF file."""
 
 def osm_project(lat0: float, lon0: float, latlon: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -310,5 +310,13 @@ def read(path: str | os.PathLike, *, minor_service: bool = False) -> RoadNetwork
 
 
 def read_bytes(data: bytes, *, minor_service: bool = False) -> RoadNetwork:
-    """:func:`read` on the bytes of an ``.osm.pbf`` file."""
-    return RoadNetwork(_native().osm_read_bytes(bytes(data), minor_service), "<bytes>")
+    """:func:`read` on the bytes of an ``.osm.pbf`` file (``bytes``, ``bytearray``,
+    ``memoryview`` or anything else ``bytes()`` accepts, except ``str``)."""
+    if isinstance(data, str):
+        raise TypeError("data: expected the bytes of an .osm.pbf file, got str (pass a path to roadgraph.osm.read)")
+    if not isinstance(data, (bytes, bytearray)):
+        try:
+            data = bytes(data)
+        except (TypeError, ValueError) as e:
+            raise TypeError(f"data: expected bytes, got {type(data).__name__} ({e})") from None
+    return RoadNetwork(_native().osm_read_bytes(data, minor_service), "<bytes>")

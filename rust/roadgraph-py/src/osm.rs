@@ -293,8 +293,11 @@ fn osm_read(py: Python<'_>, path: PathBuf, minor_service: bool) -> PyResult<PyOs
 /// [`osm_read`] on the bytes of a PBF file.
 #[pyfunction]
 #[pyo3(signature = (data, minor_service = false))]
-fn osm_read_bytes(py: Python<'_>, data: Vec<u8>, minor_service: bool) -> PyResult<PyOsmNetwork> {
-    let net = py.detach(|| in_pool(|| osm::read_pbf_bytes(&data, minor_service))).py()?;
+fn osm_read_bytes(py: Python<'_>, data: pyo3::pybacked::PyBackedBytes, minor_service: bool) -> PyResult<PyOsmNetwork> {
+    // PyBackedBytes borrows a `bytes` object's buffer (a `bytearray` is copied once), no
+    // per-element extraction.
+    let bytes: &[u8] = &data;
+    let net = py.detach(|| in_pool(|| osm::read_pbf_bytes(bytes, minor_service))).py()?;
     Ok(PyOsmNetwork { inner: Arc::new(net) })
 }
 
