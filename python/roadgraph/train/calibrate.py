@@ -96,8 +96,8 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
     grid = _check_grid(grid)
     node_combos = list(itertools.product(*[[(k, v) for v in grid[k]] for k in grid if k in _NODE_KEYS])) or [()]
     graph_combos = list(itertools.product(*[[(k, v) for v in grid[k]] for k in grid if k in _GRAPH_KEYS])) or [()]
-    # per set, per setting: accumulated results
-    acc: dict[tuple, dict[str, Any]] = {}
+    # (settings, set name) -> running counts; graphs are scored batch by batch, never kept
+    acc: dict[tuple, Any] = {}
     bar = None
     if progress:
         from tqdm import tqdm
@@ -109,7 +109,8 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
         for s in sets:
             x, sizes = prepare_images(s["images"], model.cfg.size)
             for lo in range(0, len(x), batch_size):
-                xb = x[lo : lo + batch_size].contiguous(memory_format=torch.channels_last)
+                hi = min(lo + batch_size, len(x))
+                xb = x[lo:hi].contiguous(memory_format=torch.channels_last)
                 prob = model.node_heatmap(xb)
                 for nc in node_combos:
                     nkw = dict(nc)
@@ -121,29 +122,29 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
                     for gc in graph_combos:
                         kw = {**nkw, **dict(gc)}
                         valid, adj = model.graph_from(nodes, valid0, ep, join, **kw)
-                        graphs = predictions_to_graphs(Prediction(nodes, valid, adj, scores, ep),
-                                                       sizes[lo : lo + batch_size])
+                        graphs = predictions_to_graphs(Prediction(nodes, valid, adj, scores, ep), sizes[lo:hi])
                         key = (tuple(sorted(kw.items())), s["name"])
-                        slot = acc.setdefault(key, {"graphs": []})
-                        slot["graphs"].extend(graphs)
+                        if "gts" in s:
+                            ev = acc.setdefault(key, TripletEvaluator())
+                            for p, g in zip(graphs, s["gts"][lo:hi]):
+                                ev.add(p, g)
+                        else:
+                            c = acc.setdefault(key, [0, 0, 0])  # correct, nodes, layouts
+                            pl = np.asarray(topology_labels(graphs))
+                            c[0] += int((pl == np.asarray(s["labels"][lo:hi])).sum())
+                            c[1] += sum(g.num_nodes for g in graphs)
+                            c[2] += len(graphs)
                     if bar is not None:
                         bar.update(1)
     if bar is not None:
         bar.close()
     rows: dict[tuple, dict] = {}
-    for (skey, name), slot in acc.items():
+    for (skey, name), c in acc.items():
         row = rows.setdefault(skey, {"settings": dict(skey)})
-        s = next(t for t in sets if t["name"] == name)
-        graphs = slot["graphs"]
-        if "gts" in s:
-            ev = TripletEvaluator()
-            for p, g in zip(graphs, s["gts"]):
-                ev.add(p, g)
-            row[name] = {k: float(v) for k, v in ev.scores().items()}
+        if isinstance(c, TripletEvaluator):
+            row[name] = {k: float(v) for k, v in c.scores().items()}
         else:
-            pl = np.asarray(topology_labels(graphs))
-            row[name] = {"accuracy": float((pl == s["labels"]).mean()),
-                         "nodes": float(np.mean([g.num_nodes for g in graphs]))}
+            row[name] = {"accuracy": c[0] / c[2], "nodes": c[1] / c[2]}
     return list(rows.values())
 
 
