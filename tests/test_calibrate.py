@@ -87,6 +87,9 @@ def test_calibrate_and_write(tmp_path):
         write_calibrated("ae", out, {"nope": 1})
     with pytest.raises(ValueError):
         calibrate("ae", synthetic=0)
+    for bad in ({"min_f1": 1.5}, {"node_slack": -0.1}, {"max_nodes": 0.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            calibrate("ae", synthetic=4, **bad)
 
 
 def test_cli_calibrate(tmp_path, capsys):

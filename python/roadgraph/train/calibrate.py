@@ -42,7 +42,7 @@ _GRAPH_KEYS = ("adj_threshold", "prune_collinear", "merge_straight", "drop_isola
 class Calibration:
     """Result of :func:`calibrate`: every row of the sweep and the chosen one."""
 
-    rows: list[dict]  # {"settings": {...}, "f1", "precision", "recall", "accuracy", "nodes", "folders": {...}}
+    rows: list[dict]  # {"settings": {...}, "f1", "precision", "recall", "accuracy", "nodes", <set name>: {...}}
     chosen: dict
     feasible: bool
     max_nodes: float | None
@@ -190,6 +190,12 @@ def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Seq
         raise ValueError(f"synthetic: must be >= 0, got {synthetic}")
     if not synthetic and not labelled:
         raise ValueError("calibrate: give synthetic layouts, labelled folders, or both")
+    if not 0.0 <= min_f1 <= 1.0:
+        raise ValueError(f"min_f1: must lie in [0, 1], got {min_f1}")
+    if not node_slack >= 0.0:
+        raise ValueError(f"node_slack: must be >= 0, got {node_slack}")
+    if max_nodes is not None and not max_nodes > 0:
+        raise ValueError(f"max_nodes: must be > 0, got {max_nodes}")
     grid = _check_grid(DEFAULT_GRID if grid is None else grid)
     own = {k: getattr(model.cfg, k) for k in grid}
     # the model's own setting is always a row (the reference of the node budget)
