@@ -106,7 +106,9 @@ def parse_batch_ae(
         None = the shipped self-supervised model.
     **overrides
         Inference settings of :class:`~roadgraph.model.config.ModelConfig` (``node_threshold``,
-        ``adj_threshold``, ``nms_box``, ``max_nodes``, ``prune_collinear``, ``drop_isolated``).
+        ``adj_threshold``, ``nms_box``, ``max_nodes``, ``prune_collinear``, ``merge_straight``,
+        ``drop_isolated``, ``same_region``, ``region_snap_px``); the shipped models carry the
+        values ``roadgraph calibrate`` chose for them.
 
     Returns
     -------
