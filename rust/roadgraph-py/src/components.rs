@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use roadgraph_core::{components as core, raster};
 
-use crate::errors::IntoPyResult;
+use crate::errors::{contiguous, IntoPyResult};
 use crate::pool::in_pool;
 
 /// 8-connected road regions of a batch (n, h, w): (labels (n, h, w) int32, counts (n,) int64).
@@ -17,7 +17,7 @@ fn label_components_batch<'py>(
 ) -> PyResult<(Bound<'py, PyArray3<i32>>, Bound<'py, PyArray1<i64>>)> {
     let (n, h, w) = (images.shape()[0], images.shape()[1], images.shape()[2]);
     raster::check_size("images", w, h).py()?;
-    let src = images.as_slice().map_err(|_| PyValueError::new_err("images: must be C-contiguous"))?;
+    let src = contiguous(&images, "images")?;
     let out = unsafe { PyArray3::<i32>::new(py, [n, h, w], false) };
     // SAFETY: fresh array owned here; label_batch_into writes every element (or errors first).
     let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;

@@ -22,3 +22,12 @@ impl<T> IntoPyResult<T> for roadgraph_core::Result<T> {
         self.map_err(to_py)
     }
 }
+
+/// The elements of a read-only numpy array as one slice, or a `ValueError` naming `name`
+/// when the array is not C-contiguous.
+pub fn contiguous<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
+    a: &'a numpy::PyReadonlyArray<'_, T, D>,
+    name: &str,
+) -> pyo3::PyResult<&'a [T]> {
+    a.as_slice().map_err(|_| PyValueError::new_err(format!("{name}: must be C-contiguous")))
+}

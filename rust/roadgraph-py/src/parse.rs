@@ -6,13 +6,12 @@
 
 use numpy::prelude::*;
 use numpy::{PyReadonlyArray1, PyReadonlyArray3};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use roadgraph_core::skeleton::{self, ClassicParams};
 
 use crate::packed::{pack, Packed};
 use crate::pool::in_pool;
-use crate::errors::IntoPyResult;
+use crate::errors::{contiguous, IntoPyResult};
 
 #[allow(clippy::too_many_arguments)]
 fn params(
@@ -25,10 +24,6 @@ fn params(
     end_retract: f32,
 ) -> ClassicParams {
     ClassicParams { spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component, end_retract }
-}
-
-fn contiguous<'a>(a: &'a PyReadonlyArray3<'_, u8>, name: &str) -> PyResult<&'a [u8]> {
-    a.as_slice().map_err(|_| PyValueError::new_err(format!("{name}: must be C-contiguous")))
 }
 
 /// Road-joint graphs of already-thinned skeletons (B, H, W) uint8 with road widths (B,).

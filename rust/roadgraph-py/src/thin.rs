@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use roadgraph_core::{raster, thin as core};
 
-use crate::errors::IntoPyResult;
+use crate::errors::{contiguous, IntoPyResult};
 use crate::pool::in_pool;
 
 /// Thin one (h, w) mask to a 1-px, 8-connected, topology-preserving skeleton.
@@ -15,7 +15,7 @@ use crate::pool::in_pool;
 fn thin<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, u8>) -> PyResult<Bound<'py, PyArray2<u8>>> {
     let (h, w) = (image.shape()[0], image.shape()[1]);
     raster::check_size("image", w, h).py()?;
-    let src = image.as_slice().map_err(|_| PyValueError::new_err("image: must be C-contiguous"))?;
+    let src = contiguous(&image, "image")?;
     let out = unsafe { PyArray2::<u8>::new(py, [h, w], false) };
     // SAFETY: `out` is a fresh array owned here; every byte is written by thin_into.
     let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
@@ -28,7 +28,7 @@ fn thin<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, u8>) -> PyResult<Boun
 fn thin_batch<'py>(py: Python<'py>, images: PyReadonlyArray3<'py, u8>) -> PyResult<Bound<'py, PyArray3<u8>>> {
     let (n, h, w) = (images.shape()[0], images.shape()[1], images.shape()[2]);
     raster::check_size("images", w, h).py()?;
-    let src = images.as_slice().map_err(|_| PyValueError::new_err("images: must be C-contiguous"))?;
+    let src = contiguous(&images, "images")?;
     let out = unsafe { PyArray3::<u8>::new(py, [n, h, w], false) };
     // SAFETY: fresh array; every byte is written by thin_batch_into.
     let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
@@ -41,7 +41,7 @@ fn thin_batch<'py>(py: Python<'py>, images: PyReadonlyArray3<'py, u8>) -> PyResu
 fn normalize_width<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, u8>, width: f32) -> PyResult<Bound<'py, PyArray2<u8>>> {
     let (h, w) = (image.shape()[0], image.shape()[1]);
     raster::check_size("image", w, h).py()?;
-    let src = image.as_slice().map_err(|_| PyValueError::new_err("image: must be C-contiguous"))?;
+    let src = contiguous(&image, "image")?;
     let out = unsafe { PyArray2::<u8>::new(py, [h, w], false) };
     // SAFETY: fresh array; every byte is written by normalize_width_into (or it errors first).
     let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
@@ -54,7 +54,7 @@ fn normalize_width<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, u8>, width
 fn normalize_width_batch<'py>(py: Python<'py>, images: PyReadonlyArray3<'py, u8>, width: f32) -> PyResult<Bound<'py, PyArray3<u8>>> {
     let (n, h, w) = (images.shape()[0], images.shape()[1], images.shape()[2]);
     raster::check_size("images", w, h).py()?;
-    let src = images.as_slice().map_err(|_| PyValueError::new_err("images: must be C-contiguous"))?;
+    let src = contiguous(&images, "images")?;
     let v = py.detach(|| in_pool(|| core::normalize_width_batch(src, n, w, h, width))).py()?;
     let arr = numpy::ndarray::Array3::from_shape_vec((n, h, w), v).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(numpy::IntoPyArray::into_pyarray(arr, py))

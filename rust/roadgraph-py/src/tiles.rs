@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use roadgraph_core::tiles::{self, MergeParams, TileGraphs, TileGrid};
 
 use crate::pool::in_pool;
-use crate::errors::IntoPyResult;
+use crate::errors::{contiguous, IntoPyResult};
 
 fn to_u32(name: &str, v: i64) -> PyResult<u32> {
     u32::try_from(v).map_err(|_| PyValueError::new_err(format!("{name}: must be in 0..2^32, got {v}")))
@@ -58,7 +58,7 @@ fn extract_tiles<'py>(
     let (h, w) = map.as_array().dim();
     let tile = to_u32("tile", tile)?;
     let o = origins_of(&origins)?;
-    let src = map.as_slice().map_err(|_| PyValueError::new_err("map: must be C-contiguous"))?;
+    let src = contiguous(&map, "map")?;
     let t = tile as usize;
     let mut out = vec![0u8; o.len() * t * t];
     py.detach(|| in_pool(|| tiles::extract_tiles(src, w as u32, h as u32, &o, tile, &mut out))).py()?;
