@@ -165,18 +165,6 @@ class RegionMap:
         return np.stack([lat, lon], axis=1)
 
 
-def _trusted_graph(nodes: np.ndarray, edges: np.ndarray, width: int, height: int) -> Graph:
-    """A Graph from arrays the Rust core already made canonical (float32 nodes, int64 edges
-    with i < j, sorted, unique): skips re-validation, which would cost more than making the
-    patch."""
-    g = Graph.__new__(Graph)
-    g.nodes = nodes
-    g.edges = edges
-    g.width = int(width)
-    g.height = int(height)
-    return g
-
-
 class _PackedGraphs(Sequence):
     """The ground-truth graphs of a batch, built on access from the packed arrays."""
 
@@ -196,7 +184,8 @@ class _PackedGraphs(Sequence):
             raise IndexError(f"graph index {i} out of range for {n}")
         i %= n
         no, eo = self._no, self._eo
-        return _trusted_graph(
+        # the Rust core made these canonical: skip re-validation, which would cost more than the patch
+        return Graph._trusted(
             self._nodes[no[i] : no[i + 1]].copy(), self._edges[eo[i] : eo[i + 1]].copy(), self._size, self._size
         )
 
