@@ -278,15 +278,16 @@ def test_cli_osm_raster(tmp_path, capsys):
     assert main(["osm-raster", SMALL, "--out", str(png), "--graph", str(gj), "--overwrite", "--quiet"]) == 0
 
 
-def test_classic_parser_agrees_with_ground_truth(batch):
-    try:
-        graphs = roadgraph.parse_batch(batch.images, method="classic")
-    except (ImportError, AttributeError, NotImplementedError) as e:  # pragma: no cover
-        pytest.skip(f"classic parser not available: {e}")
-    from roadgraph.topology import topology_label
+def _classic_agreement(images, labels) -> float:
+    """Share of patches whose classic-parser topology label equals the ground-truth one."""
+    from roadgraph.topology import topology_labels
 
-    pred = np.array([topology_label(g) for g in graphs])
-    assert (pred == batch.labels).mean() >= 0.92
+    pred = np.asarray(topology_labels(roadgraph.parse_batch(images, method="classic")))
+    return float((pred == np.asarray(labels)).mean())
+
+
+def test_classic_parser_agrees_with_ground_truth(batch):
+    assert _classic_agreement(batch.images, batch.labels) >= 0.92
 
 
 def test_another_region():
@@ -300,11 +301,4 @@ def test_another_region():
     b = net.patches(400, seed=5)
     assert b.rejected["crossing"] > 0  # the motorway bridges are never drawn as junctions
     assert len(np.unique(b.labels)) >= 4
-    try:
-        graphs = roadgraph.parse_batch(b.images, method="classic")
-    except (ImportError, AttributeError, NotImplementedError) as e:  # pragma: no cover
-        pytest.skip(f"classic parser not available: {e}")
-    from roadgraph.topology import topology_label
-
-    pred = np.array([topology_label(g) for g in graphs])
-    assert (pred == b.labels).mean() >= 0.92
+    assert _classic_agreement(b.images, b.labels) >= 0.92
