@@ -254,3 +254,22 @@ def test_training_folder_reads_through_bevfolder(tmp_path, monkeypatch):
     assert np.array_equal(m, want)
     assert load_mask_folder(str(d), size=64, limit=2).shape == (2, 64, 64)
     assert load_mask_folder(str(tmp_path / "missing")).shape == (0, 128, 128)
+
+
+def test_read_labelled_folder(tmp_path):
+    from roadgraph.data import read_labelled_folder
+
+    a = np.zeros((16, 16), np.uint8)
+    a[:, 7:9] = 255
+    b = np.zeros((8, 12), np.uint8)
+    cv2.imwrite(str(tmp_path / "a.png"), a)
+    cv2.imwrite(str(tmp_path / "b.png"), b)
+    (tmp_path / "labels.csv").write_text("file,label\nb.png,0\na.png,2\n")
+    masks, labels = read_labelled_folder(tmp_path)
+    assert labels.dtype == np.int64 and labels.tolist() == [0, 2]  # the file's order
+    assert [m.shape for m in masks] == [(8, 12), (16, 16)] and (masks[1] > 0).sum() == 32
+    (tmp_path / "labels.csv").write_text("file,label\nmissing.png,1\n")
+    with pytest.raises(FileNotFoundError, match="missing.png"):
+        read_labelled_folder(tmp_path)
+    with pytest.raises(FileNotFoundError):
+        read_labelled_folder(tmp_path / "nowhere")

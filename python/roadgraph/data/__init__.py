@@ -15,6 +15,7 @@ _LAZY = {
     "LabelRow": "io",
     "read_mask": "io",
     "read_labels": "io",
+    "read_labelled_folder": "io",
     "Augment": "transforms",
     "binarize": "transforms",
     "resize_mask": "transforms",

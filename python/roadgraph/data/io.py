@@ -4,6 +4,7 @@
   channel but alpha).
 - :func:`read_labels` — a ``labels.csv`` with the columns ``file,label,left,front,right``
   (as in the Argoverse dev set) -> list of :class:`LabelRow`.
+- :func:`read_labelled_folder` — every mask a folder's ``labels.csv`` lists, and the labels.
 
 Both raise :class:`DataError` (a ``ValueError``) or ``FileNotFoundError``; the message
 always starts with the path.
@@ -17,7 +18,8 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-__all__ = ["DataError", "LabelRow", "read_mask", "read_labels", "LABEL_COLUMNS", "IMAGE_EXTENSIONS"]
+__all__ = ["DataError", "LabelRow", "read_mask", "read_labels", "read_labelled_folder", "LABEL_COLUMNS",
+           "IMAGE_EXTENSIONS"]
 
 LABEL_COLUMNS = ("file", "label", "left", "front", "right")
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".pbm", ".webp", ".jp2", ".exr")
@@ -170,3 +172,16 @@ def read_labels(path: str | os.PathLike, *, require_exits: bool = True) -> list[
     if not rows:
         raise DataError(f"{p}: no rows")
     return rows
+
+
+def read_labelled_folder(folder: str | os.PathLike) -> tuple[list[np.ndarray], np.ndarray]:
+    """The masks ``folder/labels.csv`` lists (:func:`read_mask`, in the file's order, each at
+    its own size) and their topology labels, (n,) int64. The exit columns may be missing.
+
+    Raises
+    ------
+    FileNotFoundError, DataError
+    """
+    root = os.fspath(folder)
+    rows = read_labels(os.path.join(root, "labels.csv"), require_exits=False)
+    return [read_mask(os.path.join(root, r.file)) for r in rows], np.array([r.label for r in rows], dtype=np.int64)

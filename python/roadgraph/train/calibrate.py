@@ -73,13 +73,6 @@ def _synthetic_set(n: int, seed: int, size: int):
     return np.asarray(b.images), b.graphs()
 
 
-def _labelled_set(folder: str, size: int):
-    from ..data.io import read_labels, read_mask
-
-    rows = read_labels(os.path.join(folder, "labels.csv"), require_exits=False)
-    return [read_mask(os.path.join(folder, r.file)) for r in rows], np.array([r.label for r in rows])
-
-
 def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, batch_size: int = 256,
           progress: bool = False) -> list[dict]:
     """Evaluate every combination of ``grid`` on ``sets``.
@@ -183,6 +176,7 @@ def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Seq
     (paper defaults, ``seed``) and the ``labelled`` folders (``labels.csv``), and pick one
     setting by the rule of the module docs. ``model``: a GraphAutoEncoder, a path or a shipped
     name (see :func:`roadgraph.model.inference.get_model`)."""
+    from ..data.io import read_labelled_folder
     from ..model.inference import get_model
 
     model = get_model(model)
@@ -212,7 +206,7 @@ def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Seq
         name = os.path.basename(os.path.normpath(f)) or f
         while name in [s["name"] for s in sets]:
             name += "'"
-        ims, lab = _labelled_set(f, model.cfg.size)
+        ims, lab = read_labelled_folder(f)
         sets.append({"name": name, "images": ims, "labels": lab})
         folders.append(name)
     rows = [_summarise(r, syn, folders) for r in sweep(model, sets, full, batch_size=batch_size, progress=progress)]

@@ -152,11 +152,9 @@ class Validator:
             self.syn = True
         self.lab = None
         if cfg.val_labelled:
-            from ..data.io import read_labels, read_mask
+            from ..data.io import read_labelled_folder
 
-            rows = read_labels(os.path.join(cfg.val_labelled, "labels.csv"), require_exits=False)
-            self.lab_images = [read_mask(os.path.join(cfg.val_labelled, r.file)) for r in rows]
-            self.lab_labels = [r.label for r in rows]
+            self.lab_images, self.lab_labels = read_labelled_folder(cfg.val_labelled)
             self.lab = True
 
     def __call__(self, model) -> dict:

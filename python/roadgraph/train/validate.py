@@ -34,16 +34,12 @@ def topology_accuracy(preds: Sequence[Graph], labels: Sequence[int]) -> dict:
 def evaluate_folder(folder: str, checkpoint=None, **overrides) -> dict:
     """Topology accuracy and average node count of the auto-encoder on a labelled folder
     (``labels.csv`` with ``file,label``; PNG masks)."""
-    import os
-
-    from ..data.io import read_labels, read_mask
+    from ..data.io import read_labelled_folder
     from ..model.inference import parse_batch_ae
 
-    rows = read_labels(os.path.join(folder, "labels.csv"), require_exits=False)
-    ims = [read_mask(os.path.join(folder, r.file)) for r in rows]
-    graphs = parse_batch_ae(ims, checkpoint, **overrides)
-    out = topology_accuracy(graphs, [r.label for r in rows])
-    out["n"] = len(rows)
+    ims, labels = read_labelled_folder(folder)
+    out = topology_accuracy(parse_batch_ae(ims, checkpoint, **overrides), labels)
+    out["n"] = len(labels)
     return out
 
 
