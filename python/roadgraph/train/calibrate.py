@@ -89,6 +89,7 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
     grid = _check_grid(grid)
     node_combos = list(itertools.product(*[[(k, v) for v in grid[k]] for k in grid if k in _NODE_KEYS])) or [()]
     graph_combos = list(itertools.product(*[[(k, v) for v in grid[k]] for k in grid if k in _GRAPH_KEYS])) or [()]
+    need_regions = any(dict(gc).get("same_region", model.cfg.same_region) for gc in graph_combos)
     # (settings, set name) -> running counts; graphs are scored batch by batch, never kept
     acc: dict[tuple, Any] = {}
     bar = None
@@ -110,7 +111,7 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
                     nodes, valid0, scores = model.detect_nodes(prob, **nkw)
                     ep = model.edge_probabilities(xb, nodes, valid0)
                     join = None
-                    if any(dict(gc).get("same_region", model.cfg.same_region) for gc in graph_combos):
+                    if need_regions:
                         join = same_region_pairs(xb, nodes, nkw.get("region_snap_px", model.cfg.region_snap_px))
                     for gc in graph_combos:
                         kw = {**nkw, **dict(gc)}
