@@ -188,6 +188,19 @@ def test_load_rejects_foreign_file(tmp_path):
         parse_batch_ae(np.zeros((1, 128, 128)), str(tmp_path / "missing.safetensors"))
 
 
+def test_corrupt_checkpoints_are_value_errors(tmp_path):
+    junk = bytes(range(256)) * 4
+    for name in ("junk.safetensors", "junk.pt"):
+        (tmp_path / name).write_bytes(junk)
+        with pytest.raises(ValueError, match=f"{name}: not a readable"):
+            load_model(str(tmp_path / name))
+    torch.save([1, 2], tmp_path / "list.pt")
+    with pytest.raises(ValueError, match="expected a dict with 'config' and 'model'"):
+        load_model(str(tmp_path / "list.pt"))
+    with pytest.raises(FileNotFoundError):
+        load_model(str(tmp_path / "missing.pt"))
+
+
 def test_shipped_model_loads_if_present():
     from roadgraph.model.inference import _WEIGHTS
     import os

@@ -38,10 +38,15 @@ def read_checkpoint(path: str) -> tuple[dict[str, torch.Tensor], dict[str, str]]
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{path}: no such checkpoint")
     tensors = {}
-    with safe_open(path, framework="pt", device="cpu") as f:
-        meta = f.metadata() or {}
-        for k in f.keys():
-            tensors[k] = f.get_tensor(k)
+    try:
+        with safe_open(path, framework="pt", device="cpu") as f:
+            meta = f.metadata() or {}
+            for k in f.keys():
+                tensors[k] = f.get_tensor(k)
+    except Exception as e:  # safetensors raises its own SafetensorError (not a ValueError)
+        if isinstance(e, OSError):
+            raise
+        raise ValueError(f"{path}: not a readable safetensors file ({e})") from None
     return tensors, meta
 
 
@@ -66,7 +71,16 @@ def load_model(path: str, device: str | torch.device = "cpu") -> torch.nn.Module
     from .autoencoder import GraphAutoEncoder
 
     if path.endswith((".pt", ".pth")):
-        obj = torch.load(path, map_location="cpu", weights_only=True)
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"{path}: no such checkpoint")
+        try:
+            obj = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # unpickling errors of every kind; weights_only refuses code
+            if isinstance(e, OSError):
+                raise
+            raise ValueError(f"{path}: not a readable torch checkpoint ({type(e).__name__})") from None
+        if not isinstance(obj, dict) or "config" not in obj or "model" not in obj:
+            raise ValueError(f"{path}: expected a dict with 'config' and 'model' (a roadgraph checkpoint)")
         cfg = ModelConfig.from_dict(obj["config"])
         state = obj["model"]
     else:
