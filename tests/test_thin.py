@@ -45,6 +45,14 @@ def test_against_skimage(layout):
     # roads, not blobs: every edge clearly longer than wide (a blob thins to a point here,
     # to a short line in skimage; both are right, the pixel counts are not comparable)
     assume(all(np.hypot(*(p[i] - p[j])) > 3 * width + 10 for i, j in edges))
+    # ...and arms that part: two roads leaving the centre at an angle t run merged for about
+    # width / tan(t / 2); past half the shorter arm the pair is one wedge-shaped blob
+    arms = [p[j] - p[0] for _, j in edges]
+    for a in range(len(arms)):
+        for b in range(a):
+            la, lb = np.hypot(*arms[a]), np.hypot(*arms[b])
+            t = np.arccos(np.clip(arms[a] @ arms[b] / (la * lb), -1.0, 1.0))
+            assume(t > 1e-3 and width / np.tan(t / 2) < 0.5 * min(la, lb))
     img = _layout(pts, edges, width)
     sk = thin(img)
     ref = skeletonize(img > 0)
