@@ -18,7 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["as_mask", "check_int", "check_float", "MAX_ELEMENTS"]
+__all__ = ["as_mask", "as_probability", "is_soft", "check_int", "check_float", "MAX_ELEMENTS"]
 
 #: Largest mask accepted (pixels): 16 Gi, checked before any copy is made.
 MAX_ELEMENTS = 1 << 34
@@ -78,6 +78,65 @@ def as_mask(arr: Any, name: str, ndim: Sequence[int] = (2,)) -> np.ndarray:
             raise ValueError(f"{name}: float mask contains NaN")
         return np.ascontiguousarray(a >= 0.5).view(np.uint8)
     return np.ascontiguousarray(a != 0).view(np.uint8)
+
+
+def as_probability(arr: Any, name: str, ndim: Sequence[int] = (2,)) -> np.ndarray:
+    """Validate a road mask or a road probability map and return it as C-contiguous
+    ``float32`` probabilities in [0, 1].
+
+    What each dtype means:
+
+    - ``bool``: True = 1.
+    - integer: a 0/1 mask when every value is 0 or 1, otherwise a 0..255 grey scale
+      (an 8-bit soft prediction, or a 0/255 mask) divided by 255; values outside [0, 255]
+      are an error.
+    - floating: already a probability; must lie in [0, 1] (NaN rejected).
+
+    A C-contiguous ``float32`` input in range is returned as is (no copy).
+
+    Raises
+    ------
+    TypeError
+        Not an array of numbers.
+    ValueError
+        Wrong number of dimensions, an empty dimension, NaN, or values out of range.
+    """
+    if isinstance(arr, np.ndarray):
+        a = arr
+    else:
+        try:
+            a = np.asarray(arr)
+        except (ValueError, TypeError) as e:
+            raise TypeError(f"{name}: expected an array of numbers, got {type(arr).__name__} ({e})") from None
+    kind = a.dtype.kind
+    if kind not in "biuf":
+        raise TypeError(f"{name}: expected a bool, integer or float probability map, got dtype {a.dtype}")
+    if a.ndim not in tuple(ndim):
+        raise ValueError(f"{name}: expected a {_shape_words(ndim)} array, got shape {a.shape}")
+    if a.size == 0:
+        raise ValueError(f"{name}: empty array (shape {a.shape})")
+    if a.size > MAX_ELEMENTS:
+        raise ValueError(f"{name}: array too large ({a.size} pixels, shape {a.shape}; max {MAX_ELEMENTS})")
+    if kind == "b":
+        return np.ascontiguousarray(a, dtype=np.float32)
+    if kind == "f":
+        if np.isnan(a).any():
+            raise ValueError(f"{name}: probability map contains NaN")
+        lo, hi = float(a.min()), float(a.max())
+        if lo < 0.0 or hi > 1.0:
+            raise ValueError(f"{name}: probabilities must lie in [0, 1], got values in [{lo:g}, {hi:g}]")
+        return np.ascontiguousarray(a, dtype=np.float32)
+    lo, hi = int(a.min()), int(a.max())
+    if lo < 0 or hi > 255:
+        raise ValueError(f"{name}: integer maps must hold 0/1 or 0..255 values, got values in [{lo}, {hi}]")
+    if hi <= 1:
+        return np.ascontiguousarray(a, dtype=np.float32)
+    return np.ascontiguousarray(a, dtype=np.float32) * np.float32(1.0 / 255.0)
+
+
+def is_soft(arr: np.ndarray) -> bool:
+    """True when a probability map (from :func:`as_probability`) holds values other than 0 and 1."""
+    return bool(np.any((arr > 0.0) & (arr < 1.0)))
 
 
 def check_int(value: Any, name: str, *, min: int | None = None, max: int | None = None) -> int:
