@@ -292,3 +292,35 @@ def test_predict_never_joins_separate_roads():
         assert ((r[i] == r[j]) | (r[i] == 0) | (r[j] == 0)).all()
         i, j = torch.nonzero(both.adjacency[b], as_tuple=True)
         assert ((r[i] != r[j]) & (r[i] > 0) & (r[j] > 0)).any()  # without the rule it does join them
+
+
+def test_node_regions_close_px_joins_a_gap_but_not_distant_roads():
+    from roadgraph.model.autoencoder import node_regions
+
+    x = torch.zeros(1, 1, 32, 32)
+    x[0, 0, 0:14, 4:7] = 1  # road A, cut by a 4-px gap (rows 14-17)
+    x[0, 0, 18:32, 4:7] = 1
+    x[0, 0, :, 20:23] = 1  # road B, 13 px to the right
+    px = lambda c, r: [(c + 0.5) / 32, (r + 0.5) / 32]  # noqa: E731
+    nodes = torch.tensor([[px(5, 2), px(5, 29), px(21, 5)]])
+    assert node_regions(x, nodes, 3).tolist() == [[1, 3, 2]]  # the gap splits A
+    assert node_regions(x, nodes, 3, close_px=2).tolist() == [[1, 1, 2]]  # grown by 2 px: A is one, B apart
+    assert node_regions(x, nodes, 3, close_px=7).tolist() == [[1, 1, 1]]  # grown past the 13-px gap
+
+
+def test_forward_train_target_is_what_is_reconstructed():
+    torch.manual_seed(0)
+    m = GraphAutoEncoder(ModelConfig())
+    clean = torch.zeros(2, 1, 128, 128)
+    clean[:, 0, :, 60:67] = 1
+    noisy = clean.clone()
+    noisy[:, 0, 40:48] = 0  # a gap
+    g = lambda: torch.Generator().manual_seed(1)  # noqa: E731
+    same = m.forward_train(clean, generator=g())
+    explicit = m.forward_train(clean, generator=g(), target=clean)
+    assert same.loss.item() == explicit.loss.item()
+    den = m.forward_train(noisy, generator=g(), target=clean)
+    plain = m.forward_train(noisy, generator=g())
+    assert den.loss.item() != plain.loss.item()  # the loss compares with the clean target, not the input
+    with pytest.raises(ValueError, match="target"):
+        m.forward_train(noisy, target=clean[:1])

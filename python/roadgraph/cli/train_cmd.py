@@ -39,6 +39,13 @@ def register(sub) -> None:  # noqa: ANN001
                    help='roadgraph.synth.generate parameters of training batches, e.g. \'{"center_jitter": 0.3}\', '
                    'or a weighted mix split over every synthetic sub-batch, e.g. '
                    '\'[{"weight": 1}, {"weight": 1, "width": 6}]\' (validation uses the defaults)')
+    p.add_argument("--corrupt", metavar="MIX", default="",
+                   help="denoising: corrupt the inputs on the fly with roadgraph.corrupt presets, one level per image "
+                   "drawn by weight, e.g. 'none:1,mild:1,medium:1,strong:1' (the targets stay the clean layouts)")
+    p.add_argument("--corrupt-soft", type=float, default=0.0, metavar="SHARE",
+                   help="share of corrupted inputs given as soft probability maps (default 0: thresholded at 0.5)")
+    p.add_argument("--val-corrupt", default="medium", choices=("mild", "medium", "strong"),
+                   help="preset of the corrupted validation copies when --corrupt is set (default medium)")
     p.add_argument("--init", metavar="MODEL", help="start from this model file's weights and config (fine-tuning)")
     p.add_argument("--resume", action="store_true", help="continue OUT/last.safetensors exactly")
     p.add_argument("--no-progress", action="store_true")
@@ -86,6 +93,14 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"--synth-params: set {k}: {e}") from None
     if args.supervised and isinstance(synth_params, list) and len(synth_params) > 1:
         raise CLIError("--supervised takes one --synth-params set, not a mix")
+    from ..train.data import corruption_mix
+
+    try:
+        corruption_mix(args.corrupt)
+    except ValueError as e:
+        raise CLIError(f"--corrupt: {e}") from None
+    if not 0.0 <= args.corrupt_soft <= 1.0:
+        raise CLIError("--corrupt-soft must lie in [0, 1]")
     if args.init and not os.path.isfile(args.init):
         raise CLIError(f"{args.init}: no such model file")
     import torch
@@ -102,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed, device=args.device, student_pos_weight=args.student_pos_weight, supervised=args.supervised, supervised_node_steps=args.node_steps,
         val_every=args.val_every, val_synthetic=args.val_synthetic, val_labelled=args.val_labelled,
         checkpoint_every=args.checkpoint_every, progress=not args.no_progress,
-        synth_params=synth_params, init=args.init,
+        synth_params=synth_params, init=args.init, corrupt=args.corrupt or None, corrupt_soft=args.corrupt_soft,
+        val_corrupt=args.val_corrupt,
     )
     try:
         res = train(cfg, ModelConfig(num_teacher_nodes=args.teacher_nodes), resume=args.resume)
@@ -134,6 +150,10 @@ def register_calibrate(sub) -> None:  # noqa: ANN001
     p.add_argument("--node-slack", type=float, default=0.05)
     p.add_argument("--grid", metavar="JSON", help='settings to sweep, e.g. \'{"node_threshold": [0.3, 0.4]}\' '
                    "(default: roadgraph.train.calibrate.DEFAULT_GRID)")
+    p.add_argument("--corrupt", action="append", default=[], metavar="PRESET", choices=("mild", "medium", "strong"),
+                   help="also score every set corrupted by this roadgraph.corrupt preset (repeatable); accuracy is "
+                   "then the mean over clean and corrupted labelled sets")
+    p.add_argument("--min-f1-corrupt", type=float, default=0.0, help="floor of the corrupted synthetic F1s (default 0)")
     p.add_argument("--top", type=int, default=10, help="rows of the table to print (default 10)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     p.add_argument("--no-progress", action="store_true")
@@ -170,7 +190,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
         model = get_model(args.model)
         cal = calibrate(model, synthetic=args.synthetic, seed=args.seed, labelled=args.labelled, grid=grid,
                         min_f1=args.min_f1, max_nodes=args.max_nodes, node_slack=args.node_slack,
-                        progress=not args.no_progress)
+                        progress=not args.no_progress, corrupt=args.corrupt, min_f1_corrupt=args.min_f1_corrupt)
     except (ValueError, FileNotFoundError) as e:
         raise CLIError(str(e)) from None
 
@@ -189,8 +209,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
         print(line("", r))
     print(line("chosen", cal.chosen) + ("" if cal.feasible else "  (NO setting met the constraints)"))
     note = {"synthetic": args.synthetic, "seed": args.seed, "labelled": [os.path.basename(os.path.normpath(d)) for d in args.labelled],
-            "min_f1": args.min_f1, "max_nodes": cal.max_nodes, "feasible": cal.feasible,
-            **{k: cal.chosen[k] for k in ("f1", "accuracy", "nodes") if k in cal.chosen}}
+            "min_f1": args.min_f1, "max_nodes": cal.max_nodes, "feasible": cal.feasible, "corrupt": args.corrupt,
+            **{k: v for k, v in cal.chosen.items() if k in ("f1", "accuracy", "nodes") or k.startswith("f1_")}}
     write_calibrated(args.model, args.out, cal.chosen["settings"], note)
     print(f"wrote {args.out}")
     if args.json:

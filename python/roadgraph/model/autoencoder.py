@@ -58,20 +58,28 @@ class GraphAutoEncoder(nn.Module):
     # ----------------------------------------------------------------- training
     def forward_train(
         self, x: torch.Tensor, generator: torch.Generator | None = None, student_weight: float = 1.0,
-        coarse_weight: float = 0.1, student_pos_weight: float = 1.0,
+        coarse_weight: float = 0.1, student_pos_weight: float = 1.0, target: torch.Tensor | None = None,
     ) -> TrainOutput:
-        """Self-supervised step: loss = (1 - MS-SSIM(refined, x)) + BCE(student, teacher)
-        + coarse_weight (1 - MS-SSIM(coarse, x))."""
+        """Self-supervised step: loss = (1 - MS-SSIM(refined, t)) + BCE(student, teacher)
+        + coarse_weight (1 - MS-SSIM(coarse, t)), with ``t = target`` (default ``x``).
+
+        Denoising: ``x`` (B, 1, S, S) is the input the encoder sees (a corrupted or soft road
+        mask, values in [0, 1]) and ``target`` the clean layout it must draw back; the teacher's
+        nodes are kept on the target's roads, the relation classifier reads ``x`` (what it sees
+        at inference)."""
+        t = x if target is None else target
+        if t.shape != x.shape:
+            raise ValueError(f"target: shape {tuple(t.shape)} differs from the input's {tuple(x.shape)}")
         feats = self.trunk(x)
-        probs, nodes = self.teacher(feats, x)
+        probs, nodes = self.teacher(feats, t)
         if self.cfg.teacher_jitter > 0:
             j = torch.rand(nodes.shape, generator=generator, device=nodes.device, dtype=nodes.dtype)
             nodes = nodes + (2 * j - 1) * self.cfg.teacher_jitter
         a, b = nodes[:, self.ia], nodes[:, self.ib]
         w = torch.sigmoid(self.relation(x, a, b))
         coarse, refined = self.decoder(a, b, w)
-        rec = (1 - ms_ssim(refined, x)).mean()
-        rec_c = (1 - ms_ssim(coarse, x)).mean()
+        rec = (1 - ms_ssim(refined, t)).mean()
+        rec_c = (1 - ms_ssim(coarse, t)).mean()
         st = student_loss(self.student(feats), student_target(probs, self.grid), student_pos_weight)
         loss = rec + student_weight * st + coarse_weight * rec_c
         terms = {"rec": rec.item(), "coarse": rec_c.item(), "student": st.item()}
@@ -115,7 +123,8 @@ class GraphAutoEncoder(nn.Module):
         edge_prob = self.edge_probabilities(x, nodes, valid)
         join = None
         if overrides.get("same_region", self.cfg.same_region):
-            join = same_region_pairs(x, nodes, overrides.get("region_snap_px", self.cfg.region_snap_px))
+            join = same_region_pairs(x, nodes, overrides.get("region_snap_px", self.cfg.region_snap_px),
+                                     overrides.get("region_close_px", self.cfg.region_close_px))
         valid, adj = self.graph_from(nodes, valid, edge_prob, join, **overrides)
         return Prediction(nodes, valid, adj, scores, edge_prob)
 
@@ -164,17 +173,22 @@ class GraphAutoEncoder(nn.Module):
         return valid, adj
 
 
-def node_regions(x: torch.Tensor, nodes: torch.Tensor, snap_px: int = 3) -> torch.Tensor:
-    """Road region (:func:`roadgraph.imaging.label_components` of ``x >= 0.5``) under each node:
-    x (B, 1, H, W), nodes (B, M, 2) normalised -> (B, M) int64, 0 where no road pixel lies
-    within ``snap_px`` (Chebyshev) of the node; otherwise the region of the nearest one
-    (Euclidean; ties to the earlier offset in row-major order)."""
+def node_regions(x: torch.Tensor, nodes: torch.Tensor, snap_px: int = 3, close_px: int = 0) -> torch.Tensor:
+    """Road region (:func:`roadgraph.imaging.label_components` of ``x >= 0.5``, first grown by
+    ``close_px`` pixels (a (2 close_px + 1)-wide square) when ``close_px > 0``, so that a short
+    gap in a predicted road leaves one region) under each node: x (B, 1, H, W), nodes (B, M, 2)
+    normalised -> (B, M) int64, 0 where no road pixel lies within ``snap_px`` (Chebyshev) of the
+    node; otherwise the region of the nearest one (Euclidean; ties to the earlier offset in
+    row-major order)."""
     from ..imaging import label_components
 
     bsz, _, h, w = x.shape
     if bsz == 0 or nodes.shape[1] == 0:
         return torch.zeros(nodes.shape[:2], dtype=torch.long, device=nodes.device)
-    mask = (x[:, 0] >= 0.5).to(torch.uint8).cpu().numpy()
+    road = (x[:, :1] >= 0.5).to(torch.float32)
+    if close_px > 0:
+        road = F.max_pool2d(road, 2 * int(close_px) + 1, 1, int(close_px))
+    mask = road[:, 0].to(torch.uint8).cpu().numpy()
     labels = torch.from_numpy(label_components(mask)[0].astype(np.int64)).to(nodes.device)
     px = (nodes[..., 0] * w - 0.5).round().long().clamp(0, w - 1)
     py = (nodes[..., 1] * h - 0.5).round().long().clamp(0, h - 1)
@@ -191,10 +205,10 @@ def node_regions(x: torch.Tensor, nodes: torch.Tensor, snap_px: int = 3) -> torc
     return out
 
 
-def same_region_pairs(x: torch.Tensor, nodes: torch.Tensor, snap_px: int = 3) -> torch.Tensor:
+def same_region_pairs(x: torch.Tensor, nodes: torch.Tensor, snap_px: int = 3, close_px: int = 0) -> torch.Tensor:
     """(B, M, M) bool: node pairs that may be joined, i.e. on one road region of ``x``, or with
     either node off every road (no evidence, no veto). See :func:`node_regions`."""
-    reg = node_regions(x, nodes, snap_px)
+    reg = node_regions(x, nodes, snap_px, close_px)
     a, b = reg[:, :, None], reg[:, None, :]
     return (a == b) | (a == 0) | (b == 0)
 

@@ -34,7 +34,7 @@ DEFAULT_GRID: dict[str, list] = {
     "adj_threshold": [0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5],
     "merge_straight": [0.87, 0.9, 0.93, 0.95, 0.97],
 }
-_NODE_KEYS = ("node_threshold", "nms_box", "max_nodes", "region_snap_px")
+_NODE_KEYS = ("node_threshold", "nms_box", "max_nodes", "region_snap_px", "region_close_px")
 _GRAPH_KEYS = ("adj_threshold", "prune_collinear", "merge_straight", "drop_isolated", "same_region")
 
 
@@ -112,7 +112,8 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
                     ep = model.edge_probabilities(xb, nodes, valid0)
                     join = None
                     if need_regions:
-                        join = same_region_pairs(xb, nodes, nkw.get("region_snap_px", model.cfg.region_snap_px))
+                        join = same_region_pairs(xb, nodes, nkw.get("region_snap_px", model.cfg.region_snap_px),
+                                                 nkw.get("region_close_px", model.cfg.region_close_px))
                     for gc in graph_combos:
                         kw = {**nkw, **dict(gc)}
                         valid, adj = model.graph_from(nodes, valid0, ep, join, **kw)
@@ -169,14 +170,32 @@ def choose(rows: Sequence[dict], *, min_f1: float, max_nodes: float | None) -> t
     return max(pool, key=lambda r: (f1(r), r.get("accuracy", 0.0))), False
 
 
+def _corrupted(images: Any, preset: str, seed: int) -> Any:
+    """``images`` ((n, h, w) or a list of 2-D masks) corrupted by :func:`roadgraph.corrupt`."""
+    from ..corruption import corrupt
+
+    if isinstance(images, np.ndarray):
+        return corrupt(images, preset, seed=seed)
+    shapes = {np.shape(a) for a in images}
+    if len(shapes) == 1:
+        return corrupt(np.stack([np.asarray(a) for a in images]), preset, seed=seed)
+    return [corrupt(np.asarray(a), preset, seed=seed + k) for k, a in enumerate(images)]
+
+
 def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Sequence[str] = (),
               grid: Mapping[str, Sequence[Any]] | None = None, min_f1: float = 0.955,
               max_nodes: float | None = None, node_slack: float = 0.05, batch_size: int = 256,
-              progress: bool = False) -> Calibration:
+              progress: bool = False, corrupt: Sequence[str] = (), min_f1_corrupt: float = 0.0) -> Calibration:
     """Sweep ``grid`` (default :data:`DEFAULT_GRID`) over ``synthetic`` fresh generator layouts
     (paper defaults, ``seed``) and the ``labelled`` folders (``labels.csv``), and pick one
     setting by the rule of the module docs. ``model``: a GraphAutoEncoder, a path or a shipped
-    name (see :func:`roadgraph.model.inference.get_model`)."""
+    name (see :func:`roadgraph.model.inference.get_model`).
+
+    ``corrupt``: presets of :func:`roadgraph.corrupt` (e.g. ``("mild", "medium")``); each set is
+    then also scored as a corrupted copy (corruption seed ``seed``; the labels and ground truth
+    stay clean). Accuracy and node count are then the means over the clean and corrupted
+    labelled sets; ``f1`` stays the clean synthetic F1 (the ``min_f1`` floor), and the corrupted
+    synthetic F1s are reported as ``f1_<preset>``, each with the floor ``min_f1_corrupt``."""
     from ..data.io import read_labelled_folder
     from ..model.inference import get_model
 
@@ -210,13 +229,34 @@ def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Seq
         ims, lab = read_labelled_folder(f)
         sets.append({"name": name, "images": ims, "labels": lab})
         folders.append(name)
+    from ..corruption import PRESETS
+
+    for preset in corrupt:
+        if preset not in PRESETS:
+            raise ValueError(f"corrupt: unknown preset {preset!r} (one of {', '.join(PRESETS)})")
+    noisy_syn = []
+    for s in list(sets):
+        for preset in corrupt:
+            name = f"{s['name']}-{preset}"
+            sets.append({**s, "name": name, "images": _corrupted(s["images"], preset, seed)})
+            if "gts" in s:
+                noisy_syn.append((preset, name))
+            else:
+                folders.append(name)
     rows = [_summarise(r, syn, folders) for r in sweep(model, sets, full, batch_size=batch_size, progress=progress)]
+    for r in rows:
+        for preset, name in noisy_syn:
+            r[f"f1_{preset}"] = r[name]["f1"]
+    def corrupt_ok(r: dict) -> bool:
+        return all(r[f"f1_{p}"] >= min_f1_corrupt for p, _ in noisy_syn)
     current = next(r for r in rows if r["settings"] == own)
     if max_nodes is None and folders:
         max_nodes = current["nodes"] * (1.0 + node_slack)
     # rows of values outside the user's grid served only as the reference
     in_grid = [r for r in rows if all(r["settings"][k] in grid[k] for k in grid)]
-    chosen, ok = choose(in_grid, min_f1=min_f1, max_nodes=max_nodes)
+    floor = [r for r in in_grid if corrupt_ok(r)]
+    chosen, ok = choose(floor or in_grid, min_f1=min_f1, max_nodes=max_nodes)
+    ok = ok and bool(floor)
     return Calibration(rows=rows, chosen=chosen, feasible=ok, max_nodes=max_nodes, min_f1=min_f1, current=current)
 
 

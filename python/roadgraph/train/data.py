@@ -9,7 +9,8 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-__all__ = ["step_seed", "load_mask_folder", "MixedBatches", "default_synth", "synth_mix", "split_counts"]
+__all__ = ["step_seed", "load_mask_folder", "MixedBatches", "default_synth", "synth_mix", "split_counts",
+           "corruption_mix", "CorruptInputs"]
 
 
 def step_seed(seed: int, step: int, stream: int = 0) -> int:
@@ -140,3 +141,86 @@ class MixedBatches:
                 r = np.where(f[:, None, None], r[:, :, ::-1], r)
             parts.append(r)
         return np.concatenate(parts, axis=0)
+
+
+#: Names accepted in a corruption mix; ``"none"`` = the clean layout.
+CORRUPTION_LEVELS = ("none", "mild", "medium", "strong")
+
+
+def corruption_mix(spec: "str | dict | None") -> list[tuple[float, Optional[str]]]:
+    """Normalise a corruption mix to ``[(weight, preset or None), ...]``.
+
+    ``spec``: ``None`` / ``""`` -> no corruption (``[]``); a dict ``{"none": 1, "mild": 1, ...}``;
+    or the CLI's string ``"none:1,mild:1,medium:1,strong:1"`` (a name without ``:weight`` weighs 1).
+    Names are :data:`CORRUPTION_LEVELS`; weights are positive numbers.
+    """
+    if spec is None or spec == "" or spec == {}:
+        return []
+    if isinstance(spec, str):
+        items = {}
+        for part in spec.split(","):
+            name, _, w = part.strip().partition(":")
+            try:
+                items[name.strip()] = float(w) if w.strip() else 1.0
+            except ValueError:
+                raise ValueError(f"corruption mix: weight of {name.strip()!r} is not a number: {w!r}") from None
+        spec = items
+    if not isinstance(spec, dict):
+        raise ValueError(f"corruption mix: expected a dict or 'name:weight,...', got {type(spec).__name__}")
+    out: list[tuple[float, Optional[str]]] = []
+    for name, w in spec.items():
+        if name not in CORRUPTION_LEVELS:
+            raise ValueError(f"corruption mix: unknown level {name!r} (one of {', '.join(CORRUPTION_LEVELS)})")
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not w > 0 or w == float("inf"):
+            raise ValueError(f"corruption mix: weight of {name!r} must be a positive number, got {w!r}")
+        out.append((float(w), None if name == "none" else name))
+    return out
+
+
+class CorruptInputs:
+    """On-the-fly corruption of training inputs (the targets stay the clean layouts).
+
+    Each image of batch ``step`` gets one level of ``mix`` (:func:`corruption_mix`), drawn with
+    the weights, and is corrupted by :func:`roadgraph.corrupt` as a probability map; a share
+    ``soft`` of the corrupted images is kept soft (float probabilities, as a network's prediction
+    arrives), the rest is thresholded at 0.5 (a binary prediction). Everything is a function of
+    (seed, step): a resumed run corrupts exactly as the uninterrupted one. ``corrupt`` replaces
+    :func:`roadgraph.corrupt` (same signature), e.g. in tests.
+    """
+
+    def __init__(self, mix: "str | dict | None", seed: int, soft: float = 0.0,
+                 corrupt: Optional[Callable] = None) -> None:
+        self.mix = corruption_mix(mix)
+        if not 0.0 <= soft <= 1.0:
+            raise ValueError(f"soft share: must lie in [0, 1], got {soft}")
+        self.seed, self.soft = int(seed), float(soft)
+        self._corrupt = corrupt
+
+    def __bool__(self) -> bool:
+        return any(p is not None for _, p in self.mix)
+
+    def _fn(self) -> Callable:
+        if self._corrupt is None:
+            from ..corruption import corrupt
+
+            self._corrupt = corrupt
+        return self._corrupt
+
+    def __call__(self, images: np.ndarray, step: int) -> np.ndarray:
+        """(n, h, w) clean uint8 0/1 -> (n, h, w) float32 inputs in [0, 1]."""
+        x = np.asarray(images, np.float32)
+        if not self or len(x) == 0:
+            return x
+        rng = np.random.default_rng(step_seed(self.seed, step, 3))
+        w = np.asarray([m[0] for m in self.mix], np.float64)
+        level = rng.choice(len(self.mix), size=len(x), p=w / w.sum())
+        keep_soft = rng.random(len(x)) < self.soft
+        out = x.copy()
+        for k, (_, preset) in enumerate(self.mix):
+            idx = np.nonzero(level == k)[0]
+            if preset is None or len(idx) == 0:
+                continue
+            prob = np.asarray(self._fn()(images[idx], preset, seed=step_seed(self.seed, step, 10 + k), soft=True),
+                              np.float32)
+            out[idx] = np.where(keep_soft[idx, None, None], prob, (prob >= 0.5).astype(np.float32))
+        return out

@@ -21,7 +21,7 @@ from ..model.autoencoder import GraphAutoEncoder
 from ..model.checkpoint import read_checkpoint, save_model, write_checkpoint_atomic
 from ..model.config import ModelConfig
 from ..model.inference import parse_batch_ae
-from .data import MixedBatches, load_mask_folder, step_seed
+from .data import CorruptInputs, MixedBatches, load_mask_folder, step_seed
 from .validate import topology_accuracy, triplet_f1
 
 __all__ = ["TrainConfig", "train", "make_optimizer"]
@@ -38,6 +38,9 @@ class TrainConfig:
     real_dir: Optional[str] = None
     synth_params: Any = field(default_factory=dict)  # generator parameters of training batches: a dict or a weighted list (train.data.synth_mix)
     init: Optional[str] = None  # model file whose weights (and config) start a new run
+    corrupt: Any = None  # corruption mix of the inputs (train.data.corruption_mix), e.g. "none:1,mild:1,medium:1,strong:1"; targets stay clean
+    corrupt_soft: float = 0.0  # share of corrupted inputs given as soft probability maps
+    val_corrupt: str = "medium"  # preset of the corrupted validation copies (when corrupt is set)
     lr: float = 5e-4
     betas: tuple = (0.6, 0.9)
     weight_decay: float = 1e-4
@@ -142,36 +145,56 @@ class Validator:
     """Periodic validation: triplet F1 on a fixed synthetic set (generator defaults, ``VAL_SEED``)
     and topology accuracy on a labelled folder, with the model's own inference settings."""
 
-    def __init__(self, cfg: TrainConfig, batches: MixedBatches) -> None:
+    def __init__(self, cfg: TrainConfig, batches: MixedBatches, corrupted: bool = False) -> None:
         self.cfg = cfg
         self.syn = None
+        self.noisy: dict = {}  # corrupted copies ({"syn", "lab"}) when the run corrupts its inputs
+        if corrupted:
+            from ..corruption import corrupt
+
+            self._corrupt = lambda a: corrupt(np.asarray(a), cfg.val_corrupt, seed=VAL_SEED)
         if cfg.val_synthetic > 0:
             b = batches.synthetic(cfg.val_synthetic, VAL_SEED, train=False)
             self.syn_images = np.asarray(b.images)
             self.syn_graphs = b.graphs()
             self.syn = True
+            if corrupted:
+                self.noisy["syn"] = self._corrupt(self.syn_images)
         self.lab = None
         if cfg.val_labelled:
             from ..data.io import read_labelled_folder
 
             self.lab_images, self.lab_labels = read_labelled_folder(cfg.val_labelled)
             self.lab = True
+            if corrupted:
+                self.noisy["lab"] = self._corrupt(self.lab_images)
 
     def __call__(self, model) -> dict:
         out = {}
         if self.syn:
             f = triplet_f1(parse_batch_ae(self.syn_images, model), self.syn_graphs)
             out.update({"val_f1": f["f1"], "val_precision": f["precision"], "val_recall": f["recall"]})
+            if "syn" in self.noisy:
+                out["val_f1_corrupt"] = triplet_f1(parse_batch_ae(self.noisy["syn"], model), self.syn_graphs)["f1"]
         if self.lab:
             t = topology_accuracy(parse_batch_ae(self.lab_images, model), self.lab_labels)
             out.update({"val_topology": t["accuracy"], "val_nodes": t["avg_nodes"]})
+            if "lab" in self.noisy:
+                out["val_topology_corrupt"] = topology_accuracy(parse_batch_ae(self.noisy["lab"], model),
+                                                                self.lab_labels)["accuracy"]
         return out
+
+
+def _val_score(val: dict) -> float:
+    """What "best" means: synthetic F1, plus its corrupted twin when the run corrupts inputs."""
+    return val.get("val_f1", -1.0) + val.get("val_f1_corrupt", 0.0)
 
 
 # --------------------------------------------------------------------- logging
 class _Log:
     FIELDS = ["step", "time_s", "lr", "loss", "rec", "coarse", "student", "relation", "images_per_s",
-              "val_f1", "val_precision", "val_recall", "val_topology", "val_nodes"]
+              "val_f1", "val_precision", "val_recall", "val_topology", "val_nodes", "val_f1_corrupt",
+              "val_topology_corrupt"]
 
     def __init__(self, out_dir: str, start_step: int) -> None:
         self.path = os.path.join(out_dir, "metrics.csv")
@@ -248,7 +271,8 @@ def train(
         raise ValueError(f"{cfg.real_dir}: no PNG masks found")
     batches = MixedBatches(cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real, synth, model_cfg.size,
                            synth_params=cfg.synth_params)
-    validator = Validator(cfg, batches)
+    corrupter = CorruptInputs(cfg.corrupt, cfg.seed, cfg.corrupt_soft)
+    validator = Validator(cfg, batches, corrupted=bool(corrupter))
     log = _Log(cfg.out_dir, start)
     with open(os.path.join(cfg.out_dir, "train_config.json"), "w") as f:
         json.dump({"train": cfg.to_dict(), "model": model_cfg.to_dict()}, f, indent=2)
@@ -271,7 +295,7 @@ def train(
         gen = torch.Generator(device="cpu").manual_seed(step_seed(cfg.seed, step, 2))
         if cfg.supervised:
             b = batches.synthetic(cfg.batch_size, step_seed(cfg.seed, step, 0))
-            x = torch.from_numpy(np.asarray(b.images, np.float32))[:, None]
+            x = torch.from_numpy(corrupter(np.asarray(b.images, np.uint8), step))[:, None]
             k = b.nodes.shape[1]
             gv = torch.arange(k)[None, :] < torch.as_tensor(np.asarray(b.num_nodes))[:, None]
             x = x.to(device)
@@ -283,11 +307,14 @@ def train(
                 relation_weight=0.0 if step < node_steps else 1.0, student_pos_weight=cfg.student_pos_weight,
             )
         else:
-            x = torch.from_numpy(batches.images(step).astype(np.float32))[:, None].to(device)
+            clean = batches.images(step)
+            target = torch.from_numpy(clean.astype(np.float32))[:, None].to(device)
+            x = torch.from_numpy(corrupter(clean, step))[:, None].to(device) if corrupter else target
             if device.type == "cpu":
                 x = x.contiguous(memory_format=torch.channels_last)
+                target = target.contiguous(memory_format=torch.channels_last)
             out = model.forward_train(x, generator=gen, student_weight=cfg.student_weight, coarse_weight=cfg.coarse_weight,
-                                      student_pos_weight=cfg.student_pos_weight)
+                                      student_pos_weight=cfg.student_pos_weight, target=target)
             loss, terms = out.loss, out.terms
         if not torch.isfinite(loss):
             raise FloatingPointError(f"step {step}: loss is {loss.item()}")
@@ -313,7 +340,7 @@ def train(
             row.update(val)
             if bar is not None:
                 bar.write(f"step {done}: " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
-            if val.get("val_f1", -1) > best.get("val_f1", -1):
+            if _val_score(val) > _val_score(best):
                 best = {"step": done, **val}
                 save_model(model, os.path.join(cfg.out_dir, "best.safetensors"), extra={"step": done, **val})
             save_model(model, os.path.join(cfg.out_dir, f"model_{done:06d}.safetensors"), extra={"step": done, **val})
