@@ -28,7 +28,7 @@ _LAZY = {
     "topology_label": ("roadgraph.topology", "topology_label"),
     "topology_labels": ("roadgraph.topology", "topology_labels"),
 }
-_SUBMODULES = {"synth", "metrics", "map_metrics", "topology", "imaging", "data", "model", "train", "classic", "maps", "osm", "parsing"}
+_SUBMODULES = {"synth", "metrics", "map_metrics", "topology", "imaging", "data", "model", "train", "classic", "cleaning", "maps", "osm", "parsing"}
 
 __all__ = ["Graph", "__version__", *_LAZY, *sorted(_SUBMODULES)]
 

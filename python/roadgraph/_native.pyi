@@ -24,6 +24,8 @@ __all__ = [
     "thin_batch",
     "normalize_width",
     "normalize_width_batch",
+    "clean_defaults",
+    "hysteresis_batch",
     "label_components_batch",
     "graph_from_skeleton_batch",
     "parse_classic_batch",
@@ -73,6 +75,17 @@ def label_components_batch(images: NDArray[np.uint8]) -> tuple[NDArray[np.int32]
 
 def normalize_width_batch(images: NDArray[np.uint8], width: float) -> NDArray[np.uint8]:
     """Thin a batch (n, h, w) uint8, then redraw each at line width ``width`` px; (n, h, w) uint8 0/1."""
+
+# --- clean.rs ----------------------------------------------------------------------------
+
+def clean_defaults() -> dict[str, float]:
+    """The core's default cleaning parameters (``roadgraph_core::clean::CleanParams``), by field name."""
+
+def hysteresis_batch(
+    images: NDArray[np.float32] | NDArray[np.uint8], high: float, low: float, grey: bool = True
+) -> NDArray[np.uint8]:
+    """Hysteresis of a batch (n, h, w): float32 probabilities in [0, 1], or uint8 grey levels
+    (``grey=True``: ``v / 255``) or masks (``grey=False``: nonzero = road); (n, h, w) uint8 0/1."""
 
 # --- synth.rs ----------------------------------------------------------------------------
 

@@ -5,12 +5,14 @@
 //! - [`raster`]: thick segments, polylines, discs; drawing a graph into an image.
 //! - [`synth`]: seeded synthetic road layouts with exact ground-truth graphs (rayon batches).
 //! - [`thin`]: topology-preserving thinning and width normalisation.
+//! - [`clean`]: cleaning of predicted masks (hysteresis, specks, holes, gaps) before parsing.
 //! - [`components`]: connected road regions (8-connected labelling).
 //! - [`skeleton`]: the classic parser (skeleton -> pixel graph -> road-joint graph).
 //! - [`topology`]: the road topology rule engine (9 classes).
 //! - [`tiles`]: splitting large maps into tiles, merging tile graphs.
 //! - [`osm`]: OpenStreetMap reading, drivable filter, projection, ego patches.
 
+pub mod clean;
 pub mod components;
 pub mod error;
 pub mod graph;

@@ -6,6 +6,7 @@
 
 use pyo3::prelude::*;
 
+mod clean;
 mod components;
 mod errors;
 mod osm;
@@ -25,6 +26,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     raster::register(m)?;
     synth::register(m)?;
     thin::register(m)?;
+    clean::register(m)?;
     components::register(m)?;
     parse::register(m)?;
     topology::register(m)?;
