@@ -266,7 +266,9 @@ class Graph:
         Parameters
         ----------
         image : array_like, shape (height, width), optional
-            The road mask (road = nonzero) drawn in grey; black when omitted.
+            The road mask (road = nonzero) drawn in grey; black when omitted. A road
+            probability map (float in [0, 1], 0..255 grey; see
+            :func:`roadgraph.parsing.as_input`) is drawn as its probability (1 = the mask's grey).
         scale : int
             Output pixels per image pixel (1..32).
         node_radius, edge_thickness : int, optional
@@ -290,7 +292,13 @@ class Graph:
                 img = img[..., :3].max(axis=2)
             if img.shape != (h, w):
                 raise ValueError(f"image: expected shape ({h}, {w}), got {img.shape}")
-            base = np.where(img != 0, 128, 0).astype(np.uint8)
+            from .parsing import as_input
+
+            arr, soft = as_input(img, "image", ndim=(2,))
+            if soft:
+                base = np.rint(arr * 128.0).astype(np.uint8)
+            else:
+                base = np.where(arr != 0, 128, 0).astype(np.uint8)
         canvas = cv2.resize(base, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
         canvas = np.ascontiguousarray(np.repeat(canvas[:, :, None], 3, axis=2))
         r = int(node_radius) if node_radius is not None else max(3, int(round(1.6 * scale)))

@@ -1,10 +1,30 @@
-"""Parse road layout masks into :class:`~roadgraph.Graph` objects.
+"""Parse road layout masks and road probability maps into :class:`~roadgraph.Graph` objects.
 
 One entry point for every method; each method lives in its own room:
 
 - ``"classic"``: :mod:`roadgraph.classic` (Rust thinning -> skeleton graph -> road joints)
 - ``"ae"``: :mod:`roadgraph.model.inference` (the self-supervised graph auto-encoder)
 - ``"supervised"``: the fully-supervised baseline, same inference code, another checkpoint
+
+What the parsers take (:func:`as_input` decides, once, for every entry point):
+
+- a **binary mask** — ``bool``; an integer array whose images each hold 0 and at most one
+  other value (0/1, 0/255, a class id: road = nonzero); a float array of 0/1 or of 0/255.
+  Parsed exactly as before probability maps were supported.
+- a **probability map** — anything else: a float array in [0, 1] (``float32`` preferred), or
+  an integer 0..255 grey scale (an 8-bit prediction; divided by 255), validated by
+  :func:`roadgraph._validate.as_probability` (NaN, values outside [0, 1] or outside 0..255
+  are a ``ValueError`` naming the argument).
+
+What each method does with a probability map:
+
+- ``"ae"`` / ``"supervised"``: the network sees the probability itself (area-resized to the
+  model's input size when the image has another size, never thresholded). Only the
+  same-region rule (``same_region`` in :class:`~roadgraph.model.config.ModelConfig`) labels
+  road regions, and it does so on ``p >= 0.5``.
+- ``"classic"``: the classic parser needs a binary mask: the probability map is handed to
+  :func:`roadgraph.classic.parse_batch_classic` as ``float32`` in [0, 1], which applies its
+  documented threshold (see there). Nothing is thresholded in this module.
 """
 
 from __future__ import annotations
@@ -15,7 +35,7 @@ import numpy as np
 
 from .graph import Graph
 
-__all__ = ["parse", "parse_batch", "METHODS"]
+__all__ = ["parse", "parse_batch", "as_input", "METHODS"]
 
 METHODS = ("classic", "ae", "supervised")
 
@@ -25,36 +45,137 @@ def _check_method(method: str) -> None:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
 
 
+_CHUNK = 1 << 20  # elements per comparison: the temporary stays in cache (3x faster on large maps)
+
+
+def _two_valued(a: np.ndarray) -> bool:
+    """Every image of ``a`` ((h, w) or (n, h, w), integer) holds 0 and at most one other value."""
+    if a.ndim == 3 and len(a) > 1:
+        return all(_two_valued(img) for img in a)
+    img = a.reshape(-1)
+    mn, mx = img.min(), img.max()
+    if mn == mx:
+        return True
+    if mn != 0 and mx != 0:
+        return False
+    v = mx if mn == 0 else mn
+    equal = sum(np.count_nonzero(img[s : s + _CHUNK] == v) for s in range(0, img.size, _CHUNK))
+    return bool(np.count_nonzero(img) == equal)
+
+
+def as_input(images: Any, name: str = "images", ndim: Sequence[int] = (3,)) -> tuple[np.ndarray, bool]:
+    """Validate parser input and say whether it is a binary mask or a probability map.
+
+    Parameters
+    ----------
+    images : array_like
+        Masks or probability maps (see the module docstring for which is which).
+    name : str
+        The argument's name, used in error messages.
+    ndim : sequence of int
+        Accepted numbers of dimensions (an (n, h, w) batch is classified image by image).
+
+    Returns
+    -------
+    (array, soft)
+        ``(uint8 masks, road = nonzero, False)`` from :func:`roadgraph._validate.as_mask`
+        (a C-contiguous ``uint8`` mask is returned as is), or ``(float32 probabilities in
+        [0, 1], True)`` from :func:`roadgraph._validate.as_probability`. In a batch mixing
+        masks and probability maps, the masks become 0/1 probabilities.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`~roadgraph._validate.as_mask` / :func:`~roadgraph._validate.as_probability`:
+        not numbers, wrong shape, NaN, values out of range.
+    """
+    from ._validate import as_mask, as_probability
+
+    if isinstance(images, np.ndarray):
+        a = images
+    else:
+        try:
+            a = np.asarray(images)
+        except (ValueError, TypeError):
+            return as_mask(images, name, ndim), False  # raises the TypeError naming the argument
+    kind = a.dtype.kind
+    if kind not in "iuf" or a.size == 0 or a.ndim not in tuple(ndim):
+        return as_mask(a, name, ndim), False  # bool, or raises the shape / dtype error
+    if kind == "f":
+        if np.isnan(a).any():
+            raise ValueError(f"{name}: probability map contains NaN")
+        if float(a.max()) == 255.0 and np.count_nonzero(a) == np.count_nonzero(a == 255.0):
+            return as_mask(a, name, ndim), False  # a 0/255 float mask
+        p = as_probability(a, name, ndim)
+        if not np.any((p > 0.0) & (p < 1.0)):
+            return as_mask(p, name, ndim), False  # a 0/1 float mask
+        return p, True
+    if int(a.max()) <= 1 and int(a.min()) >= 0:  # 0/1 masks: the common case, one pass
+        return as_mask(a, name, ndim), False
+    if _two_valued(a):
+        return as_mask(a, name, ndim), False
+    if a.ndim == 2 or len(a) == 1:
+        return as_probability(a, name, ndim), True
+    # a batch mixing masks (whatever their road value) and grey maps: image by image
+    out = np.empty(a.shape, np.float32)
+    for k, img in enumerate(a):
+        out[k] = (img != 0) if _two_valued(img) else as_probability(img, f"{name}[{k}]")
+    return out, True
+
+
 def parse_batch(images: Any, method: str = "classic", **kwargs: Any) -> list[Graph]:
-    """Parse a batch of road masks.
+    """Parse a batch of road masks or road probability maps.
 
     Parameters
     ----------
     images : array_like, shape (n, h, w)
-        Binary road masks (bool, or integer / float with roads 1 or 255).
+        Binary road masks (bool, 0/1, 0/255, road = nonzero) or probability maps (float in
+        [0, 1], 0..255 grey); :func:`as_input` tells them apart (see the module docstring).
+        ``"ae"`` / ``"supervised"`` also take a list of 2-D images of different sizes.
     method : {"classic", "ae", "supervised"}
+        What each does with a probability map: ``"ae"`` / ``"supervised"`` feed the
+        probability itself to the network; ``"classic"`` thresholds it (see
+        :func:`roadgraph.classic.parse_batch_classic`).
     **kwargs
         Passed to the method (e.g. ``checkpoint=`` for ``"ae"``).
 
     Returns
     -------
     list of Graph, one per image, in pixel coordinates of that image.
+
+    Raises
+    ------
+    ValueError
+        An unknown method; NaN in a probability map, or values outside [0, 1] (float) or
+        0..255 (integer grey), named after the argument.
     """
+    return _parse_batch(images, method, "images", kwargs)
+
+
+def _parse_batch(images: Any, method: str, name: str, kwargs: dict) -> list[Graph]:
     _check_method(method)
     if method == "classic":
         from .classic import parse_batch_classic
 
-        return parse_batch_classic(images, **kwargs)
+        arr = images
+        if isinstance(images, (list, tuple)) and images and len({np.shape(a) for a in images}) == 1:
+            arr = np.stack([np.asarray(a) for a in images])
+        if not isinstance(arr, (list, tuple)):
+            probs, soft = as_input(arr, name, ndim=(3,))
+            if soft:
+                return parse_batch_classic(probs, **kwargs)
+        return parse_batch_classic(images, **kwargs)  # masks exactly as given
     from .model.inference import parse_batch_ae
 
     if method == "supervised":
         kwargs.setdefault("checkpoint", "supervised")
-    return parse_batch_ae(images, **kwargs)
+    return parse_batch_ae(images, _name=name, **kwargs)
 
 
 def parse(image: Any, method: str = "classic", **kwargs: Any) -> Graph:
-    """Parse one road mask of shape (h, w) into a :class:`Graph` (see :func:`parse_batch`)."""
+    """Parse one road mask or probability map of shape (h, w) into a :class:`Graph` (see
+    :func:`parse_batch` for what each method does with a probability map)."""
     arr = np.asarray(image)
     if arr.ndim != 2:
         raise ValueError(f"image: expected a 2-D mask (h, w), got shape {arr.shape}")
-    return parse_batch(arr[None], method=method, **kwargs)[0]
+    return _parse_batch(arr[None], method, "image", kwargs)[0]

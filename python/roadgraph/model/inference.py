@@ -48,32 +48,47 @@ def get_model(checkpoint: Any = None, device: str = "cpu") -> torch.nn.Module:
     return _cached(os.path.abspath(path), os.path.getmtime(path), str(device))
 
 
-def prepare_images(images: Any, size: int) -> tuple[torch.Tensor, list[tuple[int, int]]]:
-    """(n, h, w) masks (validated by :func:`roadgraph._validate.as_mask`, n may be 0) ->
-    (n, 1, size, size) float in {0, 1} (resized with area interpolation when h, w differ from
-    size, then binarised at 0.5) and the original sizes."""
-    from .._validate import as_mask
+def prepare_images(images: Any, size: int, *, name: str = "images") -> tuple[torch.Tensor, list[tuple[int, int]]]:
+    """(n, h, w) masks or probability maps (n may be 0), or a list of 2-D ones of any sizes ->
+    (n, 1, size, size) float32 network input and the original sizes.
+
+    :func:`roadgraph.parsing.as_input` tells masks from probability maps (and validates: NaN
+    or values out of range are a ``ValueError`` naming ``name``).
+
+    - A binary mask becomes 0/1; when its size differs from ``size`` it is resized with area
+      interpolation and binarised again at 0.5 (the input the models were trained on).
+    - A probability map is kept as is: float32 in [0, 1], area-resized when its size differs,
+      never thresholded.
+    """
+    from .._validate import is_soft
+    from ..parsing import as_input
+
+    def one(a: np.ndarray, soft: bool) -> torch.Tensor:
+        soft = soft and is_soft(a)
+        t = torch.tensor(a, dtype=torch.float32) if soft else torch.from_numpy(a != 0).to(torch.float32)
+        t = t[None, None]
+        if a.shape != (size, size):
+            t = F.interpolate(t, size=(size, size), mode="area")
+            if not soft:
+                t = (t >= 0.5).to(torch.float32)
+        return t
 
     if isinstance(images, (list, tuple)):
-        arrs = [as_mask(a, f"images[{k}]") for k, a in enumerate(images)]
+        inputs = [as_input(a, f"{name}[{k}]", ndim=(2,)) for k, a in enumerate(images)]
+        pairs = [(a, soft) for a, soft in inputs]
     else:
         arr = np.asarray(images)
         if arr.ndim == 3 and arr.shape[0] == 0:
             return torch.zeros(0, 1, size, size), []
-        arr = as_mask(arr, "images", ndim=(2, 3))
+        arr, soft = as_input(arr, name, ndim=(2, 3))
         if arr.ndim == 2:
             arr = arr[None]
-        arrs = list(arr) if arr.shape[1:] != (size, size) else None
-        if arrs is None:
-            t = torch.from_numpy(arr != 0).to(torch.float32)[:, None]
-            return t, [(size, size)] * len(arr)
-    sizes, out = [], []
-    for a in arrs:
-        sizes.append(a.shape)
-        t = torch.from_numpy(a != 0).to(torch.float32)[None, None]
-        if a.shape != (size, size):
-            t = (F.interpolate(t, size=(size, size), mode="area") >= 0.5).to(torch.float32)
-        out.append(t)
+        if arr.shape[1:] == (size, size):
+            t = torch.tensor(arr, dtype=torch.float32) if soft else torch.from_numpy(arr != 0).to(torch.float32)
+            return t[:, None], [(size, size)] * len(arr)
+        pairs = [(a, soft) for a in arr]
+    sizes = [a.shape for a, _ in pairs]
+    out = [one(a, soft) for a, soft in pairs]
     if not out:
         return torch.zeros(0, 1, size, size), []
     return torch.cat(out), sizes
@@ -93,15 +108,24 @@ def predictions_to_graphs(pred, sizes: list[tuple[int, int]]) -> list[Graph]:
 
 
 def parse_batch_ae(
-    images: Any, checkpoint: Any = None, *, batch_size: int = 32, device: str = "cpu", **overrides: Any
+    images: Any,
+    checkpoint: Any = None,
+    *,
+    batch_size: int = 32,
+    device: str = "cpu",
+    _name: str = "images",
+    **overrides: Any,
 ) -> list[Graph]:
-    """Parse road masks with the graph auto-encoder.
+    """Parse road masks or road probability maps with the graph auto-encoder.
 
     Parameters
     ----------
-    images : array_like (n, h, w) or a list of 2-D masks
-        Road = nonzero. Masks of another size are resized to the model's input size (128);
-        the graphs come back in each image's own pixel frame.
+    images : array_like (n, h, w) or a list of 2-D images
+        Binary masks (road = nonzero) or probability maps (float in [0, 1], 0..255 grey; see
+        :func:`roadgraph.parsing.as_input`): the network sees the probability itself. Images
+        of another size are resized to the model's input size (128, see
+        :func:`prepare_images`); the graphs come back in each image's own pixel frame. The
+        same-region rule labels road regions of ``p >= 0.5``.
     checkpoint : None, "ae", "supervised", a path, or a GraphAutoEncoder
         None = the shipped self-supervised model.
     **overrides
@@ -115,7 +139,7 @@ def parse_batch_ae(
     list of Graph (pixel coordinates, x right, y down).
     """
     model = get_model(checkpoint, device)
-    x, sizes = prepare_images(images, model.cfg.size)
+    x, sizes = prepare_images(images, model.cfg.size, name=_name)
     graphs: list[Graph] = []
     was_training = model.training
     model.eval()
