@@ -1,19 +1,26 @@
 """A torch Dataset over a folder (recursive) of BEV road-layout masks.
 
 Every image OpenCV reads (PNG, JPEG, BMP, TIFF, ...; grey, colour, alpha; 8 / 16 bit; any size)
-is read by :func:`roadgraph.data.io.read_mask` (the package's one image reader, errors name the
+is read by :func:`roadgraph.data.io.read_mask` (the package's mask reader, errors name the
 file) and goes through: :func:`~roadgraph.data.transforms.binarize` (``threshold``) ->
 :func:`~roadgraph.data.transforms.resize_mask` to ``size`` -> optional augmentation (rotation
 about the ego, left-right flip with the label's left / right swapped) -> road width
 normalisation with the Rust thinning (:func:`roadgraph.imaging.normalize_width`, ``width`` px,
-jittered by the augmentation). Labels come from a ``labels.csv`` (``file,label,left,front,right``;
+jittered by the augmentation).
+
+Probability maps (``soft=None`` or ``True``): files are read by
+:func:`roadgraph.data.io.read_input` instead; a probability map stays float32 in [0, 1]
+(:func:`~roadgraph.data.transforms.resize_probability`, no threshold, no width
+normalisation), a mask goes the way above. ``roadgraph eval`` reads with ``soft=None``.
+
+Labels come from a ``labels.csv`` (``file,label,left,front,right``;
 ``left,front,right`` may be left out) in the folder when there is one, read by
 :func:`roadgraph.data.io.read_labels`.
 
 The same loader feeds training and evaluation::
 
     ds = BevFolder("../shared/data/argoverse-dev")             # no augmentation
-    ev = BevFolder(d, files=names, size=None, width=None)      # `roadgraph eval` defaults: native size
+    ev = BevFolder(d, files=names, size=None, width=None, soft=None)  # `roadgraph eval` defaults
     images, labels = ds.arrays()                               # (N, 128, 128) uint8 0/1, (N,) int64
     train = BevFolder("patches/", augment=Augment(), seed=0)   # train: seeded augmentation
     item = train[0]  # {"image": (1, 128, 128) float32, "label": int, "exits": (3,), "path": str}
@@ -29,8 +36,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .io import IMAGE_EXTENSIONS, DataError, read_labels, read_mask
-from .transforms import FITS, Augment, binarize, resize_mask
+from .io import IMAGE_EXTENSIONS, DataError, read_input, read_labels, read_mask
+from .transforms import FITS, Augment, binarize, resize_mask, resize_probability
 
 __all__ = ["BevFolder", "IMAGE_EXTENSIONS", "DataError", "list_images"]
 
@@ -94,8 +101,15 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
     require_labels : bool
         Raise when an image has no label row.
     files : sequence of paths, optional
-        These files (relative to ``root``, in this order, any extension) instead of the
-        recursive search.
+        These files (relative to ``root``, in this order, any extension, ``.npy`` included)
+        instead of the recursive search (which also finds ``.npy`` files when ``soft`` is not
+        False).
+    soft : bool or None
+        ``False`` (default): every file is a mask (uint8 0/1 items). ``None``: each file is a
+        mask or a probability map by its values (:func:`~roadgraph.data.io.read_input`; a 0/255
+        or 0/1 PNG is a mask); ``True``: every file is a probability map. Probability maps are
+        float32 in [0, 1]; :meth:`arrays` is float32 when any file is one. Width
+        normalisation needs masks (``width=None`` for probability maps).
 
     Raises
     ------
@@ -117,6 +131,7 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
         require_labels: bool = False,
         extensions: Sequence[str] = IMAGE_EXTENSIONS,
         files: Sequence[str | os.PathLike] | None = None,
+        soft: bool | None = False,
     ) -> None:
         self.root = os.fspath(root)
         if not os.path.isdir(self.root):
@@ -129,10 +144,14 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
             raise ValueError(f"width: must be in (0, size / 4] or None, got {width}")
         binarize(np.zeros((1, 1), np.uint8), threshold)  # validates threshold
         self.size = None if size is None else int(size)
-        self.threshold, self.width, self.fit = float(threshold), width, fit
+        if soft not in (None, True, False):
+            raise ValueError(f"soft: expected True, False or None, got {soft!r}")
+        self.threshold, self.width, self.fit, self.soft = float(threshold), width, fit, soft
         self.augment = Augment() if augment is True else (augment or None)
         self.seed, self.epoch = int(seed), 0
         if files is None:
+            if soft is not False and ".npy" not in extensions:
+                extensions = tuple(extensions) + (".npy",)
             self.files = list_images(self.root, extensions)
             if not self.files:
                 exts = tuple(e.lower() for e in extensions)
@@ -171,17 +190,35 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
         return os.path.join(self.root, self.files[i])
 
     def load_mask(self, i: int, expect: Sequence[int] | None = None) -> np.ndarray:
-        """Image ``i`` binarised and resized (no augmentation, no width normalisation), uint8 0/1.
+        """Image ``i`` binarised and resized (no augmentation, no width normalisation), uint8 0/1;
+        with ``soft`` not False, a probability map comes back as float32 in [0, 1] instead.
         ``expect`` = (width, height): the image must have that size (a DataError otherwise)."""
-        m = read_mask(self.path(i), size=expect, threshold=self.threshold) // np.uint8(255)
+        if self.soft is False:
+            m = read_mask(self.path(i), size=expect, threshold=self.threshold)
+        else:
+            m = read_input(self.path(i), size=expect, soft=self.soft, threshold=self.threshold)
+        if m.dtype == np.float32:
+            return m if self.size is None else resize_probability(m, self.size, self.fit)
+        m = m // np.uint8(255)
         return m if self.size is None else resize_mask(m, self.size, self.fit)
 
     def _load_all(self) -> np.ndarray:
-        """(N, h, w) uint8 0/1 of every image, unaugmented; with ``size=None`` all images
-        must have the first one's size."""
+        """(N, h, w) uint8 0/1 of every image (float32 when any is a probability map),
+        unaugmented; with ``size=None`` all images must have the first one's size."""
         first = self.load_mask(0)
         expect = None if self.size is not None else (first.shape[1], first.shape[0])
-        return np.stack([first] + [self.load_mask(i, expect) for i in range(1, len(self))])
+        items = [first] + [self.load_mask(i, expect) for i in range(1, len(self))]
+        if any(m.dtype == np.float32 for m in items):
+            return np.stack([m.astype(np.float32, copy=False) for m in items])
+        return np.stack(items)
+
+    def _check_binary(self, m: np.ndarray, i: int) -> None:
+        """Width normalisation redraws binary masks: a probability map is an error naming it."""
+        if m.dtype == np.float32 and np.any((m > 0) & (m < 1)):
+            raise DataError(
+                f"{self.path(i)}: a probability map; width normalisation (width={self.width}) redraws "
+                "binary masks (pass width=None, or soft=False to read every file as a mask)"
+            )
 
     def _normalize(self, m: np.ndarray, width: float) -> np.ndarray:
         return _normalize_batch(m[None], width)[0]
@@ -204,6 +241,7 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
             if width is not None:
                 width = float(np.clip(width + dw, 1.0, min(m.shape) / 4))
         if width is not None:
+            self._check_binary(m, i)
             m = self._normalize(m, width)
         return m, label, exits
 
@@ -219,13 +257,18 @@ class BevFolder(_Base):  # type: ignore[misc,valid-type]
         }
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """All items (augmented when set) as ``(images (N, size, size) uint8 0/1, labels (N,))``.
+        """All items (augmented when set) as ``(images (N, size, size) uint8 0/1, labels (N,))``
+        (images float32 in [0, 1] when any file is a probability map, see ``soft``).
         Width normalisation runs as one Rust batch when there is no augmentation."""
         if self.augment is None:
             raw = self._load_all()
             if self.width is not None:
+                for k, m in enumerate(raw if raw.dtype == np.float32 else ()):
+                    self._check_binary(m, k)
                 raw = _normalize_batch(raw, self.width)
             return raw, self.labels.copy()
-        out = np.stack([self.sample(i)[0] for i in range(len(self))])
+        items = [self.sample(i)[0] for i in range(len(self))]
+        soft = any(m.dtype == np.float32 for m in items)
+        out = np.stack([m.astype(np.float32, copy=False) for m in items] if soft else items)
         labels = np.array([self.sample(i)[1] for i in range(len(self))]) if self.augment else self.labels.copy()
         return out, labels

@@ -2,11 +2,16 @@
 
 - :func:`read_mask` — one image file -> (h, w) uint8 mask of 0 / 255 (road = nonzero in any
   channel but alpha).
+- :func:`read_probability` — one image or ``.npy`` file -> (h, w) float32 road probability
+  in [0, 1] (grey levels divided by the dtype's maximum; float values as they are).
+- :func:`read_input` — what ``roadgraph parse / eval / parse-map`` read: a mask
+  (:func:`read_mask`) or a probability map (:func:`read_probability`), told apart by the
+  file's values unless the caller says which.
 - :func:`read_labels` — a ``labels.csv`` with the columns ``file,label,left,front,right``
   (as in the Argoverse dev set) -> list of :class:`LabelRow`.
 - :func:`read_labelled_folder` — every mask a folder's ``labels.csv`` lists, and the labels.
 
-Both raise :class:`DataError` (a ``ValueError``) or ``FileNotFoundError``; the message
+All raise :class:`DataError` (a ``ValueError``) or ``FileNotFoundError``; the message
 always starts with the path.
 """
 
@@ -18,11 +23,14 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-__all__ = ["DataError", "LabelRow", "read_mask", "read_labels", "read_labelled_folder", "LABEL_COLUMNS",
-           "IMAGE_EXTENSIONS"]
+__all__ = ["DataError", "LabelRow", "read_mask", "read_probability", "read_input", "read_labels",
+           "read_labelled_folder", "LABEL_COLUMNS", "IMAGE_EXTENSIONS", "PROBABILITY_EXTENSIONS"]
 
 LABEL_COLUMNS = ("file", "label", "left", "front", "right")
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".pbm", ".webp", ".jp2", ".exr")
+#: Files :func:`read_input` may take for probability maps without being told: lossless
+#: formats whose grey levels mean something (a JPEG's are compression noise around a mask).
+PROBABILITY_EXTENSIONS = (".png", ".tif", ".tiff", ".npy")
 
 
 class DataError(ValueError):
@@ -40,8 +48,9 @@ class LabelRow(NamedTuple):
 def read_mask(
     path: str | os.PathLike, size: Sequence[int] | None = None, *, threshold: float = 0.0
 ) -> np.ndarray:
-    """Read a road mask image (the one image reader of the package: ``roadgraph eval``,
-    :class:`~roadgraph.data.BevFolder` and the training folder all go through it).
+    """Read a road mask image (the package's mask reader: ``roadgraph eval``,
+    :class:`~roadgraph.data.BevFolder` and the training folder all go through it, or through
+    :func:`read_input`, which reads masks with it).
 
     Parameters
     ----------
@@ -64,15 +73,36 @@ def read_mask(
     DataError
         A folder, an empty or undecodable file, or the wrong size.
     """
-    import cv2
-
     from .transforms import binarize
 
     p = os.fspath(path)
+    img = _decode(p, size)
+    try:
+        m = binarize(img, threshold)
+    except (ValueError, TypeError) as e:
+        raise DataError(f"{p}: {e}") from None
+    return m * np.uint8(255)
+
+
+def _check_path(p: str) -> None:
     if not os.path.exists(p):
         raise FileNotFoundError(f"{p}: no such file")
     if os.path.isdir(p):
         raise DataError(f"{p}: is a folder, not an image")
+
+
+def _check_size(p: str, shape: tuple, size: Sequence[int] | None) -> None:
+    if size is not None:
+        w, h = int(size[0]), int(size[1])
+        if tuple(shape[:2]) != (h, w):
+            raise DataError(f"{p}: expected {w} x {h} px, got {shape[1]} x {shape[0]}")
+
+
+def _decode(p: str, size: Sequence[int] | None) -> np.ndarray:
+    """An image file as OpenCV decodes it (any depth, channels as stored)."""
+    import cv2
+
+    _check_path(p)
     try:
         data = np.fromfile(p, dtype=np.uint8)
     except OSError as e:
@@ -84,15 +114,160 @@ def read_mask(
         raise DataError(f"{p}: not an image (cannot decode)")
     if img.ndim not in (2, 3) or img.size == 0:
         raise DataError(f"{p}: unsupported image layout {img.shape}")
-    if size is not None:
-        w, h = int(size[0]), int(size[1])
-        if img.shape[:2] != (h, w):
-            raise DataError(f"{p}: expected {w} x {h} px, got {img.shape[1]} x {img.shape[0]}")
+    _check_size(p, img.shape, size)
+    return img
+
+
+def _load_npy(p: str, size: Sequence[int] | None) -> np.ndarray:
+    """A ``.npy`` file holding one 2-D array of numbers (no pickles)."""
+    _check_path(p)
     try:
-        m = binarize(img, threshold)
+        a = np.load(p, mmap_mode="r", allow_pickle=False)
+    except (OSError, ValueError, EOFError) as e:
+        raise DataError(f"{p}: not a NumPy .npy array ({e})") from None
+    if not isinstance(a, np.ndarray) or a.dtype.kind not in "biuf":
+        raise DataError(f"{p}: expected an array of numbers, got dtype {getattr(a, 'dtype', type(a).__name__)}")
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    if a.ndim != 2 or a.size == 0:
+        raise DataError(f"{p}: expected a 2-D (h, w) array, got shape {a.shape}")
+    _check_size(p, a.shape, size)
+    return a
+
+
+def _brightest(img: np.ndarray) -> np.ndarray:
+    """The brightest colour channel of an image (alpha ignored), (h, w)."""
+    if img.ndim == 3:
+        if img.shape[2] in (2, 4):  # grey + alpha, colour + alpha
+            img = img[..., : img.shape[2] - 1]
+        img = img.max(axis=2)
+    return img
+
+
+def _probability_of(p: str, a: np.ndarray, npy: bool) -> np.ndarray:
+    """Values of a decoded file -> float32 probabilities in [0, 1] (errors name the file).
+    Image files: unsigned integers divided by the dtype's maximum (8 bit: 255, 16 bit: 65535),
+    floats as they are. ``.npy`` arrays: the rules of :func:`roadgraph._validate.as_probability`
+    (the same as an array passed to :func:`roadgraph.parse`)."""
+    from .._validate import as_probability
+
+    try:
+        if npy or a.dtype.kind in "bf":
+            return as_probability(a, p)
+        if a.dtype.kind == "i" and int(a.min()) < 0:
+            raise ValueError(f"negative values in an integer image (min {int(a.min())})")
+        scale = np.float32(1.0 / float(np.iinfo(a.dtype).max))
+        return np.ascontiguousarray(a, dtype=np.float32) * scale
+    except ValueError as e:
+        msg = str(e)
+        raise DataError(msg if msg.startswith(p) else f"{p}: {msg}") from None
+
+
+def read_probability(path: str | os.PathLike, size: Sequence[int] | None = None) -> np.ndarray:
+    """Read a road probability map.
+
+    Parameters
+    ----------
+    path : path-like
+        An image OpenCV decodes (8-bit / 16-bit grey PNG or TIFF, float32 TIFF, ...), or a
+        ``.npy`` file holding one (h, w) array. Colour images: the brightest colour channel
+        (alpha ignored).
+    size : (width, height), optional
+        Expected size; a different one is an error.
+
+    Returns
+    -------
+    np.ndarray, shape (h, w), float32 in [0, 1]: integer images divided by their dtype's
+    maximum (8 bit: 255, 16 bit: 65535), float images as they are; a ``.npy`` array follows
+    :func:`roadgraph._validate.as_probability` (bool; 0/1; a 0..255 grey scale; float in
+    [0, 1]).
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` does not exist.
+    DataError
+        A folder, an empty or undecodable file, the wrong size, NaN, or values outside
+        [0, 1] (float) / negative (integer); the message starts with the path.
+    """
+    p = os.fspath(path)
+    if p.lower().endswith(".npy"):
+        return _probability_of(p, _load_npy(p, size), True)
+    return _probability_of(p, _brightest(_decode(p, size)), False)
+
+
+def _is_mask(a: np.ndarray) -> bool:
+    """A file's values are a binary mask: bool; integers that are 0 and at most one other
+    value; floats that are 0/1 or 0/255 (the rule of :func:`roadgraph.parsing.as_input`)."""
+    from ..parsing import _two_valued
+
+    if a.dtype.kind == "b":
+        return True
+    if a.dtype.kind in "iu":
+        return _two_valued(a)
+    if np.isnan(a).any():
+        return False  # a probability map with NaN: read_probability names the problem
+    nz = np.count_nonzero(a)
+    return nz == np.count_nonzero(a == 1.0) or nz == np.count_nonzero(a == 255.0)
+
+
+def read_input(
+    path: str | os.PathLike, size: Sequence[int] | None = None, *, soft: bool | None = None, threshold: float = 0.0
+) -> np.ndarray:
+    """Read what a parser takes: a binary mask or a road probability map.
+
+    Parameters
+    ----------
+    path : path-like
+        An image file or a ``.npy`` array.
+    size : (width, height), optional
+        Expected size; a different one is an error.
+    soft : bool or None
+        ``None`` (auto): a PNG / TIFF / ``.npy`` (:data:`PROBABILITY_EXTENSIONS`) whose values
+        (brightest colour channel) are not a binary mask — more than one nonzero value, or
+        floats other than 0/1 and 0/255 — is a probability map; anything else is a mask
+        (so a 0/255 or 0/1 PNG is a mask, and so is every JPEG). ``True``: always a
+        probability map (:func:`read_probability`; a 0/255 file gives 0/1 either way).
+        ``False``: always a mask (:func:`read_mask`; a ``.npy`` array: road = nonzero,
+        floats >= 0.5).
+    threshold : float
+        The binarisation threshold of a mask (see :func:`read_mask`).
+
+    Returns
+    -------
+    np.ndarray, shape (h, w): a mask as :func:`read_mask` returns it (uint8 0 / 255), or a
+    probability map as :func:`read_probability` returns it (float32 in [0, 1]).
+
+    Raises
+    ------
+    FileNotFoundError, DataError
+        As :func:`read_mask` / :func:`read_probability`; the message starts with the path.
+    """
+    from .transforms import binarize
+
+    p = os.fspath(path)
+    npy = p.lower().endswith(".npy")
+    if soft is True:
+        return read_probability(p, size)
+    if not npy and (soft is False or not p.lower().endswith(PROBABILITY_EXTENSIONS)):
+        return read_mask(p, size, threshold=threshold)
+    a = _load_npy(p, size) if npy else _brightest(_decode(p, size))
+    if soft is None and not _is_mask(a):
+        return _probability_of(p, a, npy)
+    if npy:
+        from .._validate import as_mask
+
+        try:
+            m = as_mask(a, p)
+        except (ValueError, TypeError) as e:
+            raise DataError(str(e)) from None
+        return (m != 0).astype(np.uint8) * np.uint8(255)
+    if soft is None and threshold == 0.0 and a.dtype == np.uint8 and int(a.max()) in (0, 255):
+        return np.ascontiguousarray(a)  # already what read_mask returns (a checked 0/255 mask)
+    try:
+        return binarize(a, threshold) * np.uint8(255)
     except (ValueError, TypeError) as e:
         raise DataError(f"{p}: {e}") from None
-    return m * np.uint8(255)
 
 
 def _int01(p: str, line: int, col: str, value: str, lo: int, hi: int) -> int:

@@ -3,6 +3,8 @@
 - :func:`binarize` — any image OpenCV reads (grey / colour / alpha, 8 / 16 bit, float) -> 0/1.
 - :func:`resize_mask` — to ``size`` x ``size`` (area averaging, re-binarised at 0.5), by
   stretching, or padding / cropping around the ego (bottom centre).
+- :func:`resize_probability` — the same for a road probability map (float32 in [0, 1]; area
+  averaging when shrinking, linear when enlarging, never thresholded).
 - :func:`hflip` / :func:`swap_left_right` — mirror a layout; its label's left and right swap.
 - :func:`rotate_about_ego` — small rotation about the ego point (bottom centre).
 - :class:`Augment` — seeded random flip, rotation and width jitter.
@@ -17,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["binarize", "resize_mask", "hflip", "swap_left_right", "rotate_about_ego", "Augment", "FITS"]
+__all__ = ["binarize", "resize_mask", "resize_probability", "hflip", "swap_left_right", "rotate_about_ego", "Augment", "FITS"]
 
 FITS = ("stretch", "pad", "crop")
 
@@ -51,6 +53,25 @@ def binarize(image: Any, threshold: float = 0.0) -> np.ndarray:
     return (a.astype(np.float64) * scale > threshold).astype(np.uint8)
 
 
+def _fit_square(m: np.ndarray, fit: str) -> np.ndarray:
+    """Pad (zeros, ego at the bottom centre) or crop (bottom centre) a (h, w) image to a
+    square, or leave it for stretching."""
+    if fit not in FITS:
+        raise ValueError(f"fit: expected one of {', '.join(FITS)}, got {fit!r}")
+    h, w = m.shape
+    if fit == "pad" and h != w:
+        s = max(h, w)
+        out = np.zeros((s, s), m.dtype)
+        x0 = (s - w) // 2
+        out[s - h :, x0 : x0 + w] = m
+        return out
+    if fit == "crop" and h != w:
+        s = min(h, w)
+        x0 = (w - s) // 2
+        return m[h - s :, x0 : x0 + s]
+    return m
+
+
 def resize_mask(mask: np.ndarray, size: int = 128, fit: str = "stretch") -> np.ndarray:
     """Resize a 0/1 mask to ``size`` x ``size`` (uint8 0/1).
 
@@ -61,20 +82,7 @@ def resize_mask(mask: np.ndarray, size: int = 128, fit: str = "stretch") -> np.n
     """
     import cv2
 
-    if fit not in FITS:
-        raise ValueError(f"fit: expected one of {', '.join(FITS)}, got {fit!r}")
-    m = np.asarray(mask, dtype=np.uint8)
-    h, w = m.shape
-    if fit == "pad" and h != w:
-        s = max(h, w)
-        out = np.zeros((s, s), np.uint8)
-        x0 = (s - w) // 2
-        out[s - h :, x0 : x0 + w] = m
-        m = out
-    elif fit == "crop" and h != w:
-        s = min(h, w)
-        x0 = (w - s) // 2
-        m = m[h - s :, x0 : x0 + s]
+    m = _fit_square(np.asarray(mask, dtype=np.uint8), fit)
     if m.shape == (size, size):
         return (m > 0).astype(np.uint8)
     f = m.astype(np.float32)
@@ -89,6 +97,22 @@ def resize_mask(mask: np.ndarray, size: int = 128, fit: str = "stretch") -> np.n
         return out
     r = cv2.resize(f, (size, size), interpolation=cv2.INTER_LINEAR)
     return (r >= 0.5).astype(np.uint8)
+
+
+def resize_probability(prob: np.ndarray, size: int = 128, fit: str = "stretch") -> np.ndarray:
+    """Resize a road probability map (float in [0, 1]) to ``size`` x ``size``, float32.
+
+    ``fit`` as in :func:`resize_mask`. Shrinking averages areas (the mean probability of
+    each output pixel's footprint), enlarging interpolates linearly; no threshold.
+    """
+    import cv2
+
+    m = _fit_square(np.asarray(prob, dtype=np.float32), fit)
+    if m.shape == (size, size):
+        return np.ascontiguousarray(m)
+    shrink = m.shape[0] > size or m.shape[1] > size
+    r = cv2.resize(m, (size, size), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    return np.clip(r, 0.0, 1.0)
 
 
 def swap_left_right(label: int) -> int:
@@ -106,11 +130,13 @@ def hflip(mask: np.ndarray, label: int | None = None) -> tuple[np.ndarray, int |
 
 
 def rotate_about_ego(mask: np.ndarray, degrees: float) -> np.ndarray:
-    """Rotate a 0/1 mask by ``degrees`` (counter-clockwise on screen) about the ego point, the
-    middle of the bottom edge ``((w - 1) / 2, h - 0.5)``; nearest-neighbour, zeros outside."""
+    """Rotate a 0/1 mask (or a float32 probability map) by ``degrees`` (counter-clockwise on
+    screen) about the ego point, the middle of the bottom edge ``((w - 1) / 2, h - 0.5)``;
+    nearest-neighbour, zeros outside."""
     import cv2
 
-    m = np.asarray(mask, dtype=np.uint8)
+    m = np.asarray(mask)
+    m = m.astype(np.float32) if m.dtype.kind == "f" else m.astype(np.uint8, copy=False)
     h, w = m.shape
     M = cv2.getRotationMatrix2D(((w - 1) / 2.0, h - 0.5), float(degrees), 1.0)
     return cv2.warpAffine(m, M, (w, h), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
