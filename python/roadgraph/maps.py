@@ -10,13 +10,21 @@ The flow (the heavy steps in the Rust core, :mod:`roadgraph_core::tiles`)::
            left apart along a cut, drop redundant degree-2 nodes on straight runs
         -> one Graph of the map
 
+A road probability map (a float array in [0, 1], or 0..255 grey; see
+:func:`roadgraph.parsing.as_input`) is parsed as such: ``method="classic"`` thresholds the
+whole map first with :func:`roadgraph.cleaning.hysteresis` (its default thresholds) and goes
+on as with a mask; the auto-encoders get float32 probability tiles (the probability itself).
+
 Tiles are ``tile`` x ``tile`` with stride ``tile - overlap``; the last row / column of tiles
 is aligned to the map border. Every tile owns the part of the map nearest to it (the map is
 cut in the middle of each overlap), so each road is taken from the tile that sees it with the
-most context. Tiles without any road pixel are not parsed at all.
+most context. Tiles without any road pixel (of a probability map: no pixel ``>= 0.5``) are
+not parsed at all.
 
 Memory: the map is held once as ``uint8``; tiles are cut out ``batch_size`` at a time, so a
-16384 x 16384 map needs about 270 MB for the map plus the batch and the graphs.
+16384 x 16384 map needs about 270 MB for the map plus the batch and the graphs (a probability
+map: the caller's float32 array, 4 bytes a pixel, plus the same again for the hysteresis
+mask of the classic parser).
 
 Examples
 --------
@@ -38,7 +46,8 @@ from .graph import Graph, pack_graphs
 
 __all__ = ["load_map", "tile_origins", "iter_tiles", "merge_tile_graphs", "parse_map", "Parser"]
 
-#: A tile parser: ``(n, tile, tile)`` bool masks -> ``n`` graphs in tile pixel coordinates.
+#: A tile parser: ``(n, tile, tile)`` bool masks (float32 probabilities for a probability
+#: map) -> ``n`` graphs in tile pixel coordinates.
 Parser = Callable[[np.ndarray], Sequence[Graph]]
 
 #: Default merge parameters, pixels (see :func:`merge_tile_graphs`).
@@ -76,6 +85,36 @@ def load_map(src: Any) -> np.ndarray:
             img = img[..., : min(3, img.shape[2])].max(axis=2)
         return as_mask(img, "map", ndim=(2,))
     return as_mask(src, "map", ndim=(2,))
+
+
+def _map_input(src: Any, soft: bool | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``(mask, None)`` or ``(None, float32 probabilities)`` of a map argument."""
+    from ._validate import as_probability
+    from .parsing import as_input
+
+    if soft not in (None, True, False):
+        raise ValueError(f"soft: expected True, False or None, got {soft!r}")
+    if isinstance(src, (str, os.PathLike)) and soft is True:
+        from .data.io import read_probability
+
+        return None, read_probability(src)
+    if isinstance(src, (str, os.PathLike)) or soft is False:
+        return load_map(src), None
+    if soft is True:
+        return None, as_probability(src, "map", ndim=(2,))
+    arr, is_prob = as_input(src, "map", ndim=(2,))
+    return (None, arr) if is_prob else (arr, None)
+
+
+def _probability_tiles(
+    prob: np.ndarray, tile: int, overlap: int, batch_size: int
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """:func:`iter_tiles` of a float32 probability map: ``(origins, (b, tile, tile) float32)``."""
+    bs = check_int(batch_size, "batch_size", min=1)
+    origins = tile_origins(prob.shape[1], prob.shape[0], tile, overlap)
+    for s in range(0, len(origins), bs):
+        o = np.ascontiguousarray(origins[s : s + bs])
+        yield o, np.stack([prob[y : y + tile, x : x + tile] for x, y in o.tolist()])
 
 
 def _check_tiling(tile: Any, overlap: Any) -> tuple[int, int]:
@@ -236,6 +275,7 @@ def parse_map(
     dedup_radius: float = DEDUP_RADIUS,
     bridge_radius: float = BRIDGE_RADIUS,
     progress: Callable[[int, int], None] | None = None,
+    soft: bool | None = None,
     **parse_kwargs: Any,
 ) -> Graph:
     """Parse a large road map by tiles into one :class:`Graph` in map pixel coordinates.
@@ -243,11 +283,13 @@ def parse_map(
     Parameters
     ----------
     map : str, path-like or array_like, shape (h, w)
-        A PNG / TIFF path or a mask (see :func:`load_map`). At least one tile in each
-        dimension.
+        A PNG / TIFF path (read as a mask, see :func:`load_map`, unless ``soft``), a mask, or
+        a road probability map (float in [0, 1], 0..255 grey; see the module docstring). At
+        least one tile in each dimension.
     method : str or callable
         A method of :func:`roadgraph.parse_batch` (``"classic"``, ``"ae"``, ``"supervised"``),
-        or a callable taking ``(n, tile, tile)`` bool masks and returning ``n`` graphs.
+        or a callable taking ``(n, tile, tile)`` bool masks (float32 probability tiles for a
+        probability map) and returning ``n`` graphs.
     tile, overlap : int
         Tile size (>= 8) and overlap of neighbouring tiles (0 <= overlap < tile), pixels.
     batch_size : int
@@ -256,6 +298,11 @@ def parse_map(
         Merging parameters, pixels (see :func:`merge_tile_graphs`).
     progress : callable, optional
         Called as ``progress(tiles_done, tiles_total)`` after each batch.
+    soft : bool or None
+        Whether ``map`` is a probability map: ``None`` decides an array by its values
+        (:func:`roadgraph.parsing.as_input`) and reads a path as a mask; ``False`` reads it as
+        a mask (road = nonzero, no check); ``True`` as a probability map (validated; a path
+        through :func:`roadgraph.data.io.read_probability`).
     **parse_kwargs
         Passed to the parser (e.g. ``checkpoint=`` for ``"ae"``).
 
@@ -267,7 +314,8 @@ def parse_map(
     Raises
     ------
     ValueError
-        An empty map, a map smaller than one tile, a nonsensical tile size or overlap.
+        An empty map, a map smaller than one tile, a nonsensical tile size or overlap; NaN or
+        values out of range in a probability map.
     """
     t, o = _check_tiling(tile, overlap)
     params = _merge_params(fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius)
@@ -284,18 +332,26 @@ def parse_map(
     else:
         raise TypeError(f"method: expected a method name or a callable, got {type(method).__name__}")
 
-    m = load_map(map)
-    h, w = m.shape
+    m, prob = _map_input(map, soft)
+    if prob is not None and isinstance(method, str) and method == "classic":
+        from .cleaning import hysteresis
+
+        m, prob = hysteresis(prob), None
+    h, w = (m if prob is None else prob).shape
     total = len(tile_origins(w, h, t, o))
     done = 0
     col = _Collector()
     empty = Graph(np.zeros((0, 2)), np.zeros((0, 2), np.int64), t, t)
-    for origins, tiles in iter_tiles(m, t, o, batch_size):
-        has_road = tiles.reshape(len(tiles), -1).any(axis=1)
+    batches = iter_tiles(m, t, o, batch_size) if prob is None else _probability_tiles(prob, t, o, batch_size)
+    for origins, tiles in batches:
+        if prob is None:
+            has_road = tiles.reshape(len(tiles), -1).any(axis=1)
+        else:
+            has_road = tiles.reshape(len(tiles), -1).max(axis=1) >= 0.5
         graphs: list[Graph] = [empty] * len(tiles)
         idx = np.flatnonzero(has_road)
         if len(idx):
-            parsed = list(parser(tiles[idx].view(bool)))
+            parsed = list(parser(tiles[idx].view(bool) if prob is None else tiles[idx]))
             if len(parsed) != len(idx):
                 raise ValueError(f"parser returned {len(parsed)} graphs for {len(idx)} tiles")
             for k, g in zip(idx.tolist(), parsed):
