@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
 from typing import Any
+
+#: How ``roadgraph parse / eval / parse-map`` tell masks from probability maps (``--help``).
+INPUT_HELP = (
+    "Inputs: binary masks (road = nonzero) or road probability maps (8/16-bit grey PNG / TIFF, "
+    "float TIFF, .npy float in [0, 1]). By default a PNG / TIFF / .npy holding more than one nonzero "
+    "value (grey levels, floats other than 0/1) is a probability map and anything else (a 0/255 or "
+    "0/1 PNG, any JPEG) a mask; --soft / --binary decide for every file. The auto-encoders see the "
+    "probability itself; the classic parser thresholds it (hysteresis). NaN or values outside [0, 1]: "
+    "an error naming the file, nothing written."
+)
 
 
 class CLIError(Exception):
@@ -27,3 +38,35 @@ def prepare_out_dir(path: str, overwrite: bool = False) -> str:
             raise CLIError(f"{path}: folder exists and is not empty (pass --overwrite)")
     os.makedirs(path, exist_ok=True)
     return path
+
+
+def add_input_args(p: argparse.ArgumentParser) -> None:
+    """``--soft`` / ``--binary``: how input files are read (default: by their values)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--soft",
+        dest="soft",
+        action="store_const",
+        const=True,
+        default=None,
+        help="read every input as a road probability map (grey / 255, 16-bit / 65535, float as is; "
+        "a 0/255 file gives 0/1 either way)",
+    )
+    g.add_argument(
+        "--binary",
+        dest="soft",
+        action="store_const",
+        const=False,
+        help="read every input as a binary mask (road = nonzero; float .npy: >= 0.5)",
+    )
+
+
+def read_input(path: str, soft: bool | None, size: tuple[int, int] | None = None) -> Any:
+    """:func:`roadgraph.data.io.read_input` with its errors as :class:`CLIError` (naming the file)."""
+    from ..data.io import DataError
+    from ..data.io import read_input as _read
+
+    try:
+        return _read(path, size=size, soft=soft)
+    except (FileNotFoundError, DataError) as e:
+        raise CLIError(str(e)) from None

@@ -6,6 +6,13 @@
                         [--geojson FILE --transform A,B,C,D,E,F] [--metres-per-pixel S]
     roadgraph eval-map PRED.json GT.json [--json] [--radius-m 5] [--metres-per-pixel S]
 
+The map is a mask or a road probability map (``.npy`` float in [0, 1], 8/16-bit grey PNG /
+TIFF): by default told apart by its values (:func:`roadgraph.data.io.read_input`; a 0/255
+PNG is a mask), ``--soft`` / ``--binary`` decide. A probability map is parsed as
+:func:`roadgraph.maps.parse_map` says: ``--method classic`` thresholds the whole map with
+:func:`roadgraph.cleaning.hysteresis` first, the auto-encoders see the probabilities.
+NaN or values outside [0, 1]: one line naming the file, exit 2, nothing written.
+
 The scale of a map (metres per pixel) is taken from ``--metres-per-pixel``, else from the
 ground-truth JSON (a ``metres_per_pixel`` key, or a ``transform``), else from the prediction
 JSON, else 1 m per pixel (with a warning).
@@ -27,7 +34,7 @@ import time
 from typing import Any
 
 from .._fs import write_bytes_atomic
-from ._common import CLIError, print_json
+from ._common import INPUT_HELP, CLIError, add_input_args, print_json, read_input
 
 _SCALE_KEYS = ("metres_per_pixel", "meters_per_pixel", "mpp", "m_per_px", "resolution", "pixel_size")
 
@@ -37,9 +44,9 @@ def register(sub) -> None:  # noqa: ANN001
         "parse-map",
         help="parse a large road map by tiles into one graph",
         description="Parse a large road map (PNG / TIFF / .npy mask) by tiles with any method, "
-        "merge the tile graphs into one graph in map pixel coordinates, write it as JSON.",
+        "merge the tile graphs into one graph in map pixel coordinates, write it as JSON. " + INPUT_HELP,
     )
-    p.add_argument("map", metavar="MAP", help="road map: PNG / TIFF (road = nonzero) or .npy")
+    p.add_argument("map", metavar="MAP", help="road map: PNG / TIFF / .npy mask or probability map")
     p.add_argument("--method", default="classic", help="classic | ae | supervised (default classic)")
     p.add_argument("--out", required=True, metavar="GRAPH.json", help="output graph JSON")
     p.add_argument("--tile", type=int, default=128, help="tile size in pixels (default 128)")
@@ -64,6 +71,7 @@ def register(sub) -> None:  # noqa: ANN001
     )
     p.add_argument("--metres-per-pixel", type=float, default=None, help="scale stored in GRAPH.json for eval-map")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_input_args(p)
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.set_defaults(func=_parse_map)
 
@@ -198,11 +206,15 @@ def _parse_map(args: argparse.Namespace) -> int:
     if not os.path.isfile(args.map):
         raise CLIError(f"{args.map}: no such map file")
     t0 = time.perf_counter()
-    try:
-        src: Any = np.load(args.map, mmap_mode="r") if args.map.endswith(".npy") else args.map
-        m = maps.load_map(src)
-    except (ValueError, TypeError, OSError) as e:
-        raise CLIError(f"{args.map}: {e}") from None
+    if args.soft is False:
+        try:
+            src: Any = np.load(args.map, mmap_mode="r") if args.map.endswith(".npy") else args.map
+            m = maps.load_map(src)
+        except (ValueError, TypeError, OSError) as e:
+            raise CLIError(f"{args.map}: {e}") from None
+    else:
+        os.environ.setdefault("OPENCV_IO_MAX_IMAGE_PIXELS", str(1 << 34))
+        m = read_input(args.map, args.soft)  # uint8 0/255 mask or float32 probabilities
     t_read = time.perf_counter() - t0
     kwargs = {"checkpoint": args.checkpoint} if args.checkpoint and args.method != "classic" else {}
     try:
@@ -210,7 +222,7 @@ def _parse_map(args: argparse.Namespace) -> int:
             m, method=args.method, tile=args.tile, overlap=args.overlap, batch_size=args.batch_size,
             fuse_radius=args.fuse_radius, join_radius=args.join_radius, simplify_tol=args.simplify_tol,
             dedup_radius=args.dedup_radius, bridge_radius=args.bridge_radius,
-            progress=_Progress(not args.no_progress), **kwargs,
+            progress=_Progress(not args.no_progress), soft=m.dtype == np.float32, **kwargs,
         )
     except (ValueError, TypeError, OSError, ImportError) as e:
         raise CLIError(str(e)) from None

@@ -1,13 +1,21 @@
 """``roadgraph parse`` and ``roadgraph eval``.
 
 - ``roadgraph parse IMAGE... --method classic --out DIR`` -> ``DIR/NAME.json`` (the graph)
-  and ``DIR/NAME.png`` (overlay: layout grey, edges white, nodes red).
+  and ``DIR/NAME.png`` (overlay: layout grey — a probability map as its grey levels —, edges
+  white, nodes red).
 - ``roadgraph eval --method classic --labels LABELS.csv IMAGE_DIR [--size N] [--normalize-width PX]``
   -> topology accuracy, average node count, exceeding ratio, 9 x 9 confusion matrix and parse
   time per layout (one batched call, image loading excluded, after a one-image warm-up).
   Images are loaded by :class:`roadgraph.data.BevFolder`, the loader training uses: by default
   at their native size (all the same) and as drawn; ``--size`` resizes, ``--normalize-width``
-  redraws every road at that width with the Rust thinning.
+  redraws every road at that width with the Rust thinning (masks only).
+
+Inputs are masks or road probability maps (``.npy``, grey PNG / TIFF): by default each file
+is one or the other by its values (:func:`roadgraph.data.io.read_input`: a 0/255 or 0/1 PNG
+is a mask, a PNG with more grey levels a probability map), ``--soft`` / ``--binary`` decide
+for every file. What each method does with a probability map: :mod:`roadgraph.parsing`
+(the auto-encoders see it as is, the classic parser thresholds it). NaN or values outside
+[0, 1] in a float map: one line naming the file, exit 2, nothing written.
 
 With ``--json`` the last line of stdout is one JSON object. Every input is read and checked
 before anything is written; outputs are staged in a temporary folder and renamed into
@@ -26,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import CLIError, prepare_out_dir, print_json
+from ._common import INPUT_HELP, CLIError, add_input_args, prepare_out_dir, print_json, read_input
 
 METHODS = ("classic", "ae", "supervised")
 
@@ -46,19 +54,22 @@ def register(sub: Any) -> None:
     p = sub.add_parser(
         "parse",
         help="parse road layout images into graphs (JSON + overlay PNG)",
-        description="Parse road layout masks into road graphs: DIR/NAME.json and DIR/NAME.png per image.",
+        description="Parse road layout masks into road graphs: DIR/NAME.json and DIR/NAME.png per image. "
+        + INPUT_HELP,
     )
-    p.add_argument("images", nargs="+", metavar="IMAGE", help="road mask images (road = nonzero)")
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="road masks or probability maps (PNG, TIFF, .npy, ...)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--overwrite", action="store_true", help="allow a non-empty output folder")
     p.add_argument("--scale", type=int, default=4, help="overlay pixels per image pixel (default 4)")
+    add_input_args(p)
     _add_method_args(p)
     p.set_defaults(func=run_parse)
 
     e = sub.add_parser(
         "eval",
         help="topology accuracy, node count and speed of a parser on labelled layouts",
-        description="Evaluate a parser on labelled layouts (LABELS.csv: file,label,left,front,right).",
+        description="Evaluate a parser on labelled layouts (LABELS.csv: file,label,left,front,right). "
+        + INPUT_HELP,
     )
     e.add_argument("image_dir", metavar="IMAGE_DIR", help="folder with the images LABELS.csv lists")
     e.add_argument("--labels", required=True, metavar="LABELS.csv")
@@ -75,8 +86,9 @@ def register(sub: Any) -> None:
         type=float,
         default=None,
         metavar="PX",
-        help="redraw every road PX px wide (Rust thinning) before parsing (default: as drawn)",
+        help="redraw every road PX px wide (Rust thinning) before parsing (default: as drawn; masks only)",
     )
+    add_input_args(e)
     _add_method_args(e)
     e.set_defaults(func=run_eval)
 
@@ -90,17 +102,6 @@ def _method_kwargs(args: argparse.Namespace) -> dict:
     if not os.path.exists(args.checkpoint):
         raise CLIError(f"{args.checkpoint}: no such checkpoint file")
     return {"checkpoint": args.checkpoint}
-
-
-def _read(path: str, size: tuple[int, int] | None = None) -> np.ndarray:
-    from ..data.io import DataError, read_mask
-
-    try:
-        return read_mask(path, size=size)
-    except FileNotFoundError as e:
-        raise CLIError(str(e)) from None
-    except DataError as e:
-        raise CLIError(str(e)) from None
 
 
 def _parse(images: np.ndarray, method: str, kw: dict) -> list:
@@ -138,7 +139,7 @@ def run_parse(args: argparse.Namespace) -> int:
         if stem in names:
             raise CLIError(f"{path}: output name {stem!r} also comes from {names[stem]}")
         names[stem] = path
-    masks = [_read(p) for p in args.images]
+    masks = [read_input(p, args.soft) for p in args.images]  # uint8 0/255 masks or float32 probabilities
     # one batched call per image size
     graphs: list = [None] * len(masks)
     by_shape: dict[tuple, list[int]] = {}
@@ -147,7 +148,10 @@ def run_parse(args: argparse.Namespace) -> int:
     t_parse = 0.0
     for idx in by_shape.values():
         t0 = time.perf_counter()
-        out = _parse(np.stack([masks[i] for i in idx]), args.method, kw)
+        group = [masks[i] for i in idx]
+        if len({m.dtype for m in group}) > 1:  # masks beside probability maps: masks as 0/1
+            group = [m.astype(np.float32) / np.float32(255) if m.dtype == np.uint8 else m for m in group]
+        out = _parse(np.stack(group), args.method, kw)
         t_parse += time.perf_counter() - t0
         for i, g in zip(idx, out):
             graphs[i] = g
@@ -203,7 +207,7 @@ def run_parse(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------- eval
 def _load_eval_images(args: argparse.Namespace, files: list[str]) -> np.ndarray:
     """The eval images through the shared loader (:class:`~roadgraph.data.BevFolder`):
-    (n, h, w) uint8 0/1."""
+    (n, h, w) uint8 0/1, or float32 in [0, 1] when any file is a probability map."""
     from ..data.folder import BevFolder
     from ..data.io import DataError
 
@@ -213,12 +217,14 @@ def _load_eval_images(args: argparse.Namespace, files: list[str]) -> np.ndarray:
     if width is not None and not (np.isfinite(width) and 0 < width <= (size or 4096) / 4):
         raise CLIError(f"--normalize-width: must be in (0, size / 4], got {width}")
     try:
-        ds = BevFolder(args.image_dir, files=files, labels=None, size=size, width=width)
+        ds = BevFolder(args.image_dir, files=files, labels=None, size=size, width=width, soft=args.soft)
         images, _ = ds.arrays()
     except FileNotFoundError as e:
         raise CLIError(str(e)) from None
     except DataError as e:
         hint = "; pass --size N to resize them all" if size is None and " px, got " in str(e) else ""
+        if "width normalisation" in str(e):
+            e = DataError(f"{str(e).split(';')[0]}; --normalize-width redraws binary masks (drop it, or pass --binary)")
         raise CLIError(f"{e}{hint}") from None
     except ValueError as e:
         raise CLIError(f"{args.image_dir}: {e}") from None
