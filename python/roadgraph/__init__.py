@@ -6,6 +6,7 @@ torch until a model is used):
 - :class:`Graph` — the one graph type (:mod:`roadgraph.graph`)
 - :func:`parse`, :func:`parse_batch` — mask(s) -> Graph (:mod:`roadgraph.parsing`)
 - :func:`thin`, :func:`thin_batch`, :func:`normalize_width` — Rust thinning (:mod:`roadgraph.imaging`)
+- :func:`corrupt` — prediction-like corruption of road masks (:mod:`roadgraph.corruption`)
 - :mod:`roadgraph.synth` — synthetic layouts, :mod:`roadgraph.topology`, :mod:`roadgraph.metrics`
 """
 
@@ -27,8 +28,9 @@ _LAZY = {
     "draw_graph": ("roadgraph.imaging", "draw_graph"),
     "topology_label": ("roadgraph.topology", "topology_label"),
     "topology_labels": ("roadgraph.topology", "topology_labels"),
+    "corrupt": ("roadgraph.corruption", "corrupt"),
 }
-_SUBMODULES = {"synth", "metrics", "map_metrics", "topology", "imaging", "data", "model", "train", "classic", "cleaning", "maps", "osm", "parsing"}
+_SUBMODULES = {"synth", "metrics", "map_metrics", "topology", "imaging", "data", "model", "train", "classic", "cleaning", "maps", "osm", "parsing", "corruption"}
 
 __all__ = ["Graph", "__version__", *_LAZY, *sorted(_SUBMODULES)]
 

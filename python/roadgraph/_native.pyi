@@ -10,7 +10,7 @@ Keep in sync with the Rust signatures: tests/test_stubs.py checks names and para
 """
 
 import os
-from typing import TypedDict, final
+from typing import Sequence, TypedDict, final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +26,9 @@ __all__ = [
     "normalize_width_batch",
     "clean_defaults",
     "hysteresis_batch",
+    "corrupt_ranges",
+    "corrupt_batch",
+    "corrupt_batch_soft",
     "label_components_batch",
     "graph_from_skeleton_batch",
     "parse_classic_batch",
@@ -86,6 +89,22 @@ def hysteresis_batch(
 ) -> NDArray[np.uint8]:
     """Hysteresis of a batch (n, h, w): float32 probabilities in [0, 1], or uint8 grey levels
     (``grey=True``: ``v / 255``) or masks (``grey=False``: nonzero = road); (n, h, w) uint8 0/1."""
+
+# --- corrupt.rs --------------------------------------------------------------------------
+
+def corrupt_ranges() -> list[tuple[str, float, float]]:
+    """``(name, min, max)`` of every corruption parameter, in the order ``corrupt_batch`` takes them."""
+
+def corrupt_batch(
+    masks: NDArray[np.uint8], params: Sequence[float], seed: int, offset: int, ego: bool
+) -> NDArray[np.uint8]:
+    """Corrupt a C-contiguous batch (n, h, w) uint8 (nonzero = road) with 11 parameters in
+    ``corrupt_ranges()`` order; image ``k`` is image ``offset + k`` of ``seed``; (n, h, w) uint8 0/1."""
+
+def corrupt_batch_soft(
+    masks: NDArray[np.uint8], params: Sequence[float], seed: int, offset: int, ego: bool
+) -> NDArray[np.float32]:
+    """As ``corrupt_batch``, but the probability map: (n, h, w) float32 in [0, 1] (``>= 0.5`` is ``corrupt_batch``)."""
 
 # --- synth.rs ----------------------------------------------------------------------------
 

@@ -5,6 +5,7 @@
 //! - [`raster`]: thick segments, polylines, discs; drawing a graph into an image.
 //! - [`synth`]: seeded synthetic road layouts with exact ground-truth graphs (rayon batches).
 //! - [`thin`]: topology-preserving thinning and width normalisation.
+//! - [`corrupt`]: prediction-like corruption of road masks (soft, ragged, gaps, blobs; seeded rayon batches).
 //! - [`clean`]: cleaning of predicted masks (hysteresis, specks, holes, gaps) before parsing.
 //! - [`components`]: connected road regions (8-connected labelling).
 //! - [`skeleton`]: the classic parser (skeleton -> pixel graph -> road-joint graph).
@@ -14,6 +15,7 @@
 
 pub mod clean;
 pub mod components;
+pub mod corrupt;
 pub mod error;
 pub mod graph;
 pub mod osm;

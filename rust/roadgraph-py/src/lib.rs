@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 
 mod clean;
 mod components;
+mod corrupt;
 mod errors;
 mod osm;
 mod packed;
@@ -27,6 +28,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     synth::register(m)?;
     thin::register(m)?;
     clean::register(m)?;
+    corrupt::register(m)?;
     components::register(m)?;
     parse::register(m)?;
     topology::register(m)?;

@@ -1,0 +1,253 @@
+"""Prediction-like corruption of road masks (Rust, rayon; GIL released).
+
+Every real input of roadgraph is a network's prediction: soft and ragged, with gaps across
+roads, bulges beside them, specks, worse with distance from the ego. :func:`corrupt` turns
+clean masks into such predictions, seeded and batched (>= 100k layouts/s at 128 x 128 on
+two cores, see ``benches/bench_corrupt.py``), as a binary mask or as the probability map
+itself (``soft=True``).
+
+The model (``roadgraph_core::corrupt`` has the exact definitions): the mask is seen at half
+resolution (the *coarse prediction*: each cell the road fraction of its 2 x 2 block); bulges
+(blobs centred on a road edge) and specks (blobs away from every road) are painted in, gaps
+(discs on a road's centre line that cut it across) are cut out; the result is blurred,
+a smooth random field moves the blurred edges (ragged edges, wandering widths) and a coarse
+one is subtracted
+(thin and far roads partly missing); with ``ego=True`` the fields and the densities grow with
+the distance from the ego vehicle at the bottom centre. The field is upsampled bilinearly and
+thresholded at 0.5 (``soft=False``) or clamped to [0, 1] (``soft=True``): thresholding the soft
+output at 0.5 gives the binary output exactly. Sizes are in road widths, estimated from each
+mask, so the same parameters suit 4 px and 12 px roads.
+
+Determinism: image ``k`` of ``corrupt(masks, seed=s, offset=o)`` depends only on the
+parameters, ``s``, ``o + k`` and the image itself -- never on the thread count or on how a
+batch is split. So ``corrupt(masks[5:10], seed=s, offset=5)`` equals
+``corrupt(masks, seed=s)[5:10]``. A 2-D mask is image ``offset``.
+
+Examples
+--------
+>>> import roadgraph as rg
+>>> masks = rg.synth.generate(8, seed=0).images
+>>> noisy = rg.corrupt(masks, "medium", seed=1)            # (8, 128, 128) uint8 0/1
+>>> prob = rg.corrupt(masks, "medium", seed=1, soft=True)  # float32 in [0, 1]
+>>> bool(((prob >= 0.5) == noisy).all())
+True
+>>> tile = rg.corrupt(masks[0], "mild", ego=False, gaps=0.0)   # uniform, no gaps
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ._validate import as_mask, check_int
+
+__all__ = ["CorruptParams", "PRESETS", "RANGES", "corrupt"]
+
+_MASK64 = (1 << 64) - 1
+
+#: ``name -> (min, max)`` of every :class:`CorruptParams` field (the Rust core checks the same
+#: table: ``roadgraph._native.corrupt_ranges()``).
+RANGES: dict[str, tuple[float, float]] = {
+    "blur": (0.0, 4.0),
+    "noise": (0.0, 2.0),
+    "noise_scale": (2.0, 32.0),
+    "distance": (0.0, 1.0),
+    "gaps": (0.0, 10.0),
+    "gap_length": (0.25, 4.0),
+    "bulges": (0.0, 10.0),
+    "bulge_size": (0.25, 4.0),
+    "specks": (0.0, 32.0),
+    "speck_size": (0.25, 4.0),
+    "missing": (0.0, 1.0),
+}
+
+
+@dataclass(frozen=True)
+class CorruptParams:
+    """Parameters of :func:`corrupt`; each component is one or two fields. The defaults are no
+    corruption (every strength 0). ``validate()`` checks the ranges ([min, max] below).
+
+    Attributes
+    ----------
+    blur : float, [0, 4]
+        Coarse soft prediction: standard deviation (px) of the smoothing applied to the
+        half-resolution view of the mask (which alone blurs ~0.8 px). Rounds corners and
+        junctions and lowers the probability of thin roads.
+    noise : float, [0, 2]
+        Boundary noise: amplitude of a smooth random field ``N`` (values in [-noise, noise],
+        times the distance factor) added to the soft mask ``s`` as ``N * 4 s (1 - s)`` before
+        thresholding: ragged edges and wandering widths within the blurred boundary band (at 1
+        an edge moves anywhere between ``s = 0.11`` and ``s = 0.89``); it never creates road
+        on the background nor cuts a road's centre.
+    noise_scale : float, [2, 32]
+        Correlation length (px) of the boundary noise: cell size of its fine octave (a coarse
+        octave with 4x that is added).
+    distance : float, [0, 1]
+        Degradation growing with distance from the ego (only with ``ego=True``): noise,
+        missing parts and the densities of gaps, bulges and specks are scaled by a factor going
+        from ``1 - distance`` at the ego (bottom centre) to ``1 + distance`` at the top.
+    gaps : float, [0, 10]
+        Gaps across roads: expected number per 100 px of road centre line.
+    gap_length : float, [0.25, 4]
+        Length of a gap along the road's edge, in road widths (+- 20 % per gap).
+    bulges : float, [0, 10]
+        Bulges attached to roads (blobs centred on a road edge): expected number per 100 px of
+        road centre line.
+    bulge_size : float, [0.25, 4]
+        Mean bulge radius in road widths (each uniform in 0.5x .. 1.5x; elliptic up to 2:1).
+    specks : float, [0, 32]
+        Isolated false-positive blobs at least a road width away from every road: expected
+        number per 128 x 128 px of image.
+    speck_size : float, [0.25, 4]
+        Mean speck radius in road widths (each uniform in 0.5x .. 1.5x; elliptic up to 2:1).
+    missing : float, [0, 1]
+        Thin side roads partly missing: depth of a coarse random field (32 px cells, times the
+        distance factor) subtracted from the probability. Thin roads, whose blurred
+        probability peaks lower, and far roads vanish first.
+    """
+
+    blur: float = 0.0
+    noise: float = 0.0
+    noise_scale: float = 8.0
+    distance: float = 0.0
+    gaps: float = 0.0
+    gap_length: float = 1.0
+    bulges: float = 0.0
+    bulge_size: float = 1.0
+    specks: float = 0.0
+    speck_size: float = 1.0
+    missing: float = 0.0
+
+    def validate(self) -> "CorruptParams":
+        """Check every field (a finite real within its range); returns ``self``.
+
+        Raises
+        ------
+        TypeError
+            A field that is not a real number (the message names it).
+        ValueError
+            A field that is NaN, infinite or out of range (the message names it).
+        """
+        for name, (lo, hi) in RANGES.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise TypeError(f"{name}: expected a number, got {type(v).__name__} {v!r}")
+            f = float(v)
+            if not np.isfinite(f):
+                raise ValueError(f"{name}: must be finite, got {f}")
+            if not lo <= f <= hi:
+                raise ValueError(f"{name}: must lie in [{lo:g}, {hi:g}], got {f:g}")
+        return self
+
+    def is_identity(self) -> bool:
+        """True when every strength (blur, noise, gaps, bulges, specks, missing) is 0."""
+        return all(getattr(self, k) == 0 for k in ("blur", "noise", "gaps", "bulges", "specks", "missing"))
+
+    def values(self) -> list[float]:
+        """The fields as floats, in :data:`RANGES` order (the order the Rust core takes)."""
+        return [float(getattr(self, k)) for k in RANGES]
+
+
+#: The presets, defined by their measured effect: median IoU to the clean mask of about
+#: 0.80 (``mild``), 0.65 (``medium``) and 0.50 (``strong``) on real layouts
+#: (argoverse-dev, 100 layouts, ``ego=True``), never gentler than that.
+#:
+#: ======== ================== =====================
+#: preset   argoverse-dev IoU  synthetic layouts IoU
+#: ======== ================== =====================
+#: mild     0.80               0.75
+#: medium   0.65               0.54
+#: strong   0.50               0.40
+#: ======== ================== =====================
+#:
+#: (medians over 3 seeds; synthetic: ``roadgraph.synth.generate(300, seed=123)``, whose
+#: sparser layouts lose more to the same corruption).
+PRESETS: dict[str, CorruptParams] = {
+    "mild": CorruptParams(blur=1.35, noise=0.95, noise_scale=6.0, distance=0.55, gaps=0.15, gap_length=1.0,
+                          bulges=0.2, bulge_size=0.7, specks=0.75, speck_size=0.6, missing=0.1),
+    "medium": CorruptParams(blur=1.7, noise=1.3, noise_scale=6.0, distance=0.6, gaps=0.4, gap_length=1.2,
+                            bulges=0.45, bulge_size=0.85, specks=1.8, speck_size=0.75, missing=0.26),
+    "strong": CorruptParams(blur=2.0, noise=1.6, noise_scale=6.0, distance=0.7, gaps=0.65, gap_length=1.3,
+                            bulges=0.7, bulge_size=1.0, specks=2.8, speck_size=0.9, missing=0.4),
+}
+
+
+def _params(preset: str | None, overrides: dict[str, Any]) -> CorruptParams:
+    if preset is None:
+        base = CorruptParams()
+    elif not isinstance(preset, str):
+        raise TypeError(f"preset: expected a preset name or None, got {type(preset).__name__} {preset!r}")
+    elif preset not in PRESETS:
+        raise ValueError(f"preset: unknown preset {preset!r} (one of {', '.join(PRESETS)}, or None)")
+    else:
+        base = PRESETS[preset]
+    for name in overrides:
+        if name not in RANGES:
+            raise TypeError(f"corrupt: unknown parameter {name!r} (parameters: {', '.join(RANGES)})")
+    return dataclasses.replace(base, **overrides).validate()
+
+
+def corrupt(
+    masks: Any,
+    preset: str | None = "mild",
+    *,
+    seed: int = 0,
+    soft: bool = False,
+    ego: bool = True,
+    offset: int = 0,
+    **params: float,
+) -> np.ndarray:
+    """Corrupt road masks the way a network's prediction of them looks.
+
+    Parameters
+    ----------
+    masks : array_like, (h, w) or (n, h, w)
+        Road masks (road = nonzero for integers, ``True``, ``>= 0.5`` for floats).
+    preset : {"mild", "medium", "strong"} or None
+        The starting parameters (:data:`PRESETS`); ``None`` starts from no corruption.
+    seed : int
+        Seed of the corruption (any int; taken modulo 2**64).
+    soft : bool
+        Return the probability map (float32 in [0, 1]) instead of the binary mask; the binary
+        mask is exactly ``soft_map >= 0.5``.
+    ego : bool
+        Ego layouts (the vehicle at the bottom centre, driving up): degradation grows with the
+        distance from it (``distance``). ``False``: uniform (map tiles).
+    offset : int
+        Index of the first image (image ``k`` is corrupted as image ``offset + k``), so a
+        batch can be corrupted in pieces with the same result.
+    **params : float
+        Override single fields of the preset (see :class:`CorruptParams`).
+
+    Returns
+    -------
+    ndarray, the shape of ``masks``
+        uint8 0/1 (``soft=False``) or float32 in [0, 1] (``soft=True``). With every strength
+        zero (``preset=None`` and no params) a 0/1 copy of the masks.
+
+    Raises
+    ------
+    TypeError
+        An unknown parameter name, a non-numeric mask or parameter (the message names it).
+    ValueError
+        An unknown preset, a parameter out of range or NaN, NaN in the masks, a wrong number
+        of dimensions (the message names the argument).
+    """
+    p = _params(preset, params)
+    m = as_mask(masks, "masks", ndim=(2, 3))
+    s = check_int(seed, "seed") & _MASK64
+    o = check_int(offset, "offset", min=0, max=_MASK64)
+    if not isinstance(soft, (bool, np.bool_)):
+        raise TypeError(f"soft: expected a bool, got {type(soft).__name__} {soft!r}")
+    if not isinstance(ego, (bool, np.bool_)):
+        raise TypeError(f"ego: expected a bool, got {type(ego).__name__} {ego!r}")
+    from . import _native
+
+    batch = m[None] if m.ndim == 2 else m
+    fn = _native.corrupt_batch_soft if soft else _native.corrupt_batch
+    out = fn(batch, p.values(), s, o, bool(ego))
+    return out[0] if m.ndim == 2 else out

@@ -1,0 +1,206 @@
+"""roadgraph.corrupt: prediction-like corruption of road masks (Rust core, rayon)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import roadgraph as rg
+import roadgraph._native as native
+from roadgraph.corruption import PRESETS, RANGES, CorruptParams, corrupt
+
+
+@pytest.fixture(scope="module")
+def layouts() -> np.ndarray:
+    return rg.synth.generate(64, seed=11).images
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a, b = a.astype(bool), b.astype(bool)
+    ax = tuple(range(a.ndim - 2, a.ndim))
+    return (a & b).sum(ax) / np.maximum((a | b).sum(ax), 1)
+
+
+def test_lazy_export():
+    assert rg.corrupt is corrupt
+    assert rg.corruption.PRESETS is PRESETS
+    assert "corrupt" in dir(rg) and "corruption" in dir(rg)
+
+
+def test_shapes_dtypes_and_values(layouts):
+    out = corrupt(layouts, "medium", seed=1)
+    assert out.shape == layouts.shape and out.dtype == np.uint8
+    assert set(np.unique(out)) <= {0, 1}
+    soft = corrupt(layouts, "medium", seed=1, soft=True)
+    assert soft.shape == layouts.shape and soft.dtype == np.float32
+    assert soft.min() >= 0.0 and soft.max() <= 1.0
+    assert ((soft > 0) & (soft < 1)).any()  # a real probability map
+    one = corrupt(layouts[3], "medium", seed=1, offset=3)
+    assert one.shape == layouts.shape[1:]
+    np.testing.assert_array_equal(one, out[3])
+
+
+def test_soft_thresholded_is_binary(layouts):
+    for preset in PRESETS:
+        for ego in (True, False):
+            b = corrupt(layouts, preset, seed=5, ego=ego)
+            s = corrupt(layouts, preset, seed=5, ego=ego, soft=True)
+            np.testing.assert_array_equal((s >= 0.5).astype(np.uint8), b)
+
+
+def test_determinism_by_seed(layouts):
+    a = corrupt(layouts, "strong", seed=7)
+    np.testing.assert_array_equal(a, corrupt(layouts, "strong", seed=7))
+    assert not np.array_equal(a, corrupt(layouts, "strong", seed=8))
+    # negative and huge seeds are taken modulo 2**64
+    np.testing.assert_array_equal(corrupt(layouts[:4], seed=-1), corrupt(layouts[:4], seed=2**64 - 1))
+
+
+def test_batch_split_and_offset(layouts):
+    full = corrupt(layouts, "medium", seed=3)
+    parts = np.concatenate([corrupt(layouts[s : s + 10], "medium", seed=3, offset=s) for s in range(0, len(layouts), 10)])
+    np.testing.assert_array_equal(parts, full)
+    for k in (0, 17, 63):
+        np.testing.assert_array_equal(corrupt(layouts[k], "medium", seed=3, offset=k), full[k])
+    # an image's corruption depends on its index, not on its neighbours
+    shuffled = layouts[::-1].copy()
+    assert not np.array_equal(corrupt(shuffled, "medium", seed=3)[0], full[-1])
+
+
+def test_independent_of_thread_count(tmp_path, layouts):
+    np.save(tmp_path / "in.npy", layouts)
+    code = textwrap.dedent(
+        f"""
+        import numpy as np, roadgraph as rg
+        m = np.load({str(tmp_path / 'in.npy')!r})
+        np.save({str(tmp_path)!r} + "/out.npy", rg.corrupt(m, "strong", seed=9, soft=True))
+        """
+    )
+    env = {**os.environ, "RAYON_NUM_THREADS": "1"}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+    np.testing.assert_array_equal(np.load(tmp_path / "out.npy"), corrupt(layouts, "strong", seed=9, soft=True))
+
+
+def test_identity():
+    m = rg.synth.generate(4, seed=2).images * 255
+    out = corrupt(m, None)
+    assert out.dtype == np.uint8
+    np.testing.assert_array_equal(out, (m > 0).astype(np.uint8))
+    soft = corrupt(m.astype(bool), None, soft=True)
+    np.testing.assert_array_equal(soft, (m > 0).astype(np.float32))
+    assert out is not m
+
+
+def test_preset_ordering_and_bands():
+    # synthetic layouts (the presets are calibrated on real layouts, where IoU is higher)
+    m = rg.synth.generate(200, seed=4).images
+    med = {p: float(np.median(np.concatenate([_iou(corrupt(m, p, seed=s), m) for s in (0, 1)]))) for p in PRESETS}
+    assert 0.97 > med["mild"] > med["medium"] + 0.08 > med["strong"] + 0.16 > 0.2, med
+    assert 0.65 < med["mild"] < 0.90, med
+    assert 0.45 < med["medium"] < 0.75, med
+    assert 0.30 < med["strong"] < 0.60, med
+
+
+def test_ego_distance():
+    m = np.zeros((100, 128, 128), np.uint8)
+    m[:, :, 60:66] = 1  # one straight road through the image, the same at the top and bottom
+    m[:, 30:35, :] = 1
+    m[:, 93:98, :] = 1
+
+    def top_bottom(a: np.ndarray) -> tuple[float, float]:
+        return float(np.median(_iou(a[:, :48], m[:, :48]))), float(np.median(_iou(a[:, -48:], m[:, -48:])))
+
+    top, bottom = top_bottom(corrupt(m, "medium", seed=0, ego=True))
+    assert top < bottom - 0.15, (top, bottom)
+    top, bottom = top_bottom(corrupt(m, "medium", seed=0, ego=False))
+    assert abs(top - bottom) < 0.05, (top, bottom)
+
+
+def test_components_each_act():
+    m = rg.synth.generate(32, seed=8).images
+    road = m.sum()
+    base = dict(preset=None, seed=1)
+    assert corrupt(m, **base, gaps=3.0).sum() < road * 0.95
+    assert corrupt(m, **base, bulges=3.0).sum() > road * 1.05
+    from scipy.ndimage import binary_dilation
+
+    # specks stay away from roads: every pixel they add is > 2 px from the road
+    plain = corrupt(m, **base, blur=0.01).astype(bool)
+    added = corrupt(m, **base, blur=0.01, specks=8.0).astype(bool) & ~plain
+    assert added.sum() > 100
+    assert not (added & binary_dilation(m.astype(bool), np.ones((1, 5, 5), bool))).any()
+    assert corrupt(m, **base, missing=1.0, blur=1.0).sum() < corrupt(m, **base, blur=1.0).sum()
+    noisy = corrupt(m, **base, blur=1.5, noise=1.5)
+    assert 0.5 < np.median(_iou(noisy, m)) < 0.97
+    # the noise never touches the background far from roads
+    far = ~binary_dilation(m.astype(bool), np.ones((1, 13, 13), bool))
+    assert not (noisy.astype(bool) & far).any()
+
+
+def test_overrides_and_validation():
+    p = CorruptParams()
+    assert p.is_identity() and p.validate() is p
+    for name, (lo, hi) in RANGES.items():
+        with pytest.raises(ValueError, match=name):
+            corrupt(np.zeros((8, 8)), "mild", **{name: hi + 1})
+        with pytest.raises(ValueError, match=name):
+            corrupt(np.zeros((8, 8)), "mild", **{name: float("nan")})
+        with pytest.raises(ValueError, match=name):
+            CorruptParams(**{name: lo - 1}).validate()
+        with pytest.raises(TypeError, match=name):
+            corrupt(np.zeros((8, 8)), "mild", **{name: "big"})
+    with pytest.raises(TypeError, match="wobble"):
+        corrupt(np.zeros((8, 8)), "mild", wobble=1.0)
+    with pytest.raises(ValueError, match="preset"):
+        corrupt(np.zeros((8, 8)), "extreme")
+    with pytest.raises(TypeError, match="preset"):
+        corrupt(np.zeros((8, 8)), 3)
+    with pytest.raises(ValueError, match="masks"):
+        corrupt(np.zeros(8), "mild")
+    with pytest.raises(ValueError, match="masks"):
+        corrupt(np.zeros((1, 2, 8, 8)), "mild")
+    with pytest.raises(ValueError, match="masks"):
+        corrupt(np.full((8, 8), np.nan), "mild")
+    with pytest.raises(TypeError, match="masks"):
+        corrupt(np.zeros((8, 8), complex), "mild")
+    with pytest.raises(ValueError, match="offset"):
+        corrupt(np.zeros((8, 8)), "mild", offset=-1)
+    with pytest.raises(TypeError, match="seed"):
+        corrupt(np.zeros((8, 8)), "mild", seed=1.5)
+    with pytest.raises(TypeError, match="soft"):
+        corrupt(np.zeros((8, 8)), "mild", soft="yes")
+    # an override changes one field of the preset
+    m = rg.synth.generate(8, seed=1).images
+    np.testing.assert_array_equal(corrupt(m, "medium", seed=2, gaps=PRESETS["medium"].gaps), corrupt(m, "medium", seed=2))
+    assert not np.array_equal(corrupt(m, "medium", seed=2, gaps=5.0), corrupt(m, "medium", seed=2))
+
+
+def test_core_ranges_match_facade():
+    assert [(n, lo, hi) for n, lo, hi in native.corrupt_ranges()] == [(n, lo, hi) for n, (lo, hi) in RANGES.items()]
+    import dataclasses
+
+    assert [f.name for f in dataclasses.fields(CorruptParams)] == list(RANGES)
+    for p in PRESETS.values():
+        p.validate()
+    # the core checks too (a bypass of the facade is still an error naming the field)
+    with pytest.raises(ValueError, match="blur"):
+        native.corrupt_batch(np.zeros((1, 8, 8), np.uint8), [9.0] + [1.0] * 10, 0, 0, True)
+
+
+def test_any_size_and_input_kinds():
+    rng = np.random.default_rng(0)
+    for h, w in [(1, 1), (1, 7), (5, 3), (33, 64), (128, 96)]:
+        m = rng.random((2, h, w)) < 0.3
+        b = corrupt(m, "strong", seed=1)
+        s = corrupt(m, "strong", seed=1, soft=True)
+        assert b.shape == (2, h, w)
+        np.testing.assert_array_equal((s >= 0.5).astype(np.uint8), b)
+    m = rg.synth.generate(2, seed=0).images
+    ref = corrupt(m, "mild", seed=0)
+    for alt in (m * 255, m.astype(bool), m.astype(np.float32), m.astype(np.int64), np.asfortranarray(m)):
+        np.testing.assert_array_equal(corrupt(alt, "mild", seed=0), ref)
