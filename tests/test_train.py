@@ -204,3 +204,64 @@ def test_init_and_synth_params(tmp_path):
     assert all(torch.equal(a[k], b[k]) for k in a)  # lr 0: the initial weights survive
     assert {"curvature": 0.1} in seen and {} in seen  # training batches vs validation set
     assert res["step"] == 1
+
+
+def test_corruption_mix_parsing_and_errors():
+    from roadgraph.train.data import corruption_mix
+
+    assert corruption_mix(None) == [] and corruption_mix("") == []
+    assert corruption_mix("none:1,mild:2,medium") == [(1.0, None), (2.0, "mild"), (1.0, "medium")]
+    assert corruption_mix({"strong": 0.5}) == [(0.5, "strong")]
+    for bad, msg in [("bogus:1", "unknown level"), ("mild:x", "not a number"), ("mild:0", "positive"),
+                     ({"mild": -1}, "positive"), (3, "expected")]:
+        with pytest.raises(ValueError, match=msg):
+            corruption_mix(bad)
+
+
+def _fake_corrupt(masks, preset, *, seed, soft=False):
+    """Stand-in for roadgraph.corrupt: a soft map that keeps road at 0.9, erases a seeded band
+    of rows (a gap) and adds 0.3 elsewhere (never road at 0.5) ."""
+    rng = np.random.default_rng(seed)
+    out = np.where(np.asarray(masks) > 0, 0.9, 0.3).astype(np.float32)
+    r = int(rng.integers(0, masks.shape[1] - 8))
+    out[:, r:r + 8] = 0.1
+    return out if soft else (out >= 0.5).astype(np.uint8)
+
+
+def test_corrupt_inputs_deterministic_mixed_and_soft_share():
+    from roadgraph.train.data import CorruptInputs
+
+    clean = fake_synth(64, seed=1).images
+    off = CorruptInputs(None, 0)
+    assert not off and np.array_equal(off(clean, 0), clean.astype(np.float32))
+    c = CorruptInputs("none:1,mild:1", 5, soft=0.5, corrupt=_fake_corrupt)
+    a, b = c(clean, 7), c(clean, 7)
+    assert a.dtype == np.float32 and a.shape == clean.shape and np.array_equal(a, b)
+    assert not np.array_equal(a, c(clean, 8))
+    untouched = np.array([np.array_equal(a[k], clean[k]) for k in range(len(a))])
+    soft = np.array([np.any((a[k] > 0) & (a[k] < 1)) for k in range(len(a))])
+    assert 10 < untouched.sum() < 54  # about half stay clean ("none")
+    assert 0 < soft.sum() < (~untouched).sum()  # about half of the corrupted ones stay soft
+    hard = ~untouched & ~soft
+    assert np.isin(a[hard], (0.0, 1.0)).all()  # the others are thresholded at 0.5
+    with pytest.raises(ValueError, match="soft share"):
+        CorruptInputs("mild", 0, soft=1.5)
+
+
+def test_denoising_training_runs_and_resumes_exactly(tmp_path, monkeypatch):
+    import roadgraph.train.data as data
+
+    monkeypatch.setattr(data.CorruptInputs, "_fn", lambda self: _fake_corrupt)
+    import roadgraph.corruption as corruption  # the validator's corrupted copies
+
+    monkeypatch.setattr(corruption, "corrupt", _fake_corrupt)
+    cfg = _cfg(tmp_path, corrupt="none:1,medium:3", corrupt_soft=0.5, val_synthetic=4)
+    full = train(cfg, synth=fake_synth)
+    cfg2 = _cfg(tmp_path, out_dir=str(tmp_path / "run2"), corrupt="none:1,medium:3", corrupt_soft=0.5, val_synthetic=4)
+    train(cfg2, synth=fake_synth, stop_after=3)
+    resumed = train(cfg2, synth=fake_synth, resume=True)
+    for k, v in full["model"].state_dict().items():
+        assert torch.equal(v, resumed["model"].state_dict()[k]), k
+    with open(os.path.join(cfg.out_dir, "metrics.csv")) as f:
+        rows = [r for r in csv.DictReader(f) if r["val_f1_corrupt"]]
+    assert rows and all(0.0 <= float(r["val_f1_corrupt"]) <= 1.0 for r in rows)
