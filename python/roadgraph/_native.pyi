@@ -26,6 +26,7 @@ __all__ = [
     "normalize_width_batch",
     "clean_defaults",
     "hysteresis_batch",
+    "clean_batch",
     "corrupt_ranges",
     "corrupt_batch",
     "corrupt_batch_soft",
@@ -90,6 +91,12 @@ def hysteresis_batch(
     """Hysteresis of a batch (n, h, w): float32 probabilities in [0, 1], or uint8 grey levels
     (``grey=True``: ``v / 255``) or masks (``grey=False``: nonzero = road); (n, h, w) uint8 0/1."""
 
+def clean_batch(
+    images: NDArray[np.float32] | NDArray[np.uint8], grey: bool = True, params: dict[str, float] | None = None
+) -> NDArray[np.uint8]:
+    """Clean a batch (n, h, w) (inputs as in ``hysteresis_batch``) with the core's cleaning stage;
+    ``params`` overrides fields of ``clean_defaults()``; (n, h, w) uint8 0/1."""
+
 # --- corrupt.rs --------------------------------------------------------------------------
 
 def corrupt_ranges() -> list[tuple[str, float, float]]:
@@ -152,7 +159,7 @@ def graph_from_skeleton_batch(
     """Graphs of thinned skeletons (B, H, W) uint8 with road widths (B,) float32 (masks (B, H, W) uint8 optional); packed (nodes, node_offsets, edges, edge_offsets)."""
 
 def parse_classic_batch(
-    masks: NDArray[np.uint8],
+    masks: NDArray[np.uint8] | NDArray[np.float32],
     spur_factor: float = 3.0,
     merge_factor: float = 1.5,
     bend_factor: float = 1.5,
@@ -160,8 +167,13 @@ def parse_classic_batch(
     loop_factor: float = 4.0,
     min_component: float = 2.0,
     end_retract: float = 0.0,
+    clean: dict[str, float] | None = None,
+    grey: bool = False,
 ) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """Classic parser on road masks (B, H, W) uint8 (nonzero = road); packed (nodes, node_offsets, edges, edge_offsets)."""
+    """Classic parser on road masks (B, H, W) uint8 (nonzero = road; ``grey=True``: grey levels
+    ``v / 255``) or float32 probabilities; with ``clean`` (cleaning parameters over
+    ``clean_defaults()``) each image is cleaned first, probabilities are thresholded by
+    hysteresis either way; packed (nodes, node_offsets, edges, edge_offsets)."""
 
 # --- topology.rs -------------------------------------------------------------------------
 

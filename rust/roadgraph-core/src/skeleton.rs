@@ -811,13 +811,89 @@ fn finish(mut work: Work, mask: Option<&[u8]>, p: &ClassicParams) -> Graph {
 /// ([`crate::thin`]), the road width estimate of [`road_width_from`], then the rules of
 /// [`graph_from_skeleton`].
 pub fn parse_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Graph> {
-    check_image(mask, width, height, "mask")?;
-    p.validate()?;
-    let mut skel = vec![0u8; width * height];
-    crate::thin::thin_into(mask, width, height, &mut skel, false)?;
-    let mut work = Work::trace(&skel, width, height, 1.0);
-    work.w = road_width_from(count_nonzero(mask), work.skel_len, work.tips);
-    Ok(finish(work, Some(mask), p))
+    Ok(Staged::new(mask, width, height, p)?.finish(p))
+}
+
+/// A dead end of the classic parser's graph (degree 1, not a border exit): its position and
+/// the unit direction in which its road leaves it (pointing out of the road's end).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct DeadEnd {
+    pub pos: [f32; 2],
+    pub dir: [f32; 2],
+}
+
+/// [`parse_mask`] stopped after the clean-up rules (before end retraction and bend nodes),
+/// so that [`crate::clean`] can read the road width and the dead ends, then finish it.
+pub(crate) struct Staged {
+    work: Work,
+}
+
+impl Staged {
+    /// Thin `mask`, trace, estimate the road width, mark border exits, run the clean-up.
+    pub(crate) fn new(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Staged> {
+        check_image(mask, width, height, "mask")?;
+        p.validate()?;
+        let mut skel = vec![0u8; width * height];
+        crate::thin::thin_into(mask, width, height, &mut skel, false)?;
+        let mut work = Work::trace(&skel, width, height, 1.0);
+        let w = road_width_from(count_nonzero(mask), work.skel_len, work.tips);
+        work.w = w;
+        work.mark_exits(p.exit_margin * w + 1.0, Some(mask));
+        work.cleanup(p);
+        Ok(Staged { work })
+    }
+
+    /// The road width estimate (px).
+    pub(crate) fn road_width(&self) -> f32 {
+        self.work.w
+    }
+
+    /// The dead ends; each direction is taken from the point `along` px back along its road
+    /// (or the road's other end when it is shorter).
+    pub(crate) fn dead_ends(&self, along: f32) -> Vec<DeadEnd> {
+        let wk = &self.work;
+        let mut out = Vec::new();
+        for (n, node) in wk.nodes.iter().enumerate() {
+            if !node.alive || node.exit.is_some() || wk.at[n].len() != 1 {
+                continue;
+            }
+            let b = &wk.branches[wk.at[n][0]];
+            if b.a == b.b {
+                continue;
+            }
+            let pos = node.pos();
+            let fwd = b.a == n;
+            let pts = &b.pts;
+            let k = pts.len();
+            let at = |i: usize| if fwd { pts[i] } else { pts[k - 1 - i] };
+            let (mut acc, mut q) = (0.0f32, at(k - 1));
+            for i in 1..k {
+                acc += dist(at(i - 1), at(i));
+                if acc >= along {
+                    q = at(i);
+                    break;
+                }
+            }
+            let (dx, dy) = (pos[0] - q[0], pos[1] - q[1]);
+            let l = (dx * dx + dy * dy).sqrt();
+            if l > 1e-3 {
+                out.push(DeadEnd { pos, dir: [dx / l, dy / l] });
+            }
+        }
+        out
+    }
+
+    /// One skeleton pixel of each road (branch) the parse keeps: the middle of its polyline.
+    pub(crate) fn road_points(&self) -> Vec<[f32; 2]> {
+        self.work.branches.iter().filter(|b| b.alive).map(|b| b.pts[b.pts.len() / 2]).collect()
+    }
+
+    /// The rest of the parse: end retraction and bend nodes.
+    pub(crate) fn finish(mut self, p: &ClassicParams) -> Graph {
+        let w = self.work.w;
+        self.work.retract_ends(p.end_retract * w);
+        self.work.into_graph(p)
+    }
 }
 
 /// [`parse_mask`] over a batch `(n, height, width)`, images in parallel (the result does

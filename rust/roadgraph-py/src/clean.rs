@@ -1,4 +1,6 @@
-//! Cleaning binding (`roadgraph_core::clean`): `clean_defaults`, `hysteresis_batch`.
+//! Cleaning binding (`roadgraph_core::clean`): `clean_defaults`, `hysteresis_batch`,
+//! `clean_batch` (and the input/parameter helpers `parse.rs` uses for the classic parser on
+//! cleaned images).
 //! Inputs are C-contiguous (n, h, w) float32 probabilities in [0, 1] or uint8 arrays
 //! (grey levels read as `v / 255`, or masks with road = nonzero); outputs are new uint8 0/1
 //! arrays. All heavy work runs with the GIL released.
@@ -8,6 +10,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use roadgraph_core::clean::{self as core, CleanParams, Prob};
+use roadgraph_core::skeleton::ClassicParams;
 
 use crate::errors::{contiguous, IntoPyResult};
 use crate::pool::in_pool;
@@ -24,14 +27,31 @@ fn clean_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     Ok(d)
 }
 
+/// Cleaning parameters: the core defaults overridden by the entries of `params`
+/// (field name -> number); an unknown name or a bad value is a `ValueError` naming it.
+pub(crate) fn params_from(params: Option<&Bound<'_, PyDict>>) -> PyResult<CleanParams> {
+    let mut kv: Vec<(String, f32)> = Vec::new();
+    if let Some(d) = params {
+        for (k, v) in d.iter() {
+            let k: String = k.extract().map_err(|_| PyTypeError::new_err("params: keys must be str"))?;
+            let v: f32 = v.extract().map_err(|_| PyTypeError::new_err(format!("{k}: expected a number")))?;
+            kv.push((k, v));
+        }
+    }
+    let kv: Vec<(&str, f32)> = kv.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+    let p = CleanParams::from_fields(&kv).py()?;
+    p.validate().py()?;
+    Ok(p)
+}
+
 /// Read-only views of the two accepted input dtypes.
-enum Input<'py> {
+pub(crate) enum Input<'py> {
     F32(PyReadonlyArray3<'py, f32>),
     U8(PyReadonlyArray3<'py, u8>),
 }
 
 impl<'py> Input<'py> {
-    fn extract(images: &Bound<'py, PyAny>) -> PyResult<Self> {
+    pub(crate) fn extract(images: &Bound<'py, PyAny>) -> PyResult<Self> {
         if let Ok(a) = images.extract::<PyReadonlyArray3<'py, f32>>() {
             return Ok(Input::F32(a));
         }
@@ -41,7 +61,7 @@ impl<'py> Input<'py> {
         Err(PyTypeError::new_err("images: expected a 3-D float32 or uint8 numpy array"))
     }
 
-    fn shape(&self) -> (usize, usize, usize) {
+    pub(crate) fn shape(&self) -> (usize, usize, usize) {
         let s = match self {
             Input::F32(a) => a.shape(),
             Input::U8(a) => a.shape(),
@@ -49,7 +69,7 @@ impl<'py> Input<'py> {
         (s[0], s[1], s[2])
     }
 
-    fn prob(&self, grey: bool) -> PyResult<Prob<'_>> {
+    pub(crate) fn prob(&self, grey: bool) -> PyResult<Prob<'_>> {
         Ok(match self {
             Input::F32(a) => Prob::F32(contiguous(a, "images")?),
             Input::U8(a) if grey => Prob::Grey(contiguous(a, "images")?),
@@ -79,8 +99,32 @@ fn hysteresis_batch<'py>(
     Ok(out)
 }
 
+/// Clean a batch (n, h, w) (float32 probabilities, or uint8 grey levels / masks as in
+/// `hysteresis_batch`) with the core's cleaning stage; `params` overrides fields of the core
+/// defaults. Returns uint8 0/1 (n, h, w).
+#[pyfunction]
+#[pyo3(signature = (images, grey = true, params = None))]
+fn clean_batch<'py>(
+    py: Python<'py>,
+    images: &Bound<'py, PyAny>,
+    grey: bool,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let p = params_from(params)?;
+    let input = Input::extract(images)?;
+    let (n, h, w) = input.shape();
+    let src = input.prob(grey)?;
+    let out = unsafe { PyArray3::<u8>::new(py, [n, h, w], false) };
+    // SAFETY: fresh array owned here; clean_batch_into writes every byte (or errors first).
+    let dst = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let cp = ClassicParams::default();
+    py.detach(|| in_pool(|| core::clean_batch_into(src, n, w, h, &p, &cp, dst))).py()?;
+    Ok(out)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(clean_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(hysteresis_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(clean_batch, m)?)?;
     Ok(())
 }

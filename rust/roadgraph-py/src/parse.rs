@@ -7,8 +7,11 @@
 use numpy::prelude::*;
 use numpy::{PyReadonlyArray1, PyReadonlyArray3};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use roadgraph_core::clean::Prob;
 use roadgraph_core::skeleton::{self, ClassicParams};
 
+use crate::clean::{params_from, Input};
 use crate::packed::{pack, Packed};
 use crate::pool::in_pool;
 use crate::errors::{contiguous, IntoPyResult};
@@ -58,14 +61,17 @@ fn graph_from_skeleton_batch<'py>(
 }
 
 /// The classic parser on road masks (B, H, W) uint8 (nonzero = road): Rust thinning, then
-/// the skeleton graph rules; images in parallel, GIL released.
+/// the skeleton graph rules; images in parallel, GIL released. With `clean` (a dict of
+/// cleaning parameters over the core defaults, see `clean.rs`) each image is first cleaned
+/// (`roadgraph_core::clean`); float32 probabilities and uint8 grey levels (`grey=True`) are
+/// thresholded by hysteresis (with `clean=None`: at the default thresholds, nothing else).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (masks, spur_factor = 3.0, merge_factor = 1.5, bend_factor = 1.5,
-    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0, end_retract = 0.0))]
+    exit_margin = 0.75, loop_factor = 4.0, min_component = 2.0, end_retract = 0.0, clean = None, grey = false))]
 fn parse_classic_batch<'py>(
     py: Python<'py>,
-    masks: PyReadonlyArray3<'py, u8>,
+    masks: &Bound<'py, PyAny>,
     spur_factor: f32,
     merge_factor: f32,
     bend_factor: f32,
@@ -73,12 +79,20 @@ fn parse_classic_batch<'py>(
     loop_factor: f32,
     min_component: f32,
     end_retract: f32,
+    clean: Option<&Bound<'py, PyDict>>,
+    grey: bool,
 ) -> PyResult<Packed<'py>> {
-    let shape = masks.shape().to_vec();
-    let (n, h, w) = (shape[0], shape[1], shape[2]);
-    let m = contiguous(&masks, "masks")?;
     let p = params(spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component, end_retract);
-    let graphs = py.detach(|| in_pool(|| skeleton::parse_batch(m, n, w, h, &p))).py()?;
+    let input = Input::extract(masks)?;
+    let (n, h, w) = input.shape();
+    let src = input.prob(grey)?;
+    let graphs = match (src, clean) {
+        (Prob::Mask(m), None) => py.detach(|| in_pool(|| skeleton::parse_batch(m, n, w, h, &p))).py()?,
+        _ => {
+            let cp = if clean.is_some() { params_from(clean)? } else { params_from(None)?.threshold_only() };
+            py.detach(|| in_pool(|| roadgraph_core::clean::parse_batch(src, n, w, h, &cp, &p))).py()?
+        }
+    };
     pack(py, &graphs)
 }
 

@@ -5,6 +5,7 @@
 //! through weak or strong pixels. With `low == high` it is a plain threshold at `high`.
 //! A binary mask (0/1) gives itself back for any `0 < low <= high <= 1`.
 
+use super::runs::{BitImg, Runs};
 use crate::{Error, Result};
 
 /// Where probabilities come from: `f32` values in [0, 1], or 8-bit grey levels (`v / 255`).
@@ -63,64 +64,98 @@ pub fn check_thresholds(high: f32, low: f32) -> Result<()> {
     Ok(())
 }
 
-/// Per-pixel class: 0 = background, 1 = weak, 2 = strong.
-fn classes(src: Prob<'_>, high: f32, low: f32, out: &mut [u8]) {
+/// Scratch buffers of [`hysteresis_bits`].
+#[derive(Debug, Default)]
+pub(crate) struct HystScratch {
+    strong: BitImg,
+    runs: Runs,
+}
+
+/// Threshold one row of `w` probabilities into the `weak` (`>= low`) and `strong`
+/// (`>= high`) bit rows.
+fn threshold_row(src: Prob<'_>, off: usize, w: usize, high: f32, low: f32, weak: &mut [u64], strong: &mut [u64]) {
     match src {
         Prob::F32(v) => {
-            for (o, &p) in out.iter_mut().zip(v) {
-                *o = (p >= low) as u8 + (p >= high) as u8;
+            for (k, c) in v[off..off + w].chunks(64).enumerate() {
+                let (mut a, mut b) = (0u64, 0u64);
+                for (i, &p) in c.iter().enumerate() {
+                    a |= ((p >= low) as u64) << i;
+                    b |= ((p >= high) as u64) << i;
+                }
+                weak[k] = a;
+                strong[k] = b;
             }
         }
         Prob::Grey(v) => {
             // one comparison per grey level, then a table look-up per pixel
             let lut: [u8; 256] = std::array::from_fn(|g| {
                 let p = g as f32 / 255.0;
-                (p >= low) as u8 + (p >= high) as u8
+                (p >= low) as u8 | (((p >= high) as u8) << 1)
             });
-            for (o, &g) in out.iter_mut().zip(v) {
-                *o = lut[g as usize];
+            for (k, c) in v[off..off + w].chunks(64).enumerate() {
+                let (mut a, mut b) = (0u64, 0u64);
+                for (i, &g) in c.iter().enumerate() {
+                    let t = lut[g as usize] as u64;
+                    a |= (t & 1) << i;
+                    b |= (t >> 1) << i;
+                }
+                weak[k] = a;
+                strong[k] = b;
             }
         }
         Prob::Mask(v) => {
-            for (o, &m) in out.iter_mut().zip(v) {
-                *o = if m != 0 { 2 } else { 0 };
-            }
+            crate::raster::bits::pack(&v[off..off + w], weak);
+            strong.copy_from_slice(weak);
         }
     }
 }
 
-/// Hysteresis of one `w` x `h` map into `out` (0/1), with a reusable `stack`.
-pub(crate) fn hysteresis_with(src: Prob<'_>, w: usize, h: usize, high: f32, low: f32, out: &mut [u8], stack: &mut Vec<u32>) {
-    classes(src, high, low, out);
-    if matches!(src, Prob::Mask(_)) {
-        for o in out.iter_mut() {
-            *o = (*o != 0) as u8;
-        }
+/// Whether any bit of `[x0, x1)` is set in `row`.
+fn any_in(row: &[u64], x0: usize, x1: usize) -> bool {
+    let (k0, k1) = (x0 / 64, (x1 - 1) / 64);
+    (k0..=k1).any(|k| {
+        let lo = if k == k0 { x0 % 64 } else { 0 };
+        let hi = if k == k1 { (x1 - 1) % 64 + 1 } else { 64 };
+        let m = if hi - lo == 64 { u64::MAX } else { ((1u64 << (hi - lo)) - 1) << lo };
+        row[k] & m != 0
+    })
+}
+
+/// Hysteresis of one `w` x `h` map into the bit image `out` (checked arguments).
+pub(crate) fn hysteresis_bits(src: Prob<'_>, w: usize, h: usize, high: f32, low: f32, out: &mut BitImg, sc: &mut HystScratch) {
+    out.reset(w, h);
+    if let Prob::Mask(v) = src {
+        out.load(v, w, h);
         return;
     }
-    // 2 = strong (seed), 1 = weak (unreached), 3 = reached; then 3/2 -> 1, others -> 0
-    stack.clear();
-    for (i, &c) in out.iter().enumerate() {
-        if c == 2 {
-            stack.push(i as u32);
-        }
+    sc.strong.reset(w, h);
+    let k = out.wpr;
+    for y in 0..h {
+        let (weak, strong) = (&mut out.d[y * k..(y + 1) * k], &mut sc.strong.d[y * k..(y + 1) * k]);
+        threshold_row(src, y * w, w, high, low, weak, strong);
     }
-    while let Some(p) = stack.pop() {
-        let (y, x) = ((p as usize) / w, (p as usize) % w);
-        let (y0, y1) = (y.saturating_sub(1), (y + 1).min(h - 1));
-        let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
-        for yy in y0..=y1 {
-            for xx in x0..=x1 {
-                let q = yy * w + xx;
-                if out[q] == 1 {
-                    out[q] = 3;
-                    stack.push(q as u32);
-                }
+    // keep the 8-connected components of weak-or-strong pixels that hold a strong pixel
+    let runs = &mut sc.runs;
+    runs.build(out, true, true);
+    let mut keep = vec![false; runs.n];
+    for (y, rs) in runs.rows() {
+        let srow = sc.strong.row(y);
+        for r in rs {
+            let c = runs.comp[r] as usize;
+            if !keep[c] && any_in(srow, runs.x0[r] as usize, runs.x1[r] as usize) {
+                keep[c] = true;
             }
         }
     }
-    for o in out.iter_mut() {
-        *o = (*o >= 2) as u8;
+    if keep.iter().all(|&k| k) {
+        return;
+    }
+    for (y, rs) in runs.rows() {
+        for r in rs {
+            if !keep[runs.comp[r] as usize] {
+                out.fill(y, runs.x0[r] as usize, runs.x1[r] as usize, false);
+            }
+        }
     }
 }
 
@@ -151,7 +186,9 @@ pub fn hysteresis_into(src: Prob<'_>, w: usize, h: usize, high: f32, low: f32, o
     }
     check_thresholds(high, low)?;
     src.check("image")?;
-    hysteresis_with(src, w, h, high, low, out, &mut Vec::new());
+    let mut bits = BitImg::default();
+    hysteresis_bits(src, w, h, high, low, &mut bits, &mut HystScratch::default());
+    bits.store(out);
     Ok(())
 }
 
@@ -165,9 +202,13 @@ pub fn hysteresis_batch_into(src: Prob<'_>, n: usize, w: usize, h: usize, high: 
     }
     check_thresholds(high, low)?;
     src.check("images")?;
-    out.par_chunks_mut(px)
-        .enumerate()
-        .for_each_init(Vec::new, |stack, (k, o)| hysteresis_with(src.part(k, px), w, h, high, low, o, stack));
+    out.par_chunks_mut(px).enumerate().for_each_init(
+        || (BitImg::default(), HystScratch::default()),
+        |(bits, sc), (k, o)| {
+            hysteresis_bits(src.part(k, px), w, h, high, low, bits, sc);
+            bits.store(o);
+        },
+    );
     Ok(())
 }
 
