@@ -6,6 +6,7 @@ torch until a model is used):
 - :class:`Graph` — the one graph type (:mod:`roadgraph.graph`)
 - :func:`parse`, :func:`parse_batch` — mask(s) -> Graph (:mod:`roadgraph.parsing`)
 - :func:`thin`, :func:`thin_batch`, :func:`normalize_width` — Rust thinning (:mod:`roadgraph.imaging`)
+- :func:`clean`, :func:`clean_batch` — cleaning of predicted masks / probability maps (:mod:`roadgraph.cleaning`)
 - :func:`corrupt` — prediction-like corruption of road masks (:mod:`roadgraph.corruption`)
 - :mod:`roadgraph.synth` — synthetic layouts, :mod:`roadgraph.topology`, :mod:`roadgraph.metrics`
 """
@@ -29,6 +30,8 @@ _LAZY = {
     "topology_label": ("roadgraph.topology", "topology_label"),
     "topology_labels": ("roadgraph.topology", "topology_labels"),
     "corrupt": ("roadgraph.corruption", "corrupt"),
+    "clean": ("roadgraph.cleaning", "clean"),
+    "clean_batch": ("roadgraph.cleaning", "clean_batch"),
 }
 _SUBMODULES = {"synth", "metrics", "map_metrics", "topology", "imaging", "data", "model", "train", "classic", "cleaning", "maps", "osm", "parsing", "corruption"}
 

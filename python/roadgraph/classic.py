@@ -28,11 +28,14 @@ one of them moved to the ends of these ranges: spur 2-4, merge 1-2, bend 1-2, ex
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from .graph import Graph
+
+if TYPE_CHECKING:
+    from .cleaning import CleanParams
 
 __all__ = ["ClassicParams", "parse_batch_classic", "parse_classic", "graphs_from_skeletons", "as_mask_batch"]
 
@@ -96,40 +99,99 @@ def _params(params: ClassicParams | None, kw: dict) -> ClassicParams:
     return p
 
 
+def _clean_params(clean: Any) -> "CleanParams | None":
+    from .cleaning import CleanParams
+
+    if clean is True:
+        return CleanParams()
+    if clean is False or clean is None:
+        return None
+    if isinstance(clean, CleanParams):
+        return clean.validate()
+    raise TypeError(f"clean: expected True, False or a CleanParams, got {type(clean).__name__}")
+
+
 def parse_batch_classic(
-    images: Any, params: ClassicParams | None = None, *, thinning: str = "rust", **kw: Any
+    images: Any, params: ClassicParams | None = None, *, thinning: str = "rust", clean: Any = True, **kw: Any
 ) -> list[Graph]:
-    """Parse a batch of road masks (n, h, w) with the classic parser, in one Rust call.
+    """Parse a batch of road masks or road probability maps (n, h, w) with the classic
+    parser, in one Rust call.
 
     Parameters
     ----------
-    images : array_like, shape (n, h, w)
-        Road masks, road = nonzero.
+    images : array_like, shape (n, h, w), or a sequence of equally shaped (h, w) images
+        Binary road masks (``bool``, 0/1, 0/255, an integer image of 0 and one other value:
+        road = nonzero) or road probability maps (``float`` in [0, 1], 8-bit grey 0..255 read
+        as ``v / 255``), told apart as :func:`roadgraph.parsing.as_input` does. A probability
+        map is thresholded by hysteresis (:func:`roadgraph.cleaning.hysteresis`: road where
+        ``p >= high``, and ``p >= low`` connected to it; 0.5 / 0.3 by default, the thresholds
+        of the :class:`~roadgraph.cleaning.CleanParams` given, else the defaults).
     params : ClassicParams, optional
     thinning : {"rust", "skimage"}
         ``"rust"`` (default): everything in one Rust call. ``"skimage"``: scikit-image
-        ``skeletonize`` (a test dependency) feeds the same graph rules, for comparisons.
+        ``skeletonize`` (a test dependency) feeds the same graph rules, for comparisons (the
+        cleaning, if on, runs first in Rust).
+    clean : bool or CleanParams, default True
+        The cleaning stage (:func:`roadgraph.cleaning.clean_batch`) before thinning: gaps
+        across roads bridged, road debris and specks absorbed or dropped, small holes
+        filled; ``True`` = ``CleanParams()``, ``False`` = off (masks parsed exactly as
+        before the stage existed). ``parse_batch_classic(x, clean=c)`` equals
+        ``parse_batch_classic(clean_batch(x, c), clean=False)``.
     **kw
         Overrides of single :class:`ClassicParams` fields.
 
     Returns
     -------
     list of Graph in pixel coordinates.
+
+    Notes
+    -----
+    Why cleaning is on by default (measured with ``roadgraph.corrupt`` presets, one
+    corruption seed, binary masks; design and parameters chosen on these validation sets
+    only): topology accuracy / nodes per layout without -> with cleaning.
+
+    ===================================  ==============  ==============  ==============
+    validation set (500 layouts)         clean           mild            medium
+    ===================================  ==============  ==============  ==============
+    OSM patches, width 7 (seed 3)        99.6 / 99.6 %   84.8 / 97.6 %   56.8 / 92.2 %
+    synthetic, width 7 (seed 11)         100 / 100 %     83.8 / 99.6 %   67.8 / 97.0 %
+    OSM patches, width 5 (seed 2)        99.6 / 99.6 %   62.6 / 96.4 %   8.2 / 63.8 %
+    ===================================  ==============  ==============  ==============
+
+    Nodes per layout stay at the clean level (OSM width 7: 3.99 clean, 3.95 mild and medium
+    with cleaning; 4.16 / 4.72 without). On clean inputs no topology label changes; 1-2.5 %
+    of synthetic and OSM graphs change at all (1-2 pixel holes at junctions are filled,
+    which moves a junction by a pixel or removes a tiny loop). The cost is about 1.4x the
+    parse alone on clean layouts (an unchanged image is parsed once) and about 2x on
+    corrupted ones.
     """
     from . import _native
+    from .cleaning import _batch
 
     p = _params(params, kw)
-    masks = as_mask_batch(images)
-    n, h, w = masks.shape
+    cp = _clean_params(clean)
+    arr, soft = _batch(images, "images")
+    n, h, w = arr.shape
     if n == 0:
         return []
     if thinning == "rust":
-        packed = _native.parse_classic_batch(masks, **asdict(p))
+        if cp is None and not soft:
+            packed = _native.parse_classic_batch(arr, **asdict(p))
+        else:
+            packed = _native.parse_classic_batch(arr, **asdict(p), clean=None if cp is None else cp.to_dict())
         return _unpack(packed, h, w)
     if thinning != "skimage":
         raise ValueError(f"thinning: expected 'rust' or 'skimage', got {thinning!r}")
     from skimage.morphology import skeletonize
 
+    from .cleaning import clean_batch, hysteresis
+
+    if cp is not None:
+        masks = clean_batch(arr, cp)
+    elif soft:
+        masks = hysteresis(arr)
+    else:
+        masks = arr
     skels = np.stack([skeletonize(m.astype(bool)) for m in masks]).astype(np.uint8)
     return graphs_from_skeletons(skels, masks, p)
 
@@ -155,7 +217,7 @@ def graphs_from_skeletons(skeletons: Any, masks: Any, params: ClassicParams | No
 
 
 def parse_classic(image: Any, params: ClassicParams | None = None, **kw: Any) -> Graph:
-    """Parse one road mask (h, w); see :func:`parse_batch_classic`."""
+    """Parse one road mask or probability map (h, w); see :func:`parse_batch_classic`."""
     arr = np.asarray(image)
     if arr.ndim != 2:
         raise ValueError(f"image: expected a 2-D mask (h, w), got shape {arr.shape}")

@@ -11,7 +11,8 @@
 //!    shortest first, each end at most once.
 //! 2. **Rays.** An end left over casts three rays (straight ahead and `+- bridge_angle / 2`)
 //!    that leave its road, then cross background stretches at most `side_length * w` long and
-//!    debris, up to `chain_length * w` from the end. The end is joined to what the best ray
+//!    debris, up to `chain_length * w` from the end (the two slanted ones only as far as they
+//!    stay within `w` of the road's line, so that they do not reach a road running beside it). The end is joined to what the best ray
 //!    found: the nearest other road (the bridge reaching `w / 2` into it); else the image
 //!    border, when debris lay on the way (the road goes on out of view); else the farthest
 //!    debris (the road's own broken pieces).
@@ -179,9 +180,11 @@ pub(crate) fn rays(ends: &[DeadEnd], used: &[bool], road: &[bool], img: &BitImg,
         }
         let own = label(runs, img, e.pos);
         let mut best: Option<(Found, [f32; 2])> = None;
-        for &(c, s) in &turns {
+        for (k, &(c, s)) in turns.iter().enumerate() {
             let dir = [c * e.dir[0] - s * e.dir[1], s * e.dir[0] + c * e.dir[1]];
-            if let Some(f) = walk(e.pos, dir, own, road, img, runs, gap, reach) {
+            // the slanted rays search near the end only: at most w off the road's line
+            let r = if k == 0 || s.abs() < 1e-6 { reach } else { reach.min(w / s.abs()) };
+            if let Some(f) = walk(e.pos, dir, own, road, img, runs, gap, r) {
                 if best.map_or(true, |(b, _)| f.key().partial_cmp(&b.key()) == Some(std::cmp::Ordering::Less)) {
                     best = Some((f, dir));
                 }
