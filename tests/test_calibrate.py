@@ -121,3 +121,35 @@ def test_cli_calibrate(tmp_path, capsys):
     assert "unknown setting" in capsys.readouterr().err
     assert main(["calibrate", "ae", "--out", str(tmp_path / "x"), "--synthetic", "0"]) == 2
     assert main(["calibrate", str(tmp_path / "missing.safetensors"), "--out", str(tmp_path / "x")]) == 2
+
+
+def test_calibrate_scores_corrupted_copies_and_clean_input():
+    import roadgraph as rg
+    from roadgraph.train.validate import evaluate_synthetic
+
+    grid = {"node_threshold": [0.3], "adj_threshold": [0.05], "region_close_px": [0, 4]}
+    cal = calibrate("ae", synthetic=30, seed=3, grid=grid, min_f1=0.0, corrupt=("medium",), clean_input=True)
+    assert len(cal.rows) == 8  # the grid united with the model's own values (2 x 2 x 2)
+    for r in cal.rows:
+        assert r["settings"]["clean_input"] is True and "f1_medium" in r
+        # the corrupted copy is the preset at the calibration seed, cleaned, parsed with the row's settings
+        kw = {k: v for k, v in r["settings"].items()}
+        want = evaluate_synthetic(30, seed=3, checkpoint="ae", corrupt="medium", corrupt_seed=3, **kw)["f1"]
+        assert r["f1_medium"] == pytest.approx(want)
+    assert get_model("ae").cfg.clean_input is False  # the cached model is left as it was
+    with pytest.raises(ValueError, match="unknown preset"):
+        calibrate("ae", synthetic=4, grid=grid, corrupt=("harsh",))
+    # a floor nobody meets: reported as infeasible
+    cal = calibrate("ae", synthetic=20, seed=3, grid=grid, min_f1=0.0, corrupt=("strong",), min_f1_corrupt=1.01)
+    assert not cal.feasible
+    assert rg.corrupt  # the preset function the copies came from
+
+
+def test_clean_input_equals_cleaning_first():
+    import roadgraph as rg
+
+    x = rg.corrupt(generate(16, seed=8).images, "medium", seed=1)
+    a = parse_batch_ae(x, "ae", clean_input=True)
+    b = parse_batch_ae(rg.clean_batch(x), "ae")
+    assert [g.edges.tolist() for g in a] == [g.edges.tolist() for g in b]
+    assert all(np.array_equal(g.nodes, h.nodes) for g, h in zip(a, b))

@@ -153,6 +153,9 @@ def register_calibrate(sub) -> None:  # noqa: ANN001
     p.add_argument("--corrupt", action="append", default=[], metavar="PRESET", choices=("mild", "medium", "strong"),
                    help="also score every set corrupted by this roadgraph.corrupt preset (repeatable); accuracy is "
                    "then the mean over clean and corrupted labelled sets")
+    p.add_argument("--clean-input", choices=("yes", "no"),
+                   help="sweep (and write) with the inputs cleaned by roadgraph.clean first, or not "
+                   "(default: the model's own setting)")
     p.add_argument("--min-f1-corrupt", type=float, default=0.0, help="floor of the corrupted synthetic F1s (default 0)")
     p.add_argument("--top", type=int, default=10, help="rows of the table to print (default 10)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
@@ -190,7 +193,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
         model = get_model(args.model)
         cal = calibrate(model, synthetic=args.synthetic, seed=args.seed, labelled=args.labelled, grid=grid,
                         min_f1=args.min_f1, max_nodes=args.max_nodes, node_slack=args.node_slack,
-                        progress=not args.no_progress, corrupt=args.corrupt, min_f1_corrupt=args.min_f1_corrupt)
+                        progress=not args.no_progress, corrupt=args.corrupt, min_f1_corrupt=args.min_f1_corrupt,
+                        clean_input=None if args.clean_input is None else args.clean_input == "yes")
     except (ValueError, FileNotFoundError) as e:
         raise CLIError(str(e)) from None
 

@@ -37,6 +37,7 @@ class ModelConfig:
     drop_isolated: bool = True
     same_region: bool = True  # edges only between nodes of one 8-connected road region of the input
     region_snap_px: int = 3  # a node off the road takes the region of the nearest road pixel this close
+    clean_input: bool = False  # inputs go through roadgraph.cleaning.clean_batch before the network (inference only)
     region_close_px: int = 0  # regions of the input grown by this many pixels first (square), so a gap in a predicted road does not split it
 
     def to_dict(self) -> dict:

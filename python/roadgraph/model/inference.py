@@ -48,7 +48,7 @@ def get_model(checkpoint: Any = None, device: str = "cpu") -> torch.nn.Module:
     return _cached(os.path.abspath(path), os.path.getmtime(path), str(device))
 
 
-def prepare_images(images: Any, size: int, *, name: str = "images") -> tuple[torch.Tensor, list[tuple[int, int]]]:
+def prepare_images(images: Any, size: int, *, name: str = "images", clean: bool = False) -> tuple[torch.Tensor, list[tuple[int, int]]]:
     """(n, h, w) masks or probability maps (n may be 0), or a list of 2-D ones of any sizes ->
     (n, 1, size, size) float32 network input and the original sizes.
 
@@ -59,7 +59,19 @@ def prepare_images(images: Any, size: int, *, name: str = "images") -> tuple[tor
       interpolation and binarised again at 0.5 (the input the models were trained on).
     - A probability map is kept as is: float32 in [0, 1], area-resized when its size differs,
       never thresholded.
+    - ``clean=True``: the network input (masks and probability maps, at ``size``) then goes
+      through :func:`roadgraph.cleaning.clean_batch` (hysteresis, specks, holes, gap bridging;
+      one Rust call) and becomes a 0/1 mask.
     """
+    x, sizes = _prepare(images, size, name)
+    if clean and len(x):
+        from ..cleaning import clean_batch
+
+        x = torch.from_numpy(clean_batch(x[:, 0].numpy())).to(torch.float32)[:, None]
+    return x, sizes
+
+
+def _prepare(images: Any, size: int, name: str) -> tuple[torch.Tensor, list[tuple[int, int]]]:
     from .._validate import is_soft
     from ..parsing import as_input
 
@@ -131,15 +143,17 @@ def parse_batch_ae(
     **overrides
         Inference settings of :class:`~roadgraph.model.config.ModelConfig` (``node_threshold``,
         ``adj_threshold``, ``nms_box``, ``max_nodes``, ``prune_collinear``, ``merge_straight``,
-        ``drop_isolated``, ``same_region``, ``region_snap_px``); the shipped models carry the
-        values ``roadgraph calibrate`` chose for them.
+        ``drop_isolated``, ``same_region``, ``region_snap_px``, ``region_close_px``) and
+        ``clean_input`` (run :func:`roadgraph.cleaning.clean_batch` on the input first); the
+        shipped models carry the values ``roadgraph calibrate`` chose for them.
 
     Returns
     -------
     list of Graph (pixel coordinates, x right, y down).
     """
     model = get_model(checkpoint, device)
-    x, sizes = prepare_images(images, model.cfg.size, name=_name)
+    clean = bool(overrides.pop("clean_input", model.cfg.clean_input))
+    x, sizes = prepare_images(images, model.cfg.size, name=_name, clean=clean)
     graphs: list[Graph] = []
     was_training = model.training
     model.eval()

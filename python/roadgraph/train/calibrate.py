@@ -101,7 +101,7 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
     model.eval()
     with torch.inference_mode():
         for s in sets:
-            x, sizes = prepare_images(s["images"], model.cfg.size)
+            x, sizes = prepare_images(s["images"], model.cfg.size, clean=model.cfg.clean_input)
             for lo in range(0, len(x), batch_size):
                 hi = min(lo + batch_size, len(x))
                 xb = x[lo:hi].contiguous(memory_format=torch.channels_last)
@@ -185,7 +185,8 @@ def _corrupted(images: Any, preset: str, seed: int) -> Any:
 def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Sequence[str] = (),
               grid: Mapping[str, Sequence[Any]] | None = None, min_f1: float = 0.955,
               max_nodes: float | None = None, node_slack: float = 0.05, batch_size: int = 256,
-              progress: bool = False, corrupt: Sequence[str] = (), min_f1_corrupt: float = 0.0) -> Calibration:
+              progress: bool = False, corrupt: Sequence[str] = (), min_f1_corrupt: float = 0.0,
+              clean_input: bool | None = None) -> Calibration:
     """Sweep ``grid`` (default :data:`DEFAULT_GRID`) over ``synthetic`` fresh generator layouts
     (paper defaults, ``seed``) and the ``labelled`` folders (``labels.csv``), and pick one
     setting by the rule of the module docs. ``model``: a GraphAutoEncoder, a path or a shipped
@@ -195,11 +196,27 @@ def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Seq
     then also scored as a corrupted copy (corruption seed ``seed``; the labels and ground truth
     stay clean). Accuracy and node count are then the means over the clean and corrupted
     labelled sets; ``f1`` stays the clean synthetic F1 (the ``min_f1`` floor), and the corrupted
-    synthetic F1s are reported as ``f1_<preset>``, each with the floor ``min_f1_corrupt``."""
+    synthetic F1s are reported as ``f1_<preset>``, each with the floor ``min_f1_corrupt``.
+
+    ``clean_input``: sweep with the inputs cleaned first (:func:`roadgraph.cleaning.clean_batch`)
+    or not, whatever the model's own ``clean_input``; the value is then part of every row's
+    settings (and so of the chosen one). ``None``: the model's own setting."""
     from ..data.io import read_labelled_folder
     from ..model.inference import get_model
 
     model = get_model(model)
+    if clean_input is not None:
+        own_clean = model.cfg.clean_input
+        model.cfg.clean_input = bool(clean_input)
+        try:
+            cal = calibrate(model, synthetic=synthetic, seed=seed, labelled=labelled, grid=grid, min_f1=min_f1,
+                            max_nodes=max_nodes, node_slack=node_slack, batch_size=batch_size, progress=progress,
+                            corrupt=corrupt, min_f1_corrupt=min_f1_corrupt)
+        finally:
+            model.cfg.clean_input = own_clean
+        for r in [*cal.rows, cal.chosen, cal.current]:
+            r["settings"] = {**r["settings"], "clean_input": bool(clean_input)}
+        return cal
     if synthetic < 0:
         raise ValueError(f"synthetic: must be >= 0, got {synthetic}")
     if not synthetic and not labelled:
