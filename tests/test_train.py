@@ -265,3 +265,14 @@ def test_denoising_training_runs_and_resumes_exactly(tmp_path, monkeypatch):
     with open(os.path.join(cfg.out_dir, "metrics.csv")) as f:
         rows = [r for r in csv.DictReader(f) if r["val_f1_corrupt"]]
     assert rows and all(0.0 <= float(r["val_f1_corrupt"]) <= 1.0 for r in rows)
+
+
+def test_corrupt_inputs_clean_runs_the_cleaning_stage():
+    from roadgraph.cleaning import clean_batch
+    from roadgraph.train.data import CorruptInputs
+
+    clean = fake_synth(8, seed=2).images
+    raw = CorruptInputs("medium", 4, soft=0.5, corrupt=_fake_corrupt)(clean, 3)
+    cleaned = CorruptInputs("medium", 4, soft=0.5, corrupt=_fake_corrupt, clean=True)(clean, 3)
+    assert np.array_equal(cleaned, clean_batch(raw).astype(np.float32))
+    assert np.isin(cleaned, (0.0, 1.0)).all()

@@ -44,6 +44,8 @@ def register(sub) -> None:  # noqa: ANN001
                    "drawn by weight, e.g. 'none:1,mild:1,medium:1,strong:1' (the targets stay the clean layouts)")
     p.add_argument("--corrupt-soft", type=float, default=0.0, metavar="SHARE",
                    help="share of corrupted inputs given as soft probability maps (default 0: thresholded at 0.5)")
+    p.add_argument("--corrupt-clean", action="store_true",
+                   help="clean the corrupted inputs with roadgraph.clean before the network (train for clean_input)")
     p.add_argument("--val-corrupt", default="medium", choices=("mild", "medium", "strong"),
                    help="preset of the corrupted validation copies when --corrupt is set (default medium)")
     p.add_argument("--init", metavar="MODEL", help="start from this model file's weights and config (fine-tuning)")
@@ -118,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
         val_every=args.val_every, val_synthetic=args.val_synthetic, val_labelled=args.val_labelled,
         checkpoint_every=args.checkpoint_every, progress=not args.no_progress,
         synth_params=synth_params, init=args.init, corrupt=args.corrupt or None, corrupt_soft=args.corrupt_soft,
+        corrupt_clean=args.corrupt_clean,
         val_corrupt=args.val_corrupt,
     )
     try:

@@ -185,15 +185,17 @@ class CorruptInputs:
     ``soft`` of the corrupted images is kept soft (float probabilities, as a network's prediction
     arrives), the rest is thresholded at 0.5 (a binary prediction). Everything is a function of
     (seed, step): a resumed run corrupts exactly as the uninterrupted one. ``corrupt`` replaces
-    :func:`roadgraph.corrupt` (same signature), e.g. in tests.
+    :func:`roadgraph.corrupt` (same signature), e.g. in tests. ``clean=True``: every input of
+    the batch then goes through :func:`roadgraph.cleaning.clean_batch`, as it does at inference
+    for a model with ``clean_input`` on (the network learns what the cleaning stage leaves).
     """
 
     def __init__(self, mix: "str | dict | None", seed: int, soft: float = 0.0,
-                 corrupt: Optional[Callable] = None) -> None:
+                 corrupt: Optional[Callable] = None, clean: bool = False) -> None:
         self.mix = corruption_mix(mix)
         if not 0.0 <= soft <= 1.0:
             raise ValueError(f"soft share: must lie in [0, 1], got {soft}")
-        self.seed, self.soft = int(seed), float(soft)
+        self.seed, self.soft, self.clean = int(seed), float(soft), bool(clean)
         self._corrupt = corrupt
 
     def __bool__(self) -> bool:
@@ -223,4 +225,8 @@ class CorruptInputs:
             prob = np.asarray(self._fn()(images[idx], preset, seed=step_seed(self.seed, step, 10 + k), soft=True),
                               np.float32)
             out[idx] = np.where(keep_soft[idx, None, None], prob, (prob >= 0.5).astype(np.float32))
+        if self.clean:
+            from ..cleaning import clean_batch
+
+            out = clean_batch(out).astype(np.float32)
         return out

@@ -40,6 +40,7 @@ class TrainConfig:
     init: Optional[str] = None  # model file whose weights (and config) start a new run
     corrupt: Any = None  # corruption mix of the inputs (train.data.corruption_mix), e.g. "none:1,mild:1,medium:1,strong:1"; targets stay clean
     corrupt_soft: float = 0.0  # share of corrupted inputs given as soft probability maps
+    corrupt_clean: bool = False  # inputs go through roadgraph.cleaning.clean_batch after corruption (as with clean_input at inference)
     val_corrupt: str = "medium"  # preset of the corrupted validation copies (when corrupt is set)
     lr: float = 5e-4
     betas: tuple = (0.6, 0.9)
@@ -271,7 +272,9 @@ def train(
         raise ValueError(f"{cfg.real_dir}: no PNG masks found")
     batches = MixedBatches(cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real, synth, model_cfg.size,
                            synth_params=cfg.synth_params)
-    corrupter = CorruptInputs(cfg.corrupt, cfg.seed, cfg.corrupt_soft)
+    corrupter = CorruptInputs(cfg.corrupt, cfg.seed, cfg.corrupt_soft, clean=cfg.corrupt_clean)
+    if cfg.corrupt_clean and corrupter:
+        model.cfg.clean_input = True  # trained on cleaned inputs: validated and saved so
     validator = Validator(cfg, batches, corrupted=bool(corrupter))
     log = _Log(cfg.out_dir, start)
     with open(os.path.join(cfg.out_dir, "train_config.json"), "w") as f:
