@@ -9,7 +9,10 @@ moved onto the border at the centre of the road's crossing, spurs shorter than
 remaining road is simplified by Douglas-Peucker at ``bend_factor`` road widths, its kept
 vertices becoming bend nodes. The road width ``w`` is estimated per image from the road
 area ``A``, skeleton length ``L`` and number of skeleton tips ``t`` (``A = w (L + t w / 2)``),
-so the rules do not depend on the resolution or the drawn width.
+so the rules do not depend on the resolution or the drawn width. Before all this, by default,
+the cleaning stage (:mod:`roadgraph.cleaning`, also in Rust) thresholds probability maps by
+hysteresis and repairs what a network's prediction breaks (gaps across roads, road debris,
+specks, holes); see :func:`parse_batch_classic` for why it is on and what it measures.
 
 The defaults are round multiples of the road width chosen from what the rules mean
 (a stub under 3 widths is an intersection artefact, two junctions within 1.5 widths are one
@@ -146,24 +149,29 @@ def parse_batch_classic(
 
     Notes
     -----
-    Why cleaning is on by default (measured with ``roadgraph.corrupt`` presets, one
-    corruption seed, binary masks; design and parameters chosen on these validation sets
-    only): topology accuracy / nodes per layout without -> with cleaning.
+    Why cleaning is on by default: measured with the ``roadgraph.corrupt`` presets (binary
+    masks, medians over corruption seeds 0, 1, 2), on validation sets only (the design and its
+    parameters were chosen on these, never on the Argoverse dev split). Topology accuracy
+    without -> with cleaning:
 
-    ===================================  ==============  ==============  ==============
-    validation set (500 layouts)         clean           mild            medium
-    ===================================  ==============  ==============  ==============
-    OSM patches, width 7 (seed 3)        99.6 / 99.6 %   84.8 / 97.6 %   56.8 / 92.2 %
-    synthetic, width 7 (seed 11)         100 / 100 %     83.8 / 99.6 %   67.8 / 97.0 %
-    OSM patches, width 5 (seed 2)        99.6 / 99.6 %   62.6 / 96.4 %   8.2 / 63.8 %
-    ===================================  ==============  ==============  ==============
+    ================================  ============  ============  ============  ============
+    validation set (500 layouts)      clean         mild          medium        strong
+    ================================  ============  ============  ============  ============
+    OSM patches, width 7 (seed 3)     99.6 / 99.6   84.8 / 97.6   55.4 / 90.8   17.0 / 67.2
+    synthetic, width 7 (seed 11)      100 / 100     84.2 / 99.8   63.8 / 96.0   25.2 / 71.2
+    OSM patches, width 5 (seed 2)     99.6 / 99.6   64.2 / 97.2   7.0 / 63.8    1.8 / 35.6
+    ================================  ============  ============  ============  ============
 
-    Nodes per layout stay at the clean level (OSM width 7: 3.99 clean, 3.95 mild and medium
-    with cleaning; 4.16 / 4.72 without). On clean inputs no topology label changes; 1-2.5 %
-    of synthetic and OSM graphs change at all (1-2 pixel holes at junctions are filled,
-    which moves a junction by a pixel or removes a tiny loop). The cost is about 1.4x the
-    parse alone on clean layouts (an unchanged image is parsed once) and about 2x on
-    corrupted ones.
+    (The width-7 sets are the ones whose corrupted IoU matches the presets' 0.80 / 0.65 /
+    0.50; 5 px roads are hit harder.) Nodes per layout stay at the clean level with cleaning
+    (OSM width 7: 3.99 clean, 3.94 mild, 3.95 medium; 4.16 / 4.84 without). Probability maps
+    (``soft=True`` corruption) do as well or better: 97.4 / 92.6 % at mild / medium on OSM
+    width 7. On clean inputs no topology label changes; 1-2.5 % of synthetic and OSM graphs
+    change at all (1-2 pixel holes at junctions are filled, which moves a junction by a pixel
+    or removes a tiny loop). Smoothing (``smooth``) is off: every setting tried lost accuracy
+    at medium (a 0.2 w majority filter: 91.4 -> 85.0 % on OSM width 7). The cost: 1.25x the
+    parser alone on clean layouts (an image cleaning leaves unchanged is parsed once), 1.7x
+    on mild and 2.0x on medium corruptions (Argoverse dev layouts, 2 cores).
     """
     from . import _native
     from .cleaning import _batch

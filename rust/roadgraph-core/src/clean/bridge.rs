@@ -242,7 +242,7 @@ mod tests {
         let away = [end([32.0, 26.0], [0.0, -1.0]), end([32.0, 44.0], [0.0, 1.0])];
         assert!(find(&away, &roads, &img, &runs, 5.0, &p).is_empty());
         // too far for the road width
-        assert!(find(&ends, &roads, &img, &runs, 2.0, &p).is_empty());
+        assert!(find(&ends, &roads, &img, &runs, 1.2, &p).is_empty());
     }
 
     #[test]

@@ -29,6 +29,10 @@
 //! step 2 instead of parsing again, so `parse_batch(masks) == skeleton::parse_batch(clean(masks))`
 //! always, at the cost of one parse on clean inputs.
 //!
+//! The defaults were chosen on synthetic layouts and OSM patches corrupted with the
+//! project's presets (`crate::corrupt`), such that clean inputs parse as before (no topology
+//! label changes; `python/roadgraph/classic.py` lists the measured figures).
+//!
 //! Everything is deterministic; batches run in parallel (rayon), one image per task, and the
 //! result never depends on the thread count.
 
@@ -86,7 +90,7 @@ impl Default for CleanParams {
             smooth: 0.0,
             bridge_length: 6.0,
             bridge_angle: 30.0,
-            side_length: 4.0,
+            side_length: 6.0,
             chain_length: 10.0,
             direction_length: 2.0,
         }
@@ -323,7 +327,7 @@ fn clean_one(
     }
     // holes
     let hole = p.hole_area * rw * rw;
-    if hole > 0.0 {
+    if hole > 0.0 && runs::holes(&sc.bits, sc.runs.n - rep.specks) > 0 {
         sc.runs.build(&sc.bits, false, false);
         let runs = &sc.runs;
         let fill: Vec<bool> = (0..runs.n).map(|c| !runs.border[c] && (runs.area[c] as f32) < hole).collect();

@@ -71,6 +71,33 @@ impl BitImg {
     }
 }
 
+/// Number of holes (background 4-components not touching the border) of `img`, whose set
+/// pixels form `components` 8-connected components: `components` minus the Euler number,
+/// from the 2 x 2 pixel patterns (Gray's formula for 8-connectivity), word-wide.
+pub(crate) fn holes(img: &BitImg, components: usize) -> usize {
+    let (h, k) = (img.h, img.wpr);
+    let zero = vec![0u64; k];
+    let (mut q1, mut q3, mut qd) = (0i64, 0i64, 0i64);
+    for y in 0..=h {
+        let a = if y == 0 { &zero[..] } else { img.row(y - 1) };
+        let b = if y == h { &zero[..] } else { img.row(y) };
+        // the window over column -1 (outside) and column 0
+        q1 += ((a[0] ^ b[0]) & 1) as i64;
+        for i in 0..k {
+            let (p, r) = (a[i], b[i]);
+            let q = (p >> 1) | if i + 1 < k { a[i + 1] << 63 } else { 0 };
+            let s = (r >> 1) | if i + 1 < k { b[i + 1] << 63 } else { 0 };
+            let (s1, c1, s2, c2) = (p ^ q, p & q, r ^ s, r & s);
+            let (ones, carry) = (s1 ^ s2, s1 & s2);
+            q1 += (ones & !(c1 | c2 | carry)).count_ones() as i64;
+            q3 += (ones & (c1 | c2)).count_ones() as i64;
+            qd += ((p & s & !q & !r) | (q & r & !p & !s)).count_ones() as i64;
+        }
+    }
+    let euler = (q1 - q3 - 2 * qd) / 4;
+    (components as i64 - euler).max(0) as usize
+}
+
 /// Connected components of the set (or unset) pixels of a [`BitImg`], as runs.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Runs {
@@ -318,6 +345,11 @@ mod tests {
                 prop_assert_eq!(&r.area, &area);
                 prop_assert_eq!(&r.border, &border);
             }
+            r.build(&b, true, true);
+            let n8 = r.n;
+            r.build(&b, false, false);
+            let bounded = (0..r.n).filter(|&c| !r.border[c]).count();
+            prop_assert_eq!(holes(&b, n8), bounded);
             let mut back = vec![0u8; w * h];
             b.store(&mut back);
             prop_assert!(back.iter().zip(&m).all(|(o, i)| *o == (*i != 0) as u8));
