@@ -4,9 +4,10 @@
 //! # The model
 //! Every image is corrupted at half resolution (the *coarse prediction*: the mask seen at
 //! `ceil(h/2) x ceil(w/2)` cells, each the road fraction of its 2 x 2 block), composed into a
-//! probability field `P` there, and upsampled bilinearly (`align_corners=False`). The binary
-//! output is `P >= 0.5`; the soft output is `P` clamped to `[0, 1]` (so thresholding the soft
-//! output at 0.5 gives the binary output exactly). In order:
+//! probability field `P` there, and upsampled bilinearly (`align_corners=False`, in fixed
+//! point: `P` rounded to 1/512, the output a multiple of 1/8192). The binary output is
+//! `P >= 0.5`; the soft output is `P` clamped to `[0, 1]` (so thresholding the soft output at
+//! 0.5 gives the binary output exactly). In order:
 //!
 //! 1. **bulges** ([`CorruptParams::bulges`], [`CorruptParams::bulge_size`]): irregular blobs
 //!    (an ellipse and two lobes) centred on a road edge (so they touch the road), and
@@ -182,29 +183,96 @@ impl CorruptParams {
 
 /// An output pixel type: `u8` (binary, `P >= 0.5`) or `f32` (soft, `P` clamped to [0, 1]).
 pub trait Pixel: Copy + Send + Sync {
-    fn from_p(p: f32) -> Self;
+    /// From an upsampled fixed-point value (1.0 = 8192).
+    fn from_fixed(v: i16) -> Self;
     fn from_mask(m: u8) -> Self;
+    /// 16 output pairs of [`upsample`] from the padded rows `a`, `b` (18 values each
+    /// from the pointers) into 32 pixels at `out`, with AVX2 (the same values as the
+    /// portable loop: exact integer arithmetic).
+    ///
+    /// # Safety
+    /// AVX2 available; 18 readable values at `a` and `b`, 32 writable pixels at `out`
+    /// (16-byte aligned when `nt`: non-temporal stores, to be fenced by the caller).
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn up_block_avx2(a: *const i16, b: *const i16, out: *mut Self, nt: bool);
+}
+
+/// The upsampled 16 even (`x = 2 j`) and odd (`x = 2 j + 1`) values of a block, see
+/// [`Pixel::up_block_avx2`].
+///
+/// # Safety
+/// AVX2 available; 18 readable values at `a` and `b`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn up_pairs_avx2(a: *const i16, b: *const i16) -> (std::arch::x86_64::__m256i, std::arch::x86_64::__m256i) {
+    use std::arch::x86_64::*;
+    let ld = |p: *const i16| _mm256_loadu_si256(p as *const __m256i);
+    let three = |x: __m256i| _mm256_add_epi16(_mm256_add_epi16(x, x), x);
+    let vl = _mm256_add_epi16(three(ld(a)), ld(b));
+    let vc = _mm256_add_epi16(three(ld(a.add(1))), ld(b.add(1)));
+    let vr = _mm256_add_epi16(three(ld(a.add(2))), ld(b.add(2)));
+    let vc3 = three(vc);
+    (_mm256_add_epi16(vc3, vl), _mm256_add_epi16(vc3, vr))
 }
 
 impl Pixel for u8 {
     #[inline(always)]
-    fn from_p(p: f32) -> u8 {
-        (p >= 0.5) as u8
+    fn from_fixed(v: i16) -> u8 {
+        (v >= HALF_UP) as u8
     }
     #[inline(always)]
     fn from_mask(m: u8) -> u8 {
         (m != 0) as u8
     }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn up_block_avx2(a: *const i16, b: *const i16, out: *mut u8, nt: bool) {
+        use std::arch::x86_64::*;
+        let (e, o) = up_pairs_avx2(a, b);
+        let t = _mm256_set1_epi16(HALF_UP - 1);
+        let (me, mo) = (_mm256_cmpgt_epi16(e, t), _mm256_cmpgt_epi16(o, t));
+        // interleave within 128-bit lanes, then the lane-wise pack puts pairs 0..16 in order
+        let bytes = _mm256_packs_epi16(_mm256_unpacklo_epi16(me, mo), _mm256_unpackhi_epi16(me, mo));
+        let v = _mm256_and_si256(bytes, _mm256_set1_epi8(1));
+        if nt {
+            _mm_stream_si128(out as *mut __m128i, _mm256_castsi256_si128(v));
+            _mm_stream_si128((out as *mut __m128i).add(1), _mm256_extracti128_si256::<1>(v));
+        } else {
+            _mm256_storeu_si256(out as *mut __m256i, v);
+        }
+    }
 }
 
 impl Pixel for f32 {
     #[inline(always)]
-    fn from_p(p: f32) -> f32 {
-        p.clamp(0.0, 1.0)
+    fn from_fixed(v: i16) -> f32 {
+        v.clamp(0, ONE_UP) as f32 * (1.0 / ONE_UP as f32)
     }
     #[inline(always)]
     fn from_mask(m: u8) -> f32 {
         (m != 0) as u8 as f32
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn up_block_avx2(a: *const i16, b: *const i16, out: *mut f32, nt: bool) {
+        use std::arch::x86_64::*;
+        let (e, o) = up_pairs_avx2(a, b);
+        let clamp = |x: __m256i| _mm256_min_epi16(_mm256_max_epi16(x, _mm256_setzero_si256()), _mm256_set1_epi16(ONE_UP));
+        let (e, o) = (clamp(e), clamp(o));
+        let (lo, hi) = (_mm256_unpacklo_epi16(e, o), _mm256_unpackhi_epi16(e, o));
+        let scale = _mm256_set1_ps(1.0 / ONE_UP as f32);
+        let cv = |x: __m128i| _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(x)), scale);
+        // lo lane 0 = pairs 0..4, hi lane 0 = pairs 4..8, lo lane 1 = 8..12, hi lane 1 = 12..16
+        let v = [cv(_mm256_castsi256_si128(lo)), cv(_mm256_castsi256_si128(hi)), cv(_mm256_extracti128_si256::<1>(lo)), cv(_mm256_extracti128_si256::<1>(hi))];
+        for (k, v) in v.into_iter().enumerate() {
+            if nt {
+                _mm_stream_ps(out.add(8 * k), _mm256_castps256_ps128(v));
+                _mm_stream_ps(out.add(8 * k + 4), _mm256_extractf128_ps::<1>(v));
+            } else {
+                _mm256_storeu_ps(out.add(8 * k), v);
+            }
+        }
     }
 }
 
@@ -286,6 +354,7 @@ fn run<T: Pixel>(
             let index = offset.wrapping_add((ci * per + j) as u64);
             corrupt_one(&ctx, sc, si, index, di);
         }
+        crate::raster::bits::fence();
     });
     Ok(())
 }
@@ -302,6 +371,10 @@ struct Ctx {
     g: Vec<f32>,
     /// Its maximum (for thinning event densities by acceptance).
     gmax: f32,
+    /// The blur kernel (half resolution, odd length; empty = no blur).
+    kernel: Vec<f32>,
+    /// Use the AVX2 build of the per-image work (same results, it only vectorises wider).
+    avx2: bool,
 }
 
 impl Ctx {
@@ -321,8 +394,50 @@ impl Ctx {
                 }
             }
         }
-        Ctx { p: *p, w, h, wl, hl, seed: seed ^ SALT, g, gmax: 1.0 + dist }
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false;
+        Ctx { p: *p, w, h, wl, hl, seed: seed ^ SALT, g, gmax: 1.0 + dist, kernel: blur_kernel(p.blur), avx2 }
     }
+}
+
+/// The blur kernel at half resolution: `n` passes of `[1, 2, 1] / 4` (binomial, variance
+/// `n / 2` cells^2 = `2 n` px^2) mixed with `n + 1` passes for the fraction, so that its
+/// variance is exactly `blur^2 / 4` cells^2. Empty when `blur` is 0.
+fn blur_kernel(blur: f32) -> Vec<f32> {
+    if blur <= 0.0 {
+        return Vec::new();
+    }
+    let q = blur * blur * 0.5;
+    let n = q.floor() as usize;
+    let frac = q - n as f32;
+    let binom = |m: usize| -> Vec<f32> {
+        let mut k = vec![1.0f32];
+        for _ in 0..m {
+            let mut nk = vec![0.0f32; k.len() + 2];
+            for (t, &v) in k.iter().enumerate() {
+                nk[t] += 0.25 * v;
+                nk[t + 1] += 0.5 * v;
+                nk[t + 2] += 0.25 * v;
+            }
+            k = nk;
+        }
+        k
+    };
+    let hi = binom(n + 1);
+    let mut k: Vec<f32> = vec![0.0; hi.len()];
+    for (t, v) in binom(n).iter().enumerate() {
+        k[t + 1] = (1.0 - frac) * v;
+    }
+    for (a, b) in k.iter_mut().zip(&hi) {
+        *a += frac * b;
+    }
+    if frac < 1e-4 {
+        k.remove(0);
+        k.pop();
+    }
+    k
 }
 
 /// Per-thread buffers, reused from image to image.
@@ -330,29 +445,47 @@ impl Ctx {
 struct Scratch {
     /// The half-resolution soft mask, then the probability field.
     s: Vec<f32>,
-    /// Blur temporary / the noise field.
+    /// Blur temporary (the horizontal pass) and one finished row.
     t: Vec<f32>,
-    /// The one extra blur pass for a fractional blur.
-    u: Vec<f32>,
-    /// Half-resolution binary road (coverage >= 2 of 4).
+    row: Vec<f32>,
+    /// Half-resolution binary road (coverage >= 2 of 4) and its count per row.
     road: Vec<u8>,
-    /// Indices of road cells.
-    cells: Vec<u32>,
-    /// Random grid values and lookup tables of the noise fields.
-    f: GridScratch,
-    /// One upsampled row of the vertical pass.
-    vrow: Vec<f32>,
+    rowcount: Vec<u32>,
+    /// The quantised field, rows padded with their edge values (`wl + 2` per row).
+    q: Vec<i16>,
+    /// The three random fields (fine noise, coarse noise, missing).
+    fields: [Field; 3],
+    zeros: Vec<f32>,
 }
 
 fn corrupt_one<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, dst: &mut [T]) {
+    #[cfg(target_arch = "x86_64")]
+    if ctx.avx2 {
+        // SAFETY: the CPU supports AVX2 (checked in Ctx::new).
+        unsafe { corrupt_one_avx2(ctx, sc, src, index, dst) };
+        return;
+    }
+    corrupt_one_impl(ctx, sc, src, index, dst);
+}
+
+/// [`corrupt_one_impl`] compiled for AVX2. Only element-wise float operations are
+/// vectorised (no reassociation, no FMA), so results are bit-identical to the portable build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn corrupt_one_avx2<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, dst: &mut [T]) {
+    corrupt_one_impl(ctx, sc, src, index, dst);
+}
+
+#[inline(always)]
+fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, dst: &mut [T]) {
     let (w, h, wl, hl) = (ctx.w, ctx.h, ctx.wl, ctx.hl);
     let p = &ctx.p;
     let nl = wl * hl;
     let mut rng = Rng::for_sample(ctx.seed, index);
     sc.s.resize(nl, 0.0);
-    sc.t.resize(nl, 0.0);
     sc.road.resize(nl, 0);
-    let (area, trans) = downsample(src, w, h, wl, hl, &mut sc.s, &mut sc.road);
+    sc.rowcount.resize(hl, 0);
+    let (area, trans) = downsample(src, w, h, wl, hl, &mut sc.s, &mut sc.road, &mut sc.rowcount, ctx.avx2);
     // Road width in half-resolution cells (Manhattan perimeter corrected by pi / 4).
     let width = if area == 0 {
         2.0
@@ -364,14 +497,10 @@ fn corrupt_one<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, ds
     let road_len_px = 2.0 * area as f32 / width;
 
     // 1. bulges and specks; 2. gaps.
-    if area > 0 && (p.bulges > 0.0 || p.gaps > 0.0) {
-        sc.cells.clear();
-        sc.cells.extend(sc.road.iter().enumerate().filter(|(_, &r)| r != 0).map(|(k, _)| k as u32));
-    }
     if area > 0 && p.bulges > 0.0 {
         let k = poisson(&mut rng, (p.bulges * road_len_px / 100.0 * ctx.gmax) as f64, nl);
         for _ in 0..k {
-            let c = sc.cells[rng.below(sc.cells.len() as u64) as usize] as usize;
+            let c = pick_road_cell(&mut rng, &sc.road, &sc.rowcount, wl, area);
             let accept = rng.f32() * ctx.gmax < ctx.g[c];
             let (cx, cy) = centre(&sc.road, wl, hl, (c % wl) as f32, (c / wl) as f32, width);
             let ang = rng.f32() * std::f32::consts::TAU;
@@ -396,7 +525,7 @@ fn corrupt_one<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, ds
         let k = poisson(&mut rng, (p.gaps * road_len_px / 100.0 * ctx.gmax) as f64, nl);
         let base = 0.5 * width * (1.0 + p.gap_length * p.gap_length).sqrt();
         for _ in 0..k {
-            let c = sc.cells[rng.below(sc.cells.len() as u64) as usize] as usize;
+            let c = pick_road_cell(&mut rng, &sc.road, &sc.rowcount, wl, area);
             let accept = rng.f32() * ctx.gmax < ctx.g[c];
             let r = base * (0.8 + 0.4 * rng.f32());
             if accept {
@@ -406,162 +535,345 @@ fn corrupt_one<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, ds
         }
     }
 
-    // 3. blur.
-    if p.blur > 0.0 {
-        let q = p.blur * p.blur * 0.5; // each [1,2,1] pass at half resolution adds 2 px^2
-        let passes = q.floor() as usize;
-        let frac = q - passes as f32;
-        for _ in 0..passes {
-            blur121(&mut sc.s, &mut sc.t, wl, hl);
-        }
-        if frac > 1e-4 {
-            sc.u.clear();
-            sc.u.extend_from_slice(&sc.s);
-            blur121(&mut sc.u, &mut sc.t, wl, hl);
-            for (a, &b) in sc.s.iter_mut().zip(&sc.u) {
-                *a += frac * (b - *a);
-            }
+    // 3. blur, 4. noise, 5. missing, then quantise for the upsampling.
+    let noise = p.noise > 0.0;
+    let missing = p.missing > 0.0;
+    if noise {
+        let c = p.noise_scale * 0.5;
+        sc.fields[0].make(&mut rng, wl, hl, c, 0.6 * p.noise, false, ctx.avx2);
+        sc.fields[1].make(&mut rng, wl, hl, 4.0 * c, 0.4 * p.noise, false, ctx.avx2);
+    }
+    if missing {
+        sc.fields[2].make(&mut rng, wl, hl, MISSING_CELL * 0.5, -p.missing, true, ctx.avx2);
+    }
+    let k = &ctx.kernel[..];
+    match k.len() {
+        0 | 1 => finish::<1>(ctx, sc, &[1.0], noise, missing),
+        3 => finish::<3>(ctx, sc, k, noise, missing),
+        5 => finish::<5>(ctx, sc, k, noise, missing),
+        7 => finish::<7>(ctx, sc, k, noise, missing),
+        9 => finish::<9>(ctx, sc, k, noise, missing),
+        11 => finish::<11>(ctx, sc, k, noise, missing),
+        13 => finish::<13>(ctx, sc, k, noise, missing),
+        15 => finish::<15>(ctx, sc, k, noise, missing),
+        _ => finish::<MAX_TAPS>(ctx, sc, k, noise, missing),
+    }
+    upsample(&sc.q, wl, hl, w, h, dst, ctx.avx2);
+}
+
+/// Taps of the widest blur kernel (`blur` = 4 px: 8 binomial passes, 17 taps).
+const MAX_TAPS: usize = 17;
+
+/// The half-resolution field, row by row: the vertical blur pass (after the horizontal one
+/// into `t`), the noise and missing fields scaled by the distance factor, and the
+/// quantisation into `q`. `K` = 1: no blur.
+#[inline(always)]
+fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32], noise: bool, missing: bool) {
+    let (wl, hl) = (ctx.wl, ctx.hl);
+    let k: [f32; K] = kernel.try_into().unwrap_or([0.0; K]);
+    let Scratch { s, t, q, row, fields, zeros, .. } = sc;
+    t.resize(wl * hl, 0.0);
+    q.resize((wl + 2) * hl, 0);
+    row.resize(wl, 0.0);
+    zeros.resize(wl, 0.0);
+    let r = K / 2;
+    if K > 1 {
+        for i in 0..hl {
+            conv_h::<K>(&k, &s[i * wl..][..wl], &mut t[i * wl..][..wl]);
         }
     }
-
-    // 4. + 5. noise and missing fields into t, scaled by the distance factor.
-    let field = p.noise > 0.0 || p.missing > 0.0;
-    if field {
-        sc.t.fill(0.0);
-        sc.u.clear();
-        sc.u.resize(nl, 0.0);
-        if p.noise > 0.0 {
-            let c = p.noise_scale * 0.5;
-            add_grid_field(&mut rng, &mut sc.t, &mut sc.f, wl, hl, c, 0.6 * p.noise, false);
-            add_grid_field(&mut rng, &mut sc.t, &mut sc.f, wl, hl, 4.0 * c, 0.4 * p.noise, false);
-        }
-        if p.missing > 0.0 {
-            add_grid_field(&mut rng, &mut sc.u, &mut sc.f, wl, hl, MISSING_CELL * 0.5, -p.missing, true);
-        }
-        if p.noise > 0.0 {
-            // noise acts on the boundary band only: weight 4 s (1 - s) (0 on background and
-            // road centre, 1 at the edge), so it moves edges but never creates or deletes
-            // road far from an edge; the missing field (in u) is added as is.
-            for (((s, &t), &u), &g) in sc.s.iter_mut().zip(&sc.t).zip(&sc.u).zip(&ctx.g) {
-                let b = 4.0 * *s * (1.0 - *s);
-                *s += g * (t * b + u);
-            }
+    let z = &zeros[..];
+    for i in 0..hl {
+        let out = &mut row[..];
+        if K > 1 {
+            let rows: [&[f32]; K] = std::array::from_fn(|q| &t[(i + q).saturating_sub(r).min(hl - 1) * wl..][..wl]);
+            conv_v::<K>(&k, &rows, out);
         } else {
-            for ((s, &u), &g) in sc.s.iter_mut().zip(&sc.u).zip(&ctx.g) {
-                *s += g * u;
+            out.copy_from_slice(&s[i * wl..][..wl]);
+        }
+        if noise || missing {
+            let (a0, a1, ta) = if noise { fields[0].rows(i, wl) } else { (z, z, 0.0) };
+            let (b0, b1, tb) = if noise { fields[1].rows(i, wl) } else { (z, z, 0.0) };
+            let (m0, m1, tm) = if missing { fields[2].rows(i, wl) } else { (z, z, 0.0) };
+            let g = &ctx.g[i * wl..][..wl];
+            // noise acts on the boundary band only: weight 4 s (1 - s) (0 on background and
+            // road centre, 1 at the edge), so it moves edges but never creates or deletes road
+            // far from an edge; the missing field is added as is.
+            for j in 0..wl {
+                let n = (a0[j] + ta * (a1[j] - a0[j])) + (b0[j] + tb * (b1[j] - b0[j]));
+                let m = m0[j] + tm * (m1[j] - m0[j]);
+                let v = out[j];
+                out[j] = v + g[j] * (n * (4.0 * v * (1.0 - v)) + m);
             }
         }
+        let qrow = &mut q[i * (wl + 2)..][..wl + 2];
+        for (d, &v) in qrow[1..=wl].iter_mut().zip(out.iter()) {
+            // round to nearest (ties even) with the 1.5 * 2^23 trick: branch-free, so it
+            // vectorises (a plain `as` cast is scalar for its NaN / saturation rules); `max` /
+            // `min` also map a NaN to -1.
+            let c = v.max(-1.0).min(2.0) * ONE as f32 + 12_582_912.0;
+            *d = (c.to_bits() as i32 - 0x4B40_0000) as i16;
+        }
+        qrow[0] = qrow[1];
+        qrow[wl + 1] = qrow[wl];
     }
+}
 
-    upsample(&sc.s, wl, hl, w, h, &mut sc.vrow, dst);
+/// One row of the horizontal blur pass: `out[j] = sum_q k[q] * src[clamp(j + q - K / 2)]`,
+/// taps in order; the interior in blocks of 8 columns (so that it vectorises), the edges
+/// with replicated pixels.
+#[inline(always)]
+fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32]) {
+    let (n, r) = (out.len(), K / 2);
+    let edge = |j: usize| -> f32 {
+        let mut acc = 0.0f32;
+        for (q, &kq) in k.iter().enumerate() {
+            acc += kq * src[(j + q).saturating_sub(r).min(n - 1)];
+        }
+        acc
+    };
+    if n < K + 8 {
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = edge(j);
+        }
+        return;
+    }
+    for j in 0..r {
+        out[j] = edge(j);
+    }
+    let block = |j: usize, out: &mut [f32]| {
+        let win = &src[j - r..j - r + K + 7];
+        let mut acc = [0.0f32; 8];
+        for (q, &kq) in k.iter().enumerate() {
+            let v = &win[q..q + 8];
+            for l in 0..8 {
+                acc[l] += kq * v[l];
+            }
+        }
+        out[j..j + 8].copy_from_slice(&acc);
+    };
+    let mut j = r;
+    while j + 8 + r <= n {
+        block(j, out);
+        j += 8;
+    }
+    if j + r < n {
+        // the last interior block overlaps the previous one (same values written twice)
+        block(n - r - 8, out);
+    }
+    for jj in n - r..n {
+        out[jj] = edge(jj);
+    }
+}
+
+/// One row of the vertical blur pass: `out[j] = sum_q k[q] * rows[q][j]`, taps in order, in
+/// blocks of 8 columns.
+#[inline(always)]
+fn conv_v<const K: usize>(k: &[f32; K], rows: &[&[f32]; K], out: &mut [f32]) {
+    let n = out.len();
+    let mut j = 0;
+    while j + 8 <= n {
+        let mut acc = [0.0f32; 8];
+        for (q, &kq) in k.iter().enumerate() {
+            let v = &rows[q][j..j + 8];
+            for l in 0..8 {
+                acc[l] += kq * v[l];
+            }
+        }
+        out[j..j + 8].copy_from_slice(&acc);
+        j += 8;
+    }
+    for (jj, o) in out.iter_mut().enumerate().skip(j) {
+        let mut acc = 0.0f32;
+        for (q, &kq) in k.iter().enumerate() {
+            acc += kq * rows[q][jj];
+        }
+        *o = acc;
+    }
 }
 
 /// 2 x 2 block coverage (edge blocks replicate the last row / column): `s` = road fraction,
-/// `road` = coverage >= 1/2. Returns (road cells, road/background transitions).
-fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32], road: &mut [u8]) -> (usize, usize) {
+/// `road` = coverage >= 1/2, `rowcount` = road cells per row. Returns (road cells,
+/// road/background transitions between 4-neighbours).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32], road: &mut [u8], rowcount: &mut [u32], avx2: bool) -> (usize, usize) {
+    let _ = avx2;
     let mut area = 0usize;
+    let even = w / 2;
     for i in 0..hl {
         let r0 = &src[2 * i * w..][..w];
         let r1 = &src[(2 * i + 1).min(h - 1) * w..][..w];
         let srow = &mut s[i * wl..][..wl];
         let rrow = &mut road[i * wl..][..wl];
-        for j in 0..wl {
-            let (x0, x1) = (2 * j, (2 * j + 1).min(w - 1));
-            let c = (r0[x0] != 0) as u8 + (r0[x1] != 0) as u8 + (r1[x0] != 0) as u8 + (r1[x1] != 0) as u8;
-            srow[j] = c as f32 * 0.25;
-            rrow[j] = (c >= 2) as u8;
+        let mut j0 = 0;
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            while j0 + 16 <= even {
+                // SAFETY: AVX2 is available (the caller checked); 32 bytes of r0 and r1 from
+                // 2 * j0 and 16 cells of srow / rrow from j0 are in bounds (j0 + 16 <= w / 2).
+                unsafe { down_block_avx2(r0[2 * j0..].as_ptr(), r1[2 * j0..].as_ptr(), srow[j0..j0 + 16].as_mut_ptr(), rrow[j0..j0 + 16].as_mut_ptr()) };
+                j0 += 16;
+            }
         }
-        area += rrow.iter().map(|&r| r as usize).sum::<usize>();
+        for (((o, rd), a), b) in srow[j0..even].iter_mut().zip(rrow[j0..even].iter_mut()).zip(r0[2 * j0..].chunks_exact(2)).zip(r1[2 * j0..].chunks_exact(2)) {
+            let c = (a[0] != 0) as u8 + (a[1] != 0) as u8 + (b[0] != 0) as u8 + (b[1] != 0) as u8;
+            *o = c as f32 * 0.25;
+            *rd = (c >= 2) as u8;
+        }
+        if wl > even {
+            let c = 2 * ((r0[w - 1] != 0) as u8 + (r1[w - 1] != 0) as u8);
+            srow[wl - 1] = c as f32 * 0.25;
+            rrow[wl - 1] = (c >= 2) as u8;
+        }
+        let cnt = rrow.iter().map(|&r| r as u32).sum::<u32>();
+        rowcount[i] = cnt;
+        area += cnt as usize;
     }
     let mut trans = 0usize;
     for i in 0..hl {
         let row = &road[i * wl..][..wl];
-        trans += row.windows(2).map(|p| (p[0] != p[1]) as usize).sum::<usize>();
+        trans += row[..wl - 1].iter().zip(&row[1..]).map(|(a, b)| (a ^ b) as u32).sum::<u32>() as usize;
         if i + 1 < hl {
             let next = &road[(i + 1) * wl..][..wl];
-            trans += row.iter().zip(next).map(|(a, b)| (a != b) as usize).sum::<usize>();
+            trans += row.iter().zip(next).map(|(a, b)| (a ^ b) as u32).sum::<u32>() as usize;
         }
     }
     (area, trans)
 }
 
-/// One separable `[1, 2, 1] / 4` pass (edges replicated), `t` as the temporary.
-fn blur121(s: &mut [f32], t: &mut [f32], wl: usize, hl: usize) {
-    for i in 0..hl {
-        let row = &s[i * wl..][..wl];
-        let out = &mut t[i * wl..][..wl];
-        if wl == 1 {
-            out[0] = row[0];
-            continue;
-        }
-        out[0] = 0.75 * row[0] + 0.25 * row[1];
-        for j in 1..wl - 1 {
-            out[j] = 0.25 * (row[j - 1] + row[j + 1]) + 0.5 * row[j];
-        }
-        out[wl - 1] = 0.25 * row[wl - 2] + 0.75 * row[wl - 1];
-    }
-    for i in 0..hl {
-        let (up, dn) = (i.saturating_sub(1), (i + 1).min(hl - 1));
-        let (a, b, c) = (&t[up * wl..][..wl], &t[i * wl..][..wl], &t[dn * wl..][..wl]);
-        let out = &mut s[i * wl..][..wl];
-        for j in 0..wl {
-            out[j] = 0.25 * (a[j] + c[j]) + 0.5 * b[j];
-        }
-    }
+/// 16 cells of [`downsample`] from 32 bytes of two rows, with AVX2 (the same values as the
+/// portable loop).
+///
+/// # Safety
+/// AVX2 available; 32 readable bytes at `r0` and `r1`, 16 writable cells at `s` and `road`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn down_block_avx2(r0: *const u8, r1: *const u8, s: *mut f32, road: *mut u8) {
+    use std::arch::x86_64::*;
+    let (z, one) = (_mm256_setzero_si256(), _mm256_set1_epi8(1));
+    let bit = |p: *const u8| _mm256_andnot_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(p as *const __m256i), z), one);
+    // per byte 0..2, then adjacent byte pairs summed into i16 lanes (in order): coverage 0..4
+    let cov = _mm256_maddubs_epi16(_mm256_add_epi8(bit(r0), bit(r1)), one);
+    let quarter = _mm256_set1_ps(0.25);
+    let f = |x: __m128i| _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(x)), quarter);
+    _mm256_storeu_ps(s, f(_mm256_castsi256_si128(cov)));
+    _mm256_storeu_ps(s.add(8), f(_mm256_extracti128_si256::<1>(cov)));
+    let m = _mm256_cmpgt_epi16(cov, _mm256_set1_epi16(1));
+    let m8 = _mm_packs_epi16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
+    _mm_storeu_si128(road as *mut __m128i, _mm_and_si128(m8, _mm_set1_epi8(1)));
 }
 
-/// Buffers of [`add_grid_field`].
+/// `out[l] = g[ix[l]] + tx[l] * (g[ix[l] + 1] - g[ix[l]])` for 8 lanes, with AVX2 gathers
+/// (the same operations as the portable loop: no FMA).
+///
+/// # Safety
+/// AVX2 available; `ix[l] + 1` indexes `g` for each of the 8 readable `ix`, 8 readable `tx`
+/// and 8 writable `out`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lerp_gather_avx2(g: *const f32, ix: *const u32, tx: *const f32, out: *mut f32) {
+    use std::arch::x86_64::*;
+    let idx = _mm256_loadu_si256(ix as *const __m256i);
+    let a = _mm256_i32gather_ps::<4>(g, idx);
+    let b = _mm256_i32gather_ps::<4>(g.add(1), idx);
+    let t = _mm256_loadu_ps(tx);
+    _mm256_storeu_ps(out, _mm256_add_ps(a, _mm256_mul_ps(t, _mm256_sub_ps(b, a))));
+}
+
+/// A smooth random field: a random grid of `cell`-sized cells (half-resolution units) with a
+/// random phase, interpolated bilinearly; stored as its grid rows already interpolated along
+/// x (so a cell row is a lerp of two stored rows).
 #[derive(Default)]
-struct GridScratch {
+struct Field {
     grid: Vec<f32>,
-    gx: Vec<u32>,
+    /// `ny` rows of `wl` values.
+    xrows: Vec<f32>,
+    /// Per column: the grid cell to its left and the lerp weight.
+    ix: Vec<u32>,
     tx: Vec<f32>,
-    grow: Vec<f32>,
+    inv: f32,
+    oy: f32,
+    ny: usize,
 }
 
-/// Add `amp * F` to `dst`, `F` a bilinearly interpolated random grid of `cell` cells
-/// (half-resolution units) with a random phase: uniform in [-1, 1], or with `unit` the square
-/// of a uniform in [0, 1] (mostly small, sometimes near 1).
-#[allow(clippy::too_many_arguments)]
-fn add_grid_field(rng: &mut Rng, dst: &mut [f32], sc: &mut GridScratch, wl: usize, hl: usize, cell: f32, amp: f32, unit: bool) {
-    let inv = 1.0 / cell.max(1.0);
-    let nx = (wl as f32 * inv).floor() as usize + 3;
-    let ny = (hl as f32 * inv).floor() as usize + 3;
-    let (ox, oy) = (rng.f32(), rng.f32());
-    sc.grid.clear();
-    let mut k = 0;
-    while k < nx * ny {
-        let mut bits = rng.next_u64();
-        for _ in 0..4 {
-            let u = (bits & 0xffff) as f32 * (1.0 / 65535.0);
-            sc.grid.push(if unit { u * u } else { 2.0 * u - 1.0 });
-            bits >>= 16;
+impl Field {
+    /// Values uniform in `[-amp, amp]`, or with `unit` `amp` times the square of a uniform in
+    /// [0, 1] (mostly small, sometimes near 1).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn make(&mut self, rng: &mut Rng, wl: usize, hl: usize, cell: f32, amp: f32, unit: bool, avx2: bool) {
+        let _ = avx2;
+        let inv = 1.0 / cell.max(1.0);
+        let nx = (wl as f32 * inv).floor() as usize + 3;
+        let ny = (hl as f32 * inv).floor() as usize + 3;
+        let (ox, oy) = (rng.f32(), rng.f32());
+        self.grid.clear();
+        while self.grid.len() < nx * ny {
+            let mut bits = rng.next_u64();
+            for _ in 0..4 {
+                let u = (bits & 0xffff) as f32 * (1.0 / 65535.0);
+                self.grid.push(amp * if unit { u * u } else { 2.0 * u - 1.0 });
+                bits >>= 16;
+            }
         }
-        k += 4;
-    }
-    sc.gx.clear();
-    sc.tx.clear();
-    for j in 0..wl {
-        let x = (j as f32 + 0.5) * inv + ox;
-        let ix = (x as usize).min(nx - 2);
-        sc.gx.push(ix as u32);
-        sc.tx.push(x - ix as f32);
-    }
-    sc.grow.resize(nx, 0.0);
-    for i in 0..hl {
-        let y = (i as f32 + 0.5) * inv + oy;
-        let iy = (y as usize).min(ny - 2);
-        let ty = y - iy as f32;
-        let (g0, g1) = (&sc.grid[iy * nx..][..nx], &sc.grid[(iy + 1) * nx..][..nx]);
-        for ((r, &a), &b) in sc.grow.iter_mut().zip(g0).zip(g1) {
-            *r = amp * (a + ty * (b - a));
+        self.ix.clear();
+        self.tx.clear();
+        for j in 0..wl {
+            let x = (j as f32 + 0.5) * inv + ox;
+            let ix = (x as usize).min(nx - 2);
+            self.ix.push(ix as u32);
+            self.tx.push(x - ix as f32);
         }
-        let out = &mut dst[i * wl..][..wl];
-        for ((o, &ix), &tx) in out.iter_mut().zip(&sc.gx).zip(&sc.tx) {
-            let (a, b) = (sc.grow[ix as usize], sc.grow[ix as usize + 1]);
-            *o += a + tx * (b - a);
+        self.xrows.resize(ny * wl, 0.0);
+        for (g, xr) in self.grid.chunks_exact(nx).zip(self.xrows.chunks_exact_mut(wl)) {
+            let mut j = 0;
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                while j + 8 <= wl {
+                    // SAFETY: AVX2 is available (the caller checked); ix[j..j + 8] + 1 < nx =
+                    // g.len(), and 8 values of ix, tx and xr from j are in bounds.
+                    unsafe { lerp_gather_avx2(g.as_ptr(), self.ix[j..j + 8].as_ptr(), self.tx[j..j + 8].as_ptr(), xr[j..j + 8].as_mut_ptr()) };
+                    j += 8;
+                }
+            }
+            for ((o, &ix), &tx) in xr[j..].iter_mut().zip(&self.ix[j..]).zip(&self.tx[j..]) {
+                let (a, b) = (g[ix as usize], g[ix as usize + 1]);
+                *o = a + tx * (b - a);
+            }
         }
+        self.inv = inv;
+        self.oy = oy;
+        self.ny = ny;
     }
+
+    /// The two stored rows around cell row `i` and the lerp weight between them.
+    #[inline(always)]
+    fn rows(&self, i: usize, wl: usize) -> (&[f32], &[f32], f32) {
+        let y = (i as f32 + 0.5) * self.inv + self.oy;
+        let iy = (y as usize).min(self.ny - 2);
+        (&self.xrows[iy * wl..][..wl], &self.xrows[(iy + 1) * wl..][..wl], y - iy as f32)
+    }
+}
+
+/// A uniformly random road cell (`area` > 0 of them, counted per row in `rowcount`).
+#[inline(always)]
+fn pick_road_cell(rng: &mut Rng, road: &[u8], rowcount: &[u32], wl: usize, area: usize) -> usize {
+    let mut r = rng.below(area as u64) as u32;
+    for (i, &c) in rowcount.iter().enumerate() {
+        if r < c {
+            for (j, &v) in road[i * wl..][..wl].iter().enumerate() {
+                if v != 0 {
+                    if r == 0 {
+                        return i * wl + j;
+                    }
+                    r -= 1;
+                }
+            }
+        }
+        r -= c;
+    }
+    0
 }
 
 /// Poisson-distributed count with mean `lam`, at most `cap`.
@@ -585,53 +897,55 @@ fn poisson(rng: &mut Rng, lam: f64, cap: usize) -> usize {
 }
 
 /// Two mean-shift steps towards the centre line: the centroid of road cells within `r`.
+#[inline(always)]
 fn centre(road: &[u8], wl: usize, hl: usize, mut cx: f32, mut cy: f32, r: f32) -> (f32, f32) {
     let r2 = r * r;
     for _ in 0..2 {
-        let (x0, x1) = ((cx - r).floor().max(0.0) as usize, ((cx + r).ceil() as usize).min(wl - 1));
-        let (y0, y1) = ((cy - r).floor().max(0.0) as usize, ((cy + r).ceil() as usize).min(hl - 1));
-        let (mut sx, mut sy, mut n) = (0.0f32, 0.0f32, 0u32);
+        let Some((x0, x1, y0, y1)) = bbox(wl, hl, cx, cy, r) else { break };
+        let (mut sx, mut sy, mut n) = (0.0f32, 0.0f32, 0.0f32);
         for y in y0..=y1 {
             let dy = y as f32 - cy;
-            for x in x0..=x1 {
-                let dx = x as f32 - cx;
-                if road[y * wl + x] != 0 && dx * dx + dy * dy <= r2 {
-                    sx += x as f32;
-                    sy += y as f32;
-                    n += 1;
-                }
+            let (mut rx, mut rn) = (0.0f32, 0.0f32);
+            for (k, &v) in road[y * wl + x0..=y * wl + x1].iter().enumerate() {
+                let x = (x0 + k) as f32;
+                let dx = x - cx;
+                let inside = (v != 0 && dx * dx + dy * dy <= r2) as u8 as f32;
+                rx += inside * x;
+                rn += inside;
             }
+            sx += rx;
+            sy += rn * y as f32;
+            n += rn;
         }
-        if n == 0 {
+        if n == 0.0 {
             break;
         }
-        cx = sx / n as f32;
-        cy = sy / n as f32;
+        cx = sx / n;
+        cy = sy / n;
     }
     (cx, cy)
 }
 
 /// No road cell within `r` of `(x, y)`.
+#[inline(always)]
 fn area_clear(road: &[u8], wl: usize, hl: usize, x: f32, y: f32, r: f32) -> bool {
-    let (x0, x1) = ((x - r).floor().max(0.0) as usize, ((x + r).ceil().max(0.0) as usize).min(wl - 1));
-    let (y0, y1) = ((y - r).floor().max(0.0) as usize, ((y + r).ceil().max(0.0) as usize).min(hl - 1));
-    let r2 = r * r;
+    let Some((_, _, y0, y1)) = bbox(wl, hl, x, y, r) else { return true };
     for yy in y0..=y1 {
         let dy = yy as f32 - y;
-        for xx in x0..=x1 {
-            let dx = xx as f32 - x;
-            if road[yy * wl + xx] != 0 && dx * dx + dy * dy <= r2 {
-                return false;
-            }
+        let half = (r * r - dy * dy).max(0.0).sqrt();
+        let (xa, xb) = ((x - half).ceil().max(0.0), (x + half).floor().min((wl - 1) as f32));
+        if xa <= xb && road[yy * wl + xa as usize..=yy * wl + xb as usize].iter().any(|&v| v != 0) {
+            return false;
         }
     }
     true
 }
 
 /// Bounding box (inclusive) of a disc of radius `r` around `(x, y)`, clipped; None if outside.
+#[inline(always)]
 fn bbox(wl: usize, hl: usize, x: f32, y: f32, r: f32) -> Option<(usize, usize, usize, usize)> {
     let (x0, x1, y0, y1) = ((x - r).floor(), (x + r).ceil(), (y - r).floor(), (y + r).ceil());
-    if x1 < 0.0 || y1 < 0.0 || x0 > (wl - 1) as f32 || y0 > (hl - 1) as f32 {
+    if !(x1 >= 0.0 && y1 >= 0.0 && x0 <= (wl - 1) as f32 && y0 <= (hl - 1) as f32) {
         return None;
     }
     Some((x0.max(0.0) as usize, (x1 as usize).min(wl - 1), y0.max(0.0) as usize, (y1 as usize).min(hl - 1)))
@@ -640,6 +954,7 @@ fn bbox(wl: usize, hl: usize, x: f32, y: f32, r: f32) -> Option<(usize, usize, u
 /// An irregular blob of mean radius `r` around `(x, y)`, `s = max(s, blob)`: an ellipse and
 /// two smaller lobes offset from it (each up to 2:1, randomly rotated). With `draw` false the
 /// same random numbers are drawn and nothing is painted.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn blob(rng: &mut Rng, s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f32, draw: bool) {
     for k in 0..3 {
@@ -657,53 +972,101 @@ fn blob(rng: &mut Rng, s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f
 
 /// `s = max(s, v)`, `v` an ellipse of mean radius `r` (axes `r * sqrt(aspect)`,
 /// `r / sqrt(aspect)`, rotated by `rot`) with a one-cell soft edge.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn paint_max(s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f32, aspect: f32, rot: f32) {
     let q = aspect.sqrt();
-    let (a, b) = (r * q, r / q);
-    let Some((x0, x1, y0, y1)) = bbox(wl, hl, x, y, a + 1.0) else { return };
+    let (ia, ib) = (1.0 / (r * q), q / r);
+    let Some((x0, x1, y0, y1)) = bbox(wl, hl, x, y, r * q + 1.0) else { return };
     let (cs, sn) = (rot.cos(), rot.sin());
     for yy in y0..=y1 {
         let dy = yy as f32 - y;
-        for xx in x0..=x1 {
-            let dx = xx as f32 - x;
-            let (u, v) = ((dx * cs + dy * sn) / a, (dy * cs - dx * sn) / b);
-            let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0);
-            let c = &mut s[yy * wl + xx];
+        for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
+            let dx = (x0 + k) as f32 - x;
+            let (u, v) = ((dx * cs + dy * sn) * ia, (dy * cs - dx * sn) * ib);
+            let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).max(0.0).min(1.0);
             *c = c.max(v);
         }
     }
 }
 
 /// `s *= 1 - v`, `v` a disc of radius `r` with a one-cell soft edge.
+#[inline(always)]
 fn paint_cut(s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f32) {
     let Some((x0, x1, y0, y1)) = bbox(wl, hl, x, y, r + 1.0) else { return };
     for yy in y0..=y1 {
         let dy = yy as f32 - y;
-        for xx in x0..=x1 {
-            let dx = xx as f32 - x;
-            let keep = ((dx * dx + dy * dy).sqrt() - r + 0.5).clamp(0.0, 1.0);
-            s[yy * wl + xx] *= keep;
+        for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
+            let dx = (x0 + k) as f32 - x;
+            *c *= ((dx * dx + dy * dy).sqrt() - r + 0.5).max(0.0).min(1.0);
         }
     }
 }
 
+/// Fixed-point scale of the half-resolution field before upsampling (1.0 = `ONE`); the
+/// upsampled value carries 16x that (two 3:1 blends), so 0.5 is `8 * ONE`.
+const ONE: i32 = 512;
+const STREAM: bool = true;
+/// The upsampled threshold (`P >= 0.5`) and scale.
+const HALF_UP: i16 = (8 * ONE) as i16;
+const ONE_UP: i16 = (16 * ONE) as i16;
+
 /// Bilinear 2x upsampling (`align_corners=False`, edges replicated) of the half-resolution
-/// field into the `(h, w)` output.
-fn upsample<T: Pixel>(s: &[f32], wl: usize, hl: usize, w: usize, h: usize, vrow: &mut Vec<f32>, dst: &mut [T]) {
-    vrow.resize(wl, 0.0);
+/// field into the `(h, w)` output, in fixed point: the field is clamped to `[-1, 2]` and
+/// rounded to 1/512 (i16), then output column `2 j` is `3 v[j] + v[j - 1]`, `2 j + 1` is
+/// `3 v[j] + v[j + 1]` (the same along rows), exact in i16. The binary output is
+/// `value >= 0.5`, the soft output the value clamped to [0, 1] (a multiple of 1/8192), so
+/// thresholding the soft output at 0.5 gives the binary output exactly.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn upsample<T: Pixel>(q: &[i16], wl: usize, hl: usize, w: usize, h: usize, dst: &mut [T], avx2: bool) {
+    let ws = wl + 2;
+    let pairs = w / 2;
+    let _ = avx2;
     for y in 0..h {
         let i = y / 2;
         let ni = if y % 2 == 0 { i.saturating_sub(1) } else { (i + 1).min(hl - 1) };
-        let (a, b) = (&s[i * wl..][..wl], &s[ni * wl..][..wl]);
-        for ((v, &a), &b) in vrow.iter_mut().zip(a).zip(b) {
-            *v = 0.75 * a + 0.25 * b;
-        }
+        // rows padded with their edge values: a[j + 1] is cell j
+        let (a, b) = (&q[i * ws..][..ws], &q[ni * ws..][..ws]);
         let out = &mut dst[y * w..][..w];
-        for (x, o) in out.iter_mut().enumerate() {
-            let j = x / 2;
-            let nj = if x % 2 == 0 { j.saturating_sub(1) } else { (j + 1).min(wl - 1) };
-            *o = T::from_p(0.75 * vrow[j] + 0.25 * vrow[nj]);
+        // v[j] = 3 a[j] + b[j] (vertical), then x = 2 j: 3 v[j] + v[j - 1], x = 2 j + 1:
+        // 3 v[j] + v[j + 1], computed straight from the rows and written in pairs.
+        let mut k = 0;
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            let nt = STREAM && (out.as_ptr() as usize) % 16 == 0;
+            while k + 16 <= pairs {
+                // SAFETY: AVX2 is available (the caller checked); a[k..k + 18], b[k..k + 18]
+                // and out[2k..2k + 32] are in bounds (k + 16 <= pairs <= wl, a and b hold
+                // wl + 2, out holds w >= 2 pairs).
+                unsafe { T::up_block_avx2(a[k..k + 18].as_ptr(), b[k..k + 18].as_ptr(), out[2 * k..2 * k + 32].as_mut_ptr(), nt) };
+                k += 16;
+            }
+        }
+        while k + 16 <= pairs {
+            // blocks of 16 pairs through fixed-size arrays, so that it vectorises fully
+            let (Ok(aw), Ok(bw), Ok(o)) = (
+                <&[i16; 18]>::try_from(&a[k..k + 18]),
+                <&[i16; 18]>::try_from(&b[k..k + 18]),
+                <&mut [T; 32]>::try_from(&mut out[2 * k..2 * k + 32]),
+            ) else {
+                break;
+            };
+            let v: [i16; 18] = std::array::from_fn(|l| 3 * aw[l] + bw[l]);
+            for l in 0..16 {
+                o[2 * l] = T::from_fixed(3 * v[l + 1] + v[l]);
+                o[2 * l + 1] = T::from_fixed(3 * v[l + 1] + v[l + 2]);
+            }
+            k += 16;
+        }
+        for k in k..pairs {
+            let (vl, vc, vr) = (3 * a[k] + b[k], 3 * a[k + 1] + b[k + 1], 3 * a[k + 2] + b[k + 2]);
+            out[2 * k] = T::from_fixed(3 * vc + vl);
+            out[2 * k + 1] = T::from_fixed(3 * vc + vr);
+        }
+        if w % 2 == 1 {
+            let v = |j: usize| 3 * a[j] + b[j];
+            out[w - 1] = T::from_fixed(3 * v(wl) + v(wl - 1));
         }
     }
 }
@@ -887,6 +1250,34 @@ mod tests {
         assert!(corrupt_batch_into(&[], 0, 8, 8, &medium(), 0, 0, true, &mut []).is_ok());
     }
 
+    /// Run one image through the per-image code with or without the AVX2 build.
+    fn run_one<T: Pixel + Default>(m: &[u8], w: usize, h: usize, p: &CorruptParams, seed: u64, avx2: bool) -> Vec<T> {
+        let mut ctx = Ctx::new(p, w, h, seed, true);
+        ctx.avx2 &= avx2;
+        let mut out = vec![T::default(); w * h];
+        corrupt_one(&ctx, &mut Scratch::default(), m, 3, &mut out);
+        out
+    }
+
+    #[test]
+    fn avx2_build_equals_portable() {
+        let m = layout();
+        for (k, p) in [medium(), CorruptParams { blur: 4.0, noise: 2.0, missing: 1.0, ..medium() }, CorruptParams { blur: 0.3, ..medium() }]
+            .iter()
+            .enumerate()
+        {
+            let (a, b) = (run_one::<u8>(&m, 128, 128, p, k as u64, true), run_one::<u8>(&m, 128, 128, p, k as u64, false));
+            assert_eq!(a, b);
+            let (a, b) = (run_one::<f32>(&m, 128, 128, p, k as u64, true), run_one::<f32>(&m, 128, 128, p, k as u64, false));
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+        // odd and small sizes
+        for (w, h) in [(33, 17), (31, 64), (1, 5), (2, 2), (97, 3)] {
+            let img: Vec<u8> = (0..w * h).map(|i| ((i * 7919) % 13 < 4) as u8).collect();
+            assert_eq!(run_one::<u8>(&img, w, h, &medium(), 1, true), run_one::<u8>(&img, w, h, &medium(), 1, false));
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
         #[test]
@@ -909,3 +1300,4 @@ mod tests {
         }
     }
 }
+
