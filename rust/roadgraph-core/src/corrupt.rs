@@ -375,6 +375,8 @@ struct Ctx {
     kernel: Vec<f32>,
     /// Use the AVX2 build of the per-image work (same results, it only vectorises wider).
     avx2: bool,
+    /// Skip the background (same results; off only in tests).
+    spans: bool,
 }
 
 impl Ctx {
@@ -398,7 +400,7 @@ impl Ctx {
         let avx2 = std::is_x86_feature_detected!("avx2");
         #[cfg(not(target_arch = "x86_64"))]
         let avx2 = false;
-        Ctx { p: *p, w, h, wl, hl, seed: seed ^ SALT, g, gmax: 1.0 + dist, kernel: blur_kernel(p.blur), avx2 }
+        Ctx { p: *p, w, h, wl, hl, seed: seed ^ SALT, g, gmax: 1.0 + dist, kernel: blur_kernel(p.blur), avx2, spans: true }
     }
 }
 
@@ -448,6 +450,10 @@ struct Scratch {
     /// Blur temporary (the horizontal pass) and one finished row.
     t: Vec<f32>,
     row: Vec<f32>,
+    /// Per row, the columns `[c0, c1)` where the soft mask (then the horizontal pass) / the
+    /// vertical pass can be nonzero.
+    span: Vec<(usize, usize)>,
+    vspan: Vec<(usize, usize)>,
     /// Half-resolution binary road (coverage >= 2 of 4) and its count per row.
     road: Vec<u8>,
     rowcount: Vec<u32>,
@@ -485,7 +491,7 @@ fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u6
     sc.s.resize(nl, 0.0);
     sc.road.resize(nl, 0);
     sc.rowcount.resize(hl, 0);
-    let (area, trans) = downsample(src, w, h, wl, hl, &mut sc.s, &mut sc.road, &mut sc.rowcount, ctx.avx2);
+    let (area, trans) = downsample(src, w, h, wl, hl, &mut sc.s, &mut sc.road, &mut sc.rowcount, &mut sc.span, ctx.avx2);
     // Road width in half-resolution cells (Manhattan perimeter corrected by pi / 4).
     let width = if area == 0 {
         2.0
@@ -506,7 +512,7 @@ fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u6
             let ang = rng.f32() * std::f32::consts::TAU;
             let r = p.bulge_size * width * (0.5 + rng.f32());
             let (bx, by) = (cx + 0.5 * width * ang.cos(), cy + 0.5 * width * ang.sin());
-            blob(&mut rng, &mut sc.s, wl, hl, bx, by, r, accept);
+            blob(&mut rng, &mut sc.s, &mut sc.span, wl, hl, bx, by, r, accept);
         }
     }
     if p.specks > 0.0 {
@@ -518,7 +524,7 @@ fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u6
             let accept = rng.f32() * ctx.gmax < ctx.g[c];
             let r = p.speck_size * width * (0.5 + rng.f32());
             let clear = accept && area_clear(&sc.road, wl, hl, x, y, 1.7 * r + 1.0 + width);
-            blob(&mut rng, &mut sc.s, wl, hl, x, y, r, clear);
+            blob(&mut rng, &mut sc.s, &mut sc.span, wl, hl, x, y, r, clear);
         }
     }
     if area > 0 && p.gaps > 0.0 {
@@ -571,47 +577,79 @@ const MAX_TAPS: usize = 17;
 fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32], noise: bool, missing: bool) {
     let (wl, hl) = (ctx.wl, ctx.hl);
     let k: [f32; K] = kernel.try_into().unwrap_or([0.0; K]);
-    let Scratch { s, t, q, row, fields, zeros, .. } = sc;
+    let Scratch { s, t, q, row, fields, zeros, span, vspan, .. } = sc;
     t.resize(wl * hl, 0.0);
     q.resize((wl + 2) * hl, 0);
     row.resize(wl, 0.0);
     zeros.resize(wl, 0.0);
     let r = K / 2;
+    // Columns [c0, c1) of each row where the soft mask is nonzero (all else is 0), widened by
+    // the kernel radius: outside them the blurred mask is exactly 0, so the field is
+    // `g * missing <= 0` there and quantises to 0 (below), and nothing needs computing.
+    for sp in span.iter_mut() {
+        let (lo, hi) = if ctx.spans { *sp } else { (0, wl) };
+        *sp = if lo < hi { (lo.saturating_sub(r), (hi + r).min(wl)) } else { (0, 0) };
+    }
     if K > 1 {
         for i in 0..hl {
-            conv_h::<K>(&k, &s[i * wl..][..wl], &mut t[i * wl..][..wl]);
+            let (c0, c1) = span[i];
+            let out = &mut t[i * wl..][..wl];
+            out[..c0].fill(0.0);
+            out[c1.max(c0)..].fill(0.0);
+            if c0 < c1 {
+                conv_h::<K>(&k, &s[i * wl..][..wl], out, c0, c1);
+            }
         }
+    }
+    vspan.clear();
+    for i in 0..hl {
+        let (mut c0, mut c1) = (wl, 0);
+        for d in 0..K {
+            let (a, b) = span[(i + d).saturating_sub(r).min(hl - 1)];
+            if a < b {
+                c0 = c0.min(a);
+                c1 = c1.max(b);
+            }
+        }
+        vspan.push(if c0 < c1 { (c0, c1) } else { (0, 0) });
     }
     let z = &zeros[..];
     for i in 0..hl {
-        let out = &mut row[..];
+        let (c0, c1) = vspan[i];
+        let qrow = &mut q[i * (wl + 2)..][..wl + 2];
+        qrow[..c0 + 1].fill(0);
+        qrow[c1.max(c0) + 1..].fill(0);
+        if c0 >= c1 {
+            continue;
+        }
+        let out = &mut row[c0..c1];
         if K > 1 {
-            let rows: [&[f32]; K] = std::array::from_fn(|q| &t[(i + q).saturating_sub(r).min(hl - 1) * wl..][..wl]);
+            let rows: [&[f32]; K] = std::array::from_fn(|d| &t[(i + d).saturating_sub(r).min(hl - 1) * wl..][c0..c1]);
             conv_v::<K>(&k, &rows, out);
         } else {
-            out.copy_from_slice(&s[i * wl..][..wl]);
+            out.copy_from_slice(&s[i * wl..][c0..c1]);
         }
         if noise || missing {
             let (a0, a1, ta) = if noise { fields[0].rows(i, wl) } else { (z, z, 0.0) };
             let (b0, b1, tb) = if noise { fields[1].rows(i, wl) } else { (z, z, 0.0) };
             let (m0, m1, tm) = if missing { fields[2].rows(i, wl) } else { (z, z, 0.0) };
-            let g = &ctx.g[i * wl..][..wl];
+            let g = &ctx.g[i * wl..][c0..c1];
+            let (a0, a1, b0, b1, m0, m1) = (&a0[c0..c1], &a1[c0..c1], &b0[c0..c1], &b1[c0..c1], &m0[c0..c1], &m1[c0..c1]);
             // noise acts on the boundary band only: weight 4 s (1 - s) (0 on background and
             // road centre, 1 at the edge), so it moves edges but never creates or deletes road
             // far from an edge; the missing field is added as is.
-            for j in 0..wl {
+            for j in 0..c1 - c0 {
                 let n = (a0[j] + ta * (a1[j] - a0[j])) + (b0[j] + tb * (b1[j] - b0[j]));
                 let m = m0[j] + tm * (m1[j] - m0[j]);
                 let v = out[j];
                 out[j] = v + g[j] * (n * (4.0 * v * (1.0 - v)) + m);
             }
         }
-        let qrow = &mut q[i * (wl + 2)..][..wl + 2];
-        for (d, &v) in qrow[1..=wl].iter_mut().zip(out.iter()) {
-            // round to nearest (ties even) with the 1.5 * 2^23 trick: branch-free, so it
-            // vectorises (a plain `as` cast is scalar for its NaN / saturation rules); `max` /
-            // `min` also map a NaN to -1.
-            let c = v.max(-1.0).min(2.0) * ONE as f32 + 12_582_912.0;
+        for (d, &v) in qrow[c0 + 1..c1 + 1].iter_mut().zip(out.iter()) {
+            // clamp to [0, 2] (a NaN becomes 0), then round to nearest (ties even) with the
+            // 1.5 * 2^23 trick: branch-free, so it vectorises (a plain `as` cast is scalar for
+            // its NaN / saturation rules)
+            let c = v.max(0.0).min(2.0) * ONE as f32 + 12_582_912.0;
             *d = (c.to_bits() as i32 - 0x4B40_0000) as i16;
         }
         qrow[0] = qrow[1];
@@ -619,30 +657,23 @@ fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32], noise: bo
     }
 }
 
-/// One row of the horizontal blur pass: `out[j] = sum_q k[q] * src[clamp(j + q - K / 2)]`,
-/// taps in order; the interior in blocks of 8 columns (so that it vectorises), the edges
-/// with replicated pixels.
+/// Columns `[c0, c1)` of one row of the horizontal blur pass:
+/// `out[j] = sum_q k[q] * src[clamp(j + q - K / 2)]`, taps in order; the interior in blocks of
+/// 8 columns (so that it vectorises), the image edges with replicated pixels.
 #[inline(always)]
-fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32]) {
+fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32], c0: usize, c1: usize) {
     let (n, r) = (out.len(), K / 2);
-    let edge = |j: usize| -> f32 {
+    #[inline(always)]
+    fn edge_at<const K: usize>(k: &[f32; K], src: &[f32], j: usize) -> f32 {
+        let (n, r) = (src.len(), K / 2);
         let mut acc = 0.0f32;
         for (q, &kq) in k.iter().enumerate() {
             acc += kq * src[(j + q).saturating_sub(r).min(n - 1)];
         }
         acc
-    };
-    if n < K + 8 {
-        for (j, o) in out.iter_mut().enumerate() {
-            *o = edge(j);
-        }
-        return;
     }
-    for j in 0..r {
-        out[j] = edge(j);
-    }
-    let block = |j: usize, out: &mut [f32]| {
-        let win = &src[j - r..j - r + K + 7];
+    #[inline(always)]
+    fn block<const K: usize>(k: &[f32; K], win: &[f32], out: &mut [f32]) {
         let mut acc = [0.0f32; 8];
         for (q, &kq) in k.iter().enumerate() {
             let v = &win[q..q + 8];
@@ -650,19 +681,28 @@ fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32]) {
                 acc[l] += kq * v[l];
             }
         }
-        out[j..j + 8].copy_from_slice(&acc);
-    };
-    let mut j = r;
-    while j + 8 + r <= n {
-        block(j, out);
+        out[..8].copy_from_slice(&acc);
+    }
+    // blocks need columns [j - r, j + 8 + r) inside the row
+    let (b0, b1) = (c0.max(r), c1.min(n.saturating_sub(r)));
+    let mut j = c0;
+    while j < c1 && j < b0 {
+        out[j] = edge_at(k, src, j);
+        j += 1;
+    }
+    while j + 8 <= b1 {
+        block(k, &src[j - r..j - r + K + 7], &mut out[j..]);
         j += 8;
     }
-    if j + r < n {
+    if j < b1 && b1 >= b0 + 8 {
         // the last interior block overlaps the previous one (same values written twice)
-        block(n - r - 8, out);
+        let jb = b1 - 8;
+        block(k, &src[jb - r..jb - r + K + 7], &mut out[jb..]);
+        j = b1;
     }
-    for jj in n - r..n {
-        out[jj] = edge(jj);
+    while j < c1 {
+        out[j] = edge_at(k, src, j);
+        j += 1;
     }
 }
 
@@ -693,12 +733,14 @@ fn conv_v<const K: usize>(k: &[f32; K], rows: &[&[f32]; K], out: &mut [f32]) {
 }
 
 /// 2 x 2 block coverage (edge blocks replicate the last row / column): `s` = road fraction,
-/// `road` = coverage >= 1/2, `rowcount` = road cells per row. Returns (road cells,
+/// `road` = coverage >= 1/2, `rowcount` = road cells per row, `span` = the nonzero columns
+/// `[lo, hi)` of each row (`lo >= hi`: none). Returns (road cells,
 /// road/background transitions between 4-neighbours).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32], road: &mut [u8], rowcount: &mut [u32], avx2: bool) -> (usize, usize) {
+fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32], road: &mut [u8], rowcount: &mut [u32], span: &mut Vec<(usize, usize)>, avx2: bool) -> (usize, usize) {
     let _ = avx2;
+    span.clear();
     let mut area = 0usize;
     let even = w / 2;
     for i in 0..hl {
@@ -706,26 +748,41 @@ fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32
         let r1 = &src[(2 * i + 1).min(h - 1) * w..][..w];
         let srow = &mut s[i * wl..][..wl];
         let rrow = &mut road[i * wl..][..wl];
+        // [lo, hi): the nonzero cells of the row
+        let (mut lo, mut hi) = (wl, 0);
         let mut j0 = 0;
         #[cfg(target_arch = "x86_64")]
         if avx2 {
             while j0 + 16 <= even {
                 // SAFETY: AVX2 is available (the caller checked); 32 bytes of r0 and r1 from
                 // 2 * j0 and 16 cells of srow / rrow from j0 are in bounds (j0 + 16 <= w / 2).
-                unsafe { down_block_avx2(r0[2 * j0..].as_ptr(), r1[2 * j0..].as_ptr(), srow[j0..j0 + 16].as_mut_ptr(), rrow[j0..j0 + 16].as_mut_ptr()) };
+                let nz = unsafe { down_block_avx2(r0[2 * j0..].as_ptr(), r1[2 * j0..].as_ptr(), srow[j0..j0 + 16].as_mut_ptr(), rrow[j0..j0 + 16].as_mut_ptr()) };
+                if nz != 0 {
+                    lo = lo.min(j0 + nz.trailing_zeros() as usize);
+                    hi = j0 + 32 - nz.leading_zeros() as usize;
+                }
                 j0 += 16;
             }
         }
-        for (((o, rd), a), b) in srow[j0..even].iter_mut().zip(rrow[j0..even].iter_mut()).zip(r0[2 * j0..].chunks_exact(2)).zip(r1[2 * j0..].chunks_exact(2)) {
+        for (j, (((o, rd), a), b)) in srow[j0..even].iter_mut().zip(rrow[j0..even].iter_mut()).zip(r0[2 * j0..].chunks_exact(2)).zip(r1[2 * j0..].chunks_exact(2)).enumerate() {
             let c = (a[0] != 0) as u8 + (a[1] != 0) as u8 + (b[0] != 0) as u8 + (b[1] != 0) as u8;
             *o = c as f32 * 0.25;
             *rd = (c >= 2) as u8;
+            if c != 0 {
+                lo = lo.min(j0 + j);
+                hi = j0 + j + 1;
+            }
         }
         if wl > even {
             let c = 2 * ((r0[w - 1] != 0) as u8 + (r1[w - 1] != 0) as u8);
             srow[wl - 1] = c as f32 * 0.25;
             rrow[wl - 1] = (c >= 2) as u8;
+            if c != 0 {
+                lo = lo.min(wl - 1);
+                hi = wl;
+            }
         }
+        span.push((lo, hi));
         let cnt = rrow.iter().map(|&r| r as u32).sum::<u32>();
         rowcount[i] = cnt;
         area += cnt as usize;
@@ -743,13 +800,13 @@ fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32
 }
 
 /// 16 cells of [`downsample`] from 32 bytes of two rows, with AVX2 (the same values as the
-/// portable loop).
+/// portable loop); returns the bit mask of the nonzero cells.
 ///
 /// # Safety
 /// AVX2 available; 32 readable bytes at `r0` and `r1`, 16 writable cells at `s` and `road`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn down_block_avx2(r0: *const u8, r1: *const u8, s: *mut f32, road: *mut u8) {
+unsafe fn down_block_avx2(r0: *const u8, r1: *const u8, s: *mut f32, road: *mut u8) -> u32 {
     use std::arch::x86_64::*;
     let (z, one) = (_mm256_setzero_si256(), _mm256_set1_epi8(1));
     let bit = |p: *const u8| _mm256_andnot_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(p as *const __m256i), z), one);
@@ -762,6 +819,8 @@ unsafe fn down_block_avx2(r0: *const u8, r1: *const u8, s: *mut f32, road: *mut 
     let m = _mm256_cmpgt_epi16(cov, _mm256_set1_epi16(1));
     let m8 = _mm_packs_epi16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
     _mm_storeu_si128(road as *mut __m128i, _mm_and_si128(m8, _mm_set1_epi8(1)));
+    let nz = _mm256_cmpgt_epi16(cov, _mm256_setzero_si256());
+    _mm_movemask_epi8(_mm_packs_epi16(_mm256_castsi256_si128(nz), _mm256_extracti128_si256::<1>(nz))) as u32
 }
 
 /// `out[l] = g[ix[l]] + tx[l] * (g[ix[l] + 1] - g[ix[l]])` for 8 lanes, with AVX2 gathers
@@ -808,14 +867,19 @@ impl Field {
         let nx = (wl as f32 * inv).floor() as usize + 3;
         let ny = (hl as f32 * inv).floor() as usize + 3;
         let (ox, oy) = (rng.f32(), rng.f32());
-        self.grid.clear();
-        while self.grid.len() < nx * ny {
-            let mut bits = rng.next_u64();
-            for _ in 0..4 {
-                let u = (bits & 0xffff) as f32 * (1.0 / 65535.0);
-                self.grid.push(amp * if unit { u * u } else { 2.0 * u - 1.0 });
-                bits >>= 16;
+        // four 16-bit uniforms per random word
+        self.grid.resize((nx * ny).div_ceil(4) * 4, 0.0);
+        for quad in self.grid.chunks_exact_mut(4) {
+            let bits = rng.next_u64();
+            for (k, g) in quad.iter_mut().enumerate() {
+                let u = ((bits >> (16 * k)) & 0xffff) as f32 * (1.0 / 65535.0);
+                *g = u;
             }
+        }
+        if unit {
+            self.grid.iter_mut().for_each(|g| *g = amp * (*g * *g));
+        } else {
+            self.grid.iter_mut().for_each(|g| *g = amp * (2.0 * *g - 1.0));
         }
         self.ix.clear();
         self.tx.clear();
@@ -956,7 +1020,7 @@ fn bbox(wl: usize, hl: usize, x: f32, y: f32, r: f32) -> Option<(usize, usize, u
 /// same random numbers are drawn and nothing is painted.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn blob(rng: &mut Rng, s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f32, draw: bool) {
+fn blob(rng: &mut Rng, s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl: usize, x: f32, y: f32, r: f32, draw: bool) {
     for k in 0..3 {
         let (ang, off, rr) = if k == 0 {
             (0.0, 0.0, 0.8 * r)
@@ -965,7 +1029,7 @@ fn blob(rng: &mut Rng, s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f
         };
         let (aspect, rot) = (1.0 + rng.f32(), rng.f32() * std::f32::consts::PI);
         if draw {
-            paint_max(s, wl, hl, x + off * ang.cos(), y + off * ang.sin(), rr, aspect, rot);
+            paint_max(s, span, wl, hl, x + off * ang.cos(), y + off * ang.sin(), rr, aspect, rot);
         }
     }
 }
@@ -974,13 +1038,15 @@ fn blob(rng: &mut Rng, s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f
 /// `r / sqrt(aspect)`, rotated by `rot`) with a one-cell soft edge.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn paint_max(s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f32, aspect: f32, rot: f32) {
+fn paint_max(s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl: usize, x: f32, y: f32, r: f32, aspect: f32, rot: f32) {
     let q = aspect.sqrt();
     let (ia, ib) = (1.0 / (r * q), q / r);
     let Some((x0, x1, y0, y1)) = bbox(wl, hl, x, y, r * q + 1.0) else { return };
     let (cs, sn) = (rot.cos(), rot.sin());
     for yy in y0..=y1 {
         let dy = yy as f32 - y;
+        let sp = &mut span[yy];
+        *sp = (sp.0.min(x0), sp.1.max(x1 + 1));
         for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
             let dx = (x0 + k) as f32 - x;
             let (u, v) = ((dx * cs + dy * sn) * ia, (dy * cs - dx * sn) * ib);
@@ -1012,7 +1078,7 @@ const HALF_UP: i16 = (8 * ONE) as i16;
 const ONE_UP: i16 = (16 * ONE) as i16;
 
 /// Bilinear 2x upsampling (`align_corners=False`, edges replicated) of the half-resolution
-/// field into the `(h, w)` output, in fixed point: the field is clamped to `[-1, 2]` and
+/// field into the `(h, w)` output, in fixed point: the field is clamped to `[0, 2]` and
 /// rounded to 1/512 (i16), then output column `2 j` is `3 v[j] + v[j - 1]`, `2 j + 1` is
 /// `3 v[j] + v[j + 1]` (the same along rows), exact in i16. The binary output is
 /// `value >= 0.5`, the soft output the value clamped to [0, 1] (a multiple of 1/8192), so
@@ -1254,13 +1320,15 @@ mod tests {
     fn run_one<T: Pixel + Default>(m: &[u8], w: usize, h: usize, p: &CorruptParams, seed: u64, avx2: bool) -> Vec<T> {
         let mut ctx = Ctx::new(p, w, h, seed, true);
         ctx.avx2 &= avx2;
+        // the portable run also computes the background (no span skipping): same result
+        ctx.spans = avx2;
         let mut out = vec![T::default(); w * h];
         corrupt_one(&ctx, &mut Scratch::default(), m, 3, &mut out);
         out
     }
 
     #[test]
-    fn avx2_build_equals_portable() {
+    fn avx2_build_and_span_skipping_equal_portable_full() {
         let m = layout();
         for (k, p) in [medium(), CorruptParams { blur: 4.0, noise: 2.0, missing: 1.0, ..medium() }, CorruptParams { blur: 0.3, ..medium() }]
             .iter()
