@@ -116,6 +116,8 @@ def test_ego_distance():
         return float(np.median(_iou(a[:, :48], m[:, :48]))), float(np.median(_iou(a[:, -48:], m[:, -48:])))
 
     top, bottom = top_bottom(corrupt(m, "medium", seed=0, ego=True))
+    assert top < bottom - 0.06, (top, bottom)
+    top, bottom = top_bottom(corrupt(m, "medium", seed=0, ego=True, distance=1.0))
     assert top < bottom - 0.15, (top, bottom)
     top, bottom = top_bottom(corrupt(m, "medium", seed=0, ego=False))
     assert abs(top - bottom) < 0.05, (top, bottom)

@@ -154,25 +154,35 @@ class CorruptParams:
 
 #: The presets, defined by their measured effect: median IoU to the clean mask of about
 #: 0.80 (``mild``), 0.65 (``medium``) and 0.50 (``strong``) on real layouts
-#: (argoverse-dev, 100 layouts, ``ego=True``), never gentler than that.
+#: (argoverse-dev, 100 layouts, ``ego=True``), never gentler than that. Chosen along one path
+#: through the parameters (every strength growing together) by bisection on argoverse-dev,
+#: then checked on synthetic layouts and OSM patches, where the same corruption costs more
+#: IoU (sparser, thinner roads):
 #:
-#: ======== ================== =====================
-#: preset   argoverse-dev IoU  synthetic layouts IoU
-#: ======== ================== =====================
-#: mild     0.80               0.75
-#: medium   0.65               0.54
-#: strong   0.50               0.40
-#: ======== ================== =====================
+#: ======== ================= ================= ===============
+#: preset   argoverse-dev IoU synthetic layouts  OSM patches
+#: ======== ================= ================= ===============
+#: mild     0.795             0.737             0.728
+#: medium   0.644             0.552             0.542
+#: strong   0.496             0.396             0.388
+#: ======== ================= ================= ===============
 #:
-#: (medians over 3 seeds; synthetic: ``roadgraph.synth.generate(300, seed=123)``, whose
-#: sparser layouts lose more to the same corruption).
+#: Medians over 3 seeds (0, 1, 2) x the layouts; synthetic: 300 paper-default layouts
+#: (``roadgraph.synth.generate(300, seed=123)``); OSM: 300 ego patches of Helsinki
+#: (``roadgraph osm-patches``, 40 m x 40 m). ``benches/bench_corrupt.py`` measures them again.
 PRESETS: dict[str, CorruptParams] = {
-    "mild": CorruptParams(blur=1.35, noise=0.95, noise_scale=6.0, distance=0.55, gaps=0.15, gap_length=1.0,
-                          bulges=0.2, bulge_size=0.7, specks=0.75, speck_size=0.6, missing=0.1),
-    "medium": CorruptParams(blur=1.7, noise=1.3, noise_scale=6.0, distance=0.6, gaps=0.4, gap_length=1.2,
-                            bulges=0.45, bulge_size=0.85, specks=1.8, speck_size=0.75, missing=0.26),
-    "strong": CorruptParams(blur=2.0, noise=1.6, noise_scale=6.0, distance=0.7, gaps=0.65, gap_length=1.3,
-                            bulges=0.7, bulge_size=1.0, specks=2.8, speck_size=0.9, missing=0.4),
+    "mild": CorruptParams(
+        blur=1.36, noise=0.96, noise_scale=9.0, distance=0.54, gaps=0.17, gap_length=1.06,
+        bulges=0.22, bulge_size=0.68, specks=0.8, speck_size=0.58, missing=0.12,
+    ),
+    "medium": CorruptParams(
+        blur=1.67, noise=1.27, noise_scale=9.0, distance=0.62, gaps=0.41, gap_length=1.18,
+        bulges=0.46, bulge_size=0.84, specks=1.78, speck_size=0.74, missing=0.26,
+    ),
+    "strong": CorruptParams(
+        blur=2.0, noise=1.6, noise_scale=9.0, distance=0.7, gaps=0.65, gap_length=1.3,
+        bulges=0.7, bulge_size=1.0, specks=2.81, speck_size=0.9, missing=0.4,
+    ),
 }
 
 

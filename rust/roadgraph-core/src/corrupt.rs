@@ -195,6 +195,31 @@ pub trait Pixel: Copy + Send + Sync {
     /// (16-byte aligned when `nt`: non-temporal stores, to be fenced by the caller).
     #[cfg(target_arch = "x86_64")]
     unsafe fn up_block_avx2(a: *const i16, b: *const i16, out: *mut Self, nt: bool);
+    /// 32 zero pixels at `out`, stored like [`Pixel::up_block_avx2`] stores.
+    ///
+    /// # Safety
+    /// As [`Pixel::up_block_avx2`].
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn zero_block_avx2(out: *mut Self, nt: bool);
+}
+
+/// `bytes` (a multiple of 16) zero bytes at `out`, non-temporal when `nt` (16-byte aligned).
+///
+/// # Safety
+/// AVX2 available; `bytes` writable bytes at `out`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn zero_bytes_avx2(out: *mut u8, bytes: usize, nt: bool) {
+    use std::arch::x86_64::*;
+    let z = _mm_setzero_si128();
+    for k in 0..bytes / 16 {
+        let p = (out as *mut __m128i).add(k);
+        if nt {
+            _mm_stream_si128(p, z);
+        } else {
+            _mm_storeu_si128(p, z);
+        }
+    }
 }
 
 /// The upsampled 16 even (`x = 2 j`) and odd (`x = 2 j + 1`) values of a block, see
@@ -227,6 +252,11 @@ impl Pixel for u8 {
     }
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    unsafe fn zero_block_avx2(out: *mut u8, nt: bool) {
+        zero_bytes_avx2(out, 32, nt);
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
     unsafe fn up_block_avx2(a: *const i16, b: *const i16, out: *mut u8, nt: bool) {
         use std::arch::x86_64::*;
         let (e, o) = up_pairs_avx2(a, b);
@@ -252,6 +282,11 @@ impl Pixel for f32 {
     #[inline(always)]
     fn from_mask(m: u8) -> f32 {
         (m != 0) as u8 as f32
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn zero_block_avx2(out: *mut f32, nt: bool) {
+        zero_bytes_avx2(out as *mut u8, 128, nt);
     }
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
@@ -564,7 +599,7 @@ fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u6
         15 => finish::<15>(ctx, sc, k, noise, missing),
         _ => finish::<MAX_TAPS>(ctx, sc, k, noise, missing),
     }
-    upsample(&sc.q, wl, hl, w, h, dst, ctx.avx2);
+    upsample(&sc.q, &sc.vspan, wl, hl, w, h, dst, ctx.avx2);
 }
 
 /// Taps of the widest blur kernel (`blur` = 4 px: 8 binomial passes, 17 taps).
@@ -1085,7 +1120,7 @@ const ONE_UP: i16 = (16 * ONE) as i16;
 /// thresholding the soft output at 0.5 gives the binary output exactly.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn upsample<T: Pixel>(q: &[i16], wl: usize, hl: usize, w: usize, h: usize, dst: &mut [T], avx2: bool) {
+fn upsample<T: Pixel>(q: &[i16], vspan: &[(usize, usize)], wl: usize, hl: usize, w: usize, h: usize, dst: &mut [T], avx2: bool) {
     let ws = wl + 2;
     let pairs = w / 2;
     let _ = avx2;
@@ -1095,6 +1130,16 @@ fn upsample<T: Pixel>(q: &[i16], wl: usize, hl: usize, w: usize, h: usize, dst: 
         // rows padded with their edge values: a[j + 1] is cell j
         let (a, b) = (&q[i * ws..][..ws], &q[ni * ws..][..ws]);
         let out = &mut dst[y * w..][..w];
+        // cells [c0, c1) of the two rows can be nonzero; a block of 16 pairs from k reads
+        // cells k - 1 ..= k + 16, so it is 0 when that range misses them
+        let ((a0, a1), (b0, b1)) = (vspan[i], vspan[ni]);
+        let (c0, c1) = match (a0 < a1, b0 < b1) {
+            (true, true) => (a0.min(b0), a1.max(b1)),
+            (true, false) => (a0, a1),
+            (false, true) => (b0, b1),
+            (false, false) => (0, 0),
+        };
+        let zero = |k: usize| c0 >= c1 || k + 17 <= c0 || k > c1;
         // v[j] = 3 a[j] + b[j] (vertical), then x = 2 j: 3 v[j] + v[j - 1], x = 2 j + 1:
         // 3 v[j] + v[j + 1], computed straight from the rows and written in pairs.
         let mut k = 0;
@@ -1102,6 +1147,13 @@ fn upsample<T: Pixel>(q: &[i16], wl: usize, hl: usize, w: usize, h: usize, dst: 
         if avx2 {
             let nt = STREAM && (out.as_ptr() as usize) % 16 == 0;
             while k + 16 <= pairs {
+                if zero(k) {
+                    // SAFETY: as below (the same store kind as the computed blocks: mixing
+                    // plain and non-temporal stores in one cache line is very slow)
+                    unsafe { T::zero_block_avx2(out[2 * k..2 * k + 32].as_mut_ptr(), nt) };
+                    k += 16;
+                    continue;
+                }
                 // SAFETY: AVX2 is available (the caller checked); a[k..k + 18], b[k..k + 18]
                 // and out[2k..2k + 32] are in bounds (k + 16 <= pairs <= wl, a and b hold
                 // wl + 2, out holds w >= 2 pairs).
@@ -1110,6 +1162,11 @@ fn upsample<T: Pixel>(q: &[i16], wl: usize, hl: usize, w: usize, h: usize, dst: 
             }
         }
         while k + 16 <= pairs {
+            if zero(k) {
+                out[2 * k..2 * k + 32].fill(T::from_fixed(0));
+                k += 16;
+                continue;
+            }
             // blocks of 16 pairs through fixed-size arrays, so that it vectorises fully
             let (Ok(aw), Ok(bw), Ok(o)) = (
                 <&[i16; 18]>::try_from(&a[k..k + 18]),
