@@ -492,6 +492,7 @@ struct Scratch {
     /// Half-resolution binary road (coverage >= 2 of 4) and its count per row.
     road: Vec<u8>,
     rowcount: Vec<u32>,
+    bits: Vec<u64>,
     /// The quantised field, rows padded with their edge values (`wl + 2` per row).
     q: Vec<i16>,
     /// The three random fields (fine noise, coarse noise, missing).
@@ -526,7 +527,7 @@ fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u6
     sc.s.resize(nl, 0.0);
     sc.road.resize(nl, 0);
     sc.rowcount.resize(hl, 0);
-    let (area, trans) = downsample(src, w, h, wl, hl, &mut sc.s, &mut sc.road, &mut sc.rowcount, &mut sc.span, ctx.avx2);
+    let (area, trans) = downsample(src, w, h, wl, hl, &mut sc.s, &mut sc.road, &mut sc.rowcount, &mut sc.span, &mut sc.bits, ctx.avx2);
     // Road width in half-resolution cells (Manhattan perimeter corrected by pi / 4).
     let width = if area == 0 {
         2.0
@@ -769,20 +770,23 @@ fn conv_v<const K: usize>(k: &[f32; K], rows: &[&[f32]; K], out: &mut [f32]) {
 
 /// 2 x 2 block coverage (edge blocks replicate the last row / column): `s` = road fraction,
 /// `road` = coverage >= 1/2, `rowcount` = road cells per row, `span` = the nonzero columns
-/// `[lo, hi)` of each row (`lo >= hi`: none). Returns (road cells,
-/// road/background transitions between 4-neighbours).
+/// `[lo, hi)` of each row (`lo >= hi`: none), `bits` = `road` as bit rows (`wl.div_ceil(64)`
+/// words each). Returns (road cells, road/background transitions between 4-neighbours).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32], road: &mut [u8], rowcount: &mut [u32], span: &mut Vec<(usize, usize)>, avx2: bool) -> (usize, usize) {
+fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32], road: &mut [u8], rowcount: &mut [u32], span: &mut Vec<(usize, usize)>, bits: &mut Vec<u64>, avx2: bool) -> (usize, usize) {
     let _ = avx2;
     span.clear();
-    let mut area = 0usize;
+    let ww = wl.div_ceil(64);
+    bits.clear();
+    bits.resize(ww * hl, 0);
     let even = w / 2;
     for i in 0..hl {
         let r0 = &src[2 * i * w..][..w];
         let r1 = &src[(2 * i + 1).min(h - 1) * w..][..w];
         let srow = &mut s[i * wl..][..wl];
         let rrow = &mut road[i * wl..][..wl];
+        let brow = &mut bits[i * ww..][..ww];
         // [lo, hi): the nonzero cells of the row
         let (mut lo, mut hi) = (wl, 0);
         let mut j0 = 0;
@@ -791,11 +795,13 @@ fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32
             while j0 + 16 <= even {
                 // SAFETY: AVX2 is available (the caller checked); 32 bytes of r0 and r1 from
                 // 2 * j0 and 16 cells of srow / rrow from j0 are in bounds (j0 + 16 <= w / 2).
-                let nz = unsafe { down_block_avx2(r0[2 * j0..].as_ptr(), r1[2 * j0..].as_ptr(), srow[j0..j0 + 16].as_mut_ptr(), rrow[j0..j0 + 16].as_mut_ptr()) };
+                let (nz, rd) = unsafe { down_block_avx2(r0[2 * j0..].as_ptr(), r1[2 * j0..].as_ptr(), srow[j0..j0 + 16].as_mut_ptr(), rrow[j0..j0 + 16].as_mut_ptr()) };
                 if nz != 0 {
                     lo = lo.min(j0 + nz.trailing_zeros() as usize);
                     hi = j0 + 32 - nz.leading_zeros() as usize;
                 }
+                // 16-cell blocks never straddle a 64-bit word (j0 is a multiple of 16)
+                brow[j0 / 64] |= (rd as u64) << (j0 % 64);
                 j0 += 16;
             }
         }
@@ -803,45 +809,55 @@ fn downsample(src: &[u8], w: usize, h: usize, wl: usize, hl: usize, s: &mut [f32
             let c = (a[0] != 0) as u8 + (a[1] != 0) as u8 + (b[0] != 0) as u8 + (b[1] != 0) as u8;
             *o = c as f32 * 0.25;
             *rd = (c >= 2) as u8;
+            let jj = j0 + j;
+            brow[jj / 64] |= ((c >= 2) as u64) << (jj % 64);
             if c != 0 {
-                lo = lo.min(j0 + j);
-                hi = j0 + j + 1;
+                lo = lo.min(jj);
+                hi = jj + 1;
             }
         }
         if wl > even {
             let c = 2 * ((r0[w - 1] != 0) as u8 + (r1[w - 1] != 0) as u8);
             srow[wl - 1] = c as f32 * 0.25;
             rrow[wl - 1] = (c >= 2) as u8;
+            brow[(wl - 1) / 64] |= ((c >= 2) as u64) << ((wl - 1) % 64);
             if c != 0 {
                 lo = lo.min(wl - 1);
                 hi = wl;
             }
         }
         span.push((lo, hi));
-        let cnt = rrow.iter().map(|&r| r as u32).sum::<u32>();
-        rowcount[i] = cnt;
-        area += cnt as usize;
+        rowcount[i] = brow.iter().map(|b| b.count_ones()).sum();
     }
-    let mut trans = 0usize;
+    // transitions by popcounts of the bit rows: x ^ (x >> 1) within a row (carrying the next
+    // word's first bit), row ^ next row between rows
+    let (mut area, mut trans) = (0usize, 0usize);
     for i in 0..hl {
-        let row = &road[i * wl..][..wl];
-        trans += row[..wl - 1].iter().zip(&row[1..]).map(|(a, b)| (a ^ b) as u32).sum::<u32>() as usize;
+        area += rowcount[i] as usize;
+        let row = &bits[i * ww..][..ww];
+        for (k, &x) in row.iter().enumerate() {
+            let valid = (wl - 64 * k).min(64);
+            let next = if k + 1 < ww { row[k + 1] & 1 } else { 0 };
+            let inside = (if valid == 64 { u64::MAX } else { (1u64 << valid) - 1 }) >> 1;
+            let pairs = inside | if k + 1 < ww { 1 << 63 } else { 0 };
+            trans += ((x ^ (x >> 1 | next << 63)) & pairs).count_ones() as usize;
+        }
         if i + 1 < hl {
-            let next = &road[(i + 1) * wl..][..wl];
-            trans += row.iter().zip(next).map(|(a, b)| (a ^ b) as u32).sum::<u32>() as usize;
+            let nrow = &bits[(i + 1) * ww..][..ww];
+            trans += row.iter().zip(nrow).map(|(a, b)| (a ^ b).count_ones() as usize).sum::<usize>();
         }
     }
     (area, trans)
 }
 
 /// 16 cells of [`downsample`] from 32 bytes of two rows, with AVX2 (the same values as the
-/// portable loop); returns the bit mask of the nonzero cells.
+/// portable loop); returns the bit masks of the nonzero cells and of the road cells.
 ///
 /// # Safety
 /// AVX2 available; 32 readable bytes at `r0` and `r1`, 16 writable cells at `s` and `road`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn down_block_avx2(r0: *const u8, r1: *const u8, s: *mut f32, road: *mut u8) -> u32 {
+unsafe fn down_block_avx2(r0: *const u8, r1: *const u8, s: *mut f32, road: *mut u8) -> (u32, u32) {
     use std::arch::x86_64::*;
     let (z, one) = (_mm256_setzero_si256(), _mm256_set1_epi8(1));
     let bit = |p: *const u8| _mm256_andnot_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(p as *const __m256i), z), one);
@@ -855,7 +871,8 @@ unsafe fn down_block_avx2(r0: *const u8, r1: *const u8, s: *mut f32, road: *mut 
     let m8 = _mm_packs_epi16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
     _mm_storeu_si128(road as *mut __m128i, _mm_and_si128(m8, _mm_set1_epi8(1)));
     let nz = _mm256_cmpgt_epi16(cov, _mm256_setzero_si256());
-    _mm_movemask_epi8(_mm_packs_epi16(_mm256_castsi256_si128(nz), _mm256_extracti128_si256::<1>(nz))) as u32
+    let nz = _mm_movemask_epi8(_mm_packs_epi16(_mm256_castsi256_si128(nz), _mm256_extracti128_si256::<1>(nz))) as u32;
+    (nz, _mm_movemask_epi8(m8) as u32)
 }
 
 /// `out[l] = g[ix[l]] + tx[l] * (g[ix[l] + 1] - g[ix[l]])` for 8 lanes, with AVX2 gathers
@@ -1400,6 +1417,24 @@ mod tests {
         for (w, h) in [(33, 17), (31, 64), (1, 5), (2, 2), (97, 3)] {
             let img: Vec<u8> = (0..w * h).map(|i| ((i * 7919) % 13 < 4) as u8).collect();
             assert_eq!(run_one::<u8>(&img, w, h, &medium(), 1, true), run_one::<u8>(&img, w, h, &medium(), 1, false));
+        }
+    }
+
+    #[test]
+    fn road_statistics_match_a_byte_count() {
+        for (w, h) in [(128usize, 128usize), (200, 30), (131, 9), (1, 7), (257, 5)] {
+            let img: Vec<u8> = (0..w * h).map(|i| (((i * 2654435761usize) >> 7) % 5 < 2) as u8).collect();
+            let (wl, hl) = (w.div_ceil(2), h.div_ceil(2));
+            let mut sc = Scratch::default();
+            sc.s.resize(wl * hl, 0.0); sc.road.resize(wl * hl, 0); sc.rowcount.resize(hl, 0);
+            for avx in [false, true] {
+                let (area, trans) = downsample(&img, w, h, wl, hl, &mut sc.s, &mut sc.road, &mut sc.rowcount, &mut sc.span, &mut sc.bits, avx && std::is_x86_feature_detected!("avx2"));
+                let road = &sc.road;
+                let a2 = road.iter().filter(|&&v| v != 0).count();
+                let mut t2 = 0;
+                for i in 0..hl { for j in 0..wl { if j + 1 < wl && road[i*wl+j] != road[i*wl+j+1] { t2 += 1 } if i + 1 < hl && road[i*wl+j] != road[(i+1)*wl+j] { t2 += 1 } } }
+                assert_eq!((area, trans), (a2, t2), "{w}x{h}");
+            }
         }
     }
 
