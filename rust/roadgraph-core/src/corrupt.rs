@@ -1093,10 +1093,30 @@ fn blob(rng: &mut Rng, s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl
 fn paint_max(s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl: usize, x: f32, y: f32, r: f32, aspect: f32, rot: f32) {
     let q = aspect.sqrt();
     let (ia, ib) = (1.0 / (r * q), q / r);
-    let Some((x0, x1, y0, y1)) = bbox(wl, hl, x, y, r * q + 1.0) else { return };
+    let Some((_, _, y0, y1)) = bbox(wl, hl, x, y, r * q + 1.0) else { return };
     let (cs, sn) = (rot.cos(), rot.sin());
+    // per row, only the columns where the value can be positive: normalised distance below
+    // 1 + 0.5 / r, a quadratic in dx (plus one cell of margin each side)
+    let big = 1.0 + 0.5 / r;
+    let (ca, sa, cb, sb) = (cs * ia, sn * ia, cs * ib, sn * ib);
+    let qa = ca * ca + sb * sb;
     for yy in y0..=y1 {
         let dy = yy as f32 - y;
+        let qb = 2.0 * dy * (ca * sa - cb * sb);
+        let qc = dy * dy * (sa * sa + cb * cb) - big * big;
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc < 0.0 {
+            continue;
+        }
+        let root = disc.sqrt();
+        let (lo, hi) = (x + (-qb - root) / (2.0 * qa) - 1.0, x + (-qb + root) / (2.0 * qa) + 1.0);
+        if hi < 0.0 || lo > (wl - 1) as f32 {
+            continue;
+        }
+        let (x0, x1) = (lo.ceil().max(0.0) as usize, (hi.floor() as usize).min(wl - 1));
+        if x0 > x1 {
+            continue;
+        }
         let sp = &mut span[yy];
         *sp = (sp.0.min(x0), sp.1.max(x1 + 1));
         for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
@@ -1111,9 +1131,20 @@ fn paint_max(s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl: usize, x
 /// `s *= 1 - v`, `v` a disc of radius `r` with a one-cell soft edge.
 #[inline(always)]
 fn paint_cut(s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f32) {
-    let Some((x0, x1, y0, y1)) = bbox(wl, hl, x, y, r + 1.0) else { return };
+    let Some((_, _, y0, y1)) = bbox(wl, hl, x, y, r + 1.0) else { return };
+    let reach = r + 0.5;
     for yy in y0..=y1 {
         let dy = yy as f32 - y;
+        let h2 = reach * reach - dy * dy;
+        if h2 < 0.0 {
+            continue;
+        }
+        // only the columns within reach (plus one cell of margin): elsewhere the factor is 1
+        let half = h2.sqrt() + 1.0;
+        if x + half < 0.0 || x - half > (wl - 1) as f32 {
+            continue;
+        }
+        let (x0, x1) = ((x - half).ceil().max(0.0) as usize, ((x + half).floor() as usize).min(wl - 1));
         for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
             let dx = (x0 + k) as f32 - x;
             *c *= ((dx * dx + dy * dy).sqrt() - r + 0.5).max(0.0).min(1.0);
@@ -1435,6 +1466,47 @@ mod tests {
                 for i in 0..hl { for j in 0..wl { if j + 1 < wl && road[i*wl+j] != road[i*wl+j+1] { t2 += 1 } if i + 1 < hl && road[i*wl+j] != road[(i+1)*wl+j] { t2 += 1 } } }
                 assert_eq!((area, trans), (a2, t2), "{w}x{h}");
             }
+        }
+    }
+
+    #[test]
+    fn painting_only_the_reach_equals_the_whole_box() {
+        let (wl, hl) = (40, 30);
+        let mut rng = crate::synth::Rng::for_sample(1, 2);
+        for _ in 0..300 {
+            let (x, y) = (rng.f32() * 50.0 - 5.0, rng.f32() * 40.0 - 5.0);
+            let (r, aspect, rot) = (0.3 + 6.0 * rng.f32(), 1.0 + rng.f32(), rng.f32() * 3.2);
+            let base: Vec<f32> = (0..wl * hl).map(|_| rng.f32() * 0.3).collect();
+            let (mut a, mut span) = (base.clone(), vec![(wl, 0); hl]);
+            paint_max(&mut a, &mut span, wl, hl, x, y, r, aspect, rot);
+            let mut b = base.clone();
+            let q = aspect.sqrt();
+            for yy in 0..hl {
+                for xx in 0..wl {
+                    let (dx, dy) = (xx as f32 - x, yy as f32 - y);
+                    let (u, v) = ((dx * rot.cos() + dy * rot.sin()) * (1.0 / (r * q)), (dy * rot.cos() - dx * rot.sin()) * (q / r));
+                    let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).max(0.0).min(1.0);
+                    b[yy * wl + xx] = b[yy * wl + xx].max(v);
+                }
+            }
+            assert_eq!(a, b);
+            for yy in 0..hl {
+                for xx in 0..wl {
+                    if a[yy * wl + xx] != base[yy * wl + xx] {
+                        assert!(span[yy].0 <= xx && xx < span[yy].1);
+                    }
+                }
+            }
+            let mut a = base.clone();
+            paint_cut(&mut a, wl, hl, x, y, r);
+            let mut b = base.clone();
+            for yy in 0..hl {
+                for xx in 0..wl {
+                    let (dx, dy) = (xx as f32 - x, yy as f32 - y);
+                    b[yy * wl + xx] *= ((dx * dx + dy * dy).sqrt() - r + 0.5).max(0.0).min(1.0);
+                }
+            }
+            assert_eq!(a, b);
         }
     }
 
