@@ -212,7 +212,7 @@ def test_shipped_model_loads_if_present():
     assert len(g) == 2
 
 
-@pytest.mark.parametrize("name", ["ae", "supervised"])
+@pytest.mark.parametrize("name", ["ae", "ae-denoise", "supervised"])
 def test_shipped_models_parse_synthetic_layouts(name):
     """The shipped weights + their calibrated settings: a regression guard on fresh layouts
     (measured 0.96-0.97 on 500; a broken model, loader or post-processing falls far below)."""
@@ -324,3 +324,19 @@ def test_forward_train_target_is_what_is_reconstructed():
     assert den.loss.item() != plain.loss.item()  # the loss compares with the clean target, not the input
     with pytest.raises(ValueError, match="target"):
         m.forward_train(noisy, target=clean[:1])
+
+
+def test_shipped_models_clean_their_inputs_and_cli_takes_shipped_names(tmp_path):
+    from roadgraph.cli import main
+    from roadgraph.model.inference import SHIPPED, get_model
+
+    for name in SHIPPED:
+        assert get_model(name).cfg.clean_input is True  # roadgraph.clean runs in front of every shipped network
+    m = np.zeros((128, 128), np.uint8)
+    m[:, 60:67] = 255
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "r.png"), m)
+    assert main(["parse", str(tmp_path / "r.png"), "--method", "ae", "--checkpoint", "ae-denoise",
+                 "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "r.json").exists()

@@ -45,7 +45,7 @@ def _add_method_args(p: argparse.ArgumentParser) -> None:
         "--checkpoint",
         default=None,
         metavar="PATH",
-        help="model checkpoint for --method ae/supervised (default: the shipped model)",
+        help="model checkpoint for --method ae/supervised: a file or a shipped name (ae, ae-denoise, supervised; default: the method's shipped model)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
 
@@ -99,8 +99,10 @@ def _method_kwargs(args: argparse.Namespace) -> dict:
         return {}
     if args.method == "classic":
         raise CLIError("--checkpoint: only for --method ae or supervised (classic has no model)")
-    if not os.path.exists(args.checkpoint):
-        raise CLIError(f"{args.checkpoint}: no such checkpoint file")
+    from ..model.inference import SHIPPED
+
+    if args.checkpoint not in SHIPPED and not os.path.exists(args.checkpoint):
+        raise CLIError(f"{args.checkpoint}: no such checkpoint file (nor a shipped model: {', '.join(SHIPPED)})")
     return {"checkpoint": args.checkpoint}
 
 

@@ -13,15 +13,19 @@ import torch.nn.functional as F
 
 from ..graph import Graph
 
-__all__ = ["parse_batch_ae", "resolve_checkpoint", "get_model", "prepare_images", "predictions_to_graphs"]
+__all__ = ["parse_batch_ae", "resolve_checkpoint", "get_model", "prepare_images", "predictions_to_graphs", "SHIPPED"]
 
 _WEIGHTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "weights")
-_NAMED = {"ae": "ae.safetensors", "default": "ae.safetensors", "supervised": "supervised.safetensors"}
+_NAMED = {"ae": "ae.safetensors", "default": "ae.safetensors", "supervised": "supervised.safetensors",
+          "ae-denoise": "ae-denoise.safetensors"}
+#: Names of the shipped models (``checkpoint=`` of :func:`parse_batch_ae`).
+SHIPPED = ("ae", "ae-denoise", "supervised")
 
 
 def resolve_checkpoint(checkpoint: str | None) -> str:
-    """``None`` / ``"ae"`` -> the shipped model; ``"supervised"`` -> the shipped baseline;
-    anything else is a path."""
+    """``None`` / ``"ae"`` -> the shipped model; ``"ae-denoise"`` -> the auto-encoder fine-tuned
+    to denoise (for network predictions; see the README); ``"supervised"`` -> the shipped
+    baseline; anything else is a path."""
     name = "ae" if checkpoint is None else str(checkpoint)
     if name in _NAMED:
         path = os.path.join(_WEIGHTS, _NAMED[name])
@@ -138,7 +142,7 @@ def parse_batch_ae(
         of another size are resized to the model's input size (128, see
         :func:`prepare_images`); the graphs come back in each image's own pixel frame. The
         same-region rule labels road regions of ``p >= 0.5``.
-    checkpoint : None, "ae", "supervised", a path, or a GraphAutoEncoder
+    checkpoint : None, "ae", "ae-denoise", "supervised", a path, or a GraphAutoEncoder
         None = the shipped self-supervised model.
     **overrides
         Inference settings of :class:`~roadgraph.model.config.ModelConfig` (``node_threshold``,
