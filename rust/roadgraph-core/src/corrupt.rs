@@ -387,11 +387,27 @@ fn run<T: Pixel>(
     src.par_chunks(px * per).zip(out.par_chunks_mut(px * per)).enumerate().for_each_init(Scratch::default, |sc, (ci, (s, d))| {
         for (j, (si, di)) in s.chunks(px).zip(d.chunks_mut(px)).enumerate() {
             let index = offset.wrapping_add((ci * per + j) as u64);
+            // the next mask of this task comes in while this one is worked on
+            if let Some(next) = s.get((j + 1) * px..(j + 2) * px) {
+                prefetch(next);
+            }
             corrupt_one(&ctx, sc, si, index, di);
         }
         crate::raster::bits::fence();
     });
     Ok(())
+}
+
+/// Ask for `data` to be brought into the cache (a hint; no effect on results).
+#[inline]
+fn prefetch(data: &[u8]) {
+    #[cfg(target_arch = "x86_64")]
+    for k in (0..data.len()).step_by(64) {
+        // SAFETY: SSE is part of x86_64; a prefetch of an in-bounds address has no effect
+        // other than on the cache.
+        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(data.as_ptr().add(k) as *const i8) };
+    }
+    let _ = data;
 }
 
 /// What every image of a batch shares.
@@ -685,6 +701,7 @@ fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32], noise: bo
             // clamp to [0, 2] (a NaN becomes 0), then round to nearest (ties even) with the
             // 1.5 * 2^23 trick: branch-free, so it vectorises (a plain `as` cast is scalar for
             // its NaN / saturation rules)
+            #[allow(clippy::manual_clamp)] // max / min: a NaN becomes 0 (clamp keeps it)
             let c = v.max(0.0).min(2.0) * ONE as f32 + 12_582_912.0;
             *d = (c.to_bits() as i32 - 0x4B40_0000) as i16;
         }
@@ -1122,7 +1139,7 @@ fn paint_max(s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl: usize, x
         for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
             let dx = (x0 + k) as f32 - x;
             let (u, v) = ((dx * cs + dy * sn) * ia, (dy * cs - dx * sn) * ib);
-            let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).max(0.0).min(1.0);
+            let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0);
             *c = c.max(v);
         }
     }
@@ -1147,7 +1164,7 @@ fn paint_cut(s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: f32) {
         let (x0, x1) = ((x - half).ceil().max(0.0) as usize, ((x + half).floor() as usize).min(wl - 1));
         for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
             let dx = (x0 + k) as f32 - x;
-            *c *= ((dx * dx + dy * dy).sqrt() - r + 0.5).max(0.0).min(1.0);
+            *c *= ((dx * dx + dy * dy).sqrt() - r + 0.5).clamp(0.0, 1.0);
         }
     }
 }
@@ -1193,7 +1210,7 @@ fn upsample<T: Pixel>(q: &[i16], vspan: &[(usize, usize)], wl: usize, hl: usize,
         let mut k = 0;
         #[cfg(target_arch = "x86_64")]
         if avx2 {
-            let nt = STREAM && (out.as_ptr() as usize) % 16 == 0;
+            let nt = STREAM && (out.as_ptr() as usize).is_multiple_of(16);
             while k + 16 <= pairs {
                 if zero(k) {
                     // SAFETY: as below (the same store kind as the computed blocks: mixing
@@ -1457,13 +1474,20 @@ mod tests {
             let img: Vec<u8> = (0..w * h).map(|i| (((i * 2654435761usize) >> 7) % 5 < 2) as u8).collect();
             let (wl, hl) = (w.div_ceil(2), h.div_ceil(2));
             let mut sc = Scratch::default();
-            sc.s.resize(wl * hl, 0.0); sc.road.resize(wl * hl, 0); sc.rowcount.resize(hl, 0);
+            sc.s.resize(wl * hl, 0.0);
+            sc.road.resize(wl * hl, 0);
+            sc.rowcount.resize(hl, 0);
             for avx in [false, true] {
                 let (area, trans) = downsample(&img, w, h, wl, hl, &mut sc.s, &mut sc.road, &mut sc.rowcount, &mut sc.span, &mut sc.bits, avx && std::is_x86_feature_detected!("avx2"));
                 let road = &sc.road;
                 let a2 = road.iter().filter(|&&v| v != 0).count();
                 let mut t2 = 0;
-                for i in 0..hl { for j in 0..wl { if j + 1 < wl && road[i*wl+j] != road[i*wl+j+1] { t2 += 1 } if i + 1 < hl && road[i*wl+j] != road[(i+1)*wl+j] { t2 += 1 } } }
+                for i in 0..hl {
+                    for j in 0..wl {
+                        t2 += (j + 1 < wl && road[i * wl + j] != road[i * wl + j + 1]) as usize;
+                        t2 += (i + 1 < hl && road[i * wl + j] != road[(i + 1) * wl + j]) as usize;
+                    }
+                }
                 assert_eq!((area, trans), (a2, t2), "{w}x{h}");
             }
         }
@@ -1485,7 +1509,7 @@ mod tests {
                 for xx in 0..wl {
                     let (dx, dy) = (xx as f32 - x, yy as f32 - y);
                     let (u, v) = ((dx * rot.cos() + dy * rot.sin()) * (1.0 / (r * q)), (dy * rot.cos() - dx * rot.sin()) * (q / r));
-                    let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).max(0.0).min(1.0);
+                    let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0);
                     b[yy * wl + xx] = b[yy * wl + xx].max(v);
                 }
             }
@@ -1503,7 +1527,7 @@ mod tests {
             for yy in 0..hl {
                 for xx in 0..wl {
                     let (dx, dy) = (xx as f32 - x, yy as f32 - y);
-                    b[yy * wl + xx] *= ((dx * dx + dy * dy).sqrt() - r + 0.5).max(0.0).min(1.0);
+                    b[yy * wl + xx] *= ((dx * dx + dy * dy).sqrt() - r + 0.5).clamp(0.0, 1.0);
                 }
             }
             assert_eq!(a, b);
