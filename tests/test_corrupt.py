@@ -206,3 +206,28 @@ def test_any_size_and_input_kinds():
     ref = corrupt(m, "mild", seed=0)
     for alt in (m * 255, m.astype(bool), m.astype(np.float32), m.astype(np.int64), np.asfortranarray(m)):
         np.testing.assert_array_equal(corrupt(alt, "mild", seed=0), ref)
+
+
+def test_map_tiles_and_soft_values():
+    # a large map tile without ego: works at any size, distance is then irrelevant
+    m = np.zeros((1, 600, 900), np.uint8)
+    m[0, 100:108, :] = 1
+    m[0, 492:500, :] = 1  # mirror image of the first: top and bottom halves alike
+    m[0, :, 400:407] = 1
+    a = corrupt(m, "medium", seed=4, ego=False)
+    np.testing.assert_array_equal(a, corrupt(m, "medium", seed=4, ego=False, distance=0.0))
+    assert 0.4 < _iou(a, m)[0] < 0.95
+    # the degradation is spread over the whole tile (no ego gradient)
+    top, bottom = _iou(a[:, :300], m[:, :300])[0], _iou(a[:, 300:], m[:, 300:])[0]
+    assert abs(top - bottom) < 0.1
+    s = corrupt(m, "medium", seed=4, ego=False, soft=True)
+    # fixed-point probabilities: multiples of 1/8192 in [0, 1]
+    assert np.all(s * 8192 == np.round(s * 8192))
+
+
+def test_seed_and_offset_change_the_draw():
+    m = np.repeat(rg.synth.generate(1, seed=3).images, 4, axis=0)
+    out = corrupt(m, "medium", seed=0)
+    # the same layout as images 0..3: four different corruptions
+    assert len({o.tobytes() for o in out}) == 4
+    np.testing.assert_array_equal(corrupt(m[1:2], "medium", seed=0, offset=1), out[1:2])
