@@ -56,9 +56,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_DEV = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data", "argoverse-dev"))
 #: The synthetic validation seed of ``roadgraph.train.validate.evaluate_synthetic``.
 SYNTH_SEED = 987_654_321
-METHODS = ("classic", "ae", "supervised", "skimage")
+METHODS = ("classic", "ae", "ae-denoise", "supervised", "skimage")
 LEVELS = ("clean", "mild", "medium", "strong")
-METHOD_NAMES = {"classic": "roadgraph classic", "ae": "auto-encoder", "supervised": "supervised",
+METHOD_NAMES = {"classic": "roadgraph classic", "ae": "auto-encoder", "ae-denoise": "auto-encoder (denoising)",
+                "supervised": "supervised",
                 "skimage": "skimage + sknw"}
 
 
@@ -113,6 +114,7 @@ def default_parsers() -> dict[str, Callable[[np.ndarray], list]]:
     return {
         "classic": lambda x: parse_batch(x, method="classic"),
         "ae": lambda x: parse_batch(x, method="ae"),
+        "ae-denoise": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise"),
         "supervised": lambda x: parse_batch(x, method="supervised"),
         "skimage": _skimage_parser,
     }
@@ -309,7 +311,8 @@ def table(res: dict) -> list[str]:
 
 
 # ------------------------------------------------------------------ picture
-_COLOURS = {"classic": (180, 119, 31), "ae": (14, 127, 255), "supervised": (44, 160, 44), "skimage": (40, 39, 214)}
+_COLOURS = {"classic": (180, 119, 31), "ae": (14, 127, 255), "ae-denoise": (189, 103, 148), "supervised": (44, 160, 44),
+            "skimage": (40, 39, 214)}
 _EXTRA_COLOURS = [(189, 103, 148), (75, 86, 140), (194, 119, 227), (34, 189, 188)]
 
 
@@ -486,7 +489,7 @@ def _git_state() -> str:
 
 
 def _measure(a: argparse.Namespace, limit: int | None, say: Callable[[str], None], ap: argparse.ArgumentParser) -> dict:
-    if any(m in ("ae", "supervised") for m in a.methods):
+    if any(m in ("ae", "ae-denoise", "supervised") for m in a.methods):
         import torch
 
         torch.set_num_threads(a.threads)
