@@ -128,15 +128,16 @@ def test_calibrate_scores_corrupted_copies_and_clean_input():
     from roadgraph.train.validate import evaluate_synthetic
 
     grid = {"node_threshold": [0.3], "adj_threshold": [0.05], "region_close_px": [0, 4]}
-    cal = calibrate("ae", synthetic=30, seed=3, grid=grid, min_f1=0.0, corrupt=("medium",), clean_input=True)
+    own = get_model("ae").cfg.clean_input
+    cal = calibrate("ae", synthetic=30, seed=3, grid=grid, min_f1=0.0, corrupt=("medium",), clean_input=not own)
     assert len(cal.rows) == 8  # the grid united with the model's own values (2 x 2 x 2)
     for r in cal.rows:
-        assert r["settings"]["clean_input"] is True and "f1_medium" in r
+        assert r["settings"]["clean_input"] is (not own) and "f1_medium" in r
         # the corrupted copy is the preset at the calibration seed, cleaned, parsed with the row's settings
         kw = {k: v for k, v in r["settings"].items()}
         want = evaluate_synthetic(30, seed=3, checkpoint="ae", corrupt="medium", corrupt_seed=3, **kw)["f1"]
         assert r["f1_medium"] == pytest.approx(want)
-    assert get_model("ae").cfg.clean_input is False  # the cached model is left as it was
+    assert get_model("ae").cfg.clean_input is own  # the cached model is left as it was
     with pytest.raises(ValueError, match="unknown preset"):
         calibrate("ae", synthetic=4, grid=grid, corrupt=("harsh",))
     # a floor nobody meets: reported as infeasible
