@@ -162,9 +162,9 @@ class CorruptParams:
 #: ======== ================= ================= ===============
 #: preset   argoverse-dev IoU synthetic layouts  OSM patches
 #: ======== ================= ================= ===============
-#: mild     0.795             0.737             0.728
-#: medium   0.644             0.552             0.542
-#: strong   0.496             0.396             0.388
+#: mild     0.794             0.737             0.728
+#: medium   0.643             0.552             0.544
+#: strong   0.495             0.397             0.388
 #: ======== ================= ================= ===============
 #:
 #: Medians over 3 seeds (0, 1, 2) x the layouts; synthetic: 300 paper-default layouts

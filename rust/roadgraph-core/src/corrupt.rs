@@ -387,27 +387,11 @@ fn run<T: Pixel>(
     src.par_chunks(px * per).zip(out.par_chunks_mut(px * per)).enumerate().for_each_init(Scratch::default, |sc, (ci, (s, d))| {
         for (j, (si, di)) in s.chunks(px).zip(d.chunks_mut(px)).enumerate() {
             let index = offset.wrapping_add((ci * per + j) as u64);
-            // the next mask of this task comes in while this one is worked on
-            if let Some(next) = s.get((j + 1) * px..(j + 2) * px) {
-                prefetch(next);
-            }
             corrupt_one(&ctx, sc, si, index, di);
         }
         crate::raster::bits::fence();
     });
     Ok(())
-}
-
-/// Ask for `data` to be brought into the cache (a hint; no effect on results).
-#[inline]
-fn prefetch(data: &[u8]) {
-    #[cfg(target_arch = "x86_64")]
-    for k in (0..data.len()).step_by(64) {
-        // SAFETY: SSE is part of x86_64; a prefetch of an in-bounds address has no effect
-        // other than on the cache.
-        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(data.as_ptr().add(k) as *const i8) };
-    }
-    let _ = data;
 }
 
 /// What every image of a batch shares.
@@ -561,9 +545,9 @@ fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u6
             let c = pick_road_cell(&mut rng, &sc.road, &sc.rowcount, wl, area);
             let accept = rng.f32() * ctx.gmax < ctx.g[c];
             let (cx, cy) = centre(&sc.road, wl, hl, (c % wl) as f32, (c / wl) as f32, width);
-            let ang = rng.f32() * std::f32::consts::TAU;
+            let (ac, as_) = direction(&mut rng);
             let r = p.bulge_size * width * (0.5 + rng.f32());
-            let (bx, by) = (cx + 0.5 * width * ang.cos(), cy + 0.5 * width * ang.sin());
+            let (bx, by) = (cx + 0.5 * width * ac, cy + 0.5 * width * as_);
             blob(&mut rng, &mut sc.s, &mut sc.span, wl, hl, bx, by, r, accept);
         }
     }
@@ -676,7 +660,11 @@ fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32], noise: bo
         }
         let out = &mut row[c0..c1];
         if K > 1 {
-            let rows: [&[f32]; K] = std::array::from_fn(|d| &t[(i + d).saturating_sub(r).min(hl - 1) * wl..][c0..c1]);
+            // (a plain loop: `array::from_fn` is not inlined into the AVX2 build)
+            let mut rows: [&[f32]; K] = [&[]; K];
+            for (d, row) in rows.iter_mut().enumerate() {
+                *row = &t[(i + d).saturating_sub(r).min(hl - 1) * wl..][c0..c1];
+            }
             conv_v::<K>(&k, &rows, out);
         } else {
             out.copy_from_slice(&s[i * wl..][c0..c1]);
@@ -1084,6 +1072,19 @@ fn bbox(wl: usize, hl: usize, x: f32, y: f32, r: f32) -> Option<(usize, usize, u
     Some((x0.max(0.0) as usize, (x1 as usize).min(wl - 1), y0.max(0.0) as usize, (y1 as usize).min(hl - 1)))
 }
 
+/// A random direction `(cos, sin)`, one of 256 (a table: no trigonometry per event).
+#[inline(always)]
+fn direction(rng: &mut Rng) -> (f32, f32) {
+    static DIRS: std::sync::OnceLock<[(f32, f32); 256]> = std::sync::OnceLock::new();
+    let dirs = DIRS.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let a = (k as f64 + 0.5) * std::f64::consts::TAU / 256.0;
+            (a.cos() as f32, a.sin() as f32)
+        })
+    });
+    dirs[(rng.next_u64() >> 56) as usize]
+}
+
 /// An irregular blob of mean radius `r` around `(x, y)`, `s = max(s, blob)`: an ellipse and
 /// two smaller lobes offset from it (each up to 2:1, randomly rotated). With `draw` false the
 /// same random numbers are drawn and nothing is painted.
@@ -1091,27 +1092,28 @@ fn bbox(wl: usize, hl: usize, x: f32, y: f32, r: f32) -> Option<(usize, usize, u
 #[allow(clippy::too_many_arguments)]
 fn blob(rng: &mut Rng, s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl: usize, x: f32, y: f32, r: f32, draw: bool) {
     for k in 0..3 {
-        let (ang, off, rr) = if k == 0 {
-            (0.0, 0.0, 0.8 * r)
+        let ((ac, as_), off, rr) = if k == 0 {
+            ((1.0, 0.0), 0.0, 0.8 * r)
         } else {
-            (rng.f32() * std::f32::consts::TAU, 0.7 * r * rng.f32(), r * (0.35 + 0.3 * rng.f32()))
+            (direction(rng), 0.7 * r * rng.f32(), r * (0.35 + 0.3 * rng.f32()))
         };
-        let (aspect, rot) = (1.0 + rng.f32(), rng.f32() * std::f32::consts::PI);
+        let (aspect, rot) = (1.0 + rng.f32(), direction(rng));
         if draw {
-            paint_max(s, span, wl, hl, x + off * ang.cos(), y + off * ang.sin(), rr, aspect, rot);
+            paint_max(s, span, wl, hl, x + off * ac, y + off * as_, rr, aspect, rot);
         }
     }
 }
 
 /// `s = max(s, v)`, `v` an ellipse of mean radius `r` (axes `r * sqrt(aspect)`,
-/// `r / sqrt(aspect)`, rotated by `rot`) with a one-cell soft edge.
+/// `r / sqrt(aspect)`, rotated by the angle whose (cos, sin) is `rot`) with a one-cell soft
+/// edge.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn paint_max(s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl: usize, x: f32, y: f32, r: f32, aspect: f32, rot: f32) {
+fn paint_max(s: &mut [f32], span: &mut [(usize, usize)], wl: usize, hl: usize, x: f32, y: f32, r: f32, aspect: f32, rot: (f32, f32)) {
     let q = aspect.sqrt();
     let (ia, ib) = (1.0 / (r * q), q / r);
     let Some((_, _, y0, y1)) = bbox(wl, hl, x, y, r * q + 1.0) else { return };
-    let (cs, sn) = (rot.cos(), rot.sin());
+    let (cs, sn) = rot;
     // per row, only the columns where the value can be positive: normalised distance below
     // 1 + 0.5 / r, a quadratic in dx (plus one cell of margin each side)
     let big = 1.0 + 0.5 / r;
@@ -1499,7 +1501,8 @@ mod tests {
         let mut rng = crate::synth::Rng::for_sample(1, 2);
         for _ in 0..300 {
             let (x, y) = (rng.f32() * 50.0 - 5.0, rng.f32() * 40.0 - 5.0);
-            let (r, aspect, rot) = (0.3 + 6.0 * rng.f32(), 1.0 + rng.f32(), rng.f32() * 3.2);
+            let (r, aspect, ang) = (0.3 + 6.0 * rng.f32(), 1.0 + rng.f32(), rng.f32() * 3.2);
+            let rot = (ang.cos(), ang.sin());
             let base: Vec<f32> = (0..wl * hl).map(|_| rng.f32() * 0.3).collect();
             let (mut a, mut span) = (base.clone(), vec![(wl, 0); hl]);
             paint_max(&mut a, &mut span, wl, hl, x, y, r, aspect, rot);
@@ -1508,7 +1511,7 @@ mod tests {
             for yy in 0..hl {
                 for xx in 0..wl {
                     let (dx, dy) = (xx as f32 - x, yy as f32 - y);
-                    let (u, v) = ((dx * rot.cos() + dy * rot.sin()) * (1.0 / (r * q)), (dy * rot.cos() - dx * rot.sin()) * (q / r));
+                    let (u, v) = ((dx * rot.0 + dy * rot.1) * (1.0 / (r * q)), (dy * rot.0 - dx * rot.1) * (q / r));
                     let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0);
                     b[yy * wl + xx] = b[yy * wl + xx].max(v);
                 }
