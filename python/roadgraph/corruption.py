@@ -2,9 +2,11 @@
 
 Every real input of roadgraph is a network's prediction: soft and ragged, with gaps across
 roads, bulges beside them, specks, worse with distance from the ego. :func:`corrupt` turns
-clean masks into such predictions, seeded and batched (>= 100k layouts/s at 128 x 128 on
-two cores, see ``benches/bench_corrupt.py``), as a binary mask or as the probability map
-itself (``soft=True``).
+clean masks into such predictions, seeded and batched, as a binary mask or as the
+probability map itself (``soft=True``). Speed at 128 x 128 (``benches/bench_corrupt.py``,
+chunks of 256): 13 (mild) to 20 (strong, soft) us of CPU per layout, i.e. 100k-150k
+layouts/s on two idle cores; 2-3x a NumPy + OpenCV blur + noise + threshold of each
+layout, in the same run, on the shared machine.
 
 The model (``roadgraph_core::corrupt`` has the exact definitions): the mask is seen at half
 resolution (the *coarse prediction*: each cell the road fraction of its 2 x 2 block); bulges
