@@ -3,7 +3,9 @@
 Prints a table and a final JSON line.
 
 Speed: layouts/s at 128 x 128 (synthetic layouts, chunks of ``--chunk`` like a training
-stream, all cores), median over repeats, for each preset, binary and soft output. Timed
+stream, all cores), median over repeats, for each preset, binary and soft output; also the
+CPU time per layout (all threads) and what it makes on all cores when nobody else uses them
+(the wall-clock rate on a shared machine is that, times the share of the cores we got). Timed
 alternately with two references measured in the same run, so load drifts on a shared
 machine hit all alike: ``roadgraph.synth.generate`` of the same number of layouts, and a
 NumPy + OpenCV blur + noise + threshold of each layout (``cv2.resize`` to half size,
@@ -102,12 +104,19 @@ def main() -> None:
     for fn, _ in fns.values():
         fn()  # warm
     ts: dict[str, list[float]] = {k: [] for k in fns}
+    cpu: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(a.repeats):
         for k, (fn, _) in fns.items():
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             fn()
             ts[k].append(time.perf_counter() - t)
+            cpu[k].append(time.process_time() - c)
     rate = {k: n / statistics.median(ts[k]) for k, (_, n) in fns.items()}
+    # CPU seconds per layout (all threads): what the machine's cores can give when nobody
+    # else uses them, whatever the load during the run
+    cpu_us = {k: statistics.median(cpu[k]) / n * 1e6 for k, (_, n) in fns.items()}
+    cores = os.cpu_count() or 1
+    capacity = {k: cores * 1e6 / v for k, v in cpu_us.items()}
     ref = rate["cv2 blur+noise+threshold"]
     load1 = os.getloadavg()[0]
 
@@ -120,21 +129,26 @@ def main() -> None:
 
     print(f"roadgraph.corrupt, 128x128 synthetic layouts, chunks of {a.chunk}, {os.cpu_count()} CPUs, "
           f"median of {a.repeats}; load average {load0:.1f} -> {load1:.1f}")
-    print(f"{'method':32s} {'layouts/s':>12s} {'x cv2':>8s}")
+    print(f"{'method':32s} {'layouts/s':>12s} {'x cv2':>8s} {'CPU us/layout':>14s} {f'{cores} idle cores/s':>16s}")
     for k, r in rate.items():
-        print(f"{k:32s} {r:12,.0f} {r / ref:8.1f}")
+        print(f"{k:32s} {r:12,.0f} {r / ref:8.1f} {cpu_us[k]:14.1f} {capacity[k]:16,.0f}")
     print()
     print(f"{'median IoU to clean (3 seeds)':32s} " + " ".join(f"{p:>8s}" for p in PRESETS))
     for name, row in ious.items():
         print(f"{name:32s} " + " ".join(f"{row[p]:8.3f}" for p in PRESETS))
-    slowest = min(rate[f"corrupt {p}{s}"] for p in PRESETS for s in ("", " soft"))
+    ours_keys = [f"corrupt {p}{s}" for p in PRESETS for s in ("", " soft")]
+    slowest = min(rate[k] for k in ours_keys)
+    slowest_capacity = min(capacity[k] for k in ours_keys)
     print(json.dumps({
         "bench": "corrupt", "chunk": a.chunk, "cpus": os.cpu_count(), "load_average": [round(load0, 2), round(load1, 2)],
         "layouts_per_s": {k.removeprefix("corrupt "): round(v) for k, v in rate.items() if k.startswith("corrupt")},
         "cv2_reference_layouts_per_s": round(ref), "synth_layouts_per_s": round(rate["synth.generate"]),
         "speedup_vs_cv2": {p: round(rate[f"corrupt {p}"] / ref, 1) for p in PRESETS},
         "median_iou": ious,
+        "cpu_us_per_layout": {k.removeprefix("corrupt "): round(v, 2) for k, v in cpu_us.items() if k.startswith("corrupt")},
+        "idle_cores_layouts_per_s": {k.removeprefix("corrupt "): round(v) for k, v in capacity.items() if k.startswith("corrupt")},
         "slowest_layouts_per_s": round(slowest),
+        "slowest_idle_cores_layouts_per_s": round(slowest_capacity),
         "targets_met": bool(slowest >= 100_000),
     }))
 
