@@ -30,6 +30,30 @@ def _shape_words(ndim: Sequence[int]) -> str:
     return " or ".join(f"{d}-D {_NDIM_WORDS.get(d, '')}".strip() for d in ndim)
 
 
+def _numeric_array(arr: Any, name: str, ndim: Sequence[int], what: str) -> np.ndarray:
+    """``arr`` as an ndarray of bools or real numbers with an accepted ``ndim``, not empty and not
+    over :data:`MAX_ELEMENTS` (no copy of an ndarray); errors name ``name`` and ``what``."""
+    if isinstance(arr, np.ndarray):
+        a = arr
+    else:
+        try:
+            a = np.asarray(arr)
+        except (ValueError, TypeError) as e:
+            raise TypeError(f"{name}: expected an array of numbers, got {type(arr).__name__} ({e})") from None
+    if a.dtype.kind not in "biuf":
+        raise TypeError(
+            f"{name}: expected a bool, integer or float {what}, got dtype {a.dtype}"
+            + (f" ({type(arr).__name__})" if not isinstance(arr, np.ndarray) else "")
+        )
+    if a.ndim not in tuple(ndim):
+        raise ValueError(f"{name}: expected a {_shape_words(ndim)} array, got shape {a.shape}")
+    if a.size == 0:
+        raise ValueError(f"{name}: empty array (shape {a.shape})")
+    if a.size > MAX_ELEMENTS:
+        raise ValueError(f"{name}: array too large ({a.size} pixels, shape {a.shape}; max {MAX_ELEMENTS})")
+    return a
+
+
 def as_mask(arr: Any, name: str, ndim: Sequence[int] = (2,)) -> np.ndarray:
     """Validate a road mask and return it as C-contiguous ``uint8`` (road = nonzero).
 
@@ -50,25 +74,8 @@ def as_mask(arr: Any, name: str, ndim: Sequence[int] = (2,)) -> np.ndarray:
     ValueError
         Wrong number of dimensions, an empty dimension, or NaN in a float mask.
     """
-    if isinstance(arr, np.ndarray):
-        a = arr
-    else:
-        try:
-            a = np.asarray(arr)
-        except (ValueError, TypeError) as e:
-            raise TypeError(f"{name}: expected an array of numbers, got {type(arr).__name__} ({e})") from None
+    a = _numeric_array(arr, name, ndim, "mask")
     kind = a.dtype.kind
-    if kind not in "biuf":
-        raise TypeError(
-            f"{name}: expected a bool, integer or float mask, got dtype {a.dtype}"
-            + (f" ({type(arr).__name__})" if not isinstance(arr, np.ndarray) else "")
-        )
-    if a.ndim not in tuple(ndim):
-        raise ValueError(f"{name}: expected a {_shape_words(ndim)} array, got shape {a.shape}")
-    if a.size == 0:
-        raise ValueError(f"{name}: empty array (shape {a.shape})")
-    if a.size > MAX_ELEMENTS:
-        raise ValueError(f"{name}: array too large ({a.size} pixels, shape {a.shape}; max {MAX_ELEMENTS})")
     if kind == "u" and a.itemsize == 1:
         return np.ascontiguousarray(a)
     if kind == "b" or (kind == "i" and a.itemsize == 1):
@@ -101,22 +108,8 @@ def as_probability(arr: Any, name: str, ndim: Sequence[int] = (2,)) -> np.ndarra
     ValueError
         Wrong number of dimensions, an empty dimension, NaN, or values out of range.
     """
-    if isinstance(arr, np.ndarray):
-        a = arr
-    else:
-        try:
-            a = np.asarray(arr)
-        except (ValueError, TypeError) as e:
-            raise TypeError(f"{name}: expected an array of numbers, got {type(arr).__name__} ({e})") from None
+    a = _numeric_array(arr, name, ndim, "probability map")
     kind = a.dtype.kind
-    if kind not in "biuf":
-        raise TypeError(f"{name}: expected a bool, integer or float probability map, got dtype {a.dtype}")
-    if a.ndim not in tuple(ndim):
-        raise ValueError(f"{name}: expected a {_shape_words(ndim)} array, got shape {a.shape}")
-    if a.size == 0:
-        raise ValueError(f"{name}: empty array (shape {a.shape})")
-    if a.size > MAX_ELEMENTS:
-        raise ValueError(f"{name}: array too large ({a.size} pixels, shape {a.shape}; max {MAX_ELEMENTS})")
     if kind == "b":
         return np.ascontiguousarray(a, dtype=np.float32)
     if kind == "f":
