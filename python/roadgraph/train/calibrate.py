@@ -74,12 +74,13 @@ def _synthetic_set(n: int, seed: int, size: int):
 
 
 def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, batch_size: int = 256,
-          progress: bool = False) -> list[dict]:
+          progress: bool = False, clean_input: bool | None = None) -> list[dict]:
     """Evaluate every combination of ``grid`` on ``sets``.
 
     ``sets``: dicts with ``name``, ``images`` (list of 2-D masks or (n, h, w) array) and either
     ``gts`` (ground-truth Graphs: triplet F1) or ``labels`` (topology labels: accuracy and mean
-    node count). Returns one row per setting: ``{"settings", name: metrics, ...}``.
+    node count). Returns one row per setting: ``{"settings", name: metrics, ...}``. Inputs are
+    cleaned first when ``clean_input`` (default: the model's own setting) is on.
     """
     from ..metrics import TripletEvaluator
     from ..model.autoencoder import Prediction, same_region_pairs
@@ -87,6 +88,7 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
     from ..topology import topology_labels
 
     grid = _check_grid(grid)
+    clean = model.cfg.clean_input if clean_input is None else bool(clean_input)
     node_combos = list(itertools.product(*[[(k, v) for v in grid[k]] for k in grid if k in _NODE_KEYS])) or [()]
     graph_combos = list(itertools.product(*[[(k, v) for v in grid[k]] for k in grid if k in _GRAPH_KEYS])) or [()]
     need_regions = any(dict(gc).get("same_region", model.cfg.same_region) for gc in graph_combos)
@@ -101,7 +103,7 @@ def sweep(model, sets: Sequence[dict], grid: Mapping[str, Sequence[Any]], *, bat
     model.eval()
     with torch.inference_mode():
         for s in sets:
-            x, sizes = prepare_images(s["images"], model.cfg.size, clean=model.cfg.clean_input)
+            x, sizes = prepare_images(s["images"], model.cfg.size, clean=clean)
             for lo in range(0, len(x), batch_size):
                 hi = min(lo + batch_size, len(x))
                 xb = x[lo:hi].contiguous(memory_format=torch.channels_last)
@@ -205,18 +207,6 @@ def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Seq
     from ..model.inference import get_model
 
     model = get_model(model)
-    if clean_input is not None:
-        own_clean = model.cfg.clean_input
-        model.cfg.clean_input = bool(clean_input)
-        try:
-            cal = calibrate(model, synthetic=synthetic, seed=seed, labelled=labelled, grid=grid, min_f1=min_f1,
-                            max_nodes=max_nodes, node_slack=node_slack, batch_size=batch_size, progress=progress,
-                            corrupt=corrupt, min_f1_corrupt=min_f1_corrupt)
-        finally:
-            model.cfg.clean_input = own_clean
-        for r in [*cal.rows, cal.chosen, cal.current]:
-            r["settings"] = {**r["settings"], "clean_input": bool(clean_input)}
-        return cal
     if synthetic < 0:
         raise ValueError(f"synthetic: must be >= 0, got {synthetic}")
     if not synthetic and not labelled:
@@ -260,7 +250,8 @@ def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Seq
                 noisy_syn.append((preset, name))
             else:
                 folders.append(name)
-    rows = [_summarise(r, syn, folders) for r in sweep(model, sets, full, batch_size=batch_size, progress=progress)]
+    rows = [_summarise(r, syn, folders)
+            for r in sweep(model, sets, full, batch_size=batch_size, progress=progress, clean_input=clean_input)]
     for r in rows:
         for preset, name in noisy_syn:
             r[f"f1_{preset}"] = r[name]["f1"]
@@ -274,6 +265,9 @@ def calibrate(model, *, synthetic: int = 2000, seed: int = 12_345, labelled: Seq
     floor = [r for r in in_grid if corrupt_ok(r)]
     chosen, ok = choose(floor or in_grid, min_f1=min_f1, max_nodes=max_nodes)
     ok = ok and bool(floor)
+    if clean_input is not None:  # part of every row's settings (and so written with the chosen one)
+        for r in rows:
+            r["settings"]["clean_input"] = bool(clean_input)
     return Calibration(rows=rows, chosen=chosen, feasible=ok, max_nodes=max_nodes, min_f1=min_f1, current=current)
 
 
