@@ -1,4 +1,4 @@
-"""Training of the graph auto-encoder: :func:`~.loop.train` / :class:`~.loop.TrainConfig`
+"""Training of the graph auto-encoder: :func:`~.loop.train` / :class:`~.config.TrainConfig`
 (mixed synthetic + real batches, checkpoints, exact resume, supervised baseline),
 :mod:`.data` (batches, mask folders, weighted mixes of generator settings), :mod:`.validate`
 (triplet F1, topology accuracy), :mod:`.calibrate` (inference settings chosen on validation
@@ -8,7 +8,7 @@ __all__ = ["train", "TrainConfig", "write_calibrated"]
 
 # ``roadgraph.train.calibrate`` stays the module (a same-named function would be shadowed by
 # it once imported); call ``roadgraph.train.calibrate.calibrate(...)``.
-_FROM = {"train": "loop", "TrainConfig": "loop", "write_calibrated": "calibrate"}
+_FROM = {"train": "loop", "TrainConfig": "config", "write_calibrated": "calibrate"}
 
 
 def __getattr__(name):

@@ -29,7 +29,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, ClassVar
 
 import numpy as np
@@ -39,56 +39,13 @@ from ..model.autoencoder import REC_LOSSES, GraphAutoEncoder
 from ..model.checkpoint import read_checkpoint, save_model, write_checkpoint_atomic
 from ..model.config import ModelConfig
 from ..model.inference import parse_batch_ae
+from .config import TrainConfig
 from .data import CorruptInputs, MixedBatches, load_mask_folder, step_seed
 from .validate import topology_accuracy, triplet_f1
 
 __all__ = ["TrainConfig", "train", "make_optimizer", "World", "local_batch"]
 
 VAL_SEED = 987_654_321
-
-
-@dataclass
-class TrainConfig:
-    out_dir: str = "runs/ae"
-    iterations: int = 3000
-    batch_size: int = 32
-    synthetic_ratio: float = 0.75
-    real_dir: str | None = None
-    synth_params: Any = field(
-        default_factory=dict
-    )  # generator parameters of training batches: a dict or a weighted list (train.data.synth_mix)
-    init: str | None = None  # model file whose weights (and config) start a new run
-    corrupt: Any = None  # corruption mix of the inputs (train.data.corruption_mix), e.g. "none:1,mild:1,medium:1,strong:1"; targets stay clean
-    corrupt_soft: float = 0.0  # share of corrupted inputs given as soft probability maps
-    corrupt_clean: bool = (
-        False  # inputs go through roadgraph.cleaning.clean_batch after corruption (as with clean_input at inference)
-    )
-    val_corrupt: str = "medium"  # preset of the corrupted validation copies (when corrupt is set)
-    lr: float = 5e-4
-    betas: tuple = (0.6, 0.9)
-    weight_decay: float = 1e-4
-    lr_schedule: str = "constant"  # or "cosine" (to 5 % of lr over the run)
-    warmup: int = 0
-    seed: int = 0
-    device: str = "auto"
-    student_weight: float = 1.0
-    student_pos_weight: float = 3.0  # BCE weight of the (few) joint cells of the student's target
-    coarse_weight: float = 0.1
-    supervised: bool = False
-    supervised_node_steps: int | None = None  # default: the first quarter of the run
-    val_every: int = 250
-    val_synthetic: int = 200
-    val_labelled: str | None = None  # folder with labels.csv (file,label,...)
-    checkpoint_every: int = 50
-    log_every: int = 10
-    progress: bool = True
-    rec_loss: str = "ms_ssim"  # reconstruction loss (ablation: "l1")
-    amp: bool = True  # bf16 autocast of the forward pass on CUDA (no effect on CPU)
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["betas"] = list(self.betas)
-        return d
 
 
 def make_optimizer(model: torch.nn.Module, cfg: TrainConfig) -> torch.optim.Adam:
