@@ -5,11 +5,14 @@ Usage::
     python benches/bench_robust.py [--dev DIR] [--osm-val DIR ...] [--seeds 3] [--synthetic 500]
                                    [--methods classic,ae,supervised,skimage]
                                    [--levels clean,mild,medium,strong] [--soft] [--json]
+                                   [--checkpoint [NAME=]MODEL ...]
                                    [--plot docs/robustness.png] [--quick] [--from-json OUTPUT]
 
 For every parser (``classic``, ``ae``, ``supervised``: :func:`roadgraph.parse_batch`;
 ``skimage``: skimage ``skeletonize`` + ``sknw`` untuned, ``reference_graph`` of
-``benches/bench_classic.py``) and every corruption level (``clean`` = the mask as is;
+``benches/bench_classic.py``; each ``--checkpoint [NAME=]MODEL``: the auto-encoder with that
+model file, e.g. a training run's ``final.safetensors``, a method named ``NAME`` (default: the
+path) scored after ``--methods`` on the same inputs, with the model's own inference settings) and every corruption level (``clean`` = the mask as is;
 ``mild`` / ``medium`` / ``strong`` = :func:`roadgraph.corrupt` presets, corruption seeds
 ``0 .. --seeds - 1``; clean is scored once):
 
@@ -123,6 +126,33 @@ def default_parsers() -> dict[str, Callable[[np.ndarray], list]]:
         "supervised": lambda x: parse_batch(x, method="supervised"),
         "skimage": _skimage_parser,
     }
+
+
+def parse_checkpoint_spec(spec: str) -> tuple[str, str]:
+    """``"NAME=PATH"`` or ``"PATH"`` (the name is then the path) -> ``(name, path)``."""
+    name, sep, path = spec.partition("=")
+    if not sep:
+        name, path = spec, spec
+    name, path = name.strip(), path.strip()
+    if not name or not path:
+        raise ValueError(f"checkpoint: expected [NAME=]MODEL, got {spec!r}")
+    if not os.path.isfile(path):
+        raise ValueError(f"checkpoint: no model file {path!r}")
+    return name, path
+
+
+def checkpoint_parsers(specs: Sequence[str]) -> dict[str, Callable[[np.ndarray], list]]:
+    """One auto-encoder parser per ``--checkpoint`` spec (:func:`parse_checkpoint_spec`); the
+    model is loaded once, on first use (``roadgraph.parse_batch``'s model cache)."""
+    from roadgraph import parse_batch
+
+    out: dict[str, Callable[[np.ndarray], list]] = {}
+    for spec in specs:
+        name, path = parse_checkpoint_spec(spec)
+        if name in out or name in METHODS:
+            raise ValueError(f"checkpoint: the name {name!r} is taken (give NAME=MODEL)")
+        out[name] = lambda x, path=path: parse_batch(x, method="ae", checkpoint=path)
+    return out
 
 
 # ------------------------------------------------------------------ corruption
@@ -429,6 +459,13 @@ def main(argv=None) -> int:
     ap.add_argument("--synthetic", type=int, default=500, help="synthetic layouts for triplet F1 (0: skip)")
     ap.add_argument("--methods", type=_csv, default=list(METHODS))
     ap.add_argument("--levels", type=_csv, default=list(LEVELS))
+    ap.add_argument(
+        "--checkpoint",
+        action="append",
+        default=[],
+        metavar="[NAME=]MODEL",
+        help="also score the auto-encoder with this model file (repeatable; a method named NAME, default the path)",
+    )
     ap.add_argument("--soft", action="store_true", help="corrupt to probability maps and parse those")
     ap.add_argument("--speed-n", type=int, default=100_000, help="layouts for the corruption speed (0: skip)")
     ap.add_argument("--repeats", type=int, default=5, help="repeats of the corruption speed")
@@ -526,7 +563,13 @@ def _git_state() -> str:
 
 
 def _measure(a: argparse.Namespace, limit: int | None, say: Callable[[str], None], ap: argparse.ArgumentParser) -> dict:
-    if any(m in ("ae", "ae-denoise", "supervised") for m in a.methods):
+    try:
+        extra = checkpoint_parsers(a.checkpoint)
+    except ValueError as e:
+        ap.error(str(e))
+    methods = list(a.methods) + [m for m in extra if m not in a.methods]
+    parsers = {**default_parsers(), **extra}
+    if extra or any(m in ("ae", "ae-denoise", "supervised") for m in methods):
         import torch
 
         torch.set_num_threads(a.threads)
@@ -548,11 +591,11 @@ def _measure(a: argparse.Namespace, limit: int | None, say: Callable[[str], None
     for n in notes:
         say(f"note: {n}")
     say(
-        f"data: {', '.join(f'{d.name} ({len(d)})' for d in datasets)}; methods {','.join(a.methods)}; "
+        f"data: {', '.join(f'{d.name} ({len(d)})' for d in datasets)}; methods {','.join(methods)}; "
         f"levels {','.join(a.levels)}; {a.seeds} seed(s); {'soft' if a.soft else 'binary'} inputs"
     )
     t0 = time.perf_counter()
-    res = run_robustness(datasets, a.methods, a.levels, a.seeds, soft=a.soft, log=say)
+    res = run_robustness(datasets, methods, a.levels, a.seeds, soft=a.soft, parsers=parsers, log=say)
     wall = time.perf_counter() - t0
     speed = None
     if a.speed_n > 0:
@@ -566,6 +609,7 @@ def _measure(a: argparse.Namespace, limit: int | None, say: Callable[[str], None
         "threads": a.threads,
         "cpus": os.cpu_count(),
         "datasets": {d.name: len(d) for d in datasets},
+        "checkpoints": dict(parse_checkpoint_spec(c) for c in a.checkpoint),
         "notes": notes,
         "wall_s": wall,
         **res,
