@@ -4,36 +4,81 @@ fully-supervised baseline)."""
 from __future__ import annotations
 
 import argparse
+import json
 import os
 
+from ..model.config import ModelConfig
+from ..train.config import TrainConfig
 from ._common import add_command
+from ._device import add_device_arg, check_device
+
+#: The defaults of ``roadgraph train`` are those of the run settings (torch-free modules).
+_T = TrainConfig()
+_M = ModelConfig()
 
 
 def register(sub) -> None:
     p = add_command(sub, "train", run, "train the self-supervised graph auto-encoder (or the supervised baseline)")
-    p.add_argument("--out", default="runs/ae", help="output folder (default: runs/ae)")
+    p.add_argument("--out", default=_T.out_dir, help="output folder (default: %(default)s)")
     p.add_argument("--real", metavar="DIR", help="folder of real road masks (PNG, any size); omit for synthetic-only")
-    p.add_argument("--synthetic-ratio", type=float, default=0.75, help="share of synthetic layouts per batch (default 0.75)")
-    p.add_argument("--iterations", type=int, default=3000)
-    p.add_argument("--batch-size", type=int, default=32, help="global batch (under torchrun: split over the processes)")
-    p.add_argument("--lr", type=float, default=5e-4)
-    p.add_argument("--betas", type=float, nargs=2, default=(0.6, 0.9))
-    p.add_argument("--weight-decay", type=float, default=1e-4)
-    p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant")
-    p.add_argument("--student-pos-weight", type=float, default=3.0, help="BCE weight of joint cells in the student loss")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (default)")
+    p.add_argument(
+        "--synthetic-ratio",
+        type=float,
+        default=_T.synthetic_ratio,
+        help="share of synthetic layouts per batch (default %(default)s)",
+    )
+    p.add_argument("--iterations", type=int, default=_T.iterations, help="training steps (default %(default)s)")
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=_T.batch_size,
+        help="global batch (under torchrun: split over the processes; default %(default)s)",
+    )
+    p.add_argument("--lr", type=float, default=_T.lr, help="Adam learning rate (default %(default)s)")
+    p.add_argument("--betas", type=float, nargs=2, default=_T.betas, help=f"Adam betas (default {_T.betas[0]} {_T.betas[1]})")
+    p.add_argument("--weight-decay", type=float, default=_T.weight_decay, help="Adam weight decay (default %(default)s)")
+    p.add_argument(
+        "--lr-schedule",
+        choices=("constant", "cosine"),
+        default=_T.lr_schedule,
+        help="constant, or cosine to 5 %% of --lr (default %(default)s)",
+    )
+    p.add_argument(
+        "--student-pos-weight",
+        type=float,
+        default=_T.student_pos_weight,
+        help="BCE weight of joint cells in the student loss (default %(default)s)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=_T.seed, help="seed of the batches, noise and initial weights (default %(default)s)"
+    )
+    add_device_arg(p, "where the network trains", default=_T.device)
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--supervised", action="store_true", help="fully-supervised baseline on synthetic ground truth")
     p.add_argument("--node-steps", type=int, help="supervised: node attention alone for this many steps (default: a quarter)")
-    p.add_argument("--val-every", type=int, default=250)
-    p.add_argument("--val-synthetic", type=int, default=200, help="synthetic validation layouts (triplet F1)")
+    p.add_argument("--val-every", type=int, default=_T.val_every, help="validate every N steps (default %(default)s)")
+    p.add_argument(
+        "--val-synthetic",
+        type=int,
+        default=_T.val_synthetic,
+        help="synthetic validation layouts (triplet F1; default %(default)s)",
+    )
     p.add_argument("--val-labelled", metavar="DIR", help="folder with labels.csv for topology accuracy (evaluation only)")
-    p.add_argument("--checkpoint-every", type=int, default=50)
-    p.add_argument("--teacher-nodes", type=int, default=7, help="K, the teacher's node count (new runs)")
+    p.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=_T.checkpoint_every,
+        help="write OUT/last.safetensors every N steps (default %(default)s)",
+    )
+    p.add_argument(
+        "--teacher-nodes",
+        type=int,
+        default=_M.num_teacher_nodes,
+        help="K, the teacher's node count (new runs; default %(default)s)",
+    )
     p.add_argument(
         "--synth-params",
-        default="{}",
+        default=json.dumps(_T.synth_params),
         metavar="JSON",
         help="roadgraph.synth.generate parameters of training batches, e.g. '{\"center_jitter\": 0.3}', "
         "or a weighted mix split over every synthetic sub-batch, e.g. "
@@ -42,16 +87,16 @@ def register(sub) -> None:
     p.add_argument(
         "--corrupt",
         metavar="MIX",
-        default="",
+        default=_T.corrupt,
         help="denoising: corrupt the inputs on the fly with roadgraph.corrupt presets, one level per image "
         "drawn by weight, e.g. 'none:1,mild:1,medium:1,strong:1' (the targets stay the clean layouts)",
     )
     p.add_argument(
         "--corrupt-soft",
         type=float,
-        default=0.0,
+        default=_T.corrupt_soft,
         metavar="SHARE",
-        help="share of corrupted inputs given as soft probability maps (default 0: thresholded at 0.5)",
+        help="share of corrupted inputs given as soft probability maps (default %(default)s: thresholded at 0.5)",
     )
     p.add_argument(
         "--corrupt-clean",
@@ -60,15 +105,15 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--val-corrupt",
-        default="medium",
+        default=_T.val_corrupt,
         choices=("mild", "medium", "strong"),
-        help="preset of the corrupted validation copies when --corrupt is set (default medium)",
+        help="preset of the corrupted validation copies when --corrupt is set (default %(default)s)",
     )
     p.add_argument(
         "--rec-loss",
         choices=("ms_ssim", "l1"),
-        default="ms_ssim",
-        help="reconstruction loss (ablation: l1 instead of the paper's MS-SSIM)",
+        default=_T.rec_loss,
+        help="reconstruction loss (ablation: l1 instead of the paper's MS-SSIM; default %(default)s)",
     )
     p.add_argument(
         "--no-student",
@@ -81,7 +126,7 @@ def register(sub) -> None:
         help="ablation: the relation classifier reads the ROI CNN features only (no segment length)",
     )
     p.add_argument("--no-amp", action="store_true", help="CUDA: float32 forward instead of bf16 autocast")
-    p.add_argument("--log-every", type=int, default=10, help="metrics.csv row every N steps (default 10)")
+    p.add_argument("--log-every", type=int, default=_T.log_every, help="metrics.csv row every N steps (default %(default)s)")
     p.add_argument("--init", metavar="MODEL", help="start from this model file's weights and config (fine-tuning)")
     p.add_argument("--resume", action="store_true", help="continue OUT/last.safetensors exactly")
     p.add_argument("--no-progress", action="store_true")
@@ -105,16 +150,7 @@ def run(args: argparse.Namespace) -> int:
         local_batch(args.batch_size, world.size)
     except ValueError as e:
         raise CLIError(str(e)) from None
-    if args.device.startswith("cuda"):
-        import torch
-
-        if not torch.cuda.is_available():
-            raise CLIError(
-                f"--device {args.device}: no CUDA device is available (torch {torch.__version__}, "
-                f"CUDA build {torch.version.cuda or 'none'})"
-            )
-    elif args.device not in ("cpu", "auto"):
-        raise CLIError(f"--device: expected cpu, cuda, cuda:N or auto, got {args.device!r}")
+    check_device(args.device)
     if not 0.0 <= args.synthetic_ratio <= 1.0:
         raise CLIError("--synthetic-ratio must lie in [0, 1]")
     if args.real and not os.path.isdir(args.real):
@@ -127,8 +163,6 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError(f"{args.out}: holds a run already (pass --resume, or another --out)")
     if args.supervised and args.real:
         raise CLIError("--supervised trains on synthetic ground truth only; drop --real")
-
-    import json
 
     try:
         synth_params = json.loads(args.synth_params)
@@ -163,8 +197,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    from ..model.config import ModelConfig
-    from ..train.loop import TrainConfig, train
+    from ..train.loop import train
 
     cfg = TrainConfig(
         out_dir=args.out,
@@ -261,8 +294,6 @@ def run_calibrate(args: argparse.Namespace) -> int:
     (triplet F1) and labelled folders (topology accuracy, node count), pick one by the rule of roadgraph.train.calibrate
     (highest labelled accuracy with synthetic F1 >= --min-f1 and no more nodes than --max-nodes), and write MODEL with those
     settings to OUT (weights untouched). Use validation data, never your evaluation set."""
-    import json
-
     from ._common import CLIError, print_json
 
     if args.synthetic < 0:
