@@ -6,6 +6,7 @@
                         [--geojson FILE [--geojson-crs wgs84|raster]] [--graphml FILE]
                         [--band N] [--pixels] [--transform A,B,C,D,E,F --crs CRS]
                         [--engine local|dask [--scheduler ADDRESS | --workers N]]
+                        [--device auto|cpu|cuda|cuda:N]   (ae / supervised: where the network runs)
     roadgraph eval-map PRED.json GT.json [--json] [--radius-m 5] [--metres-per-pixel S]
 
 MAP is a GeoTIFF (``.tif`` / ``.tiff``, read with rasterio by windows: its CRS and affine
@@ -50,6 +51,7 @@ from typing import Any
 
 from .._fs import write_bytes_atomic
 from ._common import INPUT_HELP, CLIError, add_command, add_input_args, print_json, read_input
+from ._device import add_device_arg, parser_device
 
 #: The merge options of parse-map, passed to :func:`roadgraph.maps.parse_map` under the same names.
 _MERGE_ARGS = ("fuse_radius", "join_radius", "simplify_tol", "dedup_radius", "bridge_radius", "heal_radius")
@@ -102,6 +104,7 @@ def register(sub) -> None:
     ):
         p.add_argument(flag, type=float, default=default, help=what + ", px (default %(default)s)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae / supervised")
+    add_device_arg(p, "where --method ae / supervised runs its network on the tiles (classic: on the CPU)")
     p.add_argument(
         "--geojson",
         metavar="FILE",
@@ -329,6 +332,7 @@ def _parse_map(args: argparse.Namespace) -> int:
 
     if args.method not in METHODS:
         raise CLIError(f"--method: expected one of {', '.join(METHODS)}, got {args.method!r}")
+    device = parser_device(args, args.method)
     transform = _parse_transform(args.transform) if args.transform else None
     if args.crs is not None and transform is None:
         raise CLIError("--crs: needs --transform (a GeoTIFF brings its own CRS)")
@@ -385,6 +389,7 @@ def _parse_map(args: argparse.Namespace) -> int:
         gtransform, crs = transform, args.crs
     t_read = time.perf_counter() - t0
     kwargs = {"checkpoint": args.checkpoint} if args.checkpoint and args.method != "classic" else {}
+    kwargs.update(device)
     soft = None if source is not None else m.dtype == np.float32
     try:
         g = maps.parse_map(

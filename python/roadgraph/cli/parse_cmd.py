@@ -17,6 +17,11 @@ for every file. What each method does with a probability map: :mod:`roadgraph.pa
 (the auto-encoders see it as is, the classic parser thresholds it). NaN or values outside
 [0, 1] in a float map: one line naming the file, exit 2, nothing written.
 
+``--device`` (``auto``, ``cpu``, ``cuda``, ``cuda:N``; :mod:`roadgraph.cli._device`) is where
+``--method ae`` / ``supervised`` runs its network (``auto``, the default: CUDA when available);
+the classic parser runs on the CPU and ignores it. A CUDA request on a machine without one:
+one line, exit 2, nothing written.
+
 With ``--json`` the last line of stdout is one JSON object. Every input is read and checked
 before anything is written; outputs are staged in a temporary folder and renamed into
 place, so a failed run leaves no half-written file.
@@ -37,6 +42,7 @@ import numpy as np
 from ..parsing import METHODS
 from ..topology import BAND
 from ._common import INPUT_HELP, CLIError, add_command, add_input_args, prepare_out_dir, print_json, read_input, remove_files
+from ._device import add_device_arg, parser_device
 
 
 def _add_method_args(p: argparse.ArgumentParser) -> None:
@@ -47,6 +53,7 @@ def _add_method_args(p: argparse.ArgumentParser) -> None:
         metavar="PATH",
         help="model checkpoint for --method ae/supervised: a file or a shipped name (ae, ae-denoise, supervised; default: the method's shipped model)",
     )
+    add_device_arg(p, "where --method ae/supervised runs its network (classic: on the CPU)")
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
 
 
@@ -85,15 +92,16 @@ def register(sub: Any) -> None:
 
 # ------------------------------------------------------------------ helpers
 def _method_kwargs(args: argparse.Namespace) -> dict:
+    kw: dict[str, Any] = parser_device(args, args.method)
     if args.checkpoint is None:
-        return {}
+        return kw
     if args.method == "classic":
         raise CLIError("--checkpoint: only for --method ae or supervised (classic has no model)")
     from ..model.inference import SHIPPED
 
     if args.checkpoint not in SHIPPED and not os.path.exists(args.checkpoint):
         raise CLIError(f"{args.checkpoint}: no such checkpoint file (nor a shipped model: {', '.join(SHIPPED)})")
-    return {"checkpoint": args.checkpoint}
+    return {**kw, "checkpoint": args.checkpoint}
 
 
 def _parse(images: np.ndarray, method: str, kw: dict) -> list:

@@ -1,0 +1,200 @@
+"""``--device`` of ``roadgraph train / parse / eval / parse-map`` (one check, :mod:`roadgraph.cli._device`),
+and ``roadgraph train``'s defaults read from :class:`~roadgraph.train.config.TrainConfig`."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from helpers import LAYOUTS, draw_polylines
+from roadgraph import parsing
+from roadgraph.cli import build_parser, main
+
+HAS_CUDA = torch.cuda.is_available()
+
+
+@pytest.fixture()
+def data(tmp_path):
+    """Four hand-drawn 128 x 128 layouts (PNG), their labels.csv, and a 256 x 256 map."""
+    d = tmp_path / "images"
+    d.mkdir()
+    rows = ["file,label,left,front,right"]
+    for name, (polys, label) in LAYOUTS.items():
+        cv2.imwrite(str(d / f"{name}.png"), draw_polylines(polys, 128, 255))
+        rows.append(f"{name}.png,{label},{label >> 2 & 1},{label >> 1 & 1},{label & 1}")
+    (d / "labels.csv").write_text("\n".join(rows) + "\n")
+    m = draw_polylines([[(128, 255), (128, 0)], [(0, 100), (255, 100)], [(128, 180), (255, 240)]], 256, 255)
+    cv2.imwrite(str(tmp_path / "map.png"), m)
+    return tmp_path
+
+
+def _images(data):
+    return [str(data / "images" / f"{n}.png") for n in LAYOUTS]
+
+
+def _commands(data, method="ae"):
+    """(argv, what must not exist afterwards) for every command taking --device."""
+    out = data / "out"
+    out.mkdir(exist_ok=True)
+    return [
+        (["train", "--out", str(out / "run"), "--iterations", "1", "--no-progress"], out / "run"),
+        (["parse", *_images(data), "--method", method, "--out", str(out / "parsed")], out / "parsed"),
+        (["eval", str(data / "images"), "--labels", str(data / "images" / "labels.csv"), "--method", method], None),
+        (["parse-map", str(data / "map.png"), "--method", method, "--out", str(out / "g.json"), "--no-progress"], out / "g.json"),
+    ]
+
+
+def _run(capsys, argv):
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_cuda_without_a_gpu_is_one_line_exit_2_nothing_written(data, capsys, monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    for device in ("cuda", "cuda:1"):
+        for argv, target in _commands(data):
+            rc, out, err = _run(capsys, [*argv, "--device", device])
+            lines = err.strip().splitlines()
+            assert rc == 2 and len(lines) == 1 and out == "", (argv, err)
+            assert f"--device {device}: no CUDA device is available (torch {torch.__version__}" in lines[0]
+            assert lines[0].startswith(f"roadgraph {argv[0]}: error: ")
+            assert target is None or not target.exists()
+    assert os.listdir(data / "out") == []
+
+
+def test_bad_device_names(data, capsys, monkeypatch):
+    for argv, _ in _commands(data):
+        for bad in ("tpu", "cuda:", "cuda:x", "CPU", "cpu:0"):
+            rc, _, err = _run(capsys, [*argv, "--device", bad])
+            assert rc == 2 and f"--device: expected auto, cpu, cuda or cuda:N, got {bad!r}" in err, (argv, bad, err)
+    # a GPU index beyond the machine's count (a pretend 1-GPU machine: refused before any CUDA call)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+    for argv, target in _commands(data):
+        rc, _, err = _run(capsys, [*argv, "--device", "cuda:1"])
+        assert rc == 2 and "--device cuda:1: this machine has 1 CUDA device(s)" in err, (argv, err)
+        assert target is None or not target.exists()
+
+
+def _spy(monkeypatch):
+    """Record the keywords every parse_batch call gets (the CLI and the map tiles call it)."""
+    seen: list[dict] = []
+    real = parsing.parse_batch
+
+    def spy(images, method="classic", **kw):
+        seen.append({"method": method, **kw})
+        return real(images, method=method, **kw)
+
+    monkeypatch.setattr(parsing, "parse_batch", spy)
+    return seen
+
+
+def test_device_cpu_is_passed_on_and_gives_the_default_graphs(data, capsys, monkeypatch):
+    seen = _spy(monkeypatch)
+    outs = {}
+    for device in (None, "cpu"):
+        extra = [] if device is None else ["--device", device]
+        tag = device or "default"
+        rc, out, err = _run(capsys, ["parse", *_images(data), "--method", "ae", "--out", str(data / tag), *extra])
+        assert rc == 0, err
+        rc, out, err = _run(
+            capsys,
+            ["parse-map", str(data / "map.png"), "--method", "ae", "--out", str(data / f"{tag}.json"), "--no-progress", *extra],
+        )
+        assert rc == 0, err
+        rc, out, err = _run(
+            capsys,
+            ["eval", str(data / "images"), "--labels", str(data / "images" / "labels.csv"), "--method", "ae", "--json", *extra],
+        )
+        assert rc == 0, err
+        outs[tag] = {k: v for k, v in json.loads(out.strip().splitlines()[-1]).items() if k != "ms_per_layout"}
+        assert {s.get("device") for s in seen} == {"auto" if device is None else device}
+        seen.clear()
+    assert outs["default"] == outs["cpu"]
+    for name in LAYOUTS:
+        assert (data / "default" / f"{name}.json").read_text() == (data / "cpu" / f"{name}.json").read_text()
+    assert (data / "default.json").read_text() == (data / "cpu.json").read_text()
+
+
+def test_classic_ignores_the_device_with_a_note(data, capsys, monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    seen = _spy(monkeypatch)
+    rc, _, err = _run(capsys, ["parse", *_images(data), "--out", str(data / "a")])
+    assert rc == 0 and err == ""
+    rc, _, err = _run(capsys, ["parse", *_images(data), "--out", str(data / "b"), "--device", "cuda"])
+    assert rc == 0 and err.strip() == "roadgraph parse: note: --device cuda ignored: the classic parser runs on the CPU"
+    assert all("device" not in s for s in seen)
+    for name in LAYOUTS:
+        assert (data / "a" / f"{name}.json").read_text() == (data / "b" / f"{name}.json").read_text()
+    for argv, _ in _commands(data, method="classic")[2:]:
+        rc, _, err = _run(capsys, [*argv, "--device", "cuda"])
+        assert rc == 0 and "the classic parser runs on the CPU" in err
+
+
+@pytest.mark.skipif(not HAS_CUDA, reason="needs a CUDA device")
+def test_cuda_graphs_match_the_cpu(data, capsys):  # pragma: no cover - GPU machines only
+    from roadgraph import Graph
+
+    for device in ("cpu", "cuda"):
+        rc, _, err = _run(capsys, ["parse", *_images(data), "--method", "ae", "--out", str(data / device), "--device", device])
+        assert rc == 0, err
+        rc, _, err = _run(
+            capsys,
+            ["parse-map", str(data / "map.png"), "--method", "ae", "--out", str(data / f"{device}.json"), "--device", device],
+        )
+        assert rc == 0, err
+    pairs = [(data / "cpu" / f"{n}.json", data / "cuda" / f"{n}.json") for n in LAYOUTS]
+    for a, b in [*pairs, (data / "cpu.json", data / "cuda.json")]:
+        ga, gb = Graph.load(a), Graph.load(b)
+        assert ga.num_edges == gb.num_edges and ga.num_nodes == gb.num_nodes, (a, b)
+        assert np.allclose(np.sort(ga.nodes, axis=0), np.sort(gb.nodes, axis=0), atol=0.5), (a, b)
+
+
+# ------------------------------------------------------------------ train defaults
+#: ``roadgraph train`` option dest -> TrainConfig field, where the names differ.
+_RENAMED = {"out": "out_dir", "node_steps": "supervised_node_steps"}
+
+
+def test_train_defaults_are_the_train_config_defaults():
+    from roadgraph.model.config import ModelConfig
+    from roadgraph.train.config import TrainConfig
+
+    ns = build_parser().parse_args(["train"])
+    cfg = TrainConfig()
+    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    checked = 0
+    for dest, value in vars(ns).items():
+        name = _RENAMED.get(dest, dest)
+        if name in fields and name != "synth_params":
+            assert value == getattr(cfg, name), dest
+            checked += 1
+    assert checked >= 18
+    assert json.loads(ns.synth_params) == cfg.synth_params
+    assert ns.teacher_nodes == ModelConfig().num_teacher_nodes
+    assert (not ns.no_amp) == cfg.amp and (not ns.no_progress) == cfg.progress
+    help_text = build_parser()._subparsers._group_actions[0].choices["train"].format_help()  # type: ignore[union-attr]
+    assert f"(default {cfg.iterations})" in help_text and f"(default {cfg.lr})" in help_text
+
+
+def test_train_help_does_not_import_torch():
+    code = (
+        "import sys, contextlib, io\n"
+        "from roadgraph.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    try:\n"
+        "        main(['train', '--help'])\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+        "print('torch' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
