@@ -38,7 +38,7 @@ import torch
 from ..model.autoencoder import REC_LOSSES, GraphAutoEncoder
 from ..model.checkpoint import read_checkpoint, save_model, write_checkpoint_atomic
 from ..model.config import ModelConfig
-from ..model.inference import parse_batch_ae
+from ..model.inference import parse_batch_ae, resolve_device
 from .config import TrainConfig
 from .data import CorruptInputs, MixedBatches, load_mask_folder, step_seed
 from .validate import topology_accuracy, triplet_f1
@@ -69,21 +69,15 @@ def _lr_at(cfg: TrainConfig, step: int) -> float:
 
 
 def _resolve_device(name: str, local_rank: int = 0, world_size: int = 1) -> torch.device:
-    """``auto`` / ``cpu`` / ``cuda`` / ``cuda:N`` -> a device; under data-parallel training
-    ``cuda`` means this process's GPU (``cuda:LOCAL_RANK``)."""
-    if name == "auto":
-        name = "cuda" if torch.cuda.is_available() else "cpu"
-    if name.startswith("cuda"):
-        if not torch.cuda.is_available():
-            raise ValueError("device: cuda requested but no CUDA device is available")
-        if name == "cuda" and world_size > 1:
-            if local_rank >= torch.cuda.device_count():
-                raise ValueError(f"device: local rank {local_rank} but only {torch.cuda.device_count()} CUDA device(s)")
-            name = f"cuda:{local_rank}"
-    try:
-        return torch.device(name)
-    except RuntimeError:
-        raise ValueError(f"device: expected cpu, cuda, cuda:N or auto, got {name!r}") from None
+    """``auto`` / ``cpu`` / ``cuda`` / ``cuda:N`` -> a device, as
+    :func:`roadgraph.model.inference.resolve_device`; under data-parallel training ``cuda``
+    (or ``auto`` on a GPU machine) means this process's GPU (``cuda:LOCAL_RANK``)."""
+    dev = resolve_device(name)
+    if dev.type == "cuda" and dev.index is None and world_size > 1:
+        if local_rank >= torch.cuda.device_count():
+            raise ValueError(f"device: local rank {local_rank} but only {torch.cuda.device_count()} CUDA device(s)")
+        dev = torch.device(f"cuda:{local_rank}")
+    return dev
 
 
 # -------------------------------------------------------------- data parallel
