@@ -198,3 +198,23 @@ def test_train_help_does_not_import_torch():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_training_device_under_data_parallel(monkeypatch):
+    """``cuda`` and ``auto`` on a (pretend) 2-GPU machine: each torchrun process its own GPU."""
+    from roadgraph.train.loop import _resolve_device
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
+    for name in ("cuda", "auto"):
+        assert _resolve_device(name) == torch.device("cuda")
+        assert [_resolve_device(name, r, 2) for r in (0, 1)] == [torch.device("cuda:0"), torch.device("cuda:1")]
+    assert _resolve_device("cuda:1", 0, 2) == torch.device("cuda:1") and _resolve_device("cpu", 1, 2).type == "cpu"
+    with pytest.raises(ValueError, match="local rank 2 but only 2 CUDA device"):
+        _resolve_device("cuda", 2, 3)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert _resolve_device("auto", 1, 2) == torch.device("cpu")
+    with pytest.raises(ValueError, match="no CUDA device"):
+        _resolve_device("cuda", 1, 2)
+    with pytest.raises(ValueError, match="expected cpu, cuda, cuda:N or auto"):
+        _resolve_device("tpu")
