@@ -535,6 +535,7 @@ def parse_map(
     rows_per_task: int | None = None,
     scheduler_timeout: float = 10.0,
     exact: bool | None = None,
+    support: bool | None = None,
     **parse_kwargs: Any,
 ) -> Graph:
     """Parse a large road map by tiles into one :class:`Graph` in map pixel coordinates.
@@ -589,6 +590,12 @@ def parse_map(
         (:mod:`roadgraph._mapparse`: no seams; ``tile``, ``overlap`` and the merging
         parameters do not apply). ``None`` (default) = on for ``"classic"``; ``False``
         forces the tile-merge path.
+    support : bool or None
+        Check the merged graph against the map's skeleton graph (the classic parse of the
+        same map, seamless) and repair it there (:func:`roadgraph.support.support`: edges
+        across background dropped, spurs, gaps along a road, split junctions). ``None``
+        (default) = on for the networks (``"ae"``, ``"supervised"``), off for ``"classic"``
+        and a callable.
     **parse_kwargs
         Passed to the parser (e.g. ``checkpoint=`` for ``"ae"``).
 
@@ -622,6 +629,7 @@ def parse_map(
         from .geo import open_raster
 
         map = open_raster(map, soft=soft, require_crs=False)
+    dask_args = (scheduler, workers, client, scheduler_timeout)
     if classic and exact is not False:  # hook: the seamless classic map parse (_mapparse.py)
         from ._mapparse import parse_map_exact
 
@@ -644,7 +652,7 @@ def parse_map(
             client,
             check_float(scheduler_timeout, "scheduler_timeout", min=0.1),
         )
-        return col.merge(w, h, t, o, **params)
+        return _supported(col.merge(w, h, t, o, **params), map, None, support, method, engine, dask_args, (t, o))
     if engine == "dask":
         raise TypeError(
             "engine='dask': the map must be a file (GeoTIFF / raster, .npy) or a roadgraph.geo "
@@ -666,7 +674,24 @@ def parse_map(
         done += len(tiles)
         if progress is not None:
             progress(done, total)
-    return col.merge(w, h, t, o, **params)
+    return _supported(
+        col.merge(w, h, t, o, **params), m if prob is None else prob, prob is not None, support, method, engine, dask_args, (t, o)
+    )
+
+
+def _supported(
+    g: Graph, map: Any, soft: bool | None, support: bool | None, method: Any, engine: str, dask: tuple, tiling: tuple[int, int]
+) -> Graph:
+    """``g`` after :func:`roadgraph.support.support` against the classic parse of ``map``
+    (same engine) where ``support`` (None: the named networks) asks for it."""
+    if support is None:
+        support = isinstance(method, str) and method in ("ae", "supervised")
+    if not support:
+        return g
+    from ._mapparse import parse_map_exact
+    from .support import support as check
+
+    return check(g, parse_map_exact(map, soft, engine, None, dask, {}, tiling))
 
 
 def parse_geotiff(

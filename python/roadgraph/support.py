@@ -1,0 +1,340 @@
+"""Skeleton support for a network's map graph: check a tiled network parse against the road
+skeleton of the same map and repair what the skeleton contradicts.
+
+The networks (``"ae"``, ``"supervised"``) see a map as 128 px tiles, each with at most a few
+nodes; on a whole city their merged graph (:func:`roadgraph.maps.parse_map`) has edges drawn
+across background (the relation head linking two roads that do not meet), junctions split in
+two or displaced, short spurs, and roads missing in one tile's core (two dead ends facing
+each other along a road). The *skeleton graph* of the same map -- the seamless classic parse
+(:func:`roadgraph._mapparse.parse_map_exact`: the cleaned mask, thinned; its polylines follow
+the road centre lines) -- is the evidence each of these is checked against:
+
+1. **edge support**: an edge is kept when both its nodes lie within ``tol`` of the skeleton
+   and the skeleton joins them by a path at most ``ratio * length + slack`` long (a straight
+   edge along a curved road passes; an edge across background, whose ends the roads join
+   only by a detour or not at all, does not);
+2. **spurs**: a dead end (degree 1) hanging on a junction by an edge shorter than ``spur``
+   whose tip is not a dead end of the skeleton (none within ``end_radius``) is removed;
+3. **gaps**: a dead end that is not a skeleton dead end is joined, along the skeleton path
+   (its polyline, as degree-2 nodes), to the nearest node of the graph that the skeleton
+   reaches from it within ``bridge`` without passing its own road;
+4. **junctions**: a node of degree >= 3 within ``snap`` of a skeleton junction moves onto
+   it, and nodes moved onto the same skeleton junction become one (a junction the network
+   split in two).
+
+Isolated nodes are dropped. Everything is a pure function of the two graphs (numpy and
+``scipy.sparse.csgraph``), so the local and the Dask engines, which give equal graphs, give
+equal results. Distances are pixels; the defaults were chosen on the synthetic street
+lattice of ``benches/bench_seams_ae.py`` and synthetic maps (road width 5-7 px, as the
+networks were trained on).
+
+Examples
+--------
+>>> import numpy as np
+>>> from roadgraph.graph import Graph
+>>> from roadgraph.support import support
+>>> sk = Graph([[0, 50], [200, 50], [0, 150], [200, 150]], [[0, 1], [2, 3]], 200, 200)
+>>> net = Graph([[0, 50], [200, 50], [100, 50], [100, 150]], [[0, 2], [2, 1], [2, 3]], 200, 200)
+>>> g = support(net, sk)                # the edge from road to road across background goes
+>>> g.num_nodes, g.edges.tolist()
+(3, [[0, 2], [1, 2]])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from .graph import Graph
+
+__all__ = ["SupportParams", "support"]
+
+
+@dataclass(frozen=True)
+class SupportParams:
+    """Parameters of :func:`support`, pixels (see the module docstring)."""
+
+    #: A node farther than this from the skeleton supports no edge.
+    tol: float = 8.0
+    #: An edge is supported when the skeleton path between its ends is at most
+    #: ``ratio * length + slack`` long.
+    ratio: float = 1.25
+    slack: float = 8.0
+    #: A dead end within this of a skeleton dead end is a real one (no spur, no gap).
+    end_radius: float = 16.0
+    #: Spurs shorter than this (a dead end hanging on a junction) are removed.
+    spur: float = 24.0
+    #: A gap is bridged along the skeleton up to this path length.
+    bridge: float = 256.0
+    #: A junction within this of a skeleton junction moves onto it.
+    snap: float = 24.0
+    #: Split edges at the nodes they pass along the skeleton (1) or not (0).
+    split: float = 1.0
+    #: Skeleton sample spacing (its polylines are resampled this finely).
+    step: float = 2.0
+
+    def validate(self) -> SupportParams:
+        for f in fields(self):
+            v = float(getattr(self, f.name))
+            if not np.isfinite(v) or v < 0 or (f.name in ("ratio", "step") and v <= 0):
+                raise ValueError(f"{f.name}: must be a finite number {'> 0' if f.name in ('ratio', 'step') else '>= 0'}, got {v}")
+        return self
+
+
+def _samples(sk: Graph, step: float) -> tuple[np.ndarray, Any, np.ndarray]:
+    """The skeleton resampled: points (S, 2) float64, their chain graph (csr, symmetric,
+    weights = lengths) and, for each skeleton node, its sample index."""
+    from scipy.sparse import coo_matrix
+
+    P = sk.nodes.astype(np.float64)
+    n = len(P)
+    pts = [P]
+    rows: list[np.ndarray] = []
+    cols: list[np.ndarray] = []
+    wts: list[np.ndarray] = []
+    nxt = n
+    for a, b in sk.edges.tolist():
+        d = P[b] - P[a]
+        L = float(np.hypot(d[0], d[1]))
+        k = max(1, int(np.ceil(L / step)))
+        if k == 1:
+            rows.append(np.array([a]))
+            cols.append(np.array([b]))
+            wts.append(np.array([L]))
+            continue
+        t = np.arange(1, k)[:, None] / k
+        pts.append(P[a] + t * d)
+        ids = np.r_[a, np.arange(nxt, nxt + k - 1), b]
+        nxt += k - 1
+        rows.append(ids[:-1])
+        cols.append(ids[1:])
+        wts.append(np.full(k, L / k))
+    X = np.concatenate(pts)
+    if rows:
+        r, c, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
+    else:
+        r = c = np.zeros(0, np.int64)
+        w = np.zeros(0)
+    w = np.maximum(w, 1e-9)
+    G = coo_matrix((np.r_[w, w], (np.r_[r, c], np.r_[c, r])), shape=(len(X), len(X))).tocsr()
+    return X, G, np.arange(n)
+
+
+def _owners(X: np.ndarray, N: np.ndarray, near: np.ndarray, tol: float) -> np.ndarray:
+    """For each skeleton sample the nearest graph node within ``tol`` among ``near`` ones, -1 if none."""
+    from scipy.spatial import cKDTree
+
+    owner = np.full(len(X), -1)
+    alive = np.flatnonzero(near)
+    if len(alive):
+        dd, ii = cKDTree(N[alive]).query(X, distance_upper_bound=tol)
+        hit = np.isfinite(dd)
+        owner[hit] = alive[ii[hit]]
+    return owner
+
+
+def _path(pred: np.ndarray, r: int, s: int, start: int) -> list[int]:
+    """Samples of the shortest path from ``start`` (row ``r`` of ``pred``) to ``s``, from ``s`` back."""
+    path = [s]
+    while path[-1] != start and pred[r, path[-1]] >= 0:
+        path.append(int(pred[r, path[-1]]))
+    return path
+
+
+def _drop_unused(nodes: np.ndarray, edges: np.ndarray, w: int, h: int) -> Graph:
+    e = np.sort(np.asarray(edges, np.int64).reshape(-1, 2), axis=1)
+    e = e[e[:, 0] != e[:, 1]]
+    used = np.zeros(len(nodes), bool)
+    used[e.ravel()] = True
+    idx = np.cumsum(used) - 1
+    return Graph(nodes[used], idx[e] if len(e) else e, w, h)
+
+
+def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, **kw: Any) -> Graph:
+    """``graph`` (a network's map graph) checked against and repaired along ``skeleton`` (the
+    skeleton graph of the same map, e.g. its classic parse); see the module docstring.
+
+    Parameters
+    ----------
+    graph, skeleton : Graph
+        In the same pixel frame.
+    params : SupportParams, optional; ``**kw`` override single fields.
+
+    Returns
+    -------
+    Graph
+        Same ``width`` / ``height``. A skeleton without edges supports nothing: the result
+        has no edges.
+    """
+    from scipy.sparse.csgraph import dijkstra
+    from scipy.spatial import cKDTree
+
+    if not isinstance(graph, Graph) or not isinstance(skeleton, Graph):
+        raise TypeError("graph, skeleton: expected roadgraph.Graph objects")
+    p = params if params is not None else SupportParams()
+    if not isinstance(p, SupportParams):
+        raise TypeError(f"params: expected a SupportParams, got {type(params).__name__}")
+    from dataclasses import replace
+
+    p = replace(p, **kw).validate()
+    w, h = graph.width, graph.height
+    N = graph.nodes.astype(np.float64)
+    E = graph.edges.copy()
+    if len(N) == 0:
+        return graph
+    if skeleton.num_edges == 0:
+        return Graph(np.zeros((0, 2)), np.zeros((0, 2), np.int64), w, h)
+    X, G, _ = _samples(skeleton, p.step)
+    tree = cKDTree(X)
+    sdeg = skeleton.degrees()
+    ends = skeleton.nodes[sdeg == 1].astype(np.float64)
+    juncs = np.flatnonzero(sdeg >= 3)
+    off, at = tree.query(N)
+    near = off <= p.tol
+
+    # 1. edge support
+    if len(E):
+        src = np.unique(E.ravel())
+        src = src[near[src]]
+        keep = np.zeros(len(E), bool)
+        if len(src):
+            lengths = np.hypot(*(N[E[:, 0]] - N[E[:, 1]]).T)
+            D, pred = dijkstra(
+                G,
+                directed=False,
+                indices=at[src],
+                limit=float(p.ratio * lengths.max() + p.slack + 2 * p.tol),
+                return_predecessors=True,
+            )
+            row = np.full(len(N), -1)
+            row[src] = np.arange(len(src))
+            ok = (row[E[:, 0]] >= 0) & (row[E[:, 1]] >= 0)
+            geo = np.full(len(E), np.inf)
+            geo[ok] = D[row[E[ok, 0]], at[E[ok, 1]]]
+            keep = geo <= p.ratio * lengths + p.slack
+            # an edge passing other nodes along the skeleton is split at them (a chord over a
+            # node of the same road, a second copy of a road: the copies collapse)
+            owner = _owners(X, N, near, p.tol)
+            parts: list[tuple[int, int]] = []
+            for k in np.flatnonzero(keep).tolist():
+                a, b = int(E[k, 0]), int(E[k, 1])
+                chain = [a]
+                for s in [] if not p.split else _path(pred, row[a], int(at[b]), int(at[a]))[::-1]:
+                    o = int(owner[s])
+                    if o >= 0 and o != chain[-1] and o != b and o not in chain:
+                        chain.append(o)
+                chain.append(b)
+                parts.extend(zip(chain[:-1], chain[1:]))
+            E = np.asarray(parts, np.int64).reshape(-1, 2)
+        else:
+            E = E[:0]
+
+    def degrees() -> np.ndarray:
+        return np.bincount(E.ravel(), minlength=len(N))
+
+    def real_end(v: np.ndarray) -> np.ndarray:
+        if not len(ends):
+            return np.zeros(len(v), bool)
+        d, _ = cKDTree(ends).query(N[v])
+        return d <= p.end_radius
+
+    # 2. gaps: dead ends joined along the skeleton
+    deg = degrees()
+    tips = np.flatnonzero(deg == 1)
+    tips = tips[near[tips]] if len(tips) else tips
+    new_nodes: list[np.ndarray] = []
+    new_edges: list[tuple[int, int]] = []
+    if len(tips):
+        tips = tips[~real_end(tips)]
+    if len(tips):
+        nbr = np.full(len(N), -1)
+        for a, b in E.tolist():
+            if deg[a] == 1:
+                nbr[a] = b
+            if deg[b] == 1:
+                nbr[b] = a
+        owner = _owners(X, N, (deg > 0) & near, p.tol)
+        D, pred = dijkstra(G, directed=False, indices=at[tips], limit=p.bridge, return_predecessors=True)
+        done: set[tuple[int, int]] = set()
+        end_samples = np.flatnonzero(sdeg == 1)  # skeleton node k is sample k
+        stride = max(1, int(round(16.0 / p.step)))
+
+        def add_path(v: int, path: list[int], t: int | None) -> None:
+            pts = X[path[::-1]]
+            idx = [v]
+            inner = pts[stride:-stride:stride] if len(pts) > 2 * stride else pts[:0]
+            if t is None:  # an extension: ends at the skeleton's dead end
+                inner = np.concatenate([pts[stride:-1:stride], pts[-1:]]) if len(pts) > 1 else pts[:0]
+            for q in inner:
+                new_nodes.append(q)
+                idx.append(len(N) + len(new_nodes) - 1)
+            if t is not None:
+                idx.append(t)
+            new_edges.extend(zip(idx[:-1], idx[1:]))
+
+        for r, v in enumerate(tips.tolist()):
+            u = int(nbr[v])
+            reach = np.flatnonzero(np.isfinite(D[r]) & (owner >= 0) & (owner != v) & (owner != u))
+            found = False
+            # the nearest node the skeleton reaches, not back along the tip's own road: the
+            # target farther from u than from v, the path not passing by u
+            for s in reach[np.argsort(D[r, reach], kind="stable")].tolist():
+                t = int(owner[s])
+                if np.hypot(*(N[t] - N[u])) <= np.hypot(*(N[t] - N[v])):
+                    continue
+                path = _path(pred, r, s, int(at[v]))
+                if np.any(owner[path] == u):
+                    break
+                found = True
+                key = (min(v, t), max(v, t))
+                if key not in done:
+                    done.add(key)
+                    add_path(v, path, t)
+                break
+            if found or not len(end_samples):
+                continue
+            # else: a road stopped short of the skeleton's dead end is extended to it
+            er = end_samples[np.isfinite(D[r, end_samples])]
+            for s in er[np.argsort(D[r, er], kind="stable")].tolist():
+                path = _path(pred, r, int(s), int(at[v]))
+                o = owner[path]
+                if np.any((o >= 0) & (o != v)):
+                    continue
+                add_path(v, path, None)
+                break
+    if new_nodes:
+        N = np.concatenate([N, np.asarray(new_nodes)])
+    if new_edges:
+        E = np.concatenate([E, np.asarray(new_edges, np.int64)])
+
+    # 3. spurs (what no gap bridging extended)
+    deg = degrees()
+    tips = np.flatnonzero(deg == 1)
+    if len(tips) and len(E):
+        tips = tips[~real_end(tips)]
+        inc = np.r_[E[:, 0], E[:, 1]]
+        other = np.r_[E[:, 1], E[:, 0]]
+        eid = np.r_[np.arange(len(E)), np.arange(len(E))]
+        pos = {int(v): k for k, v in enumerate(inc.tolist()) if deg[v] == 1}
+        drop = np.zeros(len(E), bool)
+        for v in tips.tolist():
+            k = pos[v]
+            u = other[k]
+            if deg[u] >= 3 and np.hypot(*(N[v] - N[u])) < p.spur:
+                drop[eid[k]] = True
+        E = E[~drop]
+
+    # 4. junctions onto skeleton junctions
+    deg = degrees()
+    rep = np.arange(len(N))
+    J = np.flatnonzero(deg >= 3)
+    if len(J) and len(juncs):
+        d, k = cKDTree(skeleton.nodes[juncs].astype(np.float64)).query(N[J])
+        first: dict[int, int] = {}
+        for v, dv, kv in zip(J.tolist(), d.tolist(), k.tolist()):
+            if dv <= p.snap:
+                N[v] = skeleton.nodes[juncs[kv]]
+                rep[v] = first.setdefault(kv, v)
+    return _drop_unused(N, rep[E], w, h)
