@@ -143,6 +143,13 @@ def _path(pred: np.ndarray, r: int, s: int, start: int) -> list[int]:
     return path
 
 
+def _unique(edges: np.ndarray) -> np.ndarray:
+    """Edges (E, 2) as sorted unique pairs, self edges dropped."""
+    e = np.sort(edges.reshape(-1, 2), axis=1)
+    e = e[e[:, 0] != e[:, 1]]
+    return np.unique(e, axis=0) if len(e) else e
+
+
 def _drop_unused(nodes: np.ndarray, edges: np.ndarray, w: int, h: int) -> Graph:
     e = np.sort(np.asarray(edges, np.int64).reshape(-1, 2), axis=1)
     e = e[e[:, 0] != e[:, 1]]
@@ -227,7 +234,7 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
                         chain.append(o)
                 chain.append(b)
                 parts.extend(zip(chain[:-1], chain[1:]))
-            E = np.asarray(parts, np.int64).reshape(-1, 2)
+            E = _unique(np.asarray(parts, np.int64))
         else:
             E = E[:0]
 
@@ -307,7 +314,7 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
     if new_nodes:
         N = np.concatenate([N, np.asarray(new_nodes)])
     if new_edges:
-        E = np.concatenate([E, np.asarray(new_edges, np.int64)])
+        E = _unique(np.concatenate([E, np.asarray(new_edges, np.int64)]))
 
     # 3. spurs (what no gap bridging extended)
     deg = degrees()
