@@ -330,7 +330,7 @@ pub fn parse_mask_by_strips(mask: &[u8], width: usize, height: usize, rows: usiz
 /// ascending. The same walk as the dense trace (pixels in row-major order, neighbours in the
 /// same order), on a neighbour table instead of a padded grid; position `n` (one past the
 /// last pixel) is the background.
-fn trace_sparse(idx: &[u64], width: usize, height: usize) -> Result<Work> {
+pub(super) fn trace_sparse(idx: &[u64], width: usize, height: usize) -> Result<Work> {
     let n = idx.len();
     if n >= u32::MAX as usize {
         return Err(Error::arg("pieces", format!("{n} skeleton pixels: too many")));

@@ -51,10 +51,33 @@ pub(super) fn cluster_nodes(
     nodes
 }
 
+/// Indices `y * width + x` of the nonzero pixels of `skel`, ascending (sparse skeletons:
+/// 8 background bytes are skipped at a time).
+fn skeleton_indices(skel: &[u8]) -> Vec<u64> {
+    let mut idx = Vec::new();
+    let mut base = 0usize;
+    let mut chunks = skel.chunks_exact(8);
+    for chunk in &mut chunks {
+        if u64::from_ne_bytes(chunk.try_into().unwrap()) != 0 {
+            idx.extend(chunk.iter().enumerate().filter(|(_, &v)| v != 0).map(|(j, _)| (base + j) as u64));
+        }
+        base += 8;
+    }
+    idx.extend(chunks.remainder().iter().enumerate().filter(|(_, &v)| v != 0).map(|(j, _)| (base + j) as u64));
+    idx
+}
+
 impl Work {
     pub(super) fn trace(skel: &[u8], width: usize, height: usize, w: f32) -> Work {
         let n = (width + 2) * (height + 2);
         if n > SCRATCH_MAX {
+            // a large image (a map strip): the same trace on its skeleton pixels only, instead
+            // of two zeroed buffers of 5 bytes per pixel (the page faults cost more than the walk)
+            let idx = skeleton_indices(skel);
+            if let Ok(mut work) = super::tiled::trace_sparse(&idx, width, height) {
+                work.w = w;
+                return work;
+            }
             let (mut grid, mut mark) = (vec![0u8; n], vec![0u32; n]);
             return Self::trace_in(skel, width, height, w, &mut grid, &mut mark);
         }
@@ -191,7 +214,39 @@ impl Work {
 
 #[cfg(test)]
 mod tests {
+    use super::super::work::Work;
     use super::super::{graph_from_skeleton, ClassicParams};
+
+    type Summary = (Vec<([f32; 2], f64)>, Vec<(usize, usize, Vec<[f32; 2]>)>);
+
+    /// Nodes (position, count) and branches (ends, polyline) of a trace, for comparison.
+    fn summary(w: &Work) -> Summary {
+        (w.nodes.iter().map(|n| (n.pos(), n.count)).collect(), w.branches.iter().map(|b| (b.a, b.b, b.pts.clone())).collect())
+    }
+
+    #[test]
+    fn large_images_trace_sparse_like_the_dense_walk() {
+        // > SCRATCH_MAX pixels: lines, crossings, a dead end, a ring without node pixels
+        let (w, h) = (1100usize, 1000usize);
+        let mut s = vec![0u8; w * h];
+        (0..w).for_each(|x| s[500 * w + x] = 1);
+        (100..900).for_each(|y| s[y * w + 300] = 1);
+        (0..600).for_each(|t| s[(200 + t) * w + 400 + t] = 1);
+        (0..300).for_each(|t| s[(700 - t) * w + 800 + t / 2] = 1);
+        for t in 0..40 {
+            for (x, y) in [(900 + t, 140 - t), (940 + t, 100 + t), (980 - t, 140 + t), (940 - t, 180 - t)] {
+                s[y * w + x] = 1;
+            }
+        }
+        let n = (w + 2) * (h + 2);
+        assert!(n > super::SCRATCH_MAX);
+        let (mut grid, mut mark) = (vec![0u8; n], vec![0u32; n]);
+        let dense = Work::trace_in(&s, w, h, 3.0, &mut grid, &mut mark);
+        let sparse = Work::trace(&s, w, h, 3.0);
+        assert_eq!(summary(&sparse), summary(&dense));
+        assert_eq!((sparse.skel_len, sparse.tips, sparse.w), (dense.skel_len, dense.tips, dense.w));
+        assert!(dense.nodes.len() >= 6 && dense.branches.iter().any(|b| b.a == b.b));
+    }
 
     #[test]
     fn scratch_buffers_are_left_clean() {
