@@ -97,7 +97,7 @@ class ExperimentError(ValueError):
 
 
 def _train_fields() -> dict:
-    from .train.loop import TrainConfig
+    from .train.config import TrainConfig
 
     return {f.name: f for f in dataclasses.fields(TrainConfig) if f.name not in _RESERVED}
 
