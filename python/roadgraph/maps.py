@@ -689,9 +689,9 @@ def _supported(
     if not support:
         return g
     from ._mapparse import parse_map_exact
-    from .support import support as check
+    from .support import SKELETON_PARAMS, support as _check
 
-    return check(g, parse_map_exact(map, soft, engine, None, dask, {}, tiling))
+    return _check(g, parse_map_exact(map, soft, engine, None, dask, dict(SKELETON_PARAMS), tiling))
 
 
 def parse_geotiff(

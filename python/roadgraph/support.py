@@ -6,8 +6,8 @@ nodes; on a whole city their merged graph (:func:`roadgraph.maps.parse_map`) has
 across background (the relation head linking two roads that do not meet), junctions split in
 two or displaced, short spurs, and roads missing in one tile's core (two dead ends facing
 each other along a road). The *skeleton graph* of the same map -- the seamless classic parse
-(:func:`roadgraph._mapparse.parse_map_exact`: the cleaned mask, thinned; its polylines follow
-the road centre lines) -- is the evidence each of these is checked against:
+(:func:`roadgraph._mapparse.parse_map_exact` with :data:`SKELETON_PARAMS`: the cleaned mask,
+thinned; its polylines follow the road centre lines) -- is the evidence each of these is checked against:
 
 1. **edge support**: an edge is kept when both its nodes lie within ``tol`` of the skeleton
    and the skeleton joins them by a path at most ``ratio * length + slack`` long (a straight
@@ -34,10 +34,11 @@ Examples
 >>> from roadgraph.graph import Graph
 >>> from roadgraph.support import support
 >>> sk = Graph([[0, 50], [200, 50], [0, 150], [200, 150]], [[0, 1], [2, 3]], 200, 200)
->>> net = Graph([[0, 50], [200, 50], [100, 50], [100, 150]], [[0, 2], [2, 1], [2, 3]], 200, 200)
->>> g = support(net, sk)                # the edge from road to road across background goes
+>>> net = Graph([[0, 50], [100, 50], [200, 50], [0, 150], [200, 150], [100, 120]],
+...             [[0, 1], [1, 2], [3, 4], [1, 5]], 200, 200)   # 1 -> 5: into the background
+>>> g = support(net, sk)
 >>> g.num_nodes, g.edges.tolist()
-(3, [[0, 2], [1, 2]])
+(5, [[0, 1], [1, 2], [3, 4]])
 """
 
 from __future__ import annotations
@@ -49,7 +50,13 @@ import numpy as np
 
 from .graph import Graph
 
-__all__ = ["SupportParams", "support"]
+__all__ = ["SKELETON_PARAMS", "SupportParams", "support"]
+
+#: Classic parser fields of the skeleton graph :func:`roadgraph.maps.parse_map` checks a
+#: network's graph against: bends kept at a quarter road width (the classic default, 1.5
+#: widths, cuts a curve's chord up to 10 px from a 7 px road's centre line, farther than a
+#: network node is from it), so the skeleton follows the centre lines within 1-2 px.
+SKELETON_PARAMS: dict[str, float] = {"bend_factor": 0.25}
 
 
 @dataclass(frozen=True)
@@ -70,6 +77,9 @@ class SupportParams:
     bridge: float = 256.0
     #: A junction within this of a skeleton junction moves onto it.
     snap: float = 24.0
+    #: Skeleton roads at least this long that no edge covers (a road the network missed)
+    #: are added (0: never).
+    missing: float = 32.0
     #: Split edges at the nodes they pass along the skeleton (1) or not (0).
     split: float = 1.0
     #: Skeleton sample spacing (its polylines are resampled this finely).
@@ -141,6 +151,114 @@ def _path(pred: np.ndarray, r: int, s: int, start: int) -> list[int]:
     while path[-1] != start and pred[r, path[-1]] >= 0:
         path.append(int(pred[r, path[-1]]))
     return path
+
+
+def _densify(N: np.ndarray, E: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points every ``step`` along the edges and the edge of each point."""
+    a, b = N[E[:, 0]], N[E[:, 1]]
+    k = np.maximum(1, np.ceil(np.hypot(*(b - a).T) / step).astype(np.int64))
+    eid = np.repeat(np.arange(len(E)), k + 1)
+    t = np.concatenate([np.arange(n + 1) / n for n in k.tolist()])
+    return a[eid] + t[:, None] * (b - a)[eid], eid
+
+
+def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.ndarray, p: SupportParams):
+    """Step 5 of :func:`support`: the skeleton's chains (between its junctions and ends) that
+    no edge of ``(N, E)`` comes within ``tol`` of, at least ``missing`` long, added as
+    polylines; each end joins the graph at the skeleton junction (the graph's node within
+    ``snap``, else a node inserted into the graph's edge within ``tol``, else a new node)."""
+    from scipy.sparse.csgraph import connected_components, dijkstra
+    from scipy.spatial import cKDTree
+
+    ns = len(sdeg)
+    pts, eid = _densify(N, E, p.step)
+    ptree = cKDTree(pts)
+    cov, _ = ptree.query(X)
+    covered = cov <= p.tol
+    inner = np.ones(len(X), bool)
+    inner[:ns] = sdeg == 2  # skeleton nodes of degree != 2 end the chains
+    Gc = G.tocoo()
+    m = inner[Gc.row] & inner[Gc.col]
+    from scipy.sparse import coo_matrix
+
+    sub = coo_matrix((Gc.data[m], (Gc.row[m], Gc.col[m])), shape=G.shape).tocsr()
+    _, lab = connected_components(sub, directed=False)
+    lab = np.where(inner, lab, -1)
+    # chain -> its samples, its length, its ends (skeleton nodes of degree != 2 next to it)
+    ends_of: dict[int, list[int]] = {}
+    for r, c in zip(Gc.row.tolist(), Gc.col.tolist()):
+        if lab[r] >= 0 and lab[c] < 0:
+            ends_of.setdefault(int(lab[r]), []).append(c)
+    # a chain of one skeleton edge (two nodes of degree != 2) has no inner sample: its own label
+    nodes_new: list[np.ndarray] = []
+    edges_new: list[tuple[int, int]] = []
+    split_at: dict[int, list[tuple[float, int]]] = {}
+    node_at: dict[int, int] = {}
+    tree = cKDTree(N) if len(N) else None
+    stride = max(1, int(round(16.0 / p.step)))
+
+    def attach(j: int) -> int:
+        if j in node_at:
+            return node_at[j]
+        q = X[j]
+        v = -1
+        if sdeg[j] >= 3 and tree is not None:
+            # the graph's node there, else a node inserted into its edge there, else its
+            # node within ``snap``
+            d, k = tree.query(q)
+            dd, kk = ptree.query(q)
+            if d <= p.tol:
+                v = int(k)
+            elif dd <= p.tol:
+                nodes_new.append(q)
+                v = len(N) + len(nodes_new) - 1
+                e = int(eid[kk])
+                a, b = N[E[e, 0]], N[E[e, 1]]
+                t = float(np.dot(q - a, b - a) / max(1e-9, float(np.dot(b - a, b - a))))
+                split_at.setdefault(e, []).append((t, v))
+            elif d <= p.snap:
+                v = int(k)
+        if v < 0:
+            nodes_new.append(q)
+            v = len(N) + len(nodes_new) - 1
+        node_at[j] = v
+        return v
+
+    order = np.argsort(lab, kind="stable")
+    bounds = np.flatnonzero(np.diff(lab[order])) + 1
+    for grp in np.split(order, bounds):
+        if not len(grp) or lab[grp[0]] < 0:
+            continue
+        c = int(lab[grp[0]])
+        ends = ends_of.get(c, [])
+        if len(ends) != 2 or covered[grp].all():
+            continue  # a loop of degree-2 samples, a piece without two ends, a covered road
+        # order the chain's samples from one end to the other along the skeleton
+        d = dijkstra(G, directed=False, indices=ends[0], limit=float(len(grp) + 2) * p.step * 2)
+        seq = grp[np.argsort(d[grp], kind="stable")]
+        length = float(d[ends[1]]) if np.isfinite(d[ends[1]]) else 0.0
+        # covered: its samples away from its ends (the roads it joins cover those)
+        mid = (d[grp] > 1.5 * p.tol) & (d[grp] < length - 1.5 * p.tol)
+        if length < p.missing or not mid.any() or covered[grp][mid].mean() > 0.25:
+            continue
+        a, b = attach(ends[0]), attach(ends[1])
+        idx = [a]
+        for q in X[seq[stride:-stride:stride]] if len(seq) > 2 * stride else []:
+            nodes_new.append(q)
+            idx.append(len(N) + len(nodes_new) - 1)
+        idx.append(b)
+        edges_new.extend(zip(idx[:-1], idx[1:]))
+    if not edges_new:
+        return N, E
+    keep = np.ones(len(E), bool)
+    extra: list[tuple[int, int]] = []
+    for e, ins in split_at.items():
+        keep[e] = False
+        chain = [int(E[e, 0])] + [v for _, v in sorted(ins)] + [int(E[e, 1])]
+        extra.extend(zip(chain[:-1], chain[1:]))
+    N = np.concatenate([N, np.asarray(nodes_new)])
+    E = _unique(np.concatenate([E[keep], np.asarray(extra + edges_new, np.int64).reshape(-1, 2)]))
+    return N, E
 
 
 def _unique(edges: np.ndarray) -> np.ndarray:
@@ -332,6 +450,10 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             if deg[u] >= 3 and np.hypot(*(N[v] - N[u])) < p.spur:
                 drop[eid[k]] = True
         E = E[~drop]
+
+    # 5. skeleton roads no edge covers: added, joined to the graph at their skeleton ends
+    if p.missing > 0 and len(E):
+        N, E = _add_missing(N, E, X, G, sdeg, p)
 
     # 4. junctions onto skeleton junctions
     deg = degrees()

@@ -1,0 +1,186 @@
+"""Skeleton support of a network's map graph (:mod:`roadgraph.support`, ``parse_map(support=)``):
+edges across background go, gaps along a road close, spurs go, split junctions become one,
+roads the network missed come back; a graph the skeleton agrees with is left as it is; the
+Dask engine gives the local graph."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from roadgraph import map_metrics as mm
+from roadgraph.graph import Graph
+from roadgraph.maps import parse_map
+from roadgraph.support import SupportParams, support
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benches"))
+
+
+def _two_roads(w: int = 384, h: int = 256) -> np.ndarray:
+    """Two horizontal roads 7 px wide, 80 px apart, crossing the map."""
+    m = np.zeros((h, w), np.uint8)
+    m[85:92, :] = 1
+    m[165:172, :] = 1
+    return m
+
+
+def _skeleton(m: np.ndarray) -> Graph:
+    from roadgraph.support import SKELETON_PARAMS
+
+    return parse_map(m, method="classic", **SKELETON_PARAMS)
+
+
+def _off_road(g: Graph, m: np.ndarray, tol: float = 4.0) -> int:
+    """Edges of ``g`` with a sample farther than ``tol`` from every road pixel of ``m``."""
+    dist = cv2.distanceTransform((m == 0).astype(np.uint8), cv2.DIST_L2, 5)
+    bad = 0
+    for a, b in g.edges.tolist():
+        p, q = g.nodes[a].astype(float), g.nodes[b].astype(float)
+        t = np.linspace(0, 1, max(2, int(np.hypot(*(q - p))) + 1))[:, None]
+        s = np.rint(p * (1 - t) + q * t).astype(int)
+        bad += int((dist[np.clip(s[:, 1], 0, m.shape[0] - 1), np.clip(s[:, 0], 0, m.shape[1] - 1)] > tol).any())
+    return bad
+
+
+class _Rung:
+    """A tile parser that draws both roads and a rung between them across background
+    (picklable: the Dask engine ships it)."""
+
+    def __call__(self, tiles: np.ndarray) -> list[Graph]:
+        out = []
+        for t in tiles:
+            rows = np.flatnonzero(t.any(axis=1))
+            ys = sorted({int(r) for r in rows if r + 1 not in set(rows.tolist())})  # last row of each road
+            nodes, edges = [], []
+            for y in ys:
+                k = len(nodes)
+                nodes += [[0.0, y - 3.0], [64.0, y - 3.0], [127.0, y - 3.0]]
+                edges += [[k, k + 1], [k + 1, k + 2]]
+            if len(ys) == 2:
+                edges.append([1, 4])  # the rung: from road to road across 73 px of background
+            out.append(Graph(np.asarray(nodes, float).reshape(-1, 2), np.asarray(edges, np.int64).reshape(-1, 2), 128, 128))
+        return out
+
+
+def test_an_edge_across_background_goes():
+    m = _two_roads()
+    without = parse_map(m, method=_Rung(), support=False)
+    assert _off_road(without, m) >= 1  # the rungs are there without support
+    g = parse_map(m, method=_Rung(), support=True)
+    assert _off_road(g, m) == 0
+    assert int((g.degrees() != 2).sum()) == 4  # the four road ends at the map border, no junction
+    # two components: the two roads
+    import networkx as nx
+
+    assert nx.number_connected_components(g.to_networkx()) == 2
+
+
+def test_direct_call_drops_rung_and_isolated_nodes():
+    sk = Graph([[0, 50], [200, 50], [0, 150], [200, 150]], [[0, 1], [2, 3]], 200, 200)
+    # a rung from the upper road to a node on the lower one, a node off every road
+    net = Graph(
+        [[0, 50], [200, 50], [100, 50], [0, 150], [200, 150], [100, 150], [100, 190]], [[0, 2], [2, 1], [3, 4], [2, 5]], 200, 200
+    )
+    g = support(net, sk)
+    # the rung goes; the lower road's edge passes node 5, which becomes one of its nodes
+    assert g.num_nodes == 6 and g.edges.tolist() == [[0, 2], [1, 2], [3, 5], [4, 5]]
+    # a road the network missed altogether comes back from the skeleton (``missing``)
+    g = support(Graph([[0, 50], [200, 50]], [[0, 1]], 200, 200), sk)
+    assert g.num_edges >= 2 and int((g.degrees() == 1).sum()) == 4
+    assert support(Graph([[0, 50], [200, 50]], [[0, 1]], 200, 200), sk, missing=0).num_edges == 1
+
+
+def test_gap_along_a_curved_road_is_bridged_along_the_skeleton():
+    # an arc; the network's graph stops at 1/3 and starts again at 2/3 of it
+    th = np.linspace(0, np.pi, 61)
+    pts = np.stack([200 + 150 * np.cos(th), 220 - 150 * np.sin(th)], 1)
+    m = np.zeros((256, 400), np.uint8)
+    cv2.polylines(m, [np.rint(pts).astype(np.int32)], False, 1, 7)
+    sk = _skeleton(m)
+    keep = list(range(0, 21, 5)) + list(range(40, 61, 5))
+    nodes = pts[keep]
+    edges = [[i, i + 1] for i in range(4)] + [[i, i + 1] for i in range(5, 9)]
+    net = Graph(nodes, edges, 400, 256)
+    assert int((net.degrees() == 1).sum()) == 4
+    g = support(net, sk)
+    assert int((g.degrees() == 1).sum()) == 2  # the two real ends
+    assert _off_road(g, m) == 0
+    assert mm.total_length(g) == pytest.approx(mm.total_length(sk), rel=0.05)
+
+
+def test_spur_split_junction_and_missing_road():
+    m = np.zeros((256, 256), np.uint8)
+    m[125:132, :] = 1  # a horizontal road
+    m[:128, 125:132] = 1  # a road from the top ending at it (a T)
+    m[128:, 60:67] = 1  # a road to the bottom the network misses
+    sk = _skeleton(m)
+    nodes = [[0, 128], [90, 128], [128, 128], [134, 128], [255, 128], [128, 0], [128, 60], [200, 128], [200, 138]]
+    # the T's junction split in two (nodes 2 and 3 ~6 px apart), a spur at x=200 (8 -> 138)
+    edges = [[0, 1], [1, 2], [2, 3], [3, 7], [7, 4], [5, 6], [6, 3], [7, 8]]
+    g = support(Graph(nodes, edges, 256, 256), sk)
+    deg = g.degrees()
+    j = g.nodes[deg >= 3]
+    assert len(j) == 2  # the T (one node) and the missing road's T, added
+    assert np.hypot(*(j - [128.0, 128.0]).T).min() <= 3.0
+    assert np.hypot(*(j - [63.0, 128.0]).T).min() <= 3.0
+    assert int((deg == 1).sum()) == 4  # the left, right, top and bottom ends; no spur
+    assert _off_road(g, m) == 0
+
+
+def test_a_graph_the_skeleton_agrees_with_is_kept():
+    from _common import synthetic_map
+
+    gt, drawn = synthetic_map(768, seed=4)
+    g = support(gt, _skeleton(drawn))
+    s = mm.junction_scores(g, gt, 4.0)  # junctions onto the skeleton's, within 4 px of the truth
+    assert s["junction_f1"] == 1.0
+    assert g.num_edges == gt.num_edges
+    assert np.array_equal(np.sort(g.degrees()), np.sort(gt.degrees()))
+
+
+def test_ae_lattice_is_exact_with_support():
+    from _common import synthetic_map
+
+    gt, drawn = synthetic_map(512, seed=2)
+    before = parse_map(drawn, method="ae", support=False)
+    after = parse_map(drawn, method="ae")  # on by default for the networks
+    assert mm.junction_scores(before, gt, 16.0)["junction_f1"] < 1.0  # the network alone is not
+    s = mm.junction_scores(after, gt, 16.0)
+    assert s["junction_f1"] == 1.0
+
+
+def test_params_and_bad_input():
+    with pytest.raises(ValueError, match="ratio"):
+        SupportParams(ratio=0).validate()
+    with pytest.raises(ValueError, match="tol"):
+        support(Graph([[0, 0]], [], 8, 8), Graph([[0, 0]], [], 8, 8), tol=float("nan"))
+    with pytest.raises(TypeError, match="graph"):
+        support(np.zeros((2, 2)), Graph([[0, 0]], [], 8, 8))  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="unexpected"):
+        support(Graph([[0, 0]], [], 8, 8), Graph([[0, 0]], [], 8, 8), bogus=1)
+    # a skeleton without roads supports nothing; an empty graph stays empty
+    g = support(Graph([[0, 0], [5, 5]], [[0, 1]], 8, 8), Graph(np.zeros((0, 2)), [], 8, 8))
+    assert g.num_edges == 0
+    assert support(Graph(np.zeros((0, 2)), [], 8, 8), Graph([[0, 0], [5, 5]], [[0, 1]], 8, 8)).num_nodes == 0
+
+
+def test_dask_equals_local_with_support(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("rasterio")
+    from roadgraph import geo
+
+    T = (0.5, 0.0, 385000.25, 0.0, -0.5, 6672000.25)
+    geo.write_geotiff(tmp_path / "m.tif", _two_roads(), T, "EPSG:32635", nbits=1)
+    src = geo.open_raster(tmp_path / "m.tif")
+    local = parse_map(src, method=_Rung(), support=True)
+    assert _off_road(local, _two_roads()) == 0
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as c,
+        distributed.Client(c) as client,
+    ):
+        g = parse_map(src, method=_Rung(), support=True, engine="dask", client=client, rows_per_task=1)
+    assert np.array_equal(g.nodes, local.nodes) and np.array_equal(g.edges, local.edges)
