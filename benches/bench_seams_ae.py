@@ -14,8 +14,10 @@ For each map (a seeded synthetic street lattice with exact ground truth, the one
 right and down by that many pixels, zero padded, the ground truth with it), the tiles are
 parsed once by ``--method`` and merged twice from the same tile graphs: *before*
 (``heal_radius = 0``, the merge as it was) and *after* (``parse_map``'s default for the
-method, :data:`roadgraph.maps.NEURAL_HEAL_RADIUS`). The old default is overlap 16 before,
-the new one overlap 64 after. Reported: junction F1, APLS (the
+method, :data:`roadgraph.maps.NEURAL_HEAL_RADIUS`), and *support*: after, then checked
+against the map's skeleton graph (:func:`roadgraph.support.support`, what ``parse_map`` does
+for the networks). The old default is overlap 16 before, the new one overlap 64 support
+(``support_s``: seconds of the skeleton parse and the check). Reported: junction F1, APLS (the
 ``eval-map`` defaults), connected components (truth in brackets), and *seam ends*: dead
 ends of the parsed graph more than 5 m from any dead end of the truth and within 20 px of a
 tile seam (a cut line between two tiles' cores). ``--heal-radii`` adds a sweep of the radius
@@ -112,6 +114,8 @@ def run_map(name, mask, gt, args, out_rows):
     import networkx as nx
 
     from roadgraph import maps
+    from roadgraph.maps import parse_map
+    from roadgraph.support import SKELETON_PARAMS, support
 
     truth_comp = nx.number_connected_components(gt.to_networkx())
     res: dict = {}
@@ -124,8 +128,13 @@ def run_map(name, mask, gt, args, out_rows):
             col, dt = tile_graphs(m, args.method, args.tile, ov)
             w, h = m.shape[1], m.shape[0]
             row: dict = {"parse_s": round(dt, 1)}
-            for label, heal in (("before", 0.0), ("after", maps.NEURAL_HEAL_RADIUS)):
+            t0 = time.perf_counter()
+            skeleton = parse_map(m, method="classic", **SKELETON_PARAMS)
+            for label, heal in (("before", 0.0), ("after", maps.NEURAL_HEAL_RADIUS), ("support", maps.NEURAL_HEAL_RADIUS)):
                 g = col.merge(w, h, args.tile, ov, **{**base, "heal_radius": heal})
+                if label == "support":
+                    g = support(g, skeleton)
+                    row["support_s"] = round(time.perf_counter() - t0, 2)
                 row[label] = scores(g, g_t, args.tile, ov)
                 r = row[label]
                 out_rows.append(
@@ -142,7 +151,7 @@ def run_map(name, mask, gt, args, out_rows):
     spread = {}
     for ov in args.overlaps:
         rows = [v for k, v in res.items() if k.startswith(f"overlap {ov},")]
-        for lab in ("before", "after"):
+        for lab in ("before", "after", "support"):
             spread[f"overlap {ov} {lab}"] = round(max(r[lab]["apls"] for r in rows) - min(r[lab]["apls"] for r in rows), 4)
     return {"runs": res, "apls_spread": spread, "truth_components": truth_comp}
 
