@@ -12,21 +12,29 @@ thinned; its polylines follow the road centre lines) -- is the evidence each of 
 1. **edge support**: an edge is kept when both its nodes lie within ``tol`` of the skeleton
    and the skeleton joins them by a path at most ``ratio * length + slack`` long (a straight
    edge along a curved road passes; an edge across background, whose ends the roads join
-   only by a detour or not at all, does not);
-2. **spurs**: a dead end (degree 1) hanging on a junction by an edge shorter than ``spur``
-   whose tip is not a dead end of the skeleton (none within ``end_radius``) is removed;
-3. **gaps**: a dead end that is not a skeleton dead end is joined, along the skeleton path
-   (its polyline, as degree-2 nodes), to the nearest node of the graph that the skeleton
-   reaches from it within ``bridge`` without passing its own road;
-4. **junctions**: a node of degree >= 3 within ``snap`` of a skeleton junction moves onto
+   only by a detour or not at all, does not); a kept edge is split at the other nodes its
+   skeleton path passes (a chord over a node of its own road; two copies of one road
+   collapse into one);
+2. **gaps**: a dead end (degree 1) that is not a skeleton dead end (none within
+   ``end_radius``) is joined, along the skeleton path (its polyline, as degree-2 nodes), to
+   the nearest node the skeleton reaches from it within ``bridge`` without going back along
+   its own road; one that reaches none is extended along the skeleton to the skeleton's dead
+   end (a road the network stopped short);
+3. **spurs**: a dead end left hanging on a junction by an edge shorter than ``spur``, whose
+   tip is not a skeleton dead end, is removed;
+4. **missing roads**: a skeleton road (a chain between skeleton junctions and ends) at least
+   ``missing`` long that no edge comes within ``tol`` of (away from its ends) is added, joined
+   to the graph at the skeleton junctions it ends at;
+5. **junctions**: a node of degree >= 3 within ``snap`` of a skeleton junction moves onto
    it, and nodes moved onto the same skeleton junction become one (a junction the network
    split in two).
 
-Isolated nodes are dropped. Everything is a pure function of the two graphs (numpy and
-``scipy.sparse.csgraph``), so the local and the Dask engines, which give equal graphs, give
-equal results. Distances are pixels; the defaults were chosen on the synthetic street
-lattice of ``benches/bench_seams_ae.py`` and synthetic maps (road width 5-7 px, as the
-networks were trained on).
+Isolated nodes are dropped. Everything is a pure function of the two graphs (numpy,
+``scipy.spatial`` and ``scipy.sparse.csgraph``), so the local and the Dask engines, which
+give equal graphs, give equal results. Distances are pixels; the defaults were chosen on
+synthetic maps (the street lattice of ``benches/bench_seams_ae.py``, and jittered lattices
+64-96 px apart with roads 5-7 px wide, some diagonal; ``ae`` junction F1 0.97 / 0.74 / 0.90
+/ 0.65 -> 1.00 / 0.98 / 0.99 / 0.94), not on the Helsinki raster the figures are reported on.
 
 Examples
 --------
@@ -80,13 +88,15 @@ class SupportParams:
     #: Skeleton roads at least this long that no edge covers (a road the network missed)
     #: are added (0: never).
     missing: float = 32.0
-    #: Split edges at the nodes they pass along the skeleton (1) or not (0).
-    split: float = 1.0
+    #: Split kept edges at the nodes their skeleton path passes.
+    split: bool = True
     #: Skeleton sample spacing (its polylines are resampled this finely).
     step: float = 2.0
 
     def validate(self) -> SupportParams:
         for f in fields(self):
+            if f.name == "split":
+                continue
             v = float(getattr(self, f.name))
             if not np.isfinite(v) or v < 0 or (f.name in ("ratio", "step") and v <= 0):
                 raise ValueError(f"{f.name}: must be a finite number {'> 0' if f.name in ('ratio', 'step') else '>= 0'}, got {v}")
@@ -163,7 +173,7 @@ def _densify(N: np.ndarray, E: np.ndarray, step: float) -> tuple[np.ndarray, np.
 
 
 def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.ndarray, p: SupportParams):
-    """Step 5 of :func:`support`: the skeleton's chains (between its junctions and ends) that
+    """Step 4 of :func:`support`: the skeleton's chains (between its junctions and ends) that
     no edge of ``(N, E)`` comes within ``tol`` of, at least ``missing`` long, added as
     polylines; each end joins the graph at the skeleton junction (the graph's node within
     ``snap``, else a node inserted into the graph's edge within ``tol``, else a new node)."""
@@ -365,7 +375,7 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
         d, _ = cKDTree(ends).query(N[v])
         return d <= p.end_radius
 
-    # 2. gaps: dead ends joined along the skeleton
+    # 2. gaps: dead ends joined along the skeleton, or extended to its dead end
     deg = degrees()
     tips = np.flatnonzero(deg == 1)
     tips = tips[near[tips]] if len(tips) else tips
@@ -451,11 +461,11 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
                 drop[eid[k]] = True
         E = E[~drop]
 
-    # 5. skeleton roads no edge covers: added, joined to the graph at their skeleton ends
+    # 4. skeleton roads no edge covers: added, joined to the graph at their skeleton ends
     if p.missing > 0 and len(E):
         N, E = _add_missing(N, E, X, G, sdeg, p)
 
-    # 4. junctions onto skeleton junctions
+    # 5. junctions onto skeleton junctions
     deg = degrees()
     rep = np.arange(len(N))
     J = np.flatnonzero(deg >= 3)
