@@ -155,12 +155,64 @@ def _owners(X: np.ndarray, N: np.ndarray, near: np.ndarray, tol: float) -> np.nd
     return owner
 
 
-def _path(pred: np.ndarray, r: int, s: int, start: int) -> list[int]:
-    """Samples of the shortest path from ``start`` (row ``r`` of ``pred``) to ``s``, from ``s`` back."""
-    path = [s]
-    while path[-1] != start and pred[r, path[-1]] >= 0:
-        path.append(int(pred[r, path[-1]]))
-    return path
+class _Reach:
+    """Shortest skeleton paths up to ``limit`` from each of the samples ``starts``.
+
+    Computed by windows (starts grouped by ``cell`` px squares, each window's induced sample
+    graph with ``limit`` px around it: a path no longer than ``limit`` never leaves it), so
+    memory grows with the window, not with the map (a dense row per start would be
+    ``starts x samples``). Distances equal those on the whole sample graph."""
+
+    def __init__(self, G: Any, X: np.ndarray, tree: Any, starts: np.ndarray, limit: float, cell: float = 256.0) -> None:
+        from scipy.sparse.csgraph import dijkstra
+
+        self.starts = np.asarray(starts, np.int64)
+        self.row = np.zeros(len(self.starts), np.int64)
+        self.part = np.zeros(len(self.starts), np.int64)
+        self.parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        if not len(self.starts):
+            return
+        key = np.floor(X[self.starts] / cell).astype(np.int64)
+        _, grp = np.unique(key, axis=0, return_inverse=True)
+        grp = grp.reshape(-1)
+        for k in range(int(grp.max()) + 1):
+            mine = np.flatnonzero(grp == k)
+            centre = (key[mine[0]] + 0.5) * cell
+            sel = np.sort(np.asarray(tree.query_ball_point(centre, cell * 0.7072 + limit), np.int64))
+            sub = G[sel][:, sel]
+            local = np.searchsorted(sel, self.starts[mine])
+            D, P = dijkstra(sub, directed=False, indices=local, limit=float(limit), return_predecessors=True)
+            self.part[mine] = len(self.parts)
+            self.row[mine] = np.arange(len(mine))
+            self.parts.append((sel, D, P))
+
+    def dist(self, r: int, s: np.ndarray) -> np.ndarray:
+        """Path lengths from start ``r`` to the samples ``s`` (inf: none within the limit)."""
+        sel, D, _ = self.parts[self.part[r]]
+        s = np.asarray(s, np.int64)
+        i = np.clip(np.searchsorted(sel, s), 0, len(sel) - 1)
+        out = np.full(s.shape, np.inf)
+        hit = sel[i] == s
+        out[hit] = D[self.row[r], i[hit]]
+        return out
+
+    def reachable(self, r: int) -> tuple[np.ndarray, np.ndarray]:
+        """The samples start ``r`` reaches within the limit and their path lengths."""
+        sel, D, _ = self.parts[self.part[r]]
+        d = D[self.row[r]]
+        ok = np.isfinite(d)
+        return sel[ok], d[ok]
+
+    def path(self, r: int, s: int) -> list[int]:
+        """Samples of the path from start ``r`` to sample ``s``, from ``s`` back."""
+        sel, _, P = self.parts[self.part[r]]
+        pr = P[self.row[r]]
+        i = int(np.searchsorted(sel, s))
+        start = int(np.searchsorted(sel, self.starts[r]))
+        out = [i]
+        while out[-1] != start and pr[out[-1]] >= 0:
+            out.append(int(pr[out[-1]]))
+        return sel[out].tolist()
 
 
 def _densify(N: np.ndarray, E: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -244,7 +296,9 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
         if len(ends) != 2 or covered[grp].all():
             continue  # a loop of degree-2 samples, a piece without two ends, a covered road
         # order the chain's samples from one end to the other along the skeleton
-        d = dijkstra(G, directed=False, indices=ends[0], limit=float(len(grp) + 2) * p.step * 2)
+        sel = np.unique(np.r_[grp, ends])
+        d = np.full(len(X), np.inf)
+        d[sel] = dijkstra(G[sel][:, sel], directed=False, indices=int(np.searchsorted(sel, ends[0])))
         seq = grp[np.argsort(d[grp], kind="stable")]
         length = float(d[ends[1]]) if np.isfinite(d[ends[1]]) else 0.0
         # covered: its samples away from its ends (the roads it joins cover those)
@@ -303,7 +357,6 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
         Same ``width`` / ``height``. A skeleton without edges supports nothing: the result
         has no edges.
     """
-    from scipy.sparse.csgraph import dijkstra
     from scipy.spatial import cKDTree
 
     if not isinstance(graph, Graph) or not isinstance(skeleton, Graph):
@@ -336,18 +389,12 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
         keep = np.zeros(len(E), bool)
         if len(src):
             lengths = np.hypot(*(N[E[:, 0]] - N[E[:, 1]]).T)
-            D, pred = dijkstra(
-                G,
-                directed=False,
-                indices=at[src],
-                limit=float(p.ratio * lengths.max() + p.slack + 2 * p.tol),
-                return_predecessors=True,
-            )
+            reach = _Reach(G, X, tree, at[src], float(p.ratio * lengths.max() + p.slack + 2 * p.tol))
             row = np.full(len(N), -1)
             row[src] = np.arange(len(src))
-            ok = (row[E[:, 0]] >= 0) & (row[E[:, 1]] >= 0)
             geo = np.full(len(E), np.inf)
-            geo[ok] = D[row[E[ok, 0]], at[E[ok, 1]]]
+            for k in np.flatnonzero((row[E[:, 0]] >= 0) & (row[E[:, 1]] >= 0)).tolist():
+                geo[k] = reach.dist(int(row[E[k, 0]]), np.array([at[E[k, 1]]]))[0]
             keep = geo <= p.ratio * lengths + p.slack
             # an edge passing other nodes along the skeleton is split at them (a chord over a
             # node of the same road, a second copy of a road: the copies collapse)
@@ -356,7 +403,7 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             for k in np.flatnonzero(keep).tolist():
                 a, b = int(E[k, 0]), int(E[k, 1])
                 chain = [a]
-                for s in [] if not p.split else _path(pred, row[a], int(at[b]), int(at[a]))[::-1]:
+                for s in [] if not p.split else reach.path(int(row[a]), int(at[b]))[::-1]:
                     o = int(owner[s])
                     if o >= 0 and o != chain[-1] and o != b and o not in chain:
                         chain.append(o)
@@ -391,7 +438,7 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             if deg[b] == 1:
                 nbr[b] = a
         owner = _owners(X, N, (deg > 0) & near, p.tol)
-        D, pred = dijkstra(G, directed=False, indices=at[tips], limit=p.bridge, return_predecessors=True)
+        reach = _Reach(G, X, tree, at[tips], p.bridge)
         done: set[tuple[int, int]] = set()
         end_samples = np.flatnonzero(sdeg == 1)  # skeleton node k is sample k
         stride = max(1, int(round(16.0 / p.step)))
@@ -411,15 +458,17 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
 
         for r, v in enumerate(tips.tolist()):
             u = int(nbr[v])
-            reach = np.flatnonzero(np.isfinite(D[r]) & (owner >= 0) & (owner != v) & (owner != u))
+            seen, dist = reach.reachable(r)
+            cand = (owner[seen] >= 0) & (owner[seen] != v) & (owner[seen] != u)
+            seen, dist = seen[cand], dist[cand]
             found = False
             # the nearest node the skeleton reaches, not back along the tip's own road: the
             # target farther from u than from v, the path not passing by u
-            for s in reach[np.argsort(D[r, reach], kind="stable")].tolist():
+            for s in seen[np.argsort(dist, kind="stable")].tolist():
                 t = int(owner[s])
                 if np.hypot(*(N[t] - N[u])) <= np.hypot(*(N[t] - N[v])):
                     continue
-                path = _path(pred, r, s, int(at[v]))
+                path = reach.path(r, s)
                 if np.any(owner[path] == u):
                     break
                 found = True
@@ -431,9 +480,10 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             if found or not len(end_samples):
                 continue
             # else: a road stopped short of the skeleton's dead end is extended to it
-            er = end_samples[np.isfinite(D[r, end_samples])]
-            for s in er[np.argsort(D[r, er], kind="stable")].tolist():
-                path = _path(pred, r, int(s), int(at[v]))
+            de = reach.dist(r, end_samples)
+            er = end_samples[np.isfinite(de)]
+            for s in er[np.argsort(de[np.isfinite(de)], kind="stable")].tolist():
+                path = reach.path(r, int(s))
                 o = owner[path]
                 if np.any((o >= 0) & (o != v)):
                     continue
