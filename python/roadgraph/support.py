@@ -248,9 +248,9 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
     lab = np.where(inner, lab, -1)
     # chain -> its samples, its length, its ends (skeleton nodes of degree != 2 next to it)
     ends_of: dict[int, list[int]] = {}
-    for r, c in zip(Gc.row.tolist(), Gc.col.tolist()):
-        if lab[r] >= 0 and lab[c] < 0:
-            ends_of.setdefault(int(lab[r]), []).append(c)
+    at_end = (lab[Gc.row] >= 0) & (lab[Gc.col] < 0)
+    for r, c in zip(lab[Gc.row[at_end]].tolist(), Gc.col[at_end].tolist()):
+        ends_of.setdefault(int(r), []).append(int(c))
     # a chain of one skeleton edge (two nodes of degree != 2) has no inner sample: its own label
     nodes_new: list[np.ndarray] = []
     edges_new: list[tuple[int, int]] = []
@@ -297,12 +297,13 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
             continue  # a loop of degree-2 samples, a piece without two ends, a covered road
         # order the chain's samples from one end to the other along the skeleton
         sel = np.unique(np.r_[grp, ends])
-        d = np.full(len(X), np.inf)
-        d[sel] = dijkstra(G[sel][:, sel], directed=False, indices=int(np.searchsorted(sel, ends[0])))
-        seq = grp[np.argsort(d[grp], kind="stable")]
-        length = float(d[ends[1]]) if np.isfinite(d[ends[1]]) else 0.0
+        dl = dijkstra(G[sel][:, sel], directed=False, indices=int(np.searchsorted(sel, ends[0])))
+        dg = dl[np.searchsorted(sel, grp)]
+        seq = grp[np.argsort(dg, kind="stable")]
+        length = float(dl[np.searchsorted(sel, ends[1])])
+        length = length if np.isfinite(length) else 0.0
         # covered: its samples away from its ends (the roads it joins cover those)
-        mid = (d[grp] > 1.5 * p.tol) & (d[grp] < length - 1.5 * p.tol)
+        mid = (dg > 1.5 * p.tol) & (dg < length - 1.5 * p.tol)
         if length < p.missing or not mid.any() or covered[grp][mid].mean() > 0.25:
             continue
         a, b = attach(ends[0]), attach(ends[1])
