@@ -25,16 +25,19 @@ thinned; its polylines follow the road centre lines) -- is the evidence each of 
 4. **missing roads**: a skeleton road (a chain between skeleton junctions and ends) at least
    ``missing`` long that no edge comes within ``tol`` of (away from its ends) is added, joined
    to the graph at the skeleton junctions it ends at;
-5. **junctions**: a node of degree >= 3 within ``snap`` of a skeleton junction moves onto
-   it, and nodes moved onto the same skeleton junction become one (a junction the network
-   split in two).
+5. **junctions and ends**: a node of degree >= 3 within ``snap`` of a skeleton junction
+   moves onto it, and nodes moved onto the same skeleton junction become one (a junction the
+   network split in two); a dead end and a skeleton dead end within ``end_radius`` of each
+   other (mutually nearest) become one, at the skeleton's (a road stopped a little short).
 
 Isolated nodes are dropped. Everything is a pure function of the two graphs (numpy,
 ``scipy.spatial`` and ``scipy.sparse.csgraph``), so the local and the Dask engines, which
-give equal graphs, give equal results. Distances are pixels; the defaults were chosen on
-synthetic maps (the street lattice of ``benches/bench_seams_ae.py``, and jittered lattices
-64-96 px apart with roads 5-7 px wide, some diagonal; ``ae`` junction F1 0.97 / 0.74 / 0.90
-/ 0.65 -> 1.00 / 0.98 / 0.99 / 0.94), not on the Helsinki raster the figures are reported on.
+give equal graphs, give equal results. Distances are pixels; the defaults were chosen on synthetic maps (the
+street lattice of ``benches/bench_seams_ae.py``, and jittered lattices 64-96 px apart with
+roads 5-7 px wide, some diagonal: ``ae`` junction F1 0.97 / 0.74 / 0.90 / 0.65 -> 1.00 /
+0.98 / 0.99 / 0.94) and on mosaics of the OSM validation patches (``runs/osm-val``,
+``runs/osm-val7``: 64 patches each, 96 px apart; 0.86 / 0.82 -> 0.93 / 0.91, APLS 0.77 /
+0.76 -> 0.93 / 0.91), not on the Helsinki raster the map figures are reported on.
 
 Examples
 --------
@@ -87,15 +90,17 @@ class SupportParams:
     snap: float = 24.0
     #: Skeleton roads at least this long that no edge covers (a road the network missed)
     #: are added (0: never).
-    missing: float = 32.0
+    missing: float = 16.0
     #: Split kept edges at the nodes their skeleton path passes.
     split: bool = True
+    #: Move dead ends onto the skeleton's dead ends within ``end_radius``.
+    snap_ends: bool = True
     #: Skeleton sample spacing (its polylines are resampled this finely).
     step: float = 2.0
 
     def validate(self) -> SupportParams:
         for f in fields(self):
-            if f.name == "split":
+            if f.name in ("split", "snap_ends"):
                 continue
             v = float(getattr(self, f.name))
             if not np.isfinite(v) or v < 0 or (f.name in ("ratio", "step") and v <= 0):
@@ -527,4 +532,13 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             if dv <= p.snap:
                 N[v] = skeleton.nodes[juncs[kv]]
                 rep[v] = first.setdefault(kv, v)
+    # dead ends onto the skeleton's dead ends within ``end_radius`` (mutually nearest pairs;
+    # a network stops a road a little short of its end)
+    T = np.flatnonzero(deg == 1)
+    if p.snap_ends and len(T) and len(ends):
+        d, k = cKDTree(ends).query(N[T])
+        _, back_k = cKDTree(N[T]).query(ends)
+        for i, (dv, kv) in enumerate(zip(d.tolist(), k.tolist())):
+            if dv <= p.end_radius and back_k[kv] == i:
+                N[T[i]] = ends[kv]
     return _drop_unused(N, rep[E], w, h)
