@@ -130,11 +130,13 @@ def run_map(name, mask, gt, args, out_rows):
             row: dict = {"parse_s": round(dt, 1)}
             t0 = time.perf_counter()
             skeleton = parse_map(m, method="classic", **SKELETON_PARAMS)
+            sk_s = time.perf_counter() - t0
             for label, heal in (("before", 0.0), ("after", maps.NEURAL_HEAL_RADIUS), ("support", maps.NEURAL_HEAL_RADIUS)):
                 g = col.merge(w, h, args.tile, ov, **{**base, "heal_radius": heal})
                 if label == "support":
+                    t0 = time.perf_counter()
                     g = support(g, skeleton)
-                    row["support_s"] = round(time.perf_counter() - t0, 2)
+                    row["support_s"] = round(sk_s + time.perf_counter() - t0, 2)
                 row[label] = scores(g, g_t, args.tile, ov)
                 r = row[label]
                 out_rows.append(
