@@ -184,3 +184,15 @@ def test_dask_equals_local_with_support(tmp_path):
     ):
         g = parse_map(src, method=_Rung(), support=True, engine="dask", client=client, rows_per_task=1)
     assert np.array_equal(g.nodes, local.nodes) and np.array_equal(g.edges, local.edges)
+
+
+def test_probability_map_through_the_networks():
+    # a soft cross: the skeleton comes from the thresholded map, the networks see probabilities
+    p = np.full((256, 300), 0.05, np.float32)
+    p[100:107, :] = 0.9
+    p[:, 150:157] = 0.8
+    for method in ("ae", "supervised"):
+        g = parse_map(p, method=method)
+        deg = g.degrees()
+        assert int((deg >= 3).sum()) == 1 and int((deg == 1).sum()) == 4, method
+        assert np.hypot(*(g.nodes[deg >= 3][0] - [153.0, 103.0])) <= 3.0
