@@ -476,7 +476,7 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
                     continue
                 path = reach.path(r, s)
                 if np.any(owner[path] == u):
-                    break
+                    continue  # reached back through its own road: the next one
                 found = True
                 key = (min(v, t), max(v, t))
                 if key not in done:
