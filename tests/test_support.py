@@ -196,3 +196,18 @@ def test_probability_map_through_the_networks():
         deg = g.degrees()
         assert int((deg >= 3).sum()) == 1 and int((deg == 1).sum()) == 4, method
         assert np.hypot(*(g.nodes[deg >= 3][0] - [153.0, 103.0])) <= 3.0
+
+
+def test_a_fork_drawn_too_early_parts_where_the_skeleton_does():
+    # a road from the top forking at (128, 120); the network forks it at (128, 50)
+    m = np.zeros((256, 256), np.uint8)
+    cv2.line(m, (128, 0), (128, 120), 1, 7)
+    cv2.line(m, (128, 120), (60, 255), 1, 7)
+    cv2.line(m, (128, 120), (196, 255), 1, 7)
+    sk = _skeleton(m)
+    net = Graph([[128, 0], [128, 50], [60, 255], [196, 255]], [[0, 1], [1, 2], [1, 3]], 256, 256)
+    g = support(net, sk)
+    j = g.nodes[g.degrees() >= 3]
+    assert len(j) == 1 and np.hypot(*(j[0] - [128.0, 120.0])) <= 6.0
+    assert support(net, sk, part=0).nodes[support(net, sk, part=0).degrees() >= 3].tolist() == [[128.0, 50.0]]
+    assert _off_road(g, m) == 0

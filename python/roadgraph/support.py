@@ -25,7 +25,11 @@ thinned; its polylines follow the road centre lines) -- is the evidence each of 
 4. **missing roads**: a skeleton road (a chain between skeleton junctions and ends) at least
    ``missing`` long that no edge comes within ``tol`` of (away from its ends) is added, joined
    to the graph at the skeleton junctions it ends at;
-5. **junctions and ends**: a node of degree >= 3 within ``snap`` of a skeleton junction
+5. **false junctions part**: a junction with no skeleton junction within ``snap``, two of
+   whose edges leave it along the same skeleton road for at least ``part`` (one road drawn
+   twice from it), has them share one edge up to where their skeleton paths part (a fork
+   the network drew too early moves to where the roads fork);
+6. **junctions and ends**: a node of degree >= 3 within ``snap`` of a skeleton junction
    moves onto it, and nodes moved onto the same skeleton junction become one (a junction the
    network split in two); a dead end and a skeleton dead end within ``end_radius`` of each
    other (mutually nearest) become one, at the skeleton's (a road stopped a little short).
@@ -35,7 +39,7 @@ Isolated nodes are dropped. Everything is a pure function of the two graphs (num
 give equal graphs, give equal results. Distances are pixels; the defaults were chosen on synthetic maps (the
 street lattice of ``benches/bench_seams_ae.py``, and jittered lattices 64-96 px apart with
 roads 5-7 px wide, some diagonal: ``ae`` junction F1 0.97 / 0.74 / 0.90 / 0.65 -> 1.00 /
-0.98 / 0.99 / 0.94) and on mosaics of the OSM validation patches (``runs/osm-val``,
+0.98 / 1.00 / 0.95) and on mosaics of the OSM validation patches (``runs/osm-val``,
 ``runs/osm-val7``: 64 patches each, 96 px apart; 0.86 / 0.82 -> 0.93 / 0.91, APLS 0.77 /
 0.76 -> 0.93 / 0.91), not on the Helsinki raster the map figures are reported on.
 
@@ -93,6 +97,9 @@ class SupportParams:
     missing: float = 16.0
     #: Split kept edges at the nodes their skeleton path passes.
     split: bool = True
+    #: Two edges of a junction with no skeleton junction within ``snap`` whose skeleton
+    #: paths share at least this much of their start share it as one edge (0: never).
+    part: float = 16.0
     #: Move dead ends onto the skeleton's dead ends within ``end_radius``.
     snap_ends: bool = True
     #: Skeleton sample spacing (its polylines are resampled this finely).
@@ -331,6 +338,56 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
     return N, E
 
 
+def _part(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, tree: Any, sj: np.ndarray, p: SupportParams):
+    """Step 5 of :func:`support` (see there): ``(nodes, edges)`` with the shared starts of a
+    false junction's edges made one edge, up to where their skeleton paths part."""
+    from scipy.spatial import cKDTree
+
+    deg = np.bincount(E.ravel(), minlength=len(N))
+    off, at = tree.query(N)
+    dj, _ = cKDTree(sj).query(N)
+    J = np.flatnonzero((deg >= 3) & (off <= p.tol) & (dj > p.snap))
+    if not len(J):
+        return N, E
+    nbrs: dict[int, list[int]] = {}
+    for a, b in E.tolist():
+        nbrs.setdefault(a, []).append(b)
+        nbrs.setdefault(b, []).append(a)
+    lengths = np.hypot(*(N[E[:, 0]] - N[E[:, 1]]).T)
+    reach = _Reach(G, X, tree, at[J], float(p.ratio * lengths.max() + p.slack + 2 * p.tol))
+    k0 = max(1, int(np.ceil(p.part / p.step)))
+    drop: set[tuple[int, int]] = set()
+    add: list[tuple[int, int]] = []
+    new_nodes: list[np.ndarray] = []
+    for r, v in enumerate(J.tolist()):
+        paths = {}
+        for o in nbrs[v]:
+            if off[o] <= p.tol and np.isfinite(reach.dist(r, np.array([at[o]]))[0]):
+                paths[o] = reach.path(r, int(at[o]))[::-1]  # from v's sample on
+        groups: dict[int, list[int]] = {}
+        for o, path in paths.items():
+            if len(path) > k0:
+                groups.setdefault(path[k0], []).append(o)
+        for grp in groups.values():
+            if len(grp) < 2:
+                continue
+            ps = [paths[o] for o in grp]
+            m = k0
+            while all(len(q) > m + 1 for q in ps) and len({q[m + 1] for q in ps}) == 1:
+                m += 1
+            new_nodes.append(X[ps[0][m]])
+            u = len(N) + len(new_nodes) - 1
+            add.append((v, u))
+            for o in grp:
+                drop.add((min(v, o), max(v, o)))
+                add.append((u, o))
+    if not add:
+        return N, E
+    keep = np.array([(a, b) not in drop for a, b in E.tolist()], bool)
+    N = np.concatenate([N, np.asarray(new_nodes)])
+    return N, _unique(np.concatenate([E[keep], np.asarray(add, np.int64)]))
+
+
 def _unique(edges: np.ndarray) -> np.ndarray:
     """Edges (E, 2) as sorted unique pairs, self edges dropped."""
     e = np.sort(edges.reshape(-1, 2), axis=1)
@@ -521,7 +578,13 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
     if p.missing > 0 and len(E):
         N, E = _add_missing(N, E, X, G, sdeg, p)
 
-    # 5. junctions onto skeleton junctions
+    # 5. a junction no skeleton junction is near, two of whose edges leave it along the
+    # same skeleton road (a road drawn twice from it): those edges share a node where their
+    # skeleton paths part
+    if p.part > 0 and len(E) and len(juncs):
+        N, E = _part(N, E, X, G, tree, skeleton.nodes[juncs].astype(np.float64), p)
+
+    # 6. junctions onto skeleton junctions
     deg = degrees()
     rep = np.arange(len(N))
     J = np.flatnonzero(deg >= 3)
