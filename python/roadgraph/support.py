@@ -547,8 +547,8 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             er = end_samples[np.isfinite(de)]
             for s in er[np.argsort(de[np.isfinite(de)], kind="stable")].tolist():
                 path = reach.path(r, int(s))
-                o = owner[path]
-                if np.any((o >= 0) & (o != v)):
+                owned = owner[path]
+                if np.any((owned >= 0) & (owned != v)):
                     continue
                 add_path(v, path, None)
                 break
