@@ -10,6 +10,8 @@ The flow (the heavy steps in the Rust core, :mod:`roadgraph_core::tiles`)::
            left apart along a cut, join road ends still left at a cut to the graph ahead
            (all methods but "classic"), drop redundant degree-2 nodes on straight runs
         -> one Graph of the map
+        -> the networks ("ae", "supervised"): checked against the map's skeleton graph (its
+           seamless classic parse) and repaired there (:mod:`roadgraph.support`)
 
 A road probability map (a float array in [0, 1], or 0..255 grey; see
 :func:`roadgraph.parsing.as_input`) is parsed as such: ``method="classic"`` thresholds the
