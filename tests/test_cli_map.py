@@ -190,3 +190,25 @@ def test_parse_map_bad_files_exit_2(tmp_path, capsys):
     assert main(["parse-map", str(empty), "--out", str(tmp_path / "nodir" / "g.json")]) == 2
     err = capsys.readouterr().err
     assert all(line.startswith("roadgraph parse-map: error:") for line in err.strip().splitlines())
+
+
+@pytest.mark.parametrize("flag, expected", [([], None), (["--no-support"], False)])
+def test_parse_map_support_switch(tmp_path, monkeypatch, flag, expected):
+    """``--no-support`` turns the networks' skeleton check off; by default parse_map decides."""
+    import cv2
+
+    import roadgraph.maps
+
+    seen: dict = {}
+
+    def fake_parse_map(m, **kw):
+        seen.update(kw)
+        return Graph(np.zeros((0, 2), np.float32), np.zeros((0, 2), np.int64), m.shape[1], m.shape[0])
+
+    monkeypatch.setattr(roadgraph.maps, "parse_map", fake_parse_map)
+    mask = np.zeros((64, 64), np.uint8)
+    mask[30:35] = 255
+    cv2.imwrite(str(tmp_path / "m.png"), mask)
+    out = tmp_path / "g.json"
+    assert main(["parse-map", str(tmp_path / "m.png"), "--method", "ae", "--out", str(out), "--no-progress", *flag]) == 0
+    assert seen["support"] is expected and out.exists()

@@ -104,6 +104,13 @@ def register(sub) -> None:
     ):
         p.add_argument(flag, type=float, default=default, help=what + ", px (default %(default)s)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae / supervised")
+    p.add_argument(
+        "--no-support",
+        dest="support",
+        action="store_false",
+        help="ae / supervised: keep the networks' merged graph as it is, without the check against the map's "
+        "skeleton graph (roadgraph.support; on by default)",
+    )
     add_device_arg(p, "where --method ae / supervised runs its network on the tiles (classic: on the CPU)")
     p.add_argument(
         "--geojson",
@@ -403,6 +410,7 @@ def _parse_map(args: argparse.Namespace) -> int:
             soft=soft,
             **{k: getattr(args, k) for k in _ENGINE_ARGS},
             exact=False if args.tile_merge else None,
+            support=None if args.support else False,
             **kwargs,
         )
     except ConnectionError as e:
