@@ -33,6 +33,58 @@ def synthetic_map(size: int, seed: int = 0, spacing: float = 96.0, width: float 
     return gt, draw_graph(gt, width=width)
 
 
+def junction_map(cells: int = 8, seed: int = 0, width: float = 7.0, cell: int = 200):
+    """Junctions of every kind with exact positions, ``cells`` x ``cells`` of them, one per
+    ``cell`` px square: ``(Graph, mask uint8 0/1, kinds)`` with roads ``width`` px wide.
+
+    Each cell holds one junction at its (jittered) centre with a trunk and two roads leaving
+    it, each 60-90 px long to a dead end; ``kinds[i]`` names cell ``i``'s junction: ``"merge"``
+    (two roads leaving at a shallow angle of 10-45 deg, cells cycle through the kinds),
+    ``"ramp"`` (one of the two continues the trunk straight, the other leaves at 10-45 deg),
+    ``"y"`` (60-120 deg), ``"t"`` (a straight road and a stem at 70-110 deg) and ``"x"`` (two
+    straight roads crossing at 40-90 deg). Directions, lengths and the centre are random by
+    ``seed``; the ground truth is the drawn graph itself (junction at the roads' meeting point).
+    """
+    from roadgraph.graph import Graph
+    from roadgraph.imaging import draw_graph
+
+    rng = np.random.default_rng(seed)
+    kinds_cycle = ("merge", "ramp", "merge", "y", "t", "x")
+    nodes: list[list[float]] = []
+    edges: list[list[int]] = []
+    kinds: list[str] = []
+    for i in range(cells * cells):
+        kind = kinds_cycle[i % len(kinds_cycle)]
+        cx = (i % cells + 0.5) * cell + rng.uniform(-10, 10)
+        cy = (i // cells + 0.5) * cell + rng.uniform(-10, 10)
+        base = rng.uniform(0, 2 * np.pi)
+        if kind == "merge":
+            a = np.radians(rng.uniform(10, 45))
+            s = rng.uniform(0.3, 0.7)
+            dirs = [base, base + np.pi + s * a, base + np.pi - (1 - s) * a]
+        elif kind == "ramp":
+            a = np.radians(rng.uniform(10, 45)) * rng.choice([-1, 1])
+            dirs = [base, base + np.pi, base + np.pi + a]
+        elif kind == "y":
+            a = np.radians(rng.uniform(60, 120))
+            dirs = [base, base + np.pi + a / 2, base + np.pi - a / 2]
+        elif kind == "t":
+            dirs = [base, base + np.pi, base + np.radians(rng.uniform(70, 110))]
+        else:
+            a = np.radians(rng.uniform(40, 90))
+            dirs = [base, base + np.pi, base + a, base + a + np.pi]
+        c = len(nodes)
+        nodes.append([cx, cy])
+        for d in dirs:
+            r = rng.uniform(60, 90)
+            nodes.append([cx + r * np.cos(d), cy + r * np.sin(d)])
+            edges.append([c, len(nodes) - 1])
+        kinds.append(kind)
+    size = cells * cell
+    gt = Graph(np.asarray(nodes, np.float32), np.asarray(edges, np.int64), size, size)
+    return gt, draw_graph(gt, width=width), kinds
+
+
 def run(cmd: list[str], timeout: float = 900) -> tuple[float, str]:
     """Run ``cmd``: ``(wall seconds, stdout)``; a ``RuntimeError`` with the end of its stderr
     when it fails."""

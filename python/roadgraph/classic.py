@@ -58,6 +58,9 @@ class ClassicParams(CoreParams):
     border (+ 1 px) are border exits. loop_factor: shorter loops (small holes) are removed.
     min_component: shorter components (specks) are dropped. end_retract: dead ends are moved
     back along their road by this much (0: the thinning already ends at the centre line's end).
+    junction_reach: junctions move to where their roads' centre lines meet (lines fitted 1-4
+    road widths out along each road), by at most this much (0: off); thinning splits roads
+    that merge at a shallow angle where they stop overlapping, several road widths from there.
     The defaults are the Rust core's (``_native.classic_defaults()``; read them as e.g.
     ``ClassicParams().spur_factor``).
     """
@@ -69,6 +72,7 @@ class ClassicParams(CoreParams):
     loop_factor: float = _DEFAULTS["loop_factor"]
     min_component: float = _DEFAULTS["min_component"]
     end_retract: float = _DEFAULTS["end_retract"]
+    junction_reach: float = _DEFAULTS["junction_reach"]
 
     _WHAT = "classic parser"
 

@@ -22,7 +22,7 @@ use crate::pool::in_pool;
 /// The binding's one table of the classic parser's fields.
 fn slots(p: &mut ClassicParams) -> Vec<(&'static str, Slot<'_>)> {
     slots!(p; F32 spur_factor, F32 merge_factor, F32 bend_factor, F32 exit_margin, F32 loop_factor,
-        F32 min_component, F32 end_retract)
+        F32 min_component, F32 end_retract, F32 junction_reach)
 }
 
 /// Classic parser parameters: the core defaults overridden by the entries of `params`.

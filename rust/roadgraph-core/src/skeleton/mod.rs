@@ -22,6 +22,11 @@
 //!    `bend_factor * w`; the vertices it keeps become bend nodes (a loop is first split at
 //!    its farthest point so it is drawn with at least three nodes).
 //!
+//! 3b. **Junction placement.** Each junction moves to the least-squares meeting point of
+//!    its roads' centre lines (straight lines fitted `w .. 4 w` along each branch), where
+//!    they do meet there and the move is at most `junction_reach * w` (a shallow merge:
+//!    thinning splits the roads where they stop overlapping, several widths from there).
+//!
 //! 5. Optionally (`end_retract`, off by default) dead ends are moved back along their road.
 //!
 //! The result has nodes at junctions, dead ends, border exits and where a road turns.
@@ -32,6 +37,7 @@
 //! - `trace`: step 1, skeleton pixels -> nodes and pixel branches.
 //! - `ends`: step 2 (border exits) and step 5 (dead-end retraction).
 //! - `rules`: step 3, the clean-up rules as one `Action` per branch.
+//! - `junctions`: step 3b, junctions moved to where their roads' centre lines meet.
 //! - `output`: step 4, bend nodes and the final [`Graph`](crate::Graph).
 //! - `polyline`: the polyline helpers (length, Douglas-Peucker) the steps use.
 //! - `width`: the road width estimate.
@@ -39,6 +45,7 @@
 //! - `parse`: the entry points (one image, batches, and the staged parse of [`crate::clean`]).
 
 mod ends;
+mod junctions;
 mod output;
 mod params;
 mod parse;

@@ -21,6 +21,10 @@ pub struct ClassicParams {
     /// width. 0 by default: thinning already stops about `w / 2` short of a round cap's
     /// tip, i.e. at the centre line's end; use 0.5 for skeletons that keep the tip.
     pub end_retract: f32,
+    /// Junctions move to where their roads' centre lines meet, by at most this times the
+    /// road width (0 = off): thinning splits two roads that merge at a shallow angle `a`
+    /// where they stop overlapping, about `w / (2 sin(a / 2))` from there.
+    pub junction_reach: f32,
 }
 
 impl Default for ClassicParams {
@@ -33,6 +37,7 @@ impl Default for ClassicParams {
             loop_factor: 4.0,
             min_component: 2.0,
             end_retract: 0.0,
+            junction_reach: 6.0,
         }
     }
 }
@@ -40,7 +45,7 @@ impl Default for ClassicParams {
 impl ClassicParams {
     /// Check that every factor is finite and non-negative.
     pub fn validate(&self) -> Result<()> {
-        let all = crate::named_fields!(self; spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component, end_retract);
+        let all = crate::named_fields!(self; spur_factor, merge_factor, bend_factor, exit_margin, loop_factor, min_component, end_retract, junction_reach);
         crate::error::check_non_negative(all)?;
         Ok(())
     }

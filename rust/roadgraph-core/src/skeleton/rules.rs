@@ -155,6 +155,7 @@ impl Work {
             self.dissolve(n);
         }
         self.drop_small_components(p.min_component * self.w);
+        self.place_junctions(p.junction_reach);
     }
 
     fn drop_small_components(&mut self, min_len: f32) {

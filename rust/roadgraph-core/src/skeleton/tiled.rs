@@ -442,7 +442,7 @@ fn trace_sparse(idx: &[u64], width: usize, height: usize) -> Result<Work> {
         }
         let id = nodes.len();
         let p = pt(s0);
-        nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, alive: true });
+        nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, placed: None, alive: true });
         mark[s0] = VISITED;
         let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
         if let Some(r) = first {

@@ -30,7 +30,7 @@ pub(super) fn cluster_nodes(
             continue;
         }
         let id = nodes.len() as u32 + 1;
-        let mut node = Node { sum: [0.0; 2], count: 0.0, exit: None, end: None, alive: true };
+        let mut node = Node { sum: [0.0; 2], count: 0.0, exit: None, end: None, placed: None, alive: true };
         mark[start] = id;
         stack.push(start);
         while let Some(i) = stack.pop() {
@@ -168,7 +168,7 @@ impl Work {
             }
             let id = nodes.len();
             let p = pt(s0);
-            nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, alive: true });
+            nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, placed: None, alive: true });
             mark[s0] = VISITED;
             let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
             if let Some(r) = first {

@@ -12,13 +12,16 @@ pub(super) struct Node {
     pub(super) exit: Option<[f32; 2]>,
     /// Retracted position of a dead end.
     pub(super) end: Option<[f32; 2]>,
+    /// Position of a junction placed where its roads' centre lines meet
+    /// ([`Work::place_junctions`]).
+    pub(super) placed: Option<[f32; 2]>,
     pub(super) alive: bool,
 }
 
 impl Node {
     pub(super) fn pos(&self) -> [f32; 2] {
-        match (self.exit, self.end) {
-            (Some(p), _) | (None, Some(p)) => p,
+        match (self.exit, self.end, self.placed) {
+            (Some(p), _, _) | (None, Some(p), _) | (None, None, Some(p)) => p,
             _ => [(self.sum[0] / self.count) as f32, (self.sum[1] / self.count) as f32],
         }
     }
