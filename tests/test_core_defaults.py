@@ -34,7 +34,7 @@ def _cross(size: int = 96) -> np.ndarray:
 def test_classic_params_are_the_cores():
     core = native.classic_defaults()
     assert _field_defaults(classic.ClassicParams) == core
-    assert classic.ClassicParams().spur_factor == core["spur_factor"] == 3.0  # what the CLI reads
+    assert classic.ClassicParams().spur_factor == core["spur_factor"] == 2.0  # what the CLI reads
     m = _cross()
     # the defaults and the core's values spelled out parse the same; a moved value reaches the core
     assert classic.parse_classic(m, clean=False) == classic.parse_classic(m, clean=False, **core)

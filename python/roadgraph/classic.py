@@ -15,11 +15,14 @@ hysteresis and repairs what a network's prediction breaks (gaps across roads, ro
 specks, holes); see :func:`parse_batch_classic` for why it is on and what it measures.
 
 The defaults are round multiples of the road width chosen from what the rules mean
-(a stub under 3 widths is an intersection artefact, two junctions within 1.5 widths are one
-crossing, a road bends where its centre line leaves the chord by 1.5 widths), not fitted to
-any data set; topology accuracy on the Argoverse dev split stays the same (92 %) with any
-one of them moved to the ends of these ranges: spur 2-4, merge 1-2, bend 1-2, exit margin
-0.5-1 (the node count moves, 4.01-4.28).
+(a stub under 2 widths is an intersection artefact, two junctions within 1.5 widths are one
+crossing, a road bends where its centre line leaves the chord by 1.5 widths, a junction
+sits where its roads' centre lines meet), not fitted to any data set; topology accuracy on
+the Argoverse dev split stays the same (92 %) with any one of them moved to the ends of
+these ranges: spur 2-4, merge 1-2, bend 1-2, exit margin 0.5-1 (the node count moves,
+4.01-4.28). The spur default was 3 widths until real short dead ends (OSM stubs of 2.4-3.4
+widths) were measured being pruned; at 2 the noisy inputs score the same or better
+(``benches/bench_robust.py``: dev medium 84 -> 87 %, osm-val medium 77.4 -> 78.2 %).
 
 >>> import numpy as np, cv2
 >>> from roadgraph.classic import parse_classic

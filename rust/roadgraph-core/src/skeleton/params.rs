@@ -30,7 +30,7 @@ pub struct ClassicParams {
 impl Default for ClassicParams {
     fn default() -> Self {
         ClassicParams {
-            spur_factor: 3.0,
+            spur_factor: 2.0,
             merge_factor: 1.5,
             bend_factor: 1.5,
             exit_margin: 0.75,
