@@ -15,11 +15,14 @@ hysteresis and repairs what a network's prediction breaks (gaps across roads, ro
 specks, holes); see :func:`parse_batch_classic` for why it is on and what it measures.
 
 The defaults are round multiples of the road width chosen from what the rules mean
-(a stub under 3 widths is an intersection artefact, two junctions within 1.5 widths are one
-crossing, a road bends where its centre line leaves the chord by 1.5 widths), not fitted to
-any data set; topology accuracy on the Argoverse dev split stays the same (92 %) with any
-one of them moved to the ends of these ranges: spur 2-4, merge 1-2, bend 1-2, exit margin
-0.5-1 (the node count moves, 4.01-4.28).
+(a stub under 2 widths is an intersection artefact, two junctions within 1.5 widths are one
+crossing, a road bends where its centre line leaves the chord by 1.5 widths, a junction
+sits where its roads' centre lines meet), not fitted to any data set; topology accuracy on
+the Argoverse dev split stays the same (92 %) with any one of them moved to the ends of
+these ranges: spur 2-4, merge 1-2, bend 1-2, exit margin 0.5-1 (the node count moves,
+4.01-4.28). The spur default was 3 widths until real short dead ends (OSM stubs of 2.4-3.4
+widths) were measured being pruned; at 2 the noisy inputs score the same or better
+(``benches/bench_robust.py``: dev medium 84 -> 87 %, osm-val medium 77.4 -> 78.2 %).
 
 >>> import numpy as np, cv2
 >>> from roadgraph.classic import parse_classic
@@ -58,6 +61,9 @@ class ClassicParams(CoreParams):
     border (+ 1 px) are border exits. loop_factor: shorter loops (small holes) are removed.
     min_component: shorter components (specks) are dropped. end_retract: dead ends are moved
     back along their road by this much (0: the thinning already ends at the centre line's end).
+    junction_reach: junctions move to where their roads' centre lines meet (lines fitted 1-4
+    road widths out along each road), by at most this much (0: off); thinning splits roads
+    that merge at a shallow angle where they stop overlapping, several road widths from there.
     The defaults are the Rust core's (``_native.classic_defaults()``; read them as e.g.
     ``ClassicParams().spur_factor``).
     """
@@ -69,6 +75,7 @@ class ClassicParams(CoreParams):
     loop_factor: float = _DEFAULTS["loop_factor"]
     min_component: float = _DEFAULTS["min_component"]
     end_retract: float = _DEFAULTS["end_retract"]
+    junction_reach: float = _DEFAULTS["junction_reach"]
 
     _WHAT = "classic parser"
 
