@@ -47,7 +47,8 @@ pub fn corrupt_batch_into<T: Pixel>(
     src.par_chunks(px * per).zip(out.par_chunks_mut(px * per)).enumerate().for_each_init(Scratch::default, |sc, (ci, (s, d))| {
         for (j, (si, di)) in s.chunks(px).zip(d.chunks_mut(px)).enumerate() {
             let index = offset.wrapping_add((ci * per + j) as u64);
-            corrupt_one(&ctx, sc, si, index, di);
+            let next = s.get((j + 1) * px..(j + 2) * px).unwrap_or(&[]);
+            corrupt_one(&ctx, sc, si, next, index, di);
         }
         crate::raster::bits::fence();
     });

@@ -43,20 +43,21 @@ pub(super) fn blur_kernel(blur: f32) -> Vec<f32> {
 pub(super) const MAX_TAPS: usize = 17;
 
 /// Columns `[c0, c1)` of one row of the horizontal blur pass:
-/// `out[j] = sum_q k[q] * src[clamp(j + q - K / 2)]`, taps in order; the interior in blocks of
-/// 8 columns (so that it vectorises), the image edges with replicated pixels.
+/// `out[j] = sum_q k[q] * src[clamp(j + q - K / 2)]`, taps in order, in blocks of 8 columns
+/// (so that it vectorises) from `pad`: the row with its edge pixels replicated `K / 2` times
+/// on either side (and 8 more on the right, for a last partial block, whose extra columns
+/// are dropped).
 #[inline(always)]
-pub(super) fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32], c0: usize, c1: usize) {
-    let (n, r) = (out.len(), K / 2);
-    #[inline(always)]
-    fn edge_at<const K: usize>(k: &[f32; K], src: &[f32], j: usize) -> f32 {
-        let (n, r) = (src.len(), K / 2);
-        let mut acc = 0.0f32;
-        for (q, &kq) in k.iter().enumerate() {
-            acc += kq * src[(j + q).saturating_sub(r).min(n - 1)];
-        }
-        acc
+pub(super) fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32], c0: usize, c1: usize, pad: &mut Vec<f32>) {
+    let (n, r) = (src.len(), K / 2);
+    if n == 0 || c0 >= c1 {
+        return;
     }
+    // pad[j + q] = src[clamp(j + q - r)]
+    pad.clear();
+    pad.resize(r, src[0]);
+    pad.extend_from_slice(src);
+    pad.resize(n + K + 8, src[n - 1]);
     #[inline(always)]
     fn block<const K: usize>(k: &[f32; K], win: &[f32], out: &mut [f32]) {
         let mut acc = [0.0f32; 8];
@@ -68,26 +69,21 @@ pub(super) fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32],
         }
         out[..8].copy_from_slice(&acc);
     }
-    // blocks need columns [j - r, j + 8 + r) inside the row
-    let (b0, b1) = (c0.max(r), c1.min(n.saturating_sub(r)));
     let mut j = c0;
-    while j < c1 && j < b0 {
-        out[j] = edge_at(k, src, j);
-        j += 1;
-    }
-    while j + 8 <= b1 {
-        block(k, &src[j - r..j - r + K + 7], &mut out[j..]);
+    while j + 8 <= c1 {
+        block(k, &pad[j..j + K + 7], &mut out[j..]);
         j += 8;
     }
-    if j < b1 && b1 >= b0 + 8 {
-        // the last interior block overlaps the previous one (same values written twice)
-        let jb = b1 - 8;
-        block(k, &src[jb - r..jb - r + K + 7], &mut out[jb..]);
-        j = b1;
-    }
-    while j < c1 {
-        out[j] = edge_at(k, src, j);
-        j += 1;
+    if j < c1 {
+        if c1 - c0 >= 8 {
+            // the last block overlaps the previous one (same values written twice)
+            let jb = c1 - 8;
+            block(k, &pad[jb..jb + K + 7], &mut out[jb..]);
+        } else {
+            let mut tmp = [0.0f32; 8];
+            block(k, &pad[j..j + K + 7], &mut tmp);
+            out[j..c1].copy_from_slice(&tmp[..c1 - j]);
+        }
     }
 }
 

@@ -3,19 +3,24 @@
 
 use crate::rng::SplitMix64;
 
-/// A uniformly random road cell (`area` > 0 of them, counted per row in `rowcount`).
+/// A uniformly random road cell (`area` > 0 of them, counted per row in `rowcount`; `bits`
+/// the road as bit rows of `ww` words): the `r`-th road cell in row-major order, `r` uniform.
 #[inline(always)]
-pub(super) fn pick_road_cell(rng: &mut SplitMix64, road: &[u8], rowcount: &[u32], wl: usize, area: usize) -> usize {
+pub(super) fn pick_road_cell(rng: &mut SplitMix64, bits: &[u64], ww: usize, rowcount: &[u32], wl: usize, area: usize) -> usize {
     let mut r = rng.below(area as u64) as u32;
     for (i, &c) in rowcount.iter().enumerate() {
         if r < c {
-            for (j, &v) in road[i * wl..][..wl].iter().enumerate() {
-                if v != 0 {
-                    if r == 0 {
-                        return i * wl + j;
+            for (k, &word) in bits[i * ww..][..ww].iter().enumerate() {
+                let n = word.count_ones();
+                if r < n {
+                    // drop the r lowest set bits; the next one is the cell
+                    let mut v = word;
+                    for _ in 0..r {
+                        v &= v - 1;
                     }
-                    r -= 1;
+                    return i * wl + 64 * k + v.trailing_zeros() as usize;
                 }
+                r -= n;
             }
         }
         r -= c;
@@ -43,9 +48,99 @@ pub(super) fn poisson(rng: &mut SplitMix64, lam: f64, cap: usize) -> usize {
     k.min(cap)
 }
 
-/// Two mean-shift steps towards the centre line: the centroid of road cells within `r`.
+/// Two mean-shift steps towards the centre line: the centroid of road cells within `r`
+/// ([`centre_scan`]'s result, from the bit rows `bits` of `ww` words: per row the cells within
+/// `r` are one run of columns, whose road cells are counted and summed by popcounts). The
+/// sums are integers; below 2^24 the scan's f32 sums are exact, so both agree bit for bit,
+/// and larger sums (huge images) take the scan.
 #[inline(always)]
-pub(super) fn centre(road: &[u8], wl: usize, hl: usize, mut cx: f32, mut cy: f32, r: f32) -> (f32, f32) {
+#[allow(clippy::too_many_arguments)]
+pub(super) fn centre(road: &[u8], bits: &[u64], ww: usize, wl: usize, hl: usize, x: f32, y: f32, r: f32) -> (f32, f32) {
+    let r2 = r * r;
+    let (mut cx, mut cy) = (x, y);
+    for _ in 0..2 {
+        let Some((x0, x1, y0, y1)) = bbox(wl, hl, cx, cy, r) else { break };
+        let (mut sx, mut sy, mut n) = (0u64, 0u64, 0u64);
+        // the nearest column to cx: where (x - cx)^2 is least, so the run (if any) holds it
+        let m = (cx.round().max(0.0) as usize).clamp(x0, x1);
+        for yy in y0..=y1 {
+            let dy = yy as f32 - cy;
+            let inside = |x: usize| {
+                let dx = x as f32 - cx;
+                dx * dx + dy * dy <= r2
+            };
+            if !inside(m) {
+                continue;
+            }
+            // the run [a, b] around m: from the exact disc estimate, then corrected with the
+            // very test of the scan (monotone in |x - cx|)
+            let half = (r2 - dy * dy).max(0.0).sqrt();
+            let mut a = ((cx - half).ceil().max(x0 as f32) as usize).min(m);
+            while a > x0 && inside(a - 1) {
+                a -= 1;
+            }
+            while !inside(a) {
+                a += 1;
+            }
+            let mut b = ((cx + half).floor().max(0.0) as usize).clamp(m, x1);
+            while b < x1 && inside(b + 1) {
+                b += 1;
+            }
+            while !inside(b) {
+                b -= 1;
+            }
+            let (c, s) = count_sum(&bits[yy * ww..][..ww], a, b);
+            sx += s;
+            sy += c * yy as u64;
+            n += c;
+        }
+        const EXACT: u64 = 1 << 24;
+        if sx > EXACT || sy > EXACT || n > EXACT {
+            return centre_scan(road, wl, hl, x, y, r);
+        }
+        if n == 0 {
+            break;
+        }
+        cx = sx as f32 / n as f32;
+        cy = sy as f32 / n as f32;
+    }
+    (cx, cy)
+}
+
+/// The number and the sum of the indices of the set bits `a..=b` of the bit row `row`.
+#[inline(always)]
+pub(super) fn count_sum(row: &[u64], a: usize, b: usize) -> (u64, u64) {
+    const M: [u64; 6] = [
+        0xAAAA_AAAA_AAAA_AAAA,
+        0xCCCC_CCCC_CCCC_CCCC,
+        0xF0F0_F0F0_F0F0_F0F0,
+        0xFF00_FF00_FF00_FF00,
+        0xFFFF_0000_FFFF_0000,
+        0xFFFF_FFFF_0000_0000,
+    ];
+    let (wa, wb) = (a / 64, b / 64);
+    let (mut c, mut s) = (0u64, 0u64);
+    for (k, &word) in row[wa..=wb].iter().enumerate() {
+        let mut v = word;
+        if k == 0 {
+            v &= u64::MAX << (a % 64);
+        }
+        if wa + k == wb {
+            v &= u64::MAX >> (63 - b % 64);
+        }
+        let pc = v.count_ones() as u64;
+        c += pc;
+        s += pc * 64 * (wa + k) as u64;
+        for (t, &mask) in M.iter().enumerate() {
+            s += ((v & mask).count_ones() as u64) << t;
+        }
+    }
+    (c, s)
+}
+
+/// [`centre`] by scanning every cell of the box (in f32).
+#[inline(always)]
+pub(super) fn centre_scan(road: &[u8], wl: usize, hl: usize, mut cx: f32, mut cy: f32, r: f32) -> (f32, f32) {
     let r2 = r * r;
     for _ in 0..2 {
         let Some((x0, x1, y0, y1)) = bbox(wl, hl, cx, cy, r) else { break };
@@ -73,19 +168,30 @@ pub(super) fn centre(road: &[u8], wl: usize, hl: usize, mut cx: f32, mut cy: f32
     (cx, cy)
 }
 
-/// No road cell within `r` of `(x, y)`.
+/// No road cell within `r` of `(x, y)`: `bits` is the road as bit rows of `ww` words.
 #[inline(always)]
-pub(super) fn area_clear(road: &[u8], wl: usize, hl: usize, x: f32, y: f32, r: f32) -> bool {
+pub(super) fn area_clear(bits: &[u64], ww: usize, wl: usize, hl: usize, x: f32, y: f32, r: f32) -> bool {
     let Some((_, _, y0, y1)) = bbox(wl, hl, x, y, r) else { return true };
     for yy in y0..=y1 {
         let dy = yy as f32 - y;
         let half = (r * r - dy * dy).max(0.0).sqrt();
         let (xa, xb) = ((x - half).ceil().max(0.0), (x + half).floor().min((wl - 1) as f32));
-        if xa <= xb && road[yy * wl + xa as usize..=yy * wl + xb as usize].iter().any(|&v| v != 0) {
+        if xa <= xb && any_bit(&bits[yy * ww..][..ww], xa as usize, xb as usize) {
             return false;
         }
     }
     true
+}
+
+/// Whether any of bits `a..=b` of the bit row `row` is set.
+#[inline(always)]
+pub(super) fn any_bit(row: &[u64], a: usize, b: usize) -> bool {
+    let (wa, wb) = (a / 64, b / 64);
+    let (lo, hi) = (u64::MAX << (a % 64), u64::MAX >> (63 - b % 64));
+    if wa == wb {
+        return row[wa] & lo & hi != 0;
+    }
+    row[wa] & lo != 0 || row[wa + 1..wb].iter().any(|&v| v != 0) || row[wb] & hi != 0
 }
 
 /// Bounding box (inclusive) of a disc of radius `r` around `(x, y)`, clipped; None if outside.
@@ -170,7 +276,8 @@ pub(super) fn paint_max(soft: &mut Soft<'_>, x: f32, y: f32, r: f32, aspect: f32
         let sp = &mut span[yy];
         *sp = (sp.0.min(x0), sp.1.max(x1 + 1));
         for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
-            let dx = (x0 + k) as f32 - x;
+            // (through i32: the same value as from usize, cells < MAX_SIDE, but it vectorises)
+            let dx = (x0 + k) as i32 as f32 - x;
             let (u, v) = ((dx * cs + dy * sn) * ia, (dy * cs - dx * sn) * ib);
             let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0);
             *c = c.max(v);
@@ -196,7 +303,7 @@ pub(super) fn paint_cut(s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: 
         }
         let (x0, x1) = ((x - half).ceil().max(0.0) as usize, ((x + half).floor() as usize).min(wl - 1));
         for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
-            let dx = (x0 + k) as f32 - x;
+            let dx = (x0 + k) as i32 as f32 - x;
             *c *= ((dx * dx + dy * dy).sqrt() - r + 0.5).clamp(0.0, 1.0);
         }
     }

@@ -83,28 +83,32 @@ pub(super) struct Scratch {
     /// The three random fields (fine noise, coarse noise, missing).
     pub(super) fields: [Field; 3],
     pub(super) zeros: Vec<f32>,
+    /// One row of the soft mask with its edges replicated (the horizontal blur's input).
+    pub(super) pad: Vec<f32>,
 }
 
-pub(super) fn corrupt_one<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, dst: &mut [T]) {
+/// Corrupt `src` (image `index`) into `dst`; `next` (the next image's input, or empty) is
+/// prefetched meanwhile.
+pub(super) fn corrupt_one<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], next: &[u8], index: u64, dst: &mut [T]) {
     #[cfg(target_arch = "x86_64")]
     if ctx.avx2 {
         // SAFETY: the CPU supports AVX2 (checked in Ctx::new).
-        unsafe { corrupt_one_avx2(ctx, sc, src, index, dst) };
+        unsafe { corrupt_one_avx2(ctx, sc, src, next, index, dst) };
         return;
     }
-    corrupt_one_impl(ctx, sc, src, index, dst);
+    corrupt_one_impl(ctx, sc, src, next, index, dst);
 }
 
 /// [`corrupt_one_impl`] compiled for AVX2. Only element-wise float operations are
 /// vectorised (no reassociation, no FMA), so results are bit-identical to the portable build.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn corrupt_one_avx2<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, dst: &mut [T]) {
-    corrupt_one_impl(ctx, sc, src, index, dst);
+pub(super) unsafe fn corrupt_one_avx2<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], next: &[u8], index: u64, dst: &mut [T]) {
+    corrupt_one_impl(ctx, sc, src, next, index, dst);
 }
 
 #[inline(always)]
-pub(super) fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], index: u64, dst: &mut [T]) {
+pub(super) fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8], next: &[u8], index: u64, dst: &mut [T]) {
     let (w, h, wl, hl) = (ctx.w, ctx.h, ctx.wl, ctx.hl);
     let p = &ctx.p;
     let nl = wl * hl;
@@ -128,9 +132,9 @@ pub(super) fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8]
     if area > 0 && p.bulges > 0.0 {
         let k = poisson(&mut rng, (p.bulges * road_len_px / 100.0 * ctx.gmax) as f64, nl);
         for _ in 0..k {
-            let c = pick_road_cell(&mut rng, &sc.road, &sc.rowcount, wl, area);
+            let c = pick_road_cell(&mut rng, &sc.bits, wl.div_ceil(64), &sc.rowcount, wl, area);
             let accept = rng.f32() * ctx.gmax < ctx.g[c];
-            let (cx, cy) = centre(&sc.road, wl, hl, (c % wl) as f32, (c / wl) as f32, width);
+            let (cx, cy) = centre(&sc.road, &sc.bits, wl.div_ceil(64), wl, hl, (c % wl) as f32, (c / wl) as f32, width);
             let (ac, as_) = direction(&mut rng);
             let r = p.bulge_size * width * (0.5 + rng.f32());
             let (bx, by) = (cx + 0.5 * width * ac, cy + 0.5 * width * as_);
@@ -145,7 +149,7 @@ pub(super) fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8]
             let c = (y.round().clamp(0.0, (hl - 1) as f32) as usize) * wl + x.round().clamp(0.0, (wl - 1) as f32) as usize;
             let accept = rng.f32() * ctx.gmax < ctx.g[c];
             let r = p.speck_size * width * (0.5 + rng.f32());
-            let clear = accept && area_clear(&sc.road, wl, hl, x, y, 1.7 * r + 1.0 + width);
+            let clear = accept && area_clear(&sc.bits, wl.div_ceil(64), wl, hl, x, y, 1.7 * r + 1.0 + width);
             blob(&mut rng, &mut Soft { s: &mut sc.s, span: &mut sc.span, wl, hl }, x, y, r, clear);
         }
     }
@@ -153,11 +157,11 @@ pub(super) fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8]
         let k = poisson(&mut rng, (p.gaps * road_len_px / 100.0 * ctx.gmax) as f64, nl);
         let base = 0.5 * width * (1.0 + p.gap_length * p.gap_length).sqrt();
         for _ in 0..k {
-            let c = pick_road_cell(&mut rng, &sc.road, &sc.rowcount, wl, area);
+            let c = pick_road_cell(&mut rng, &sc.bits, wl.div_ceil(64), &sc.rowcount, wl, area);
             let accept = rng.f32() * ctx.gmax < ctx.g[c];
             let r = base * (0.8 + 0.4 * rng.f32());
             if accept {
-                let (cx, cy) = centre(&sc.road, wl, hl, (c % wl) as f32, (c / wl) as f32, width);
+                let (cx, cy) = centre(&sc.road, &sc.bits, wl.div_ceil(64), wl, hl, (c % wl) as f32, (c / wl) as f32, width);
                 paint_cut(&mut sc.s, wl, hl, cx, cy, r);
             }
         }
@@ -186,7 +190,7 @@ pub(super) fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8]
         15 => finish::<15>(ctx, sc, k, noise, missing),
         _ => finish::<MAX_TAPS>(ctx, sc, k, noise, missing),
     }
-    upsample(&sc.q, &sc.vspan, wl, hl, w, h, dst, ctx.avx2);
+    upsample(&sc.q, &sc.vspan, wl, hl, w, h, dst, next, ctx.avx2);
 }
 
 /// The half-resolution field, row by row: the vertical blur pass (after the horizontal one
@@ -196,7 +200,7 @@ pub(super) fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8]
 pub(super) fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32], noise: bool, missing: bool) {
     let (wl, hl) = (ctx.wl, ctx.hl);
     let k: [f32; K] = kernel.try_into().unwrap_or([0.0; K]);
-    let Scratch { s, t, q, row, fields, zeros, span, vspan, .. } = sc;
+    let Scratch { s, t, q, row, fields, zeros, span, vspan, pad, .. } = sc;
     t.resize(wl * hl, 0.0);
     q.resize((wl + 2) * hl, 0);
     row.resize(wl, 0.0);
@@ -216,7 +220,7 @@ pub(super) fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32]
             out[..c0].fill(0.0);
             out[c1.max(c0)..].fill(0.0);
             if c0 < c1 {
-                conv_h::<K>(&k, &s[i * wl..][..wl], out, c0, c1);
+                conv_h::<K>(&k, &s[i * wl..][..wl], out, c0, c1, pad);
             }
         }
     }

@@ -1,7 +1,8 @@
 //! Tests of the corruption (all modules).
 
+use super::blur::conv_h;
 use super::downsample::downsample;
-use super::paint::{paint_cut, paint_max, Soft};
+use super::paint::{area_clear, centre, centre_scan, paint_cut, paint_max, pick_road_cell, Soft};
 use super::pipeline::{corrupt_one, Ctx, Scratch};
 use super::*;
 use proptest::prelude::*;
@@ -187,17 +188,22 @@ fn run_one<T: Pixel + Default>(m: &[u8], w: usize, h: usize, p: &CorruptParams, 
     // the portable run also computes the background (no span skipping): same result
     ctx.spans = avx2;
     let mut out = vec![T::default(); w * h];
-    corrupt_one(&ctx, &mut Scratch::default(), m, 3, &mut out);
+    corrupt_one(&ctx, &mut Scratch::default(), m, &[], 3, &mut out);
     out
 }
 
 #[test]
 fn avx2_build_and_span_skipping_equal_portable_full() {
     let m = layout();
-    for (k, p) in
-        [medium(), CorruptParams { blur: 4.0, noise: 2.0, missing: 1.0, ..medium() }, CorruptParams { blur: 0.3, ..medium() }]
-            .iter()
-            .enumerate()
+    for (k, p) in [
+        medium(),
+        CorruptParams { blur: 4.0, noise: 2.0, missing: 1.0, ..medium() },
+        CorruptParams { blur: 0.3, ..medium() },
+        // 1-cell noise grid: the fields' gathers (coarser grids use permutes)
+        CorruptParams { noise_scale: 2.0, specks: 20.0, bulges: 5.0, gaps: 3.0, ..medium() },
+    ]
+    .iter()
+    .enumerate()
     {
         let (a, b) = (run_one::<u8>(&m, 128, 128, p, k as u64, true), run_one::<u8>(&m, 128, 128, p, k as u64, false));
         assert_eq!(a, b);
@@ -287,6 +293,102 @@ fn painting_only_the_reach_equals_the_whole_box() {
             }
         }
         assert_eq!(a, b);
+    }
+}
+
+/// Random road bytes and their bit rows (as the downsampling makes them).
+fn road_and_bits(wl: usize, hl: usize, density: u32, rng: &mut crate::rng::SplitMix64) -> (Vec<u8>, Vec<u64>) {
+    let ww = wl.div_ceil(64);
+    let road: Vec<u8> = (0..wl * hl).map(|_| (rng.below(100) < density as u64) as u8).collect();
+    let mut bits = vec![0u64; ww * hl];
+    for (c, &v) in road.iter().enumerate() {
+        bits[(c / wl) * ww + (c % wl) / 64] |= (v as u64) << ((c % wl) % 64);
+    }
+    (road, bits)
+}
+
+#[test]
+fn centre_and_clear_from_bits_equal_the_scans() {
+    let mut rng = crate::rng::SplitMix64::for_sample(5, 6);
+    for case in 0..400 {
+        let (wl, hl) = (1 + rng.below(150) as usize, 1 + rng.below(90) as usize);
+        let (road, bits) = road_and_bits(wl, hl, [3, 30, 70, 100][case % 4], &mut rng);
+        let ww = wl.div_ceil(64);
+        for _ in 0..20 {
+            let (x, y) = (rng.below(wl as u64) as f32, rng.below(hl as u64) as f32);
+            let r = 1.0 + rng.f32() * 40.0;
+            let (a, b) = (centre(&road, &bits, ww, wl, hl, x, y, r), centre_scan(&road, wl, hl, x, y, r));
+            assert_eq!((a.0.to_bits(), a.1.to_bits()), (b.0.to_bits(), b.1.to_bits()), "{wl}x{hl} at {x},{y} r {r}");
+            // clear: any centre, also off the image
+            let (x, y) = (rng.f32() * (wl as f32 + 20.0) - 10.0, rng.f32() * (hl as f32 + 20.0) - 10.0);
+            let r = rng.f32() * 30.0;
+            assert_eq!(area_clear(&bits, ww, wl, hl, x, y, r), area_clear_bytes(&road, wl, hl, x, y, r));
+        }
+    }
+    // road cells picked from the bits: the r-th road byte
+    for case in 0..200 {
+        let (wl, hl) = (1 + rng.below(200) as usize, 1 + rng.below(40) as usize);
+        let (road, bits) = road_and_bits(wl, hl, [1, 20, 90][case % 3], &mut rng);
+        let rowcount: Vec<u32> = road.chunks(wl).map(|r| r.iter().map(|&v| v as u32).sum()).collect();
+        let cells: Vec<usize> = (0..wl * hl).filter(|&c| road[c] != 0).collect();
+        if cells.is_empty() {
+            continue;
+        }
+        for _ in 0..20 {
+            let mut r2 = rng.clone();
+            let c = pick_road_cell(&mut rng, &bits, wl.div_ceil(64), &rowcount, wl, cells.len());
+            assert_eq!(c, cells[r2.below(cells.len() as u64) as usize]);
+        }
+    }
+    // sums past 2^24 (a wide image, a large radius): the scan itself
+    let (wl, hl) = (7000, 90);
+    let (road, bits) = road_and_bits(wl, hl, 100, &mut rng);
+    for x in [6900.0f32, 6950.3, 3000.0] {
+        let (a, b) = (centre(&road, &bits, wl.div_ceil(64), wl, hl, x, 45.0, 44.0), centre_scan(&road, wl, hl, x, 45.0, 44.0));
+        assert_eq!((a.0.to_bits(), a.1.to_bits()), (b.0.to_bits(), b.1.to_bits()));
+    }
+}
+
+/// The byte-scanning form of `area_clear` (as it was before bit rows).
+fn area_clear_bytes(road: &[u8], wl: usize, hl: usize, x: f32, y: f32, r: f32) -> bool {
+    let Some((_, _, y0, y1)) = super::paint::bbox(wl, hl, x, y, r) else { return true };
+    for yy in y0..=y1 {
+        let dy = yy as f32 - y;
+        let half = (r * r - dy * dy).max(0.0).sqrt();
+        let (xa, xb) = ((x - half).ceil().max(0.0), (x + half).floor().min((wl - 1) as f32));
+        if xa <= xb && road[yy * wl + xa as usize..=yy * wl + xb as usize].iter().any(|&v| v != 0) {
+            return false;
+        }
+    }
+    true
+}
+
+#[test]
+fn horizontal_blur_equals_the_clamped_sum() {
+    let mut rng = crate::rng::SplitMix64::for_sample(7, 8);
+    let mut pad = Vec::new();
+    for _ in 0..300 {
+        let n = 1 + rng.below(80) as usize;
+        let src: Vec<f32> = (0..n).map(|_| rng.f32()).collect();
+        let (c0, c1) = {
+            let a = rng.below(n as u64 + 1) as usize;
+            let b = rng.below(n as u64 + 1) as usize;
+            (a.min(b), a.max(b))
+        };
+        let k: [f32; 5] = std::array::from_fn(|_| rng.f32());
+        let mut out = vec![-1.0f32; n];
+        conv_h::<5>(&k, &src, &mut out, c0, c1, &mut pad);
+        for j in 0..n {
+            if (c0..c1).contains(&j) {
+                let mut acc = 0.0f32;
+                for (q, &kq) in k.iter().enumerate() {
+                    acc += kq * src[(j + q).saturating_sub(2).min(n - 1)];
+                }
+                assert_eq!(out[j].to_bits(), acc.to_bits());
+            } else {
+                assert_eq!(out[j], -1.0);
+            }
+        }
     }
 }
 

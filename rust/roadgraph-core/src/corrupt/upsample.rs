@@ -129,24 +129,45 @@ impl Pixel for f32 {
         let clamp = |x: __m256i| _mm256_min_epi16(_mm256_max_epi16(x, _mm256_setzero_si256()), _mm256_set1_epi16(ONE_UP));
         let (e, o) = (clamp(e), clamp(o));
         let (lo, hi) = (_mm256_unpacklo_epi16(e, o), _mm256_unpackhi_epi16(e, o));
-        let scale = _mm256_set1_ps(1.0 / ONE_UP as f32);
-        let cv = |x: __m128i| _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(x)), scale);
-        // lo lane 0 = pairs 0..4, hi lane 0 = pairs 4..8, lo lane 1 = 8..12, hi lane 1 = 12..16
+        // v in [0, 8192] as the low half of the f32 bits of 1024.0 (0x4480_0000, whose ulp is
+        // 2^-13) is 1024 + v / 8192; minus 1024 (exact) it is v / 8192, the value of the
+        // portable `v as f32 * (1 / 8192)`
+        let c = _mm256_set1_epi16(0x4480);
+        let base = _mm256_set1_ps(1024.0);
+        let f = |x: __m256i| _mm256_sub_ps(_mm256_castsi256_ps(x), base);
+        // lo lane 0 = pairs 0..4, hi lane 0 = pairs 4..8, lo lane 1 = 8..12, hi lane 1 = 12..16;
+        // each unpack with c takes two pairs per lane
         let v = [
-            cv(_mm256_castsi256_si128(lo)),
-            cv(_mm256_castsi256_si128(hi)),
-            cv(_mm256_extracti128_si256::<1>(lo)),
-            cv(_mm256_extracti128_si256::<1>(hi)),
+            f(_mm256_unpacklo_epi16(lo, c)),
+            f(_mm256_unpackhi_epi16(lo, c)),
+            f(_mm256_unpacklo_epi16(hi, c)),
+            f(_mm256_unpackhi_epi16(hi, c)),
         ];
         for (k, v) in v.into_iter().enumerate() {
+            // lane 0 holds pairs 2k, 2k + 1, lane 1 pairs 8 + 2k, 9 + 2k
+            let (p0, p1) = (out.add(4 * k), out.add(16 + 4 * k));
             if nt {
-                _mm_stream_ps(out.add(8 * k), _mm256_castps256_ps128(v));
-                _mm_stream_ps(out.add(8 * k + 4), _mm256_extractf128_ps::<1>(v));
+                _mm_stream_ps(p0, _mm256_castps256_ps128(v));
+                _mm_stream_ps(p1, _mm256_extractf128_ps::<1>(v));
             } else {
-                _mm256_storeu_ps(out.add(8 * k), v);
+                _mm_storeu_ps(p0, _mm256_castps256_ps128(v));
+                _mm_storeu_ps(p1, _mm256_extractf128_ps::<1>(v));
             }
         }
     }
+}
+
+/// Prefetch the cache lines of `bytes` into L2.
+#[inline(always)]
+fn prefetch(bytes: &[u8]) {
+    #[cfg(target_arch = "x86_64")]
+    for k in (0..bytes.len()).step_by(64) {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
+        // SAFETY: a prefetch never faults; the address is inside `bytes`.
+        unsafe { _mm_prefetch::<_MM_HINT_T1>(bytes.as_ptr().add(k) as *const i8) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = bytes;
 }
 
 /// Bilinear 2x upsampling (`align_corners=False`, edges replicated) of the half-resolution
@@ -155,6 +176,9 @@ impl Pixel for f32 {
 /// `3 v[j] + v[j + 1]` (the same along rows), exact in i16. The binary output is
 /// `value >= 0.5`, the soft output the value clamped to [0, 1] (a multiple of 1/8192), so
 /// thresholding the soft output at 0.5 gives the binary output exactly.
+///
+/// `next` (empty, or `w * h` bytes: the next image's input) is prefetched a row per output
+/// row, so that its downsampling finds it in the cache.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn upsample<T: Pixel>(
@@ -165,12 +189,16 @@ pub(super) fn upsample<T: Pixel>(
     w: usize,
     h: usize,
     dst: &mut [T],
+    next: &[u8],
     avx2: bool,
 ) {
     let ws = wl + 2;
     let pairs = w / 2;
     let _ = avx2;
     for y in 0..h {
+        if let Some(row) = next.get(y * w..(y + 1) * w) {
+            prefetch(row);
+        }
         let i = y / 2;
         let ni = if y % 2 == 0 { i.saturating_sub(1) } else { (i + 1).min(hl - 1) };
         // rows padded with their edge values: a[j + 1] is cell j
