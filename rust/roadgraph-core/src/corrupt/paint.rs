@@ -275,13 +275,17 @@ pub(super) fn paint_max(soft: &mut Soft<'_>, x: f32, y: f32, r: f32, aspect: f32
         }
         let sp = &mut span[yy];
         *sp = (sp.0.min(x0), sp.1.max(x1 + 1));
-        for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
-            // (through i32: the same value as from usize, cells < MAX_SIDE, but it vectorises)
-            let dx = (x0 + k) as i32 as f32 - x;
-            let (u, v) = ((dx * cs + dy * sn) * ia, (dy * cs - dx * sn) * ib);
-            let v = (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0);
-            *c = c.max(v);
-        }
+        // blocks of 8 values (a row is only a few cells: a plain loop would run scalar)
+        for_blocks(
+            &mut s[yy * wl + x0..=yy * wl + x1],
+            x0,
+            |dx| {
+                let dx = dx - x;
+                let (u, v) = ((dx * cs + dy * sn) * ia, (dy * cs - dx * sn) * ib);
+                (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0)
+            },
+            |c, v| c.max(v),
+        );
     }
 }
 
@@ -302,9 +306,33 @@ pub(super) fn paint_cut(s: &mut [f32], wl: usize, hl: usize, x: f32, y: f32, r: 
             continue;
         }
         let (x0, x1) = ((x - half).ceil().max(0.0) as usize, ((x + half).floor() as usize).min(wl - 1));
-        for (k, c) in s[yy * wl + x0..=yy * wl + x1].iter_mut().enumerate() {
-            let dx = (x0 + k) as i32 as f32 - x;
-            *c *= ((dx * dx + dy * dy).sqrt() - r + 0.5).clamp(0.0, 1.0);
+        for_blocks(
+            &mut s[yy * wl + x0..=yy * wl + x1],
+            x0,
+            |dx| {
+                let dx = dx - x;
+                ((dx * dx + dy * dy).sqrt() - r + 0.5).clamp(0.0, 1.0)
+            },
+            |c, v| c * v,
+        );
+    }
+}
+
+/// `row[k] = op(row[k], f(x0 + k))` (the column as f32) for every cell of `row`, `f` evaluated
+/// on blocks of 8 columns (the last one partly past the row, its extra values dropped), so that
+/// it vectorises however short the row.
+#[inline(always)]
+fn for_blocks(row: &mut [f32], x0: usize, f: impl Fn(f32) -> f32, op: impl Fn(f32, f32) -> f32) {
+    for (b, cells) in row.chunks_mut(8).enumerate() {
+        let j = x0 + 8 * b;
+        // (through i32: the same value as from usize, cells < MAX_SIDE, but it vectorises)
+        // (a plain loop: `array::from_fn` is not inlined into the AVX2 build)
+        let mut v = [0.0f32; 8];
+        for (l, o) in v.iter_mut().enumerate() {
+            *o = f((j + l) as i32 as f32);
+        }
+        for (c, &v) in cells.iter_mut().zip(&v) {
+            *c = op(*c, v);
         }
     }
 }
