@@ -44,7 +44,8 @@ pub fn corrupt_batch_into<T: Pixel>(
     }
     let ctx = Ctx::new(p, w, h, seed, ego);
     let per = (n / (rayon::current_num_threads() * 8)).clamp(1, 64);
-    src.par_chunks(px * per).zip(out.par_chunks_mut(px * per)).enumerate().for_each_init(Scratch::default, |sc, (ci, (s, d))| {
+    src.par_chunks(px * per).zip(out.par_chunks_mut(px * per)).enumerate().for_each_init(Reused::take, |sc, (ci, (s, d))| {
+        let sc = &mut sc.0;
         for (j, (si, di)) in s.chunks(px).zip(d.chunks_mut(px)).enumerate() {
             let index = offset.wrapping_add((ci * per + j) as u64);
             let next = s.get((j + 1) * px..(j + 2) * px).unwrap_or(&[]);
@@ -53,6 +54,35 @@ pub fn corrupt_batch_into<T: Pixel>(
         crate::raster::bits::fence();
     });
     Ok(())
+}
+
+/// Largest scratch (half-resolution cells) a thread keeps between batches (a 512 x 512 image;
+/// larger ones, map tiles, are freed after their batch).
+const KEEP_CELLS: usize = 1 << 16;
+
+thread_local! {
+    /// The thread's scratch buffers from its last batch (every image overwrites what it reads,
+    /// so reusing them changes nothing but the allocations).
+    static KEPT: std::cell::Cell<Option<Box<Scratch>>> = const { std::cell::Cell::new(None) };
+}
+
+/// A thread's scratch for one rayon job: taken from the thread's kept one (or new), and put
+/// back when the job ends if it is small.
+struct Reused(Box<Scratch>);
+
+impl Reused {
+    fn take() -> Reused {
+        Reused(KEPT.with(|k| k.take()).unwrap_or_default())
+    }
+}
+
+impl Drop for Reused {
+    fn drop(&mut self) {
+        if self.0.s.capacity() <= KEEP_CELLS {
+            let sc = std::mem::take(&mut self.0);
+            KEPT.with(|k| k.set(Some(sc)));
+        }
+    }
 }
 
 /// The soft form of [`corrupt_batch_into`] (the same generic function, named for `f32` output).
