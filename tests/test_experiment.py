@@ -97,6 +97,19 @@ def test_bad_configs_are_one_line_exit_2_and_create_nothing(tmp_path, capsys, ed
     assert not out.exists()
 
 
+@pytest.mark.parametrize("device", ["cuda", "cuda:1"])
+def test_cuda_without_a_gpu_is_one_line_exit_2_and_creates_nothing(tmp_path, capsys, monkeypatch, device):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    cfg = _write(tmp_path, TINY.replace("[experiment]", f'[experiment]\ndevice = "{device}"', 1))
+    out = tmp_path / "out"
+    assert main(["experiment", cfg, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"[experiment] device: {device}: no CUDA device is available" in err[0], err
+    assert not out.exists()
+
+
 def test_not_toml_and_missing_file(tmp_path, capsys):
     assert main(["experiment", str(tmp_path / "none.toml")]) == 2
     assert "no such config file" in capsys.readouterr().err

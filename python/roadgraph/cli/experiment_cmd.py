@@ -27,6 +27,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from ..experiment import ExperimentError, load_config, run_experiment
     from ._common import CLIError
+    from ._device import check_device
 
     if args.jobs is not None and args.jobs < 1:
         raise CLIError("--jobs must be >= 1")
@@ -42,11 +43,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"{r.name}: " + " ".join(f"{k}={v}" for k, v in sorted(ex.variants[r.variant].items())))
         print(f"{len(ex.runs())} runs; out {out}")
         return 0
-    if ex.device.startswith("cuda"):
-        import torch
-
-        if not torch.cuda.is_available():
-            raise CLIError(f"[experiment] device {ex.device}: no CUDA device is available")
+    try:
+        check_device(ex.device)  # the one device check of the commands that run a network
+    except CLIError as e:
+        raise CLIError(f"[experiment] device: {e}".replace("--device ", "", 1)) from None
     try:
         run_experiment(ex, out, jobs=args.jobs, log=lambda m: print(m, flush=True))
     except ExperimentError as e:
