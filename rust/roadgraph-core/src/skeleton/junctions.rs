@@ -25,6 +25,7 @@
 
 use super::polyline::{dist, poly_len};
 use super::work::Work;
+use crate::geom::seg_dist;
 
 /// The fitted parts of a branch, `(from, to, straight)`: road widths from the junction, and
 /// how far (road widths) its pixels may lie from its line. Tried in turn, the first fit that
@@ -223,14 +224,6 @@ impl Work {
             }
         }
     }
-}
-
-/// Distance of `p` from the segment `a`-`b`.
-fn seg_dist(p: [f32; 2], a: [f32; 2], b: [f32; 2]) -> f32 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    dist(p, [a[0] + t * dx, a[1] + t * dy])
 }
 
 #[cfg(test)]

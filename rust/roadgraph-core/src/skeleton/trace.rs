@@ -2,6 +2,7 @@
 //! branches between them.
 
 use super::work::{Branch, Node, Work};
+use crate::{Error, Result};
 
 /// Images up to this many (padded) pixels reuse per-thread scratch buffers.
 const SCRATCH_MAX: usize = 1 << 20;
@@ -51,20 +52,18 @@ pub(super) fn cluster_nodes(
     nodes
 }
 
-/// Indices `y * width + x` of the nonzero pixels of `skel`, ascending (sparse skeletons:
-/// 8 background bytes are skipped at a time).
-fn skeleton_indices(skel: &[u8]) -> Vec<u64> {
-    let mut idx = Vec::new();
-    let mut base = 0usize;
-    let mut chunks = skel.chunks_exact(8);
+/// Appends `base + i` for every nonzero byte `row[i]`, ascending (skeletons are sparse: 8
+/// background bytes are skipped at a time).
+pub(super) fn push_nonzero(row: &[u8], base: u64, out: &mut Vec<u64>) {
+    let mut chunks = row.chunks_exact(8);
+    let mut at = base;
     for chunk in &mut chunks {
         if u64::from_ne_bytes(chunk.try_into().unwrap()) != 0 {
-            idx.extend(chunk.iter().enumerate().filter(|(_, &v)| v != 0).map(|(j, _)| (base + j) as u64));
+            out.extend(chunk.iter().enumerate().filter(|(_, &v)| v != 0).map(|(j, _)| at + j as u64));
         }
-        base += 8;
+        at += 8;
     }
-    idx.extend(chunks.remainder().iter().enumerate().filter(|(_, &v)| v != 0).map(|(j, _)| (base + j) as u64));
-    idx
+    out.extend(chunks.remainder().iter().enumerate().filter(|(_, &v)| v != 0).map(|(j, _)| at + j as u64));
 }
 
 impl Work {
@@ -73,8 +72,9 @@ impl Work {
         if n > SCRATCH_MAX {
             // a large image (a map strip): the same trace on its skeleton pixels only, instead
             // of two zeroed buffers of 5 bytes per pixel (the page faults cost more than the walk)
-            let idx = skeleton_indices(skel);
-            if let Ok(mut work) = super::tiled::trace_sparse(&idx, width, height) {
+            let mut idx = Vec::new();
+            push_nonzero(skel, 0, &mut idx);
+            if let Ok(mut work) = trace_sparse(&idx, width, height) {
                 work.w = w;
                 return work;
             }
@@ -210,6 +210,137 @@ impl Work {
         }
         Work::new(nodes, branches, w, (width, height), pix.len(), tips)
     }
+}
+
+/// [`Work::trace`] on a sparse skeleton: its pixels as map indices `y * width + x`,
+/// ascending. The same walk as the dense trace (pixels in row-major order, neighbours in the
+/// same order), on a neighbour table instead of a padded grid; position `n` (one past the
+/// last pixel) is the background.
+pub(super) fn trace_sparse(idx: &[u64], width: usize, height: usize) -> Result<Work> {
+    let n = idx.len();
+    if n >= u32::MAX as usize {
+        return Err(Error::arg("pieces", format!("{n} skeleton pixels: too many")));
+    }
+    let bg = n as u32;
+    let xs: Vec<u32> = idx.iter().map(|&i| (i % width as u64) as u32).collect();
+    let ys: Vec<u32> = idx.iter().map(|&i| (i / width as u64) as u32).collect();
+    // row_start[y] .. row_start[y + 1]: the pixels of row y
+    let mut row_start = vec![0u32; height + 1];
+    for &y in &ys {
+        row_start[y as usize + 1] += 1;
+    }
+    for y in 0..height {
+        row_start[y + 1] += row_start[y];
+    }
+    // neighbours in the dense trace's order: NW N NE W E SW S SE
+    let mut nb: Vec<[u32; 8]> = Vec::new();
+    nb.try_reserve_exact(n)
+        .map_err(|_| Error::arg("pieces", format!("cannot allocate the neighbour table of {n} skeleton pixels")))?;
+    nb.resize(n, [bg; 8]);
+    for y in 0..height {
+        let (s, e) = (row_start[y] as usize, row_start[y + 1] as usize);
+        if s == e {
+            continue;
+        }
+        for (dy, ks) in [(-1isize, [0usize, 1, 2]), (1, [5, 6, 7])] {
+            let yy = y as isize + dy;
+            if yy < 0 || yy >= height as isize {
+                continue;
+            }
+            let (mut j, je) = (row_start[yy as usize] as usize, row_start[yy as usize + 1] as usize);
+            for i in s..e {
+                let x = xs[i] as i64;
+                while j < je && (xs[j] as i64) < x - 1 {
+                    j += 1;
+                }
+                let mut t = j;
+                while t < je && (xs[t] as i64) <= x + 1 {
+                    nb[i][ks[(xs[t] as i64 - x + 1) as usize]] = t as u32;
+                    t += 1;
+                }
+            }
+        }
+        for i in s..e {
+            if i > s && xs[i - 1] + 1 == xs[i] {
+                nb[i][3] = (i - 1) as u32;
+            }
+            if i + 1 < e && xs[i + 1] == xs[i] + 1 {
+                nb[i][4] = (i + 1) as u32;
+            }
+        }
+    }
+    // grid value: 0 = background, else 1 + number of neighbours
+    let mut grid = vec![0u8; n + 1];
+    for i in 0..n {
+        grid[i] = 1 + nb[i].iter().filter(|&&j| j != bg).count() as u8;
+    }
+    let mut mark = vec![0u32; n + 1];
+    let grid: &[u8] = &grid;
+    let nbr = |i: usize, k: usize| nb[i][k] as usize;
+    let is_node = |i: usize| grid[i] != 0 && grid[i] != 3;
+    let pt = |i: usize| [xs[i] as f32, ys[i] as f32];
+    const VISITED: u32 = u32::MAX;
+    let mut nodes = cluster_nodes(0..n, &mut mark, is_node, nbr, pt);
+    let walk = |q: usize, r: usize, mark: &mut [u32]| -> (Vec<[f32; 2]>, usize) {
+        let mut pts = Vec::with_capacity(32);
+        pts.push(pt(q));
+        pts.push(pt(r));
+        mark[r] = VISITED;
+        let (mut prev, mut cur) = (q, r);
+        loop {
+            let mut next: Option<usize> = None;
+            for k in 0..8 {
+                let j = nbr(cur, k);
+                if grid[j] != 0 && j != prev && (next.is_none() || is_node(j)) {
+                    next = Some(j);
+                }
+            }
+            let Some(nxt) = next else { return (pts, cur) };
+            pts.push(pt(nxt));
+            if is_node(nxt) || mark[nxt] == VISITED {
+                return (pts, nxt);
+            }
+            mark[nxt] = VISITED;
+            prev = cur;
+            cur = nxt;
+        }
+    };
+    let mut branches: Vec<Branch> = Vec::new();
+    for q in 0..n {
+        if !is_node(q) {
+            continue;
+        }
+        for k in 0..8 {
+            let r = nbr(q, k);
+            if grid[r] == 0 || is_node(r) || mark[r] == VISITED {
+                continue;
+            }
+            let (pts, end) = walk(q, r, &mut mark);
+            if is_node(end) {
+                branches.push(Branch::new(mark[q] as usize - 1, mark[end] as usize - 1, pts));
+            }
+        }
+    }
+    // rings without node pixels
+    for s0 in 0..n {
+        if is_node(s0) || mark[s0] == VISITED {
+            continue;
+        }
+        let id = nodes.len();
+        let p = pt(s0);
+        nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, placed: None, alive: true });
+        mark[s0] = VISITED;
+        let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
+        if let Some(r) = first {
+            if mark[r] != VISITED {
+                let (mut pts, _) = walk(s0, r, &mut mark);
+                *pts.last_mut().unwrap() = p;
+                branches.push(Branch::new(id, id, pts));
+            }
+        }
+    }
+    let tips = (0..n).filter(|&i| grid[i] == 2).count();
+    Ok(Work::new(nodes, branches, 1.0, (width, height), n, tips))
 }
 
 #[cfg(test)]
