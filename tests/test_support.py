@@ -156,6 +156,10 @@ def test_ae_lattice_is_exact_with_support():
 def test_params_and_bad_input():
     with pytest.raises(ValueError, match="ratio"):
         SupportParams(ratio=0).validate()
+    with pytest.raises(ValueError, match="spur"):
+        SupportParams(spur=-1.0).validate()
+    with pytest.raises(TypeError, match="step"):
+        SupportParams(step="2").validate()  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="tol"):
         support(Graph([[0, 0]], [], 8, 8), Graph([[0, 0]], [], 8, 8), tol=float("nan"))
     with pytest.raises(TypeError, match="graph"):

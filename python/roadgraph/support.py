@@ -63,6 +63,7 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import check_float
 from .graph import Graph
 
 __all__ = ["SKELETON_PARAMS", "SupportParams", "support"]
@@ -106,12 +107,14 @@ class SupportParams:
     step: float = 2.0
 
     def validate(self) -> SupportParams:
+        """``self`` if every distance is a finite number >= 0 (``ratio``, ``step`` > 0), else a
+        ``ValueError`` (``TypeError`` for a non-number) naming the field."""
         for f in fields(self):
             if f.name in ("split", "snap_ends"):
                 continue
-            v = float(getattr(self, f.name))
-            if not np.isfinite(v) or v < 0 or (f.name in ("ratio", "step") and v <= 0):
-                raise ValueError(f"{f.name}: must be a finite number {'> 0' if f.name in ('ratio', 'step') else '>= 0'}, got {v}")
+            v = check_float(getattr(self, f.name), f.name, min=0.0)
+            if f.name in ("ratio", "step") and v == 0:
+                raise ValueError(f"{f.name}: must be > 0, got {v}")
         return self
 
 
