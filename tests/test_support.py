@@ -190,6 +190,31 @@ def test_dask_equals_local_with_support(tmp_path):
     assert np.array_equal(g.nodes, local.nodes) and np.array_equal(g.edges, local.edges)
 
 
+def test_dask_without_a_client_starts_one_cluster_for_tiles_and_skeleton(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("rasterio")
+    import roadgraph.maps as maps
+    from roadgraph import geo
+
+    T = (0.5, 0.0, 385000.25, 0.0, -0.5, 6672000.25)
+    geo.write_geotiff(tmp_path / "m.tif", _two_roads(), T, "EPSG:32635", nbits=1)
+    src = geo.open_raster(tmp_path / "m.tif")
+    local = parse_map(src, method=_Rung(), support=True)
+    made = []
+
+    def in_process(scheduler, workers, client, timeout=10.0):
+        if client is not None:
+            return client, None
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None)
+        made.append(cluster)
+        return distributed.Client(cluster, set_as_default=False), cluster
+
+    monkeypatch.setattr(maps, "_dask_client", in_process)
+    g = parse_map(src, method=_Rung(), support=True, engine="dask", workers=2, rows_per_task=1)
+    assert len(made) == 1 and made[0].status.name == "closed"
+    assert np.array_equal(g.nodes, local.nodes) and np.array_equal(g.edges, local.edges)
+
+
 def test_probability_map_through_the_networks():
     # a soft cross: the skeleton comes from the thresholded map, the networks see probabilities
     p = np.full((256, 300), 0.05, np.float32)

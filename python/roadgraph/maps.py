@@ -53,6 +53,7 @@ Graph(num_nodes=2, num_edges=1, size=300x300)
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Iterator, Sequence
 from typing import Any, Callable, Union
@@ -639,22 +640,10 @@ def parse_map(
     if hasattr(map, "read_rows"):
         w, h = int(map.width), int(map.height)
         tile_origins(w, h, t, o)  # size checks before any work
-        col = _parse_source(
-            map,
-            parser,
-            t,
-            o,
-            classic,
-            bs,
-            progress,
-            engine,
-            rows_per_task,
-            scheduler,
-            workers,
-            client,
-            check_float(scheduler_timeout, "scheduler_timeout", min=0.1),
-        )
-        return _supported(col.merge(w, h, t, o, **params), map, None, support, method, engine, dask_args, (t, o))
+        timeout = check_float(scheduler_timeout, "scheduler_timeout", min=0.1)
+        with _one_client(engine, _wants_support(support, method), dask_args) as dask_args:
+            col = _parse_source(map, parser, t, o, classic, bs, progress, engine, rows_per_task, *dask_args[:3], timeout)
+            return _supported(col.merge(w, h, t, o, **params), map, None, support, method, engine, dask_args, (t, o))
     if engine == "dask":
         raise TypeError(
             "engine='dask': the map must be a file (GeoTIFF / raster, .npy) or a roadgraph.geo "
@@ -681,14 +670,35 @@ def parse_map(
     )
 
 
+def _wants_support(support: bool | None, method: Any) -> bool:
+    """Whether the merged graph is checked against the skeleton (None: for the named networks)."""
+    return (isinstance(method, str) and method in ("ae", "supervised")) if support is None else bool(support)
+
+
+@contextlib.contextmanager
+def _one_client(engine: str, both: bool, dask: tuple) -> Iterator[tuple]:
+    """``dask`` (scheduler, workers, client, timeout) for a map parse of two Dask phases (the
+    tiles, then the skeleton of the support check, ``both``): the client of the first made once
+    here and given to both (closed after them), so that a local cluster starts once."""
+    scheduler, workers, client, timeout = dask
+    if engine != "dask" or not both or client is not None:
+        yield dask
+        return
+    cl, cluster = _dask_client(scheduler, workers, None, check_float(timeout, "scheduler_timeout", min=0.1))
+    try:
+        yield (None, None, cl, timeout)
+    finally:
+        cl.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def _supported(
     g: Graph, map: Any, soft: bool | None, support: bool | None, method: Any, engine: str, dask: tuple, tiling: tuple[int, int]
 ) -> Graph:
     """``g`` after :func:`roadgraph.support.support` against the classic parse of ``map``
     (same engine) where ``support`` (None: the named networks) asks for it."""
-    if support is None:
-        support = isinstance(method, str) and method in ("ae", "supervised")
-    if not support:
+    if not _wants_support(support, method):
         return g
     from ._mapparse import parse_map_exact
     from .support import SKELETON_PARAMS, support as _check
