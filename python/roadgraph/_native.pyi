@@ -47,6 +47,7 @@ __all__ = [
     "parse_classic_batch",
     "topology_batch",
     "topology_tables",
+    "simplify_graph_batch",
     "merge_defaults",
     "tile_origins",
     "extract_tiles",
@@ -211,6 +212,12 @@ class _TopologyTables(TypedDict):
 def topology_tables() -> _TopologyTables:
     """The core's tables: default border ``band``, the ``other`` label, ``num_classes``, per label
     its ``exits`` ``(left, front, right)`` (``None`` for ``other``) and ``minimal_nodes``."""
+
+
+# --- graph.rs ----------------------------------------------------------------------------
+
+def simplify_graph_batch(graphs: _Packed, sizes: NDArray[np.int64], tol: float) -> _Packed:
+    """The packed batch with each graph's redundant degree-2 nodes removed (Douglas-Peucker of every chain at ``tol`` px)."""
 
 # --- tiles.rs ----------------------------------------------------------------------------
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from ._fs import write_bytes_atomic
 
-__all__ = ["Graph", "pack_graphs"]
+__all__ = ["Graph", "pack_graphs", "simplify_batch"]
 
 
 def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
@@ -412,3 +412,44 @@ def pack_graphs(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.nda
         else np.zeros((0, 2), np.int64)
     )
     return nodes, node_off, edges, edge_off
+
+
+def simplify_batch(graphs: Sequence[Graph], tol: float = 3.0) -> list[Graph]:
+    """Each graph with its redundant degree-2 nodes removed, in one Rust call.
+
+    Every chain of degree-2 nodes between junctions and dead ends is simplified by
+    Douglas-Peucker: a node stays when it lies more than ``tol`` pixels from the chord segment
+    of what is kept around it. Junctions, dead ends and nodes without edges stay.
+
+    Parameters
+    ----------
+    graphs : sequence of Graph
+    tol : float
+        Pixels, finite and >= 0 (0 keeps every node that is not exactly on its chord).
+
+    Returns
+    -------
+    list of Graph, same sizes, kept nodes in their order, canonical edges.
+
+    Examples
+    --------
+    >>> g = Graph([[0, 0], [10, 0.5], [20, 0]], [[0, 1], [1, 2]], 32, 32)
+    >>> simplify_batch([g], tol=1.0)[0].nodes.tolist()
+    [[0.0, 0.0], [20.0, 0.0]]
+    """
+    from . import _native
+    from ._validate import check_float
+
+    t = check_float(tol, "tol", min=0.0)
+    graphs = list(graphs)
+    if not all(isinstance(g, Graph) for g in graphs):
+        raise TypeError("graphs: expected a sequence of roadgraph.Graph")
+    if not graphs:
+        return []
+    sizes = np.array([[g.width, g.height] for g in graphs], np.int64)
+    nodes, no, edges, eo = _native.simplify_graph_batch(pack_graphs(graphs), sizes, t)
+    no_l, eo_l = no.tolist(), eo.tolist()
+    return [
+        Graph._trusted(nodes[no_l[k] : no_l[k + 1]], edges[eo_l[k] : eo_l[k + 1]], g.width, g.height)
+        for k, g in enumerate(graphs)
+    ]

@@ -33,6 +33,7 @@ mod components;
 mod corrupt;
 mod errors;
 mod fresh;
+mod graph;
 mod mapparse;
 mod osm;
 mod packed;
@@ -57,6 +58,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     components::register(m)?;
     parse::register(m)?;
     topology::register(m)?;
+    graph::register(m)?;
     tiles::register(m)?;
     mapparse::register(m)?;
     osm::register(m)?;
