@@ -232,3 +232,24 @@ def test_read_labels_checks_rows(tmp_path):
         p.write_text(text)
         with pytest.raises(DataError, match=words):
             read_labels(p)
+
+
+def test_eval_with_support(data, capsys):
+    """``--support``: the networks' graphs checked against the skeleton (equal to the Python
+    call on the same images); with the classic parser one line, exit 2."""
+    from roadgraph.data.folder import BevFolder
+    from roadgraph.metrics import evaluate_topology
+    from roadgraph.parsing import parse_batch
+
+    labels, images = str(data / "labels.csv"), str(data / "images")
+    rc, stdout, err = run(capsys, "eval", "--method", "ae", "--support", "--labels", labels, images, "--json")
+    assert rc == 0, err
+    res = json.loads(stdout.strip().splitlines()[-1])
+    names = [r.split(",")[0] for r in (data / "labels.csv").read_text().splitlines()[1:]]
+    x, _ = BevFolder(images, files=names, labels=None, size=None, width=None, soft=None).arrays()
+    truth = [int(r.split(",")[1]) for r in (data / "labels.csv").read_text().splitlines()[1:]]
+    want = evaluate_topology(parse_batch(x, "ae", support=True), truth)
+    assert res["accuracy"] == pytest.approx(want["accuracy"])
+    assert res["avg_nodes"] == pytest.approx(want["avg_nodes"])
+    rc, _, err = run(capsys, "eval", "--method", "classic", "--support", "--labels", labels, images)
+    _one_line_error(rc, err, "--support", "only for --method ae or supervised")

@@ -138,7 +138,14 @@ def parse_batch(images: Any, method: str = "classic", **kwargs: Any) -> list[Gra
         probability itself to the network; ``"classic"`` thresholds it (see
         :func:`roadgraph.classic.parse_batch_classic`).
     **kwargs
-        Passed to the method (e.g. ``checkpoint=`` for ``"ae"``).
+        Passed to the method (e.g. ``checkpoint=`` for ``"ae"``). ``"ae"`` / ``"supervised"``
+        also take ``support=True``: each network graph is checked against the skeleton graph
+        of its own input and repaired there (:func:`roadgraph.support.support_layouts`: edges
+        across background dropped, gaps bridged along the skeleton, missed roads added,
+        junctions moved onto skeleton junctions), the way :func:`roadgraph.maps.parse_map`
+        checks a network's map graph. Off by default for layouts: it lifts accuracy on
+        corrupted inputs, costs triplet F1 on heavily corrupted synthetic layouts and about
+        1 ms per layout of CPU (README, "Noisy masks").
 
     Returns
     -------
@@ -158,6 +165,8 @@ def _parse_batch(images: Any, method: str, name: str, kwargs: dict) -> list[Grap
     if method == "classic":
         from .classic import parse_batch_classic
 
+        if "support" in kwargs:
+            raise ValueError("support: only for the networks (method 'ae' or 'supervised'); the classic parser is the skeleton")
         arr = images
         if isinstance(images, (list, tuple)) and images and len({np.shape(a) for a in images}) == 1:
             arr = np.stack([np.asarray(a) for a in images])
@@ -170,7 +179,15 @@ def _parse_batch(images: Any, method: str, name: str, kwargs: dict) -> list[Grap
 
     if method == "supervised":
         kwargs.setdefault("checkpoint", "supervised")
-    return parse_batch_ae(images, _name=name, **kwargs)
+    check = kwargs.pop("support", False)
+    if not isinstance(check, bool):
+        raise TypeError(f"support: expected True or False, got {type(check).__name__} {check!r}")
+    graphs = parse_batch_ae(images, _name=name, **kwargs)
+    if not check:
+        return graphs
+    from .support import support_layouts
+
+    return support_layouts(graphs, images)
 
 
 def parse(image: Any, method: str = "classic", **kwargs: Any) -> Graph:

@@ -58,6 +58,7 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -66,7 +67,7 @@ import numpy as np
 from ._validate import check_float
 from .graph import Graph
 
-__all__ = ["SKELETON_PARAMS", "SupportParams", "support"]
+__all__ = ["SKELETON_PARAMS", "SupportParams", "support", "support_batch", "support_layouts"]
 
 #: Classic parser fields of the skeleton graph :func:`roadgraph.maps.parse_map` checks a
 #: network's graph against: bends kept at a quarter road width (the classic default, 1.5
@@ -248,10 +249,14 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
     from scipy.spatial import cKDTree
 
     ns = len(sdeg)
-    pts, eid = _densify(N, E, p.step)
-    ptree = cKDTree(pts)
-    cov, _ = ptree.query(X)
-    covered = cov <= p.tol
+    if len(E):
+        pts, eid = _densify(N, E, p.step)
+        ptree = cKDTree(pts)
+        cov, _ = ptree.query(X)
+        covered = cov <= p.tol
+    else:  # nothing left of the network's graph: every long enough skeleton road is missing
+        ptree, eid = None, np.zeros(0, np.int64)
+        covered = np.zeros(len(X), bool)
     inner = np.ones(len(X), bool)
     inner[:ns] = sdeg == 2  # skeleton nodes of degree != 2 end the chains
     Gc = G.tocoo()
@@ -283,7 +288,7 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
             # the graph's node there, else a node inserted into its edge there, else its
             # node within ``snap``
             d, k = tree.query(q)
-            dd, kk = ptree.query(q)
+            dd, kk = ptree.query(q) if ptree is not None else (np.inf, -1)
             if d <= p.tol:
                 v = int(k)
             elif dd <= p.tol:
@@ -421,7 +426,8 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
     -------
     Graph
         Same ``width`` / ``height``. A skeleton without edges supports nothing: the result
-        has no edges.
+        has no edges. A graph without edges (or with none supported) gets the skeleton's
+        roads at least ``missing`` long (step 4).
     """
     from scipy.spatial import cKDTree
 
@@ -434,10 +440,8 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
 
     p = replace(p, **kw).validate()
     w, h = graph.width, graph.height
-    N = graph.nodes.astype(np.float64)
+    N = graph.nodes.astype(np.float64).reshape(-1, 2)
     E = graph.edges.copy()
-    if len(N) == 0:
-        return graph
     if skeleton.num_edges == 0:
         return Graph(np.zeros((0, 2)), np.zeros((0, 2), np.int64), w, h)
     X, G, _ = _samples(skeleton, p.step)
@@ -578,7 +582,8 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
         E = E[~drop]
 
     # 4. skeleton roads no edge covers: added, joined to the graph at their skeleton ends
-    if p.missing > 0 and len(E):
+    # (all of them when the network's graph has no edge left)
+    if p.missing > 0:
         N, E = _add_missing(N, E, X, G, sdeg, p)
 
     # 5. a junction no skeleton junction is near, two of whose edges leave it along the
@@ -608,3 +613,137 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             if dv <= p.end_radius and back_k[kv] == i:
                 N[T[i]] = ends[kv]
     return _drop_unused(N, rep[E], w, h)
+
+
+#: Gap between graphs laid side by side by :func:`support_batch`, pixels: more than every
+#: distance :func:`support` looks across (``tol``, ``snap``, ``end_radius``) at the defaults.
+_MOSAIC_GAP = 64
+
+
+def support_batch(
+    graphs: Sequence[Graph], skeletons: Sequence[Graph], params: SupportParams | None = None, **kw: Any
+) -> list[Graph]:
+    """:func:`support` of each ``graphs[k]`` against ``skeletons[k]``, in one call.
+
+    The pairs are laid side by side on one canvas, ``_MOSAIC_GAP`` px or more apart (more than
+    any distance the check looks across), checked together and cut apart again, so the cost
+    per pair is that of a map, not that of a Python call per pair.
+
+    Parameters
+    ----------
+    graphs, skeletons : sequences of Graph
+        Equal lengths; each pair in one pixel frame (same ``width`` / ``height``).
+    params : SupportParams, optional; ``**kw`` override single fields.
+
+    Returns
+    -------
+    list of Graph, equal to ``[support(g, s, params, **kw) for g, s in zip(graphs, skeletons)]``.
+    """
+    from dataclasses import replace
+
+    graphs, skeletons = list(graphs), list(skeletons)
+    if len(graphs) != len(skeletons):
+        raise ValueError(f"graphs, skeletons: expected equal lengths, got {len(graphs)} and {len(skeletons)}")
+    for g, s in zip(graphs, skeletons):
+        if not isinstance(g, Graph) or not isinstance(s, Graph):
+            raise TypeError("graphs, skeletons: expected roadgraph.Graph objects")
+        if (g.width, g.height) != (s.width, s.height):
+            raise ValueError(f"graphs, skeletons: a pair in different frames ({g.width} x {g.height} vs {s.width} x {s.height})")
+    p = replace(params if params is not None else SupportParams(), **kw).validate()
+    out = [Graph(np.zeros((0, 2)), np.zeros((0, 2), np.int64), g.width, g.height) for g in graphs]
+    todo = [k for k, s in enumerate(skeletons) if s.num_edges]  # no skeleton edge: no support
+    if not todo:
+        return out
+    gap = int(np.ceil(max(_MOSAIC_GAP, 2 * max(p.tol, p.snap, p.end_radius))))
+    cw = max(graphs[k].width for k in todo) + gap
+    ch = max(graphs[k].height for k in todo) + gap
+    cols = int(np.ceil(np.sqrt(len(todo))))
+    rows = -(-len(todo) // cols)
+    origin = np.array([[(i % cols) * cw + gap // 2, (i // cols) * ch + gap // 2] for i in range(len(todo))], np.float64)
+
+    def lay(gs: list[Graph]) -> Graph:
+        n = np.cumsum([0] + [g.num_nodes for g in gs])
+        nodes = np.concatenate([g.nodes.astype(np.float64) + o for g, o in zip(gs, origin)]).reshape(-1, 2)
+        edges = np.concatenate([g.edges + n[i] for i, g in enumerate(gs)]).reshape(-1, 2)
+        return Graph._trusted(nodes, edges.astype(np.int64), cols * cw, rows * ch)
+
+    big = support(lay([graphs[k] for k in todo]), lay([skeletons[k] for k in todo]), p)
+    # frames sit half a gap into their cells: a node a little outside its frame (never half a
+    # gap) stays in its pair's cell
+    cell = (big.nodes[:, 1] // ch).astype(np.int64) * cols + (big.nodes[:, 0] // cw).astype(np.int64)
+    order = np.argsort(cell, kind="stable")
+    start = np.searchsorted(cell[order], np.arange(len(todo) + 1))
+    local = np.empty(len(cell), np.int64)
+    for i in range(len(todo)):
+        local[order[start[i] : start[i + 1]]] = np.arange(start[i + 1] - start[i])
+    ecell = cell[big.edges[:, 0]]
+    eorder = np.argsort(ecell, kind="stable")
+    estart = np.searchsorted(ecell[eorder], np.arange(len(todo) + 1))
+    for i, k in enumerate(todo):
+        sel = order[start[i] : start[i + 1]]
+        e = big.edges[eorder[estart[i] : estart[i + 1]]]
+        out[k] = Graph(big.nodes[sel] - origin[i], local[e], graphs[k].width, graphs[k].height)
+    return out
+
+
+#: Douglas-Peucker tolerance (px) of :func:`support_layouts`: the degree-2 nodes the check
+#: adds along skeleton polylines (bridged gaps, added roads) are simplified away.
+LAYOUT_SIMPLIFY_PX = 5.0
+
+
+def support_layouts(
+    graphs: Sequence[Graph],
+    images: Any,
+    params: SupportParams | None = None,
+    *,
+    simplify: float = LAYOUT_SIMPLIFY_PX,
+    **kw: Any,
+) -> list[Graph]:
+    """A network's layout graphs checked against the skeleton graphs of their own inputs.
+
+    The skeleton graph of each input is its classic parse with :data:`SKELETON_PARAMS`
+    (cleaned, thinned; a probability map thresholded by the classic parser's hysteresis);
+    each network graph is repaired along it (:func:`support_batch`), and the degree-2 nodes
+    the repair adds along skeleton polylines are simplified away
+    (:func:`roadgraph.graph.simplify_batch` at ``simplify`` px). This is what
+    ``parse_batch(images, "ae", support=True)`` does after the network.
+
+    Parameters
+    ----------
+    graphs : sequence of Graph
+        The network's graphs of ``images``, in each image's pixel frame.
+    images : array_like, shape (n, h, w), or a sequence of 2-D images
+        The parser's inputs (masks or probability maps, as :func:`roadgraph.parse_batch`
+        takes them).
+    params : SupportParams, optional; ``**kw`` override single fields.
+    simplify : float
+        Douglas-Peucker tolerance, pixels (0: no simplification).
+
+    Returns
+    -------
+    list of Graph.
+    """
+    from .graph import simplify_batch
+    from .parsing import parse_batch
+
+    graphs = list(graphs)
+    if not graphs and len(images) == 0:
+        return []
+    if isinstance(images, np.ndarray) and images.ndim == 3:
+        batches = [(list(range(len(images))), images)]
+    else:  # a sequence of 2-D images: one classic batch per image size
+        seq = list(images)
+        groups: dict[tuple[int, ...], list[int]] = {}
+        for k, im in enumerate(seq):
+            groups.setdefault(np.shape(im), []).append(k)
+        batches = [(idx, np.stack([np.asarray(seq[k]) for k in idx])) for idx in groups.values()]
+    n = sum(len(idx) for idx, _ in batches)
+    if n != len(graphs):
+        raise ValueError(f"graphs, images: expected one graph per image, got {len(graphs)} graphs for {n} images")
+    skeletons: list[Graph] = [graphs[0]] * n
+    for idx, batch in batches:
+        for k, sk in zip(idx, parse_batch(batch, "classic", **SKELETON_PARAMS)):
+            skeletons[k] = sk
+    out = support_batch(graphs, skeletons, params, **kw)
+    s = check_float(simplify, "simplify", min=0.0)
+    return simplify_batch(out, s) if s > 0 else out

@@ -17,6 +17,9 @@ for every file. What each method does with a probability map: :mod:`roadgraph.pa
 (the auto-encoders see it as is, the classic parser thresholds it). NaN or values outside
 [0, 1] in a float map: one line naming the file, exit 2, nothing written.
 
+``--support`` (``--method ae`` / ``supervised``): each network graph is checked against the
+skeleton graph of its own input and repaired there (:func:`roadgraph.support.support_layouts`).
+
 ``--device`` (``auto``, ``cpu``, ``cuda``, ``cuda:N``; :mod:`roadgraph.cli._device`) is where
 ``--method ae`` / ``supervised`` runs its network (``auto``, the default: CUDA when available);
 the classic parser runs on the CPU and ignores it. A CUDA request on a machine without one:
@@ -54,6 +57,12 @@ def _add_method_args(p: argparse.ArgumentParser) -> None:
         help="model checkpoint for --method ae/supervised: a file or a shipped name (ae, ae-denoise, supervised; default: the method's shipped model)",
     )
     add_device_arg(p, "where --method ae/supervised runs its network (classic: on the CPU)")
+    p.add_argument(
+        "--support",
+        action="store_true",
+        help="--method ae/supervised: check each graph against its input's skeleton graph and repair it there "
+        "(roadgraph.support.support_layouts; more accurate on noisy masks, about 1 ms per layout more)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
 
 
@@ -93,6 +102,10 @@ def register(sub: Any) -> None:
 # ------------------------------------------------------------------ helpers
 def _method_kwargs(args: argparse.Namespace) -> dict:
     kw: dict[str, Any] = parser_device(args, args.method)
+    if args.support:
+        if args.method == "classic":
+            raise CLIError("--support: only for --method ae or supervised (the classic parser is the skeleton)")
+        kw["support"] = True
     if args.checkpoint is None:
         return kw
     if args.method == "classic":
