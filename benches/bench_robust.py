@@ -8,7 +8,9 @@ Usage::
                                    [--checkpoint [NAME=]MODEL ...]
                                    [--plot docs/robustness.png] [--quick] [--from-json OUTPUT]
 
-For every parser (``classic``, ``ae``, ``supervised``: :func:`roadgraph.parse_batch`;
+For every parser (``classic``, ``ae``, ``ae-denoise``, ``supervised``: :func:`roadgraph.parse_batch`;
+``ae+support``, ``ae-denoise+support``, ``supervised+support`` (by name in ``--methods`` only):
+the same with ``support=True``, the skeleton check of each input;
 ``skimage``: skimage ``skeletonize`` + ``sknw`` untuned, ``reference_graph`` of
 ``benches/bench_classic.py``; each ``--checkpoint [NAME=]MODEL``: the auto-encoder with that
 model file, e.g. a training run's ``final.safetensors``, a method named ``NAME`` (default: the
@@ -61,6 +63,8 @@ DEFAULT_DEV = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data", 
 #: The synthetic validation seed of ``roadgraph.train.validate.evaluate_synthetic``.
 SYNTH_SEED = 987_654_321
 METHODS = ("classic", "ae", "ae-denoise", "supervised", "skimage")
+#: Also known to ``--methods`` (not run by default): the networks with ``support=True``.
+SUPPORTED = ("ae+support", "ae-denoise+support", "supervised+support")
 LEVELS = ("clean", "mild", "medium", "strong")
 METHOD_NAMES = {
     "classic": "roadgraph classic",
@@ -68,6 +72,9 @@ METHOD_NAMES = {
     "ae-denoise": "auto-encoder (denoising)",
     "supervised": "supervised",
     "skimage": "skimage + sknw",
+    "ae+support": "auto-encoder + skeleton check",
+    "ae-denoise+support": "auto-encoder (denoising) + skeleton check",
+    "supervised+support": "supervised + skeleton check",
 }
 
 
@@ -125,6 +132,10 @@ def default_parsers() -> dict[str, Callable[[np.ndarray], list]]:
         "ae-denoise": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise"),
         "supervised": lambda x: parse_batch(x, method="supervised"),
         "skimage": _skimage_parser,
+        # the networks with the skeleton check of their own inputs (roadgraph.support.support_layouts)
+        "ae+support": lambda x: parse_batch(x, method="ae", support=True),
+        "ae-denoise+support": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise", support=True),
+        "supervised+support": lambda x: parse_batch(x, method="supervised", support=True),
     }
 
 
@@ -149,7 +160,7 @@ def checkpoint_parsers(specs: Sequence[str]) -> dict[str, Callable[[np.ndarray],
     out: dict[str, Callable[[np.ndarray], list]] = {}
     for spec in specs:
         name, path = parse_checkpoint_spec(spec)
-        if name in out or name in METHODS:
+        if name in out or name in METHODS or name in SUPPORTED:
             raise ValueError(f"checkpoint: the name {name!r} is taken (give NAME=MODEL)")
         out[name] = lambda x, path=path: parse_batch(x, method="ae", checkpoint=path)
     return out
@@ -569,7 +580,7 @@ def _measure(a: argparse.Namespace, limit: int | None, say: Callable[[str], None
         ap.error(str(e))
     methods = list(a.methods) + [m for m in extra if m not in a.methods]
     parsers = {**default_parsers(), **extra}
-    if extra or any(m in ("ae", "ae-denoise", "supervised") for m in methods):
+    if extra or any(m.split("+")[0] in ("ae", "ae-denoise", "supervised") for m in methods):
         import torch
 
         torch.set_num_threads(a.threads)

@@ -60,3 +60,15 @@ def test_plot(bench, tmp_path):
     )
     assert bench.main(["--from-json", str(saved), "--plot", str(tmp_path / "again.png"), "--json"]) == 0
     assert cv2.imread(str(tmp_path / "again.png")).shape == img.shape
+
+
+def test_supported_network_is_the_parse_with_support(bench):
+    """``ae+support`` scores ``parse_batch(..., support=True)`` on the same corrupted inputs."""
+    import roadgraph as rg
+    from roadgraph.metrics import triplet_scores
+
+    ds = bench.synthetic_dataset(12)
+    res = bench.run_robustness([ds], methods=["ae+support"], levels=["mild"], seeds=1)
+    x = bench.corrupt_level(bench.get_corrupt(), ds.images, "mild", 0, False)
+    want = triplet_scores(rg.parse_batch(x, "ae", support=True), ds.graphs)["f1"]
+    assert res["results"]["ae+support"]["mild"]["synthetic"]["f1"]["median"] == pytest.approx(want)
