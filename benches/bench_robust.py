@@ -436,16 +436,27 @@ def plot(res: dict, path: str, title: str = "", cols: int = 2) -> None:
             for p in pts:
                 cv2.circle(sheet, p, 4, c, -1, aa)
     sheet = tile_grid(tiles, cols=min(cols, len(tiles)), gap=0, fill=255)
-    # one legend for all panels, in a strip below them
-    strip = np.full((30, sheet.shape[1], 3), 255, np.uint8)
-    x = ml
+    # one legend for all panels, in a strip below them (as many rows as it needs)
+    items = []
     for j, m in enumerate(methods):
-        c = _COLOURS.get(m, _EXTRA_COLOURS[j % len(_EXTRA_COLOURS)])
-        cv2.line(strip, (x, 12), (x + 24, 12), c, 2, aa)
-        cv2.circle(strip, (x + 12, 12), 4, c, -1, aa)
         name = METHOD_NAMES.get(m, m)
-        cv2.putText(strip, name, (x + 30, 17), font, 0.45, (0, 0, 0), 1, aa)
-        x += 30 + cv2.getTextSize(name, font, 0.45, 1)[0][0] + 28
+        items.append((_COLOURS.get(m, _EXTRA_COLOURS[j % len(_EXTRA_COLOURS)]), name, 58 + cv2.getTextSize(name, font, 0.45, 1)[0][0]))
+    rows: list[list] = [[]]
+    x = ml
+    for it in items:
+        if rows[-1] and x + it[2] > sheet.shape[1] - 8:
+            rows.append([])
+            x = ml
+        rows[-1].append(it)
+        x += it[2]
+    strip = np.full((8 + 24 * len(rows), sheet.shape[1], 3), 255, np.uint8)
+    for r, row in enumerate(rows):
+        x, y = ml, 12 + 24 * r
+        for c, name, wd in row:
+            cv2.line(strip, (x, y), (x + 24, y), c, 2, aa)
+            cv2.circle(strip, (x + 12, y), 4, c, -1, aa)
+            cv2.putText(strip, name, (x + 30, y + 5), font, 0.45, (0, 0, 0), 1, aa)
+            x += wd
     sheet = np.concatenate([sheet, strip], 0)
     if title:
         band = np.full((28, sheet.shape[1], 3), 255, np.uint8)
