@@ -440,7 +440,9 @@ def plot(res: dict, path: str, title: str = "", cols: int = 2) -> None:
     items = []
     for j, m in enumerate(methods):
         name = METHOD_NAMES.get(m, m)
-        items.append((_COLOURS.get(m, _EXTRA_COLOURS[j % len(_EXTRA_COLOURS)]), name, 58 + cv2.getTextSize(name, font, 0.45, 1)[0][0]))
+        items.append(
+            (_COLOURS.get(m, _EXTRA_COLOURS[j % len(_EXTRA_COLOURS)]), name, 58 + cv2.getTextSize(name, font, 0.45, 1)[0][0])
+        )
     rows: list[list] = [[]]
     x = ml
     for it in items:

@@ -31,7 +31,7 @@ def _straight_only(size: int = 128) -> Graph:
 def test_support_batch_equals_support_one_by_one():
     b = rg.synth.generate(40, seed=5)
     x = rg.corrupt(b.images, preset="medium", seed=3)
-    nets = [g for g in b.graphs()]
+    nets = list(b.graphs())
     # perturb the "network" graphs: drop every second graph's last edge, shift nodes
     for k, g in enumerate(nets):
         e = g.edges[:-1] if k % 2 and g.num_edges > 1 else g.edges

@@ -213,7 +213,6 @@ def topology_tables() -> _TopologyTables:
     """The core's tables: default border ``band``, the ``other`` label, ``num_classes``, per label
     its ``exits`` ``(left, front, right)`` (``None`` for ``other``) and ``minimal_nodes``."""
 
-
 # --- graph.rs ----------------------------------------------------------------------------
 
 def simplify_graph_batch(graphs: _Packed, sizes: NDArray[np.int64], tol: float) -> _Packed:
