@@ -4,8 +4,9 @@ Everything runs in Rust, one call per batch, in parallel over the images
 (:mod:`roadgraph_core::skeleton`): the mask is thinned to an 8-connected skeleton, the
 skeleton becomes a pixel graph (junction clusters, ends, branches), border exits are
 moved onto the border at the centre of the road's crossing, spurs shorter than
-``spur_factor`` road widths are pruned (never a border exit), junctions closer than
-``merge_factor`` road widths are merged, small loops and specks are dropped, and each
+``spur_factor`` road widths are pruned (never a border exit), two junctions are merged where
+their roads' centre lines meet at one point and kept apart where they meet at two (else:
+where closer than ``merge_factor`` road widths), small loops and specks are dropped, and each
 remaining road is simplified by Douglas-Peucker at ``bend_factor`` road widths, its kept
 vertices becoming bend nodes. The road width ``w`` is estimated per image from the road
 area ``A``, skeleton length ``L`` and number of skeleton tips ``t`` (``A = w (L + t w / 2)``),
@@ -56,14 +57,18 @@ class ClassicParams(CoreParams):
     """Rules of the classic parser; each length is a multiple of the estimated road width.
 
     spur_factor: dead-end branches off a junction shorter than this are pruned (border
-    exits never are). merge_factor: junctions joined by a shorter branch are merged.
+    exits never are). merge_factor: junctions joined by a shorter branch are merged, unless
+    the centre lines of their roads (fitted as for ``junction_reach``) meet at two points more
+    than half a road width (plus the fit's uncertainty) apart; junctions whose roads meet at
+    one point are merged up to ``junction_reach`` apart (a crossing that thinning splits).
     bend_factor: Douglas-Peucker tolerance for bend nodes. exit_margin: ends closer to the
     border (+ 1 px) are border exits. loop_factor: shorter loops (small holes) are removed.
     min_component: shorter components (specks) are dropped. end_retract: dead ends are moved
     back along their road by this much (0: the thinning already ends at the centre line's end).
     junction_reach: junctions move to where their roads' centre lines meet (lines fitted 1-4
     road widths out along each road), by at most this much (0: off); thinning splits roads
-    that merge at a shallow angle where they stop overlapping, several road widths from there.
+    that merge at a shallow angle where they stop overlapping, several road widths from there;
+    0 also turns off the merge test above (``merge_factor`` alone decides).
     The defaults are the Rust core's (``_native.classic_defaults()``; read them as e.g.
     ``ClassicParams().spur_factor``).
     """

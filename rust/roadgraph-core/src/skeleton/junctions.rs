@@ -14,8 +14,8 @@
 //!    along that direction);
 //! 3. the move is made only where the point lies within `RMS_TOL * w` (root mean square) of
 //!    the lines (they do meet there), within `junction_reach * w` of the old position, and,
-//!    for a move beyond `w`, within `w / 2` of one of the junction's branches (the roads meet
-//!    on a road: the merged one);
+//!    for a move beyond `w`, within `w / 2` of one of the junction's branches or of a branch
+//!    the clean-up merged into it (the roads meet on a road: the merged one);
 //! 4. every branch at the junction is cut back to the point nearest the new position within
 //!    half its length, so that no road runs past the junction and back.
 //!
@@ -40,6 +40,16 @@ const MIN_SPAN: f32 = 1.0;
 const RMS_TOL: f32 = 0.2;
 /// Weight of the pull towards the old position, against 1 per line and unit distance.
 const PULL: f64 = 1e-3;
+/// The merge test ([`Work::one_junction`]) trusts a meeting point only where its lines' directions
+/// differ by at least this (degrees; for more lines: the same smallest eigenvalue `s = 1 - cos`
+/// of `sum (I - d d^T)`).
+const MIN_SPREAD_DEG: f64 = 20.0;
+/// Two junctions whose roads' centre lines meet within this times the road width of each other
+/// meet at one point: within one road's cross-section.
+const SAME_POINT: f32 = 0.5;
+/// How far (px) a fitted centre line may lie off the true one: a digital line's sawtooth of
+/// about 1 px. A meeting point of lines so far off moves by up to `FIT_PX / sqrt(s)`.
+const FIT_PX: f32 = 1.0;
 
 /// A fitted centre line: a point on it and its unit direction.
 #[derive(Debug, Clone, Copy)]
@@ -74,6 +84,19 @@ fn fit_line(pts: &[[f32; 2]]) -> Option<(Line, f64)> {
     let d = [theta.cos(), theta.sin()];
     let worst = pts.iter().map(|p| ((p[0] as f64 - mx) * d[1] - (p[1] as f64 - my) * d[0]).abs()).fold(0.0f64, f64::max);
     Some((Line { c: [mx, my], d }, worst))
+}
+
+/// The smallest eigenvalue of `sum (I - d d^T)` over `lines` (for two lines at angle `a`:
+/// `1 - cos a`): how well their meeting point is pinned down in its worst direction.
+fn spread(lines: &[Line]) -> f64 {
+    let (mut a00, mut a01, mut a11) = (0.0f64, 0.0f64, 0.0f64);
+    for l in lines {
+        a00 += 1.0 - l.d[0] * l.d[0];
+        a01 -= l.d[0] * l.d[1];
+        a11 += 1.0 - l.d[1] * l.d[1];
+    }
+    let (tr, det) = (a00 + a11, a00 * a11 - a01 * a01);
+    0.5 * (tr - (tr * tr - 4.0 * det).max(0.0).sqrt())
 }
 
 /// Distance of `x` from line `l`.
@@ -173,12 +196,58 @@ impl Work {
             return None;
         }
         if shift > w {
-            let on_road = ks.iter().any(|&k| self.branches[k].pts.windows(2).any(|s| seg_dist(xf, s[0], s[1]) <= 0.5 * w));
+            // on one of its roads, or on a branch merged into it (the inner branch of a
+            // junction that thinning split)
+            let on_road = ks
+                .iter()
+                .chain(&self.merged[n])
+                .any(|&k| self.branches[k].pts.windows(2).any(|s| seg_dist(xf, s[0], s[1]) <= 0.5 * w));
             if !on_road {
                 return None;
             }
         }
         Some(xf)
+    }
+
+    /// The meeting point of the centre lines of node `n`'s roads other than branch `except`
+    /// (loops left out), for the merge test: `None` unless at least two lines meet there at
+    /// directions at least [`MIN_SPREAD_DEG`] apart, within `RMS_TOL * w` (root mean square) of
+    /// all of them and within `reach` px of the node.
+    /// With the point, the lines' [`spread`].
+    fn meeting_point_without(&self, n: usize, except: usize, reach: f32) -> Option<([f32; 2], f32)> {
+        let mut part = Vec::new();
+        let lines: Vec<Line> = self.at[n]
+            .iter()
+            .filter(|&&k| k != except && self.branches[k].a != self.branches[k].b)
+            .filter_map(|&k| self.branch_line(k, n, &mut part))
+            .collect();
+        let s = spread(&lines);
+        if lines.len() < 2 || s < 1.0 - MIN_SPREAD_DEG.to_radians().cos() {
+            return None;
+        }
+        let j = self.nodes[n].pos();
+        let x = meeting_point(&lines, [j[0] as f64, j[1] as f64])?;
+        let rms = (lines.iter().map(|l| line_dist(x, l).powi(2)).sum::<f64>() / lines.len() as f64).sqrt();
+        let xf = [x[0] as f32, x[1] as f32];
+        let shift = dist(j, xf);
+        // written so that a NaN fails
+        if !(rms <= (RMS_TOL * self.w) as f64 && shift <= reach) {
+            return None;
+        }
+        Some((xf, s as f32))
+    }
+
+    /// The merge test of the clean-up (step 3) for junctions `a` and `b` joined by branch `k`:
+    /// `Some(true)` (one junction) where the centre lines of each one's other roads meet at one
+    /// point (the two meeting points within [`SAME_POINT`] road widths plus their uncertainty,
+    /// [`FIT_PX`]), `Some(false)` (two junctions) where they meet at two points further apart,
+    /// `None` where either has no trusted meeting point ([`Work::meeting_point_without`],
+    /// `reach` px): the branch's length decides then.
+    pub(super) fn one_junction(&self, k: usize, a: usize, b: usize, reach: f32) -> Option<bool> {
+        let (x, sa) = self.meeting_point_without(a, k, reach)?;
+        let (y, sb) = self.meeting_point_without(b, k, reach)?;
+        let (d, same) = (dist(x, y), SAME_POINT * self.w);
+        Some(d <= same + FIT_PX * (1.0 / sa + 1.0 / sb).sqrt())
     }
 
     /// Step 3b: move each junction to where its roads' centre lines meet (see the module
@@ -329,7 +398,114 @@ mod tests {
         }
     }
 
+    /// The junctions (nodes of degree >= 3) of `g`.
+    fn junctions(g: &Graph) -> Vec<[f32; 2]> {
+        let mut deg = vec![0usize; g.nodes.len()];
+        for e in &g.edges {
+            deg[e[0] as usize] += 1;
+            deg[e[1] as usize] += 1;
+        }
+        (0..g.nodes.len()).filter(|&i| deg[i] >= 3).map(|i| g.nodes[i]).collect()
+    }
+
+    /// A 200 x 200 map of a straight road through `c` in direction `rot` with two side roads
+    /// `d` px apart along it, `c -+ d / 2`, on opposite sides (a staggered crossing) or on the
+    /// same side (leaning apart), leaving at `s1` / `s2` radians from the road; roads 7 px wide. Returns the
+    /// mask and the two true junctions.
+    fn side_roads(c: [f32; 2], rot: f32, d: f32, s1: f32, s2: f32, opposite: bool) -> (Vec<u8>, [[f32; 2]; 2]) {
+        let u = [rot.cos(), rot.sin()];
+        let at = |t: f32| [c[0] + t * u[0], c[1] + t * u[1]];
+        let (j1, j2) = (at(-d / 2.0), at(d / 2.0));
+        let mut g = Graph::new(200, 200);
+        g.nodes.extend([j1, j2, at(-80.0), at(80.0)]);
+        g.edges.extend([[0, 1], [0, 2], [1, 3]]);
+        // on the same side the side roads lean apart, never across each other
+        let (s1, s2, side) = if opposite { (s1, s2, -1.0) } else { (s1.max(s2), s1.min(s2), 1.0) };
+        for (j, a) in [(j1, rot + s1), (j2, rot + side * s2)] {
+            g.nodes.push([j[0] + 70.0 * a.cos(), j[1] + 70.0 * a.sin()]);
+        }
+        g.edges.extend([[0, 4], [1, 5]]);
+        (draw_graph(&g, 7.0).unwrap(), [j1, j2])
+    }
+
+    /// Whether every true junction of `truth` has a parsed junction of `got` within `tol` px,
+    /// and they are as many.
+    fn same_junctions(got: &[[f32; 2]], truth: &[[f32; 2]], tol: f32) -> bool {
+        got.len() == truth.len() && truth.iter().all(|t| got.iter().any(|g| dist(*g, *t) <= tol))
+    }
+
+    #[test]
+    fn close_side_roads_stay_two_junctions() {
+        // side roads 1 - 1.5 road widths apart on opposite sides: their roads meet at two
+        // points a road width or more apart, so the branch between them is kept (the length
+        // rule alone merged them at under 1.5 widths)
+        let p = ClassicParams::default();
+        let half = std::f32::consts::FRAC_PI_2;
+        for (d, rot) in [(7.0f32, 0.0f32), (8.75, 0.4), (10.0, 1.1), (7.5, 2.6)] {
+            let (m, truth) = side_roads([100.3, 99.8], rot, d, half, half + 0.2, true);
+            let on = junctions(&parse_mask(&m, 200, 200, &p).unwrap());
+            assert!(same_junctions(&on, &truth, 2.0), "d {d}, rot {rot}: {on:?} vs {truth:?}");
+            let without = junctions(&parse_mask(&m, 200, 200, &off()).unwrap());
+            assert_eq!(without.len(), 1, "d {d}, rot {rot}: the length rule merges them: {without:?}");
+        }
+    }
+
+    #[test]
+    fn wide_junctions_stay_one() {
+        // thinning splits a crossing at 25-40 deg into two junctions joined by a branch of
+        // 2-4 road widths: both halves' roads meet at the crossing, so they are merged
+        let p = ClassicParams::default();
+        let c = [100.4, 99.7];
+        for (deg, rot) in [(25.0f32, 0.1f32), (30.0, 1.0), (40.0, 2.2), (60.0, 0.5), (90.0, 0.3)] {
+            let a = deg.to_radians();
+            let pi = std::f32::consts::PI;
+            let m = star(200, c, &[rot, rot + pi, rot + a, rot + a + pi], 85.0, 7.0);
+            let on = junctions(&parse_mask(&m, 200, 200, &p).unwrap());
+            assert!(same_junctions(&on, &[c], 1.5), "{deg} deg: {on:?}");
+            if deg <= 30.0 {
+                let without = junctions(&parse_mask(&m, 200, 200, &off()).unwrap());
+                assert_eq!(without.len(), 2, "{deg} deg: thinning splits it: {without:?}");
+            }
+        }
+        // five roads: thinning splits the junction into several joined by short branches
+        let m = star(200, c, &[0.2, 1.3, 2.5, 3.6, 4.9], 85.0, 7.0);
+        let on = junctions(&parse_mask(&m, 200, 200, &p).unwrap());
+        assert!(same_junctions(&on, &[c], 1.5), "five roads: {on:?}");
+    }
+
     use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+        /// Two side roads 1 - 4 road widths apart (either side, any rotation, 70 - 110 deg off
+        /// the road) are two junctions where they are on opposite sides, and, from 1.5 widths
+        /// apart (less: one wide side road in the mask), also on the same side; each within
+        /// 2 px of where its roads meet.
+        #[test]
+        fn close_side_roads_are_two_junctions(
+            rot in 0.0f32..std::f32::consts::TAU, dw in 1.0f32..4.0, opposite in any::<bool>(),
+            s1 in 70.0f32..110.0, s2 in 70.0f32..110.0, dx in -1.0f32..1.0, dy in -1.0f32..1.0,
+        ) {
+            prop_assume!(opposite || dw >= 1.5);
+            let (m, truth) = side_roads([100.0 + dx, 100.0 + dy], rot, dw * 7.0, s1.to_radians(), s2.to_radians(), opposite);
+            let got = junctions(&parse_mask(&m, 200, 200, &ClassicParams::default()).unwrap());
+            prop_assert!(same_junctions(&got, &truth, 2.0), "{got:?} vs {truth:?}");
+        }
+
+        /// A crossing at 25 - 90 deg (any rotation, sub-pixel centre) is one junction, at the
+        /// crossing (within half a road width: a digital line's sawtooth tilts the fitted lines,
+        /// and lines crossing at 25 deg magnify that about 2.5 times).
+        #[test]
+        fn a_crossing_is_one_junction(
+            deg in 25.0f32..90.0, rot in 0.0f32..std::f32::consts::TAU, dx in -1.0f32..1.0, dy in -1.0f32..1.0,
+        ) {
+            let c = [100.0 + dx, 100.0 + dy];
+            let (a, pi) = (deg.to_radians(), std::f32::consts::PI);
+            let m = star(200, c, &[rot, rot + pi, rot + a, rot + a + pi], 85.0, 7.0);
+            let got = junctions(&parse_mask(&m, 200, 200, &ClassicParams::default()).unwrap());
+            prop_assert!(same_junctions(&got, &[c], 3.5), "{got:?}");
+        }
+    }
 
     proptest! {
         #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]

@@ -14,10 +14,19 @@
 //!    (the run of road pixels on that border line nearest the end), and never pruned.
 //! 3. **Clean-up**, shortest first and repeated until nothing changes: spurs (a branch
 //!    from a junction to a free end that is not a border exit) shorter than
-//!    `spur_factor * w` are removed; junctions joined by a branch shorter than
-//!    `merge_factor * w` are merged into one; loops shorter than `loop_factor * w` (small
-//!    holes in the mask) are removed; nodes left with two branches are dissolved into
-//!    one branch; components shorter than `min_component * w` are dropped.
+//!    `spur_factor * w` are removed; two junctions joined by a branch are merged into one
+//!    where the centre lines of their other roads (fitted as in 3b) meet at one point (the
+//!    two meeting points within `w / 2` plus their uncertainty), for a branch shorter than
+//!    `junction_reach * w`, and kept apart where they meet at two points further apart (a
+//!    staggered crossing: side roads 1-1.5 widths apart); where either junction's roads do
+//!    not pin a meeting point down (fewer than two straight roads, lines within 20 deg of
+//!    each other), junctions joined by a branch shorter than `merge_factor * w` are merged
+//!    (`junction_reach = 0`: that length rule alone); loops shorter than `loop_factor * w`
+//!    (small holes in the mask) are removed; nodes left with two branches are dissolved into
+//!    one branch; components shorter than `min_component * w` are dropped. (The merge test
+//!    was chosen on exact synthetic pairs and single junctions, `benches/bench_junction_pairs.py`:
+//!    at 7 px roads, pairs 1-4 widths apart parsed right 69 -> 89 %, single junctions 81 -> 99 %
+//!    (crossings at 20-90 deg that thinning splits into two junctions 2-4 widths apart).)
 //! 4. **Bends.** Each branch is simplified with Douglas-Peucker at tolerance
 //!    `bend_factor * w`; the vertices it keeps become bend nodes (a loop is first split at
 //!    its farthest point so it is drawn with at least three nodes).

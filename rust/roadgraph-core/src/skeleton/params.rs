@@ -7,7 +7,9 @@ use crate::Result;
 pub struct ClassicParams {
     /// Spurs shorter than this times the road width are pruned.
     pub spur_factor: f32,
-    /// Junctions joined by a branch shorter than this times the road width are merged.
+    /// Junctions joined by a branch shorter than this times the road width are merged,
+    /// unless the centre lines of their roads meet at two distinct points (then they stay
+    /// two; junctions whose roads meet at one point are merged up to `junction_reach`).
     pub merge_factor: f32,
     /// Douglas-Peucker tolerance for bends, times the road width.
     pub bend_factor: f32,
@@ -23,7 +25,9 @@ pub struct ClassicParams {
     pub end_retract: f32,
     /// Junctions move to where their roads' centre lines meet, by at most this times the
     /// road width (0 = off): thinning splits two roads that merge at a shallow angle `a`
-    /// where they stop overlapping, about `w / (2 sin(a / 2))` from there.
+    /// where they stop overlapping, about `w / (2 sin(a / 2))` from there. The same lines
+    /// decide whether two junctions joined by a branch shorter than this are one (0: the
+    /// `merge_factor` rule alone).
     pub junction_reach: f32,
 }
 

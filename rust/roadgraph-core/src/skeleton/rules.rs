@@ -66,6 +66,9 @@ impl Work {
             }
         }
         self.at[n].extend(moved);
+        let inner = std::mem::take(&mut self.merged[m]);
+        self.merged[n].push(k);
+        self.merged[n].extend(inner);
         let (s, c) = (self.nodes[m].sum, self.nodes[m].count);
         let node = &mut self.nodes[n];
         node.sum[0] += s[0];
@@ -88,8 +91,12 @@ impl Work {
         let free = |n: usize, d: usize| d == 1 && self.nodes[n].exit.is_none();
         if (free(a, da) && db >= 3) || (free(b, db) && da >= 3) {
             (l < p.spur_factor * w).then_some(Action::PruneSpur)
-        } else if da >= 3 && db >= 3 && l < p.merge_factor * w {
-            Some(Action::MergeJunctions)
+        } else if da >= 3 && db >= 3 {
+            // one junction where the two's roads meet at one point, two where they meet at
+            // two (both within the placement's reach); else the branch's length decides
+            let reach = p.junction_reach * w;
+            let one = if l < reach { self.one_junction(k, a, b, reach) } else { None };
+            one.unwrap_or(l < p.merge_factor * w).then_some(Action::MergeJunctions)
         } else {
             None
         }

@@ -51,6 +51,9 @@ pub(super) struct Work {
     pub(super) branches: Vec<Branch>,
     /// Branch ids at each node (a loop appears twice).
     pub(super) at: Vec<Vec<usize>>,
+    /// Ids of the (dead) branches merged into each node by the clean-up: where its junction's
+    /// roads met before the merge ([`Work::place_junctions`] counts them as the junction's road).
+    pub(super) merged: Vec<Vec<usize>>,
     pub(super) w: f32,
     pub(super) width: usize,
     pub(super) height: usize,
@@ -75,7 +78,8 @@ impl Work {
             at[b.a].push(k);
             at[b.b].push(k);
         }
-        Work { nodes, branches, at, w, width: size.0, height: size.1, skel_len, tips }
+        let merged = vec![Vec::new(); nodes.len()];
+        Work { nodes, branches, at, merged, w, width: size.0, height: size.1, skel_len, tips }
     }
 
     pub(super) fn degree(&self, n: usize) -> usize {
