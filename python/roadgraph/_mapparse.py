@@ -6,7 +6,8 @@ a *piece* (:func:`piece`, pure: window rows in, a dict out, so a Dask worker can
 
 1. its window (the core plus ``overlap`` rows above and below, plus ``context`` more rows
    for the cleaning) is read and cleaned (:func:`roadgraph.cleaning.clean_batch`, the
-   classic parser's default cleaning; a probability map is thresholded by it) -- or, with
+   classic parser's cleaning, reading the roads with the parse's classic parameters as the
+   whole-map parse does; a probability map is thresholded by it) -- or, with
    ``clean=False``, only thresholded;
 2. the cleaned window (core +- ``overlap``) is thinned and the core's skeleton pixels are
    kept (``_native.classic_piece``, Rust).
@@ -69,10 +70,12 @@ class _Rows:
         return self.arr[y0:y1]
 
 
-def piece(source: Any, y0: int, y1: int, overlap: int, clean: Any, context: int) -> dict:
+def piece(source: Any, y0: int, y1: int, overlap: int, clean: Any, context: int, classic: Any = None) -> dict:
     """The piece of core rows ``y0 .. y1 - 1`` of ``source`` (anything with ``width``,
     ``height``, ``soft`` and ``read_rows(a, b)``): a dict of ``_native.classic_piece``.
-    ``clean``: a :class:`~roadgraph.cleaning.CleanParams` or None (threshold only)."""
+    ``clean``: a :class:`~roadgraph.cleaning.CleanParams` or None (threshold only);
+    ``classic``: the :class:`~roadgraph.classic.ClassicParams` the cleaning reads the roads
+    with (the parse's own; None: the defaults)."""
     from .cleaning import clean_batch, hysteresis
 
     h, w = int(source.height), int(source.width)
@@ -87,7 +90,7 @@ def piece(source: Any, y0: int, y1: int, overlap: int, clean: Any, context: int)
         block = source.read_rows(ca, cb)
         seen = tuple(getattr(source, "values_seen", (0, False))) if undecided else (0, False)
     if clean is not None:
-        m = clean_batch(np.asarray(block)[None], clean)[0]
+        m = clean_batch(np.asarray(block)[None], clean, classic=classic)[0]
     elif soft:
         m = hysteresis(block)
     else:
@@ -193,7 +196,7 @@ def parse_classic_exact(
         return out
 
     o = FIRST_OVERLAP
-    pieces = batch([(source, y0, y1, o, cp, context) for y0, y1 in cores])
+    pieces = batch([(source, y0, y1, o, cp, context, p) for y0, y1 in cores])
     if getattr(source, "soft", False) is None:
         from .maps import _seen
 
@@ -203,14 +206,14 @@ def parse_classic_exact(
         if seen[1]:  # an integer band with more than one nonzero value: probabilities after all
             source.soft = True
             done = 0
-            pieces = batch([(source, y0, y1, o, cp, context) for y0, y1 in cores])
+            pieces = batch([(source, y0, y1, o, cp, context, p) for y0, y1 in cores])
     while True:
         need = int(_native.classic_required_overlap(max(int(pc["iterations"]) for pc in pieces)))
         redo = [k for k, pc in enumerate(pieces) if 0 <= int(pc["overlap"]) < need]
         if not redo:
             break
         o = max(need, o + 2)
-        for k, pc in zip(redo, batch([(source, *cores[k], o, cp, context) for k in redo])):
+        for k, pc in zip(redo, batch([(source, *cores[k], o, cp, context, p) for k in redo])):
             pieces[k] = pc
     nodes, _, edges, _ = _native.parse_classic_pieces(pieces, (w, h), p.to_dict())
     return Graph._trusted(nodes, edges, w, h)

@@ -117,10 +117,14 @@ def hysteresis_batch(
     (``grey=True``: ``v / 255``) or masks (``grey=False``: nonzero = road); (n, h, w) uint8 0/1."""
 
 def clean_batch(
-    images: NDArray[np.float32] | NDArray[np.uint8], grey: bool = True, params: dict[str, float] | None = None
+    images: NDArray[np.float32] | NDArray[np.uint8],
+    grey: bool = True,
+    params: dict[str, float] | None = None,
+    classic: dict[str, float] | None = None,
 ) -> NDArray[np.uint8]:
     """Clean a batch (n, h, w) (inputs as in ``hysteresis_batch``) with the core's cleaning stage;
-    ``params`` overrides fields of ``clean_defaults()``; (n, h, w) uint8 0/1."""
+    ``params`` overrides fields of ``clean_defaults()``, ``classic`` those of ``classic_defaults()``
+    (the classic parser's rules the cleaning reads road ends and roads with); (n, h, w) uint8 0/1."""
 
 def clean_window(
     images: NDArray[np.float32] | NDArray[np.uint8],
@@ -128,9 +132,11 @@ def clean_window(
     open: tuple[bool, bool, bool, bool],
     grey: bool = True,
     params: dict[str, float] | None = None,
+    classic: dict[str, float] | None = None,
 ) -> tuple[NDArray[np.uint8], int]:
     """Clean one window (1, h, w) of a map with the map's road width (px) and ``open`` =
-    (top, bottom, left, right) its inner edges; (1, h, w) uint8 0/1 and the exact overlap (px)."""
+    (top, bottom, left, right) its inner edges (``classic`` as in ``clean_batch``); (1, h, w)
+    uint8 0/1 and the exact overlap (px)."""
 
 def clean_window_overlap(road_width: float, params: dict[str, float] | None = None) -> int:
     """The overlap (px) that makes cleaning windows exact for ``params`` and ``road_width``."""

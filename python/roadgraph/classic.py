@@ -154,8 +154,9 @@ def parse_batch_classic(
         The cleaning stage (:func:`roadgraph.cleaning.clean_batch`) before thinning: gaps
         across roads bridged, road debris and specks absorbed or dropped, small holes
         filled; ``True`` = ``CleanParams()``, ``False`` = off (masks parsed exactly as
-        before the stage existed). ``parse_batch_classic(x, clean=c)`` equals
-        ``parse_batch_classic(clean_batch(x, c), clean=False)``.
+        before the stage existed). The cleaning reads road ends and roads with ``params``
+        (its spurs, junctions, border exits, specks): ``parse_batch_classic(x, p, clean=c)``
+        equals ``parse_batch_classic(clean_batch(x, c, classic=p), p, clean=False)``.
     **kw
         Overrides of single :class:`ClassicParams` fields.
 
@@ -211,7 +212,7 @@ def parse_batch_classic(
     from .cleaning import clean_batch, hysteresis
 
     if cp is not None:
-        masks = clean_batch(arr, cp)
+        masks = clean_batch(arr, cp, classic=p)
     elif soft:
         masks = hysteresis(arr)
     else:

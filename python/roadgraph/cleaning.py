@@ -26,13 +26,16 @@ its edges are inner edges of the map), then keeps the window's core.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import _native
 from ._params import CoreParams, check_fields
 from ._validate import check_float
+
+if TYPE_CHECKING:
+    from .classic import ClassicParams
 
 __all__ = [
     "CleanParams",
@@ -159,6 +162,17 @@ def _batch(images: Any, name: str) -> tuple[np.ndarray, bool]:
     return _source(arr, name, (3,))
 
 
+def _classic(classic: ClassicParams | None) -> dict[str, float] | None:
+    """``classic`` as the binding's dict of overrides (None: the core defaults)."""
+    from .classic import ClassicParams
+
+    if classic is None:
+        return None
+    if not isinstance(classic, ClassicParams):
+        raise TypeError(f"classic: expected a ClassicParams, got {type(classic).__name__}")
+    return classic.to_dict()
+
+
 def _params(params: CleanParams | None, kw: dict[str, Any]) -> CleanParams:
     p = params if params is not None else CleanParams()
     if not isinstance(p, CleanParams):
@@ -166,7 +180,7 @@ def _params(params: CleanParams | None, kw: dict[str, Any]) -> CleanParams:
     return p.replace(**kw).validate()
 
 
-def clean_batch(masks: Any, params: CleanParams | None = None, **kw: Any) -> np.ndarray:
+def clean_batch(masks: Any, params: CleanParams | None = None, *, classic: ClassicParams | None = None, **kw: Any) -> np.ndarray:
     """Clean a batch of predicted road masks or probability maps (one Rust call, in parallel).
 
     For each image, every size relative to its road width ``w`` (the classic parser's
@@ -186,6 +200,10 @@ def clean_batch(masks: Any, params: CleanParams | None = None, **kw: Any) -> np.
         [0, 1], 0..255 grey), told apart as :func:`roadgraph.parsing.as_input` does.
     params : CleanParams, optional
         Default ``CleanParams()``.
+    classic : ClassicParams, optional
+        The classic parser's rules the road ends and roads are read with (default
+        ``ClassicParams()``): give the parser's own, so that parsing the result with them
+        (``clean=False``) is ``parse_batch_classic(masks, classic, clean=params)``.
     **kw
         Overrides of single :class:`CleanParams` fields.
 
@@ -216,10 +234,10 @@ def clean_batch(masks: Any, params: CleanParams | None = None, **kw: Any) -> np.
     arr, _soft = _batch(masks, "masks")
     if arr.shape[0] == 0:
         return np.zeros(arr.shape, np.uint8)
-    return _native.clean_batch(arr, False, p.to_dict())
+    return _native.clean_batch(arr, False, p.to_dict(), _classic(classic))
 
 
-def clean(mask: Any, params: CleanParams | None = None, **kw: Any) -> np.ndarray:
+def clean(mask: Any, params: CleanParams | None = None, *, classic: ClassicParams | None = None, **kw: Any) -> np.ndarray:
     """Clean one predicted road mask or probability map; see :func:`clean_batch`.
 
     Parameters
@@ -227,6 +245,8 @@ def clean(mask: Any, params: CleanParams | None = None, **kw: Any) -> np.ndarray
     mask : array_like, shape (h, w)
         A binary mask or a probability map (as in :func:`clean_batch`).
     params : CleanParams, optional
+    classic : ClassicParams, optional
+        The classic parser's rules the roads are read with (as in :func:`clean_batch`).
     **kw
         Overrides of single :class:`CleanParams` fields.
 
@@ -250,7 +270,7 @@ def clean(mask: Any, params: CleanParams | None = None, **kw: Any) -> np.ndarray
     """
     p = _params(params, kw)
     arr, _soft = _source(mask, "mask", (2,))
-    return _native.clean_batch(arr[None], False, p.to_dict())[0]
+    return _native.clean_batch(arr[None], False, p.to_dict(), _classic(classic))[0]
 
 
 def hysteresis(prob: Any, high: float | None = None, low: float | None = None) -> np.ndarray:
@@ -321,6 +341,7 @@ def clean_window(
     *,
     open: tuple[bool, bool, bool, bool] = (False, False, False, False),
     params: CleanParams | None = None,
+    classic: ClassicParams | None = None,
     **kw: Any,
 ) -> np.ndarray:
     """Clean one window of a map: what a strip / tile pipeline calls per window.
@@ -346,6 +367,8 @@ def clean_window(
         Which edges of the window are inner edges of the map (cut by the window); ``False``
         for an edge on the map's border.
     params : CleanParams, optional
+    classic : ClassicParams, optional
+        The classic parser's rules the roads are read with (as in :func:`clean_batch`).
     **kw
         Overrides of single :class:`CleanParams` fields.
 
@@ -369,7 +392,7 @@ def clean_window(
         raise TypeError(f"open: expected four bools (top, bottom, left, right), got {open!r}")
     arr, _soft = _source(window, "window", (2,))
     edges = (bool(open[0]), bool(open[1]), bool(open[2]), bool(open[3]))
-    out, _ = _native.clean_window(arr[None], rw, edges, False, p.to_dict())
+    out, _ = _native.clean_window(arr[None], rw, edges, False, p.to_dict(), _classic(classic))
     return out[0]
 
 
@@ -428,6 +451,7 @@ def clean_map(
     road_width: float | None = None,
     strip: int = 2048,
     overlap: int | None = None,
+    classic: ClassicParams | None = None,
     **kw: Any,
 ) -> np.ndarray:
     """Clean a whole map by row strips: each strip with ``overlap`` rows above and below
@@ -448,6 +472,8 @@ def clean_map(
         Rows per strip core.
     overlap : int, optional
         Rows of overlap; default :func:`window_overlap`. Smaller is faster, not exact.
+    classic : ClassicParams, optional
+        The classic parser's rules the roads are read with (as in :func:`clean_batch`).
     **kw
         Overrides of single :class:`CleanParams` fields.
 
@@ -467,6 +493,7 @@ def clean_map(
     (1, True)
     """
     p = _params(params, kw)
+    cl = _classic(classic)
     arr, soft = _source(src, "src", (2,))
     if soft:
         arr = _native.hysteresis_batch(arr[None], float(p.high), float(p.low), arr.dtype == np.uint8)[0]
@@ -479,6 +506,6 @@ def clean_map(
     out = np.empty(arr.shape, np.uint8)
     for y0, y1, a, b in _strips(h, strip, o):
         win = np.ascontiguousarray(arr[a:b])
-        got, _ = _native.clean_window(win[None], float(rw), (a > 0, b < h, False, False), False, p.to_dict())
+        got, _ = _native.clean_window(win[None], float(rw), (a > 0, b < h, False, False), False, p.to_dict(), cl)
         out[y0:y1] = got[0, y0 - a : y1 - a]
     return out
