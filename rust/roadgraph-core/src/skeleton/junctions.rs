@@ -514,7 +514,8 @@ mod tests {
         /// much nearer than the thinning puts it. Not within 1 px everywhere: a digital line
         /// near 45 deg (or near an axis) runs as a sawtooth of about 1 px amplitude and a period
         /// of several road widths, which tilts and shifts a line fitted over a few widths by up
-        /// to ~1.5 px, and two lines meeting at 20-30 deg magnify that 2-3 times.
+        /// to ~1 px each, and two lines meeting at angle `a` move their meeting point by up to
+        /// (1 + 1) / sin(a) px (5.8 px at 20 deg, 2.8 px at 45 deg).
         #[test]
         fn a_shallow_merge_lands_at_its_meeting_point(
             deg in 20.0f32..45.0, rot in 0.0f32..std::f32::consts::TAU, s in 0.35f32..0.65,
@@ -526,7 +527,10 @@ mod tests {
             let m = star(200, c, &[rot, back + s * a, back - (1.0 - s) * a], 90.0, 7.0);
             let on = junction_error(&parse_mask(&m, 200, 200, &ClassicParams::default()).unwrap(), c);
             let without = junction_error(&parse_mask(&m, 200, 200, &off()).unwrap(), c);
-            prop_assert!(on <= 0.6 * 7.0, "junction {on} px from the meeting point ({without} px without the rule)");
+            // each fitted line off by up to the sawtooth's 1 px: their meeting point moves by up
+            // to (1 + 1) / sin(angle)
+            let bound = 2.0 / a.sin();
+            prop_assert!(on <= bound, "junction {on} px from the meeting point (bound {bound}; {without} px without the rule)");
             prop_assert!(on < 0.5 * without, "{on} px, {without} px without the rule");
         }
     }
