@@ -238,5 +238,70 @@ def test_a_fork_drawn_too_early_parts_where_the_skeleton_does():
     g = support(net, sk)
     j = g.nodes[g.degrees() >= 3]
     assert len(j) == 1 and np.hypot(*(j[0] - [128.0, 120.0])) <= 6.0
-    assert support(net, sk, part=0).nodes[support(net, sk, part=0).degrees() >= 3].tolist() == [[128.0, 50.0]]
+    # without the parting step (and without the split at the skeleton junction the edges pass,
+    # which also moves this fork) the fork stays where the network drew it
+    off = support(net, sk, part=0, cross=False)
+    assert off.nodes[off.degrees() >= 3].tolist() == [[128.0, 50.0]]
     assert _off_road(g, m) == 0
+
+
+def test_a_crossing_drawn_without_a_junction_gets_one():
+    # two roads crossing at (128, 128); the network drew each straight over the crossing
+    m = np.zeros((256, 256), np.uint8)
+    cv2.line(m, (0, 128), (255, 128), 1, 7)
+    cv2.line(m, (128, 0), (128, 255), 1, 7)
+    sk = _skeleton(m)
+    net = Graph([[0, 128], [255, 128], [128, 0], [128, 255]], [[0, 1], [2, 3]], 256, 256)
+    g = support(net, sk)
+    deg = g.degrees()
+    assert deg.tolist().count(4) == 1 and int((deg == 3).sum()) == 0
+    assert np.hypot(*(g.nodes[deg == 4][0] - [128.0, 128.0])) <= 2.0
+    assert int((support(net, sk, cross=False).degrees() >= 3).sum()) == 0  # the step that does it
+
+
+def test_a_stub_left_by_the_junction_merge_goes():
+    # a window of the ae graph of a jittered lattice (benches/bench_support_val.py, jit64-7d):
+    # the junction merge (step 6) leaves a copy of a road hanging 20 px along it
+    import json
+
+    d = json.load(open(os.path.join(os.path.dirname(__file__), "fixtures", "support-stub.json")))
+    net, sk = (Graph(d[k]["nodes"], d[k]["edges"], d["width"], d["height"]) for k in ("net", "skeleton"))
+    g = support(net, sk)
+    deg = g.degrees()
+    tips = g.nodes[deg == 1]
+    assert len(tips) and np.hypot(*(tips - [100.5, 100.9]).T).min() > 12  # no dead end there
+    # the junction it hung on keeps its three roads, at the skeleton junction
+    sj = sk.nodes[sk.degrees() >= 3]
+    k = int(np.argmin(np.hypot(*(g.nodes - [86.5, 103.4]).T)))
+    assert deg[k] == 3 and np.hypot(*(sj - g.nodes[k]).T).min() < 0.5
+
+
+def test_a_branch_the_network_missed_at_a_shallow_fork_is_added():
+    # a branch leaving a road at 8 deg: near the fork it runs within ``tol`` of the road the
+    # network drew, so more than a quarter of it looks covered
+    m = np.zeros((256, 320), np.uint8)
+    cv2.line(m, (0, 128), (300, 128), 1, 7)
+    cv2.line(m, (100, 128), (220, 145), 1, 7)
+    sk = _skeleton(m)
+    net = Graph([[0, 128], [100, 128], [300, 128]], [[0, 1], [1, 2]], 320, 256)
+    g = support(net, sk)
+    deg = g.degrees()
+    assert int((deg == 3).sum()) == 1 and np.hypot(*(g.nodes[deg == 3][0] - [104.0, 128.0])) <= 8.0
+    assert np.hypot(*(g.nodes[deg == 1] - [220.0, 145.0]).T).min() <= 4.0
+    assert int((support(net, sk, uncovered=0).degrees() == 3).sum()) == 0
+
+
+def test_a_skeleton_junction_no_edge_passes_gets_no_node():
+    # a T whose junction no edge of the network passes (it drew only most of the stem): the
+    # roads added there join the stem; no node stands alone at the junction for them to join
+    import networkx as nx
+
+    m = np.zeros((256, 256), np.uint8)
+    cv2.line(m, (0, 128), (255, 128), 1, 7)
+    cv2.line(m, (128, 128), (128, 255), 1, 7)
+    sk = _skeleton(m)
+    net = Graph([[128, 142], [128, 255]], [[0, 1]], 256, 256)
+    g = support(net, sk)
+    assert nx.number_connected_components(g.to_networkx()) == 1
+    deg = g.degrees()
+    assert int((deg == 3).sum()) == 1 and np.hypot(*(g.nodes[deg == 3][0] - [128.0, 128.0])) <= 3.0

@@ -14,17 +14,23 @@ thinned; its polylines follow the road centre lines) -- is the evidence each of 
    edge along a curved road passes; an edge across background, whose ends the roads join
    only by a detour or not at all, does not); a kept edge is split at the other nodes its
    skeleton path passes (a chord over a node of its own road; two copies of one road
-   collapse into one);
+   collapse into one), and at the skeleton junctions it passes where the graph has no node
+   within ``tol`` (``cross``: a node is put there, one per skeleton junction, so that two
+   roads drawn straight over a crossing meet at it, and a chord over a roundabout or a
+   dual carriageway follows it; only junctions some edge passes get a node);
 2. **gaps**: a dead end (degree 1) that is not a skeleton dead end (none within
    ``end_radius``) is joined, along the skeleton path (its polyline, as degree-2 nodes), to
    the nearest node the skeleton reaches from it within ``bridge`` without going back along
    its own road; one that reaches none is extended along the skeleton to the skeleton's dead
    end (a road the network stopped short);
-3. **spurs**: a dead end left hanging on a junction by an edge shorter than ``spur``, whose
-   tip is not a skeleton dead end, is removed;
+3. **spurs**: a dead end left hanging on a junction by a chain of edges (through degree-2
+   nodes) shorter than ``spur``, whose tip is not a skeleton dead end, is removed;
 4. **missing roads**: a skeleton road (a chain between skeleton junctions and ends) at least
-   ``missing`` long that no edge comes within ``tol`` of (away from its ends) is added, joined
-   to the graph at the skeleton junctions it ends at;
+   ``missing`` long that no edge comes within ``tol`` of (away from its ends; at most a
+   quarter of it covered, or else one uncovered run of it at least ``uncovered`` of its
+   length: a branch leaving a road the network drew at a shallow angle runs within ``tol``
+   of that road for a while) is added, joined to the graph at the skeleton junctions it
+   ends at;
 5. **false junctions part**: a junction with no skeleton junction within ``snap``, two of
    whose edges leave it along the same skeleton road for at least ``part`` (one road drawn
    twice from it), has them share one edge up to where their skeleton paths part (a fork
@@ -32,7 +38,9 @@ thinned; its polylines follow the road centre lines) -- is the evidence each of 
 6. **junctions and ends**: a node of degree >= 3 within ``snap`` of a skeleton junction
    moves onto it, and nodes moved onto the same skeleton junction become one (a junction the
    network split in two); a dead end and a skeleton dead end within ``end_radius`` of each
-   other (mutually nearest) become one, at the skeleton's (a road stopped a little short).
+   other (mutually nearest) become one, at the skeleton's (a road stopped a little short);
+7. **spurs again** (as step 3): the junction merge can leave a copy of a road hanging a few
+   px along it from the merged junction.
 
 Isolated nodes are dropped. Everything is a pure function of the two graphs (numpy,
 ``scipy.spatial`` and ``scipy.sparse.csgraph``), so the local and the Dask engines, which
@@ -41,7 +49,15 @@ street lattice of ``benches/bench_seams_ae.py``, and jittered lattices 64-96 px 
 roads 5-7 px wide, some diagonal: ``ae`` junction F1 0.97 / 0.74 / 0.90 / 0.65 -> 1.00 /
 0.98 / 1.00 / 0.95) and on mosaics of the OSM validation patches (``runs/osm-val``,
 ``runs/osm-val7``: 64 patches each, 96 px apart; 0.86 / 0.82 -> 0.93 / 0.91, APLS 0.77 /
-0.76 -> 0.93 / 0.91), not on the Helsinki raster the map figures are reported on.
+0.76 -> 0.93 / 0.91), not on the Helsinki raster the map figures are reported on. ``cross``,
+``uncovered`` and the spur chains / step 7 were chosen on the maps of
+``benches/bench_support_val.py`` (those mosaics, four lattices, a map of single junctions of
+every kind, a "city" lattice with curves, roundabouts, dual carriageways and dead ends
+close to streets; each clean and with the project's map corruption), APLS over all control
+nodes: mean over the 8 clean maps junction F1 0.952 -> 0.964, APLS 0.947 -> 0.954 (the
+junction map 0.945 -> 0.977, the city 0.879 -> 0.911, the 64 px diagonal lattice 0.968 ->
+0.993; no map lower), over the 5 corrupted ones 0.864 -> 0.881 / 0.858 -> 0.870 (no map
+lower).
 
 Examples
 --------
@@ -97,6 +113,10 @@ class SupportParams:
     #: Skeleton roads at least this long that no edge covers (a road the network missed)
     #: are added (0: never).
     missing: float = 16.0
+    #: A skeleton road more than a quarter covered is still missing when one run of it at
+    #: least this fraction of its length (and ``missing`` long) is uncovered (0: never;
+    #: fractions of the road's samples away from its ends).
+    uncovered: float = 0.5
     #: Split kept edges at the nodes their skeleton path passes.
     split: bool = True
     #: Two edges of a junction with no skeleton junction within ``snap`` whose skeleton
@@ -104,6 +124,9 @@ class SupportParams:
     part: float = 16.0
     #: Move dead ends onto the skeleton's dead ends within ``end_radius``.
     snap_ends: bool = True
+    #: Split kept edges also at the skeleton junctions their skeleton path passes where no
+    #: node of the graph is (a crossing drawn without a junction).
+    cross: bool = True
     #: Skeleton sample spacing (its polylines are resampled this finely).
     step: float = 2.0
 
@@ -111,7 +134,7 @@ class SupportParams:
         """``self`` if every distance is a finite number >= 0 (``ratio``, ``step`` > 0), else a
         ``ValueError`` (``TypeError`` for a non-number) naming the field."""
         for f in fields(self):
-            if f.name in ("split", "snap_ends"):
+            if f.name in ("split", "snap_ends", "cross"):
                 continue
             v = check_float(getattr(self, f.name), f.name, min=0.0)
             if f.name in ("ratio", "step") and v == 0:
@@ -324,7 +347,12 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
         length = length if np.isfinite(length) else 0.0
         # covered: its samples away from its ends (the roads it joins cover those)
         mid = (dg > 1.5 * p.tol) & (dg < length - 1.5 * p.tol)
-        if length < p.missing or not mid.any() or covered[grp][mid].mean() > 0.25:
+        if length < p.missing or not mid.any():
+            continue
+        cm = covered[grp][mid][np.argsort(dg[mid], kind="stable")]
+        if cm.mean() > 0.25 and not (
+            p.uncovered > 0 and _longest_run(~cm) * p.step >= max(p.missing, p.uncovered * len(cm) * p.step)
+        ):
             continue
         a, b = attach(ends[0]), attach(ends[1])
         idx = [a]
@@ -344,6 +372,14 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
     N = np.concatenate([N, np.asarray(nodes_new)])
     E = _unique(np.concatenate([E[keep], np.asarray(extra + edges_new, np.int64).reshape(-1, 2)]))
     return N, E
+
+
+def _longest_run(x: np.ndarray) -> int:
+    """Length of the longest run of ``True`` in the 1-D bool array ``x``."""
+    if not x.any():
+        return 0
+    d = np.diff(np.r_[0, x.astype(np.int8), 0])
+    return int((np.flatnonzero(d == -1) - np.flatnonzero(d == 1)).max())
 
 
 def _part(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, tree: Any, sj: np.ndarray, p: SupportParams):
@@ -394,6 +430,38 @@ def _part(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, tree: Any, sj: np
     keep = np.array([(a, b) not in drop for a, b in E.tolist()], bool)
     N = np.concatenate([N, np.asarray(new_nodes)])
     return N, _unique(np.concatenate([E[keep], np.asarray(add, np.int64)]))
+
+
+def _spurs(N: np.ndarray, E: np.ndarray, real_end: Any, spur: float) -> np.ndarray:
+    """``E`` without the spurs: a dead end (not a real one: ``real_end(v)`` false) hanging on
+    a junction (degree >= 3) by a chain of edges (through degree-2 nodes) shorter than
+    ``spur``."""
+    if not len(E):
+        return E
+    deg = np.bincount(E.ravel(), minlength=len(N))
+    tips = np.flatnonzero(deg == 1)
+    if not len(tips):
+        return E
+    tips = tips[~real_end(tips)]
+    # adjacency (CSR by node): neighbour and edge id of each incidence
+    inc = np.r_[E[:, 0], E[:, 1]]
+    order = np.argsort(inc, kind="stable")
+    nbr = np.r_[E[:, 1], E[:, 0]][order]
+    eid = np.r_[np.arange(len(E)), np.arange(len(E))][order]
+    start = np.searchsorted(inc[order], np.arange(len(N) + 1))
+    drop = np.zeros(len(E), bool)
+    for v in tips.tolist():
+        prev, cur, k = v, int(nbr[start[v]]), int(eid[start[v]])
+        chain = [k]
+        length = float(np.hypot(*(N[v] - N[cur])))
+        while deg[cur] == 2 and length < spur:
+            i = start[cur] if nbr[start[cur]] != prev else start[cur] + 1
+            prev, cur, k = cur, int(nbr[i]), int(eid[i])
+            chain.append(k)
+            length += float(np.hypot(*(N[prev] - N[cur])))
+        if deg[cur] >= 3 and length < spur:
+            drop[chain] = True
+    return E[~drop]
 
 
 def _unique(edges: np.ndarray) -> np.ndarray:
@@ -469,17 +537,32 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             # an edge passing other nodes along the skeleton is split at them (a chord over a
             # node of the same road, a second copy of a road: the copies collapse)
             owner = _owners(X, N, near, p.tol)
+            # skeleton junctions no node is near: a node there for the edges passing them
+            # (two roads drawn across a crossing without a junction meet at it)
+            xnode = np.full(len(X), -1)
+            free = juncs[owner[juncs] < 0] if p.cross and p.split else juncs[:0]
+            xnode[free] = len(N) + np.arange(len(free))
             parts: list[tuple[int, int]] = []
             for k in np.flatnonzero(keep).tolist():
                 a, b = int(E[k, 0]), int(E[k, 1])
                 chain = [a]
                 for s in [] if not p.split else reach.path(int(row[a]), int(at[b]))[::-1]:
-                    o = int(owner[s])
+                    o = int(owner[s]) if owner[s] >= 0 else int(xnode[s])
                     if o >= 0 and o != chain[-1] and o != b and o not in chain:
                         chain.append(o)
                 chain.append(b)
                 parts.extend(zip(chain[:-1], chain[1:]))
             E = _unique(np.asarray(parts, np.int64))
+            if len(free):  # the junction nodes some edge passes, numbered after the graph's
+                used = np.zeros(len(free), bool)
+                used[E[E >= len(N)] - len(N)] = True
+                remap = np.r_[np.arange(len(N)), len(N) + np.cumsum(used) - 1]
+                E = remap[E]
+                free = free[used]
+                N = np.concatenate([N, X[free]])
+                off = np.r_[off, np.zeros(len(free))]
+                at = np.r_[at, free]
+                near = np.r_[near, np.ones(len(free), bool)]
         else:
             E = E[:0]
 
@@ -565,21 +648,7 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
         E = _unique(np.concatenate([E, np.asarray(new_edges, np.int64)]))
 
     # 3. spurs (what no gap bridging extended)
-    deg = degrees()
-    tips = np.flatnonzero(deg == 1)
-    if len(tips) and len(E):
-        tips = tips[~real_end(tips)]
-        inc = np.r_[E[:, 0], E[:, 1]]
-        other = np.r_[E[:, 1], E[:, 0]]
-        eid = np.r_[np.arange(len(E)), np.arange(len(E))]
-        pos = {int(v): k for k, v in enumerate(inc.tolist()) if deg[v] == 1}
-        drop = np.zeros(len(E), bool)
-        for v in tips.tolist():
-            k = pos[v]
-            u = other[k]
-            if deg[u] >= 3 and np.hypot(*(N[v] - N[u])) < p.spur:
-                drop[eid[k]] = True
-        E = E[~drop]
+    E = _spurs(N, E, real_end, p.spur)
 
     # 4. skeleton roads no edge covers: added, joined to the graph at their skeleton ends
     # (all of them when the network's graph has no edge left)
@@ -612,7 +681,10 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
         for i, (dv, kv) in enumerate(zip(d.tolist(), k.tolist())):
             if dv <= p.end_radius and back_k[kv] == i:
                 N[T[i]] = ends[kv]
-    return _drop_unused(N, rep[E], w, h)
+    # 7. spurs again: the junction merge can leave a stub hanging on the merged junction (a
+    # copy of a road that ends a few px along it)
+    E = _spurs(N, _unique(rep[E]), real_end, p.spur) if len(E) else E
+    return _drop_unused(N, E, w, h)
 
 
 #: Gap between graphs laid side by side by :func:`support_batch`, pixels: more than every
