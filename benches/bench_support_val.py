@@ -5,6 +5,14 @@ Usage::
 
     python benches/bench_support_val.py [--method ae] [--maps osm-val,osm-val7,lattice,...]
                                         [--runs DIR] [--cache DIR] [--classify]
+                                        [--params JSON] [--skeleton JSON] [--module MOD]
+
+``--params``: :class:`~roadgraph.support.SupportParams` fields (e.g. ``'{"cross": false}'``);
+``--skeleton``: classic parser fields of the skeleton over ``SKELETON_PARAMS`` (``"clean"``
+may be an object of :class:`~roadgraph.cleaning.CleanParams` fields); ``--module``: a module
+with ``support`` and ``SKELETON_PARAMS`` to run instead (an older copy of
+``roadgraph.support``, to compare versions on the same cached graphs). The maps with
+corruption: ``--maps osm-val+noisy,osm-val7+noisy,jit64-7d+noisy,junctions+noisy,city+noisy``.
 
 Maps (each with an exact ground-truth graph):
 
