@@ -44,71 +44,81 @@ pub(super) const MAX_TAPS: usize = 17;
 
 /// Columns `[c0, c1)` of one row of the horizontal blur pass:
 /// `out[j] = sum_q k[q] * src[clamp(j + q - K / 2)]`, taps in order, in blocks of 8 columns
-/// (so that it vectorises) from `pad`: the row with its edge pixels replicated `K / 2` times
-/// on either side (and 8 more on the right, for a last partial block, whose extra columns
-/// are dropped).
+/// (so that it vectorises): straight from `src` where a block's taps lie inside the row, else
+/// from a window of the row with its edge pixels replicated (a last partial block overlaps
+/// the previous one, or, in a row part narrower than 8, is computed whole and cut).
 #[inline(always)]
-pub(super) fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32], c0: usize, c1: usize, pad: &mut Vec<f32>) {
+pub(super) fn conv_h<const K: usize>(k: &[f32; K], src: &[f32], out: &mut [f32], c0: usize, c1: usize) {
     let (n, r) = (src.len(), K / 2);
     if n == 0 || c0 >= c1 {
         return;
     }
-    // pad[j + q] = src[clamp(j + q - r)]
-    pad.clear();
-    pad.resize(r, src[0]);
-    pad.extend_from_slice(src);
-    pad.resize(n + K + 8, src[n - 1]);
-    #[inline(always)]
-    fn block<const K: usize>(k: &[f32; K], win: &[f32], out: &mut [f32]) {
-        let mut acc = [0.0f32; 8];
-        for (q, &kq) in k.iter().enumerate() {
-            let v = &win[q..q + 8];
-            for l in 0..8 {
-                acc[l] += kq * v[l];
+    if c1 - c0 < 8 {
+        // (the same sums as a block's lanes)
+        for (j, o) in out[c0..c1].iter_mut().enumerate().map(|(l, o)| (c0 + l, o)) {
+            let mut acc = 0.0f32;
+            for (q, &kq) in k.iter().enumerate() {
+                acc += kq * src[(j + q).saturating_sub(r).min(n - 1)];
             }
+            *o = acc;
         }
-        out[..8].copy_from_slice(&acc);
+        return;
     }
-    let mut j = c0;
-    while j + 8 <= c1 {
-        block(k, &pad[j..j + K + 7], &mut out[j..]);
-        j += 8;
-    }
-    if j < c1 {
-        if c1 - c0 >= 8 {
-            // the last block overlaps the previous one (same values written twice)
-            let jb = c1 - 8;
-            block(k, &pad[jb..jb + K + 7], &mut out[jb..]);
+    // blocks of 8 from c0; the last one overlaps the previous one if it would pass c1 (same
+    // values written twice). The K + 7 inputs of the block at j are src[j - r .. j + r + 8),
+    // edges replicated.
+    let mut win = [0.0f32; MAX_TAPS + 7];
+    let mut j0 = c0;
+    loop {
+        let j = j0.min(c1 - 8);
+        let o = &mut out[j..j + 8];
+        if j >= r && j + r + 8 <= n {
+            block(k, &src[j - r..j + r + 8], o);
         } else {
-            let mut tmp = [0.0f32; 8];
-            block(k, &pad[j..j + K + 7], &mut tmp);
-            out[j..c1].copy_from_slice(&tmp[..c1 - j]);
+            for (t, w) in win[..K + 7].iter_mut().enumerate() {
+                *w = src[(j + t).saturating_sub(r).min(n - 1)];
+            }
+            block(k, &win[..K + 7], o);
+        }
+        j0 += 8;
+        if j0 >= c1 {
+            break;
         }
     }
 }
 
-/// One row of the vertical blur pass: `out[j] = sum_q k[q] * rows[q][j]`, taps in order, in
-/// blocks of 8 columns.
+/// 8 columns of a blur pass from the `K + 7` values of `win`: `out[l] = sum_q k[q] win[q + l]`.
 #[inline(always)]
-pub(super) fn conv_v<const K: usize>(k: &[f32; K], rows: &[&[f32]; K], out: &mut [f32]) {
-    let n = out.len();
-    let mut j = 0;
-    while j + 8 <= n {
-        let mut acc = [0.0f32; 8];
-        for (q, &kq) in k.iter().enumerate() {
-            let v = &rows[q][j..j + 8];
-            for l in 0..8 {
-                acc[l] += kq * v[l];
-            }
+fn block<const K: usize>(k: &[f32; K], win: &[f32], out: &mut [f32]) {
+    let mut acc = [0.0f32; 8];
+    for (q, &kq) in k.iter().enumerate() {
+        let v = &win[q..q + 8];
+        for l in 0..8 {
+            acc[l] += kq * v[l];
         }
-        out[j..j + 8].copy_from_slice(&acc);
-        j += 8;
     }
-    for (jj, o) in out.iter_mut().enumerate().skip(j) {
-        let mut acc = 0.0f32;
-        for (q, &kq) in k.iter().enumerate() {
-            acc += kq * rows[q][jj];
+    out[..8].copy_from_slice(&acc);
+}
+
+/// Columns `j..j + 8` of the vertical blur pass: `sum_q k[q] * rows[q][j + l]`, taps in order.
+#[inline(always)]
+pub(super) fn conv_v_block<const K: usize>(k: &[f32; K], rows: &[&[f32]; K], j: usize) -> [f32; 8] {
+    let mut acc = [0.0f32; 8];
+    for (q, &kq) in k.iter().enumerate() {
+        let v = &rows[q][j..j + 8];
+        for l in 0..8 {
+            acc[l] += kq * v[l];
         }
-        *o = acc;
     }
+    acc
+}
+
+/// Column `j` of the vertical blur pass (the same sum as [`conv_v_block`]).
+#[inline(always)]
+pub(super) fn conv_v_cell<const K: usize>(k: &[f32; K], rows: &[&[f32]; K], j: usize) -> f32 {
+    let mut acc = 0.0f32;
+    for (q, &kq) in k.iter().enumerate() {
+        acc += kq * rows[q][j];
+    }
+    acc
 }

@@ -2,7 +2,7 @@
 //! missing fields, quantise and upsample; what a batch shares ([`Ctx`]) and per-thread
 //! buffers ([`Scratch`]).
 
-use super::blur::{blur_kernel, conv_h, conv_v, MAX_TAPS};
+use super::blur::{blur_kernel, conv_h, conv_v_block, conv_v_cell, MAX_TAPS};
 use super::downsample::downsample;
 use super::field::Field;
 use super::paint::{area_clear, blob, centre, direction, paint_cut, pick_road_cell, poisson, Soft};
@@ -67,9 +67,8 @@ impl Ctx {
 pub(super) struct Scratch {
     /// The half-resolution soft mask, then the probability field.
     pub(super) s: Vec<f32>,
-    /// Blur temporary (the horizontal pass) and one finished row.
+    /// Blur temporary (the horizontal pass).
     pub(super) t: Vec<f32>,
-    pub(super) row: Vec<f32>,
     /// Per row, the columns `[c0, c1)` where the soft mask (then the horizontal pass) / the
     /// vertical pass can be nonzero.
     pub(super) span: Vec<(usize, usize)>,
@@ -83,8 +82,6 @@ pub(super) struct Scratch {
     /// The three random fields (fine noise, coarse noise, missing).
     pub(super) fields: [Field; 3],
     pub(super) zeros: Vec<f32>,
-    /// One row of the soft mask with its edges replicated (the horizontal blur's input).
-    pub(super) pad: Vec<f32>,
 }
 
 /// Corrupt `src` (image `index`) into `dst`; `next` (the next image's input, or empty) is
@@ -195,23 +192,23 @@ pub(super) fn corrupt_one_impl<T: Pixel>(ctx: &Ctx, sc: &mut Scratch, src: &[u8]
 
 /// The half-resolution field, row by row: the vertical blur pass (after the horizontal one
 /// into `t`), the noise and missing fields scaled by the distance factor, and the
-/// quantisation into `q`. `K` = 1: no blur.
+/// quantisation into `q`, fused per block of 8 columns. `K` = 1: no blur.
 #[inline(always)]
 pub(super) fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32], noise: bool, missing: bool) {
     let (wl, hl) = (ctx.wl, ctx.hl);
     let k: [f32; K] = kernel.try_into().unwrap_or([0.0; K]);
-    let Scratch { s, t, q, row, fields, zeros, span, vspan, pad, .. } = sc;
+    let Scratch { s, t, q, fields, zeros, span, vspan, .. } = sc;
     t.resize(wl * hl, 0.0);
     q.resize((wl + 2) * hl, 0);
-    row.resize(wl, 0.0);
     zeros.resize(wl, 0.0);
     let r = K / 2;
     // Columns [c0, c1) of each row where the soft mask is nonzero (all else is 0), widened by
     // the kernel radius: outside them the blurred mask is exactly 0, so the field is
     // `g * missing <= 0` there and quantises to 0 (below), and nothing needs computing.
+    // Rounded out to multiples of 8 (the blocks; computing more cells gives the same values).
     for sp in span.iter_mut() {
         let (lo, hi) = if ctx.spans { *sp } else { (0, wl) };
-        *sp = if lo < hi { (lo.saturating_sub(r), (hi + r).min(wl)) } else { (0, 0) };
+        *sp = if lo < hi { (lo.saturating_sub(r) & !7, ((hi + r).next_multiple_of(8)).min(wl)) } else { (0, 0) };
     }
     if K > 1 {
         for i in 0..hl {
@@ -220,7 +217,7 @@ pub(super) fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32]
             out[..c0].fill(0.0);
             out[c1.max(c0)..].fill(0.0);
             if c0 < c1 {
-                conv_h::<K>(&k, &s[i * wl..][..wl], out, c0, c1, pad);
+                conv_h::<K>(&k, &s[i * wl..][..wl], out, c0, c1);
             }
         }
     }
@@ -237,6 +234,7 @@ pub(super) fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32]
         vspan.push(if c0 < c1 { (c0, c1) } else { (0, 0) });
     }
     let z = &zeros[..];
+    let fields_on = noise || missing;
     for i in 0..hl {
         let (c0, c1) = vspan[i];
         let qrow = &mut q[i * (wl + 2)..][..wl + 2];
@@ -245,42 +243,75 @@ pub(super) fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32]
         if c0 >= c1 {
             continue;
         }
-        let out = &mut row[c0..c1];
+        let mut rows: [&[f32]; K] = [&[]; K];
         if K > 1 {
             // (a plain loop: `array::from_fn` is not inlined into the AVX2 build)
-            let mut rows: [&[f32]; K] = [&[]; K];
             for (d, row) in rows.iter_mut().enumerate() {
-                *row = &t[(i + d).saturating_sub(r).min(hl - 1) * wl..][c0..c1];
+                *row = &t[(i + d).saturating_sub(r).min(hl - 1) * wl..][..wl];
             }
-            conv_v::<K>(&k, &rows, out);
         } else {
-            out.copy_from_slice(&s[i * wl..][c0..c1]);
+            rows[0] = &s[i * wl..][..wl];
         }
-        if noise || missing {
-            let (a0, a1, ta) = if noise { fields[0].rows(i, wl) } else { (z, z, 0.0) };
-            let (b0, b1, tb) = if noise { fields[1].rows(i, wl) } else { (z, z, 0.0) };
-            let (m0, m1, tm) = if missing { fields[2].rows(i, wl) } else { (z, z, 0.0) };
-            let g = &ctx.g[i * wl..][c0..c1];
-            let (a0, a1, b0, b1, m0, m1) = (&a0[c0..c1], &a1[c0..c1], &b0[c0..c1], &b1[c0..c1], &m0[c0..c1], &m1[c0..c1]);
-            // noise acts on the boundary band only: weight 4 s (1 - s) (0 on background and
-            // road centre, 1 at the edge), so it moves edges but never creates or deletes road
-            // far from an edge; the missing field is added as is.
-            for j in 0..c1 - c0 {
-                let n = (a0[j] + ta * (a1[j] - a0[j])) + (b0[j] + tb * (b1[j] - b0[j]));
-                let m = m0[j] + tm * (m1[j] - m0[j]);
-                let v = out[j];
-                out[j] = v + g[j] * (n * (4.0 * v * (1.0 - v)) + m);
+        let (a0, a1, ta) = if noise { fields[0].rows(i, wl) } else { (z, z, 0.0) };
+        let (b0, b1, tb) = if noise { fields[1].rows(i, wl) } else { (z, z, 0.0) };
+        let (m0, m1, tm) = if missing { fields[2].rows(i, wl) } else { (z, z, 0.0) };
+        let g = &ctx.g[i * wl..][..wl];
+        let qd = &mut qrow[1..wl + 1];
+        // noise acts on the boundary band only: weight 4 s (1 - s) (0 on background and
+        // road centre, 1 at the edge), so it moves edges but never creates or deletes road
+        // far from an edge; the missing field is added as is.
+        let field = |a0: f32, a1: f32, b0: f32, b1: f32, m0: f32, m1: f32, g: f32, v: f32| {
+            let n = (a0 + ta * (a1 - a0)) + (b0 + tb * (b1 - b0));
+            let m = m0 + tm * (m1 - m0);
+            v + g * (n * (4.0 * v * (1.0 - v)) + m)
+        };
+        if c1 - c0 >= 8 {
+            // blocks of 8 from c0; the last one overlaps the previous one if it would pass c1
+            // (same values written twice)
+            let mut j0 = c0;
+            loop {
+                let j = j0.min(c1 - 8);
+                let v = if K > 1 { conv_v_block::<K>(&k, &rows, j) } else { at8(rows[0], j) };
+                let d: &mut [i16; 8] = (&mut qd[j..j + 8]).try_into().expect("8 cells");
+                if fields_on {
+                    let (a0, a1, b0, b1) = (at8(a0, j), at8(a1, j), at8(b0, j), at8(b1, j));
+                    let (m0, m1, g) = (at8(m0, j), at8(m1, j), at8(g, j));
+                    for l in 0..8 {
+                        d[l] = quantise(field(a0[l], a1[l], b0[l], b1[l], m0[l], m1[l], g[l], v[l]));
+                    }
+                } else {
+                    for l in 0..8 {
+                        d[l] = quantise(v[l]);
+                    }
+                }
+                j0 += 8;
+                if j0 >= c1 {
+                    break;
+                }
             }
-        }
-        for (d, &v) in qrow[c0 + 1..c1 + 1].iter_mut().zip(out.iter()) {
-            // clamp to [0, 2] (a NaN becomes 0), then round to nearest (ties even) with the
-            // 1.5 * 2^23 trick: branch-free, so it vectorises (a plain `as` cast is scalar for
-            // its NaN / saturation rules)
-            #[allow(clippy::manual_clamp)] // max / min: a NaN becomes 0 (clamp keeps it)
-            let c = v.max(0.0).min(2.0) * ONE as f32 + 12_582_912.0;
-            *d = (c.to_bits() as i32 - 0x4B40_0000) as i16;
+        } else {
+            for j in c0..c1 {
+                let v = if K > 1 { conv_v_cell::<K>(&k, &rows, j) } else { rows[0][j] };
+                qd[j] = quantise(if fields_on { field(a0[j], a1[j], b0[j], b1[j], m0[j], m1[j], g[j], v) } else { v });
+            }
         }
         qrow[0] = qrow[1];
         qrow[wl + 1] = qrow[wl];
     }
+}
+
+/// The 8 values of `x` from `j`.
+#[inline(always)]
+fn at8(x: &[f32], j: usize) -> [f32; 8] {
+    x[j..j + 8].try_into().expect("8 cells")
+}
+
+/// The field value `v` in fixed point for the upsampling: clamped to [0, 2] (a NaN becomes
+/// 0), times [`ONE`], rounded to nearest (ties even) with the 1.5 * 2^23 trick: branch-free,
+/// so it vectorises (a plain `as` cast is scalar for its NaN / saturation rules).
+#[inline(always)]
+fn quantise(v: f32) -> i16 {
+    #[allow(clippy::manual_clamp)] // max / min: a NaN becomes 0 (clamp keeps it)
+    let c = v.max(0.0).min(2.0) * ONE as f32 + 12_582_912.0;
+    (c.to_bits() as i32 - 0x4B40_0000) as i16
 }

@@ -366,7 +366,6 @@ fn area_clear_bytes(road: &[u8], wl: usize, hl: usize, x: f32, y: f32, r: f32) -
 #[test]
 fn horizontal_blur_equals_the_clamped_sum() {
     let mut rng = crate::rng::SplitMix64::for_sample(7, 8);
-    let mut pad = Vec::new();
     for _ in 0..300 {
         let n = 1 + rng.below(80) as usize;
         let src: Vec<f32> = (0..n).map(|_| rng.f32()).collect();
@@ -377,7 +376,7 @@ fn horizontal_blur_equals_the_clamped_sum() {
         };
         let k: [f32; 5] = std::array::from_fn(|_| rng.f32());
         let mut out = vec![-1.0f32; n];
-        conv_h::<5>(&k, &src, &mut out, c0, c1, &mut pad);
+        conv_h::<5>(&k, &src, &mut out, c0, c1);
         for j in 0..n {
             if (c0..c1).contains(&j) {
                 let mut acc = 0.0f32;
