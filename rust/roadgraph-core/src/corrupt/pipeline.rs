@@ -273,7 +273,11 @@ pub(super) fn finish<const K: usize>(ctx: &Ctx, sc: &mut Scratch, kernel: &[f32]
                 let j = j0.min(c1 - 8);
                 let v = if K > 1 { conv_v_block::<K>(&k, &rows, j) } else { at8(rows[0], j) };
                 let d: &mut [i16; 8] = (&mut qd[j..j + 8]).try_into().expect("8 cells");
-                if fields_on {
+                if fields_on && v.iter().all(|&x| x == 0.0) {
+                    // background: the field is g * missing <= 0 (g >= 0, the missing field
+                    // <= 0, the noise weight 0), which quantises to 0
+                    *d = [0; 8];
+                } else if fields_on {
                     let (a0, a1, b0, b1) = (at8(a0, j), at8(a1, j), at8(b0, j), at8(b1, j));
                     let (m0, m1, g) = (at8(m0, j), at8(m1, j), at8(g, j));
                     for l in 0..8 {
