@@ -218,6 +218,27 @@ fn avx2_build_and_span_skipping_equal_portable_full() {
 }
 
 #[test]
+fn soft_output_at_any_alignment_equals_portable() {
+    // the AVX2 upsampling streams 32-byte stores at shifted positions when a row starts 16
+    // bytes past a 32-byte boundary: every start offset gives the portable values
+    let m = layout();
+    for (k, p) in [medium(), CorruptParams { blur: 0.0, ..medium() }].iter().enumerate() {
+        for (w, h) in [(128usize, 128usize), (96, 40), (70, 33)] {
+            let img: Vec<u8> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| m[(y % 128) * 128 + x % 128]).collect();
+            let want = run_one::<f32>(&img, w, h, p, k as u64, false);
+            let ctx = Ctx::new(p, w, h, k as u64, true);
+            let mut buf = vec![0.0f32; w * h + 16];
+            for off in 0..8 {
+                let dst = &mut buf[off..off + w * h];
+                corrupt_one(&ctx, &mut Scratch::default(), &img, &[], 3, dst);
+                crate::raster::bits::fence();
+                assert!(dst.iter().zip(&want).all(|(x, y)| x.to_bits() == y.to_bits()), "{w}x{h} at {off}");
+            }
+        }
+    }
+}
+
+#[test]
 fn road_statistics_match_a_byte_count() {
     for (w, h) in [(128usize, 128usize), (200, 30), (131, 9), (1, 7), (257, 5)] {
         let img: Vec<u8> = (0..w * h).map(|i| (((i * 2654435761usize) >> 7) % 5 < 2) as u8).collect();

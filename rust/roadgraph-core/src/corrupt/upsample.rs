@@ -29,6 +29,19 @@ pub trait Pixel: Copy + Send + Sync {
     /// As [`Pixel::up_block_avx2`].
     #[cfg(target_arch = "x86_64")]
     unsafe fn zero_block_avx2(out: *mut Self, nt: bool);
+    /// The first `blocks` blocks of 16 output pairs of a row (as [`Pixel::up_block_avx2`]
+    /// from `a + k`, `b + k` into `out + 2 k` for `k = 16 m`, or zero where `zero(k)`), with
+    /// 32-byte non-temporal stores at 32-byte boundaries where the row is 16 bytes past one
+    /// (the pixels shifted across the blocks); returns false, writing nothing, where this
+    /// does not apply.
+    ///
+    /// # Safety
+    /// AVX2 available; as [`Pixel::up_block_avx2`] for every block; the caller fences.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn up_row_shifted_avx2(a: *const i16, b: *const i16, out: *mut Self, blocks: usize, zero: impl Fn(usize) -> bool) -> bool {
+        let _ = (a, b, out, blocks, zero);
+        false
+    }
 }
 
 /// `bytes` (a multiple of 16) zero bytes at `out`, non-temporal when `nt` (16-byte aligned).
@@ -125,24 +138,7 @@ impl Pixel for f32 {
     #[inline] // called per block from the per-image work in pipeline.rs (another codegen unit)
     unsafe fn up_block_avx2(a: *const i16, b: *const i16, out: *mut f32, nt: bool) {
         use std::arch::x86_64::*;
-        let (e, o) = up_pairs_avx2(a, b);
-        let clamp = |x: __m256i| _mm256_min_epi16(_mm256_max_epi16(x, _mm256_setzero_si256()), _mm256_set1_epi16(ONE_UP));
-        let (e, o) = (clamp(e), clamp(o));
-        let (lo, hi) = (_mm256_unpacklo_epi16(e, o), _mm256_unpackhi_epi16(e, o));
-        // v in [0, 8192] as the low half of the f32 bits of 1024.0 (0x4480_0000, whose ulp is
-        // 2^-13) is 1024 + v / 8192; minus 1024 (exact) it is v / 8192, the value of the
-        // portable `v as f32 * (1 / 8192)`
-        let c = _mm256_set1_epi16(0x4480);
-        let base = _mm256_set1_ps(1024.0);
-        let f = |x: __m256i| _mm256_sub_ps(_mm256_castsi256_ps(x), base);
-        // lo lane 0 = pairs 0..4, hi lane 0 = pairs 4..8, lo lane 1 = 8..12, hi lane 1 = 12..16;
-        // each unpack with c takes two pairs per lane
-        let v = [
-            f(_mm256_unpacklo_epi16(lo, c)),
-            f(_mm256_unpackhi_epi16(lo, c)),
-            f(_mm256_unpacklo_epi16(hi, c)),
-            f(_mm256_unpackhi_epi16(hi, c)),
-        ];
+        let v = soft_block_avx2(a, b);
         for (k, v) in v.into_iter().enumerate() {
             // lane 0 holds pairs 2k, 2k + 1, lane 1 pairs 8 + 2k, 9 + 2k
             let (p0, p1) = (out.add(4 * k), out.add(16 + 4 * k));
@@ -155,6 +151,65 @@ impl Pixel for f32 {
             }
         }
     }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline] // called per row from the per-image work in pipeline.rs (another codegen unit)
+    unsafe fn up_row_shifted_avx2(a: *const i16, b: *const i16, out: *mut f32, blocks: usize, zero: impl Fn(usize) -> bool) -> bool {
+        use std::arch::x86_64::*;
+        if blocks == 0 || (out as usize) % 32 != 16 {
+            return false;
+        }
+        // v0 = pixels 0..4 | 16..20, v1 = 4..8 | 20..24, v2 = 8..12 | 24..28, v3 = 12..16 | 28..32
+        // of a block; the 32-byte boundaries are at pixels 4, 12, 20, 28 of it
+        let mut carry = _mm256_setzero_ps();
+        for m in 0..blocks {
+            let k = 16 * m;
+            let [v0, v1, v2, v3] = if zero(k) { [_mm256_setzero_ps(); 4] } else { soft_block_avx2(a.add(k), b.add(k)) };
+            let o = out.add(2 * k);
+            if m == 0 {
+                _mm_stream_ps(o, _mm256_castps256_ps128(v0));
+            } else {
+                // pixels 28..32 of the previous block, 0..4 of this one
+                _mm256_stream_ps(o.sub(4), _mm256_permute2f128_ps::<0x21>(carry, v0));
+            }
+            _mm256_stream_ps(o.add(4), _mm256_permute2f128_ps::<0x20>(v1, v2));
+            _mm256_stream_ps(o.add(12), _mm256_permute2f128_ps::<0x30>(v3, v0));
+            _mm256_stream_ps(o.add(20), _mm256_permute2f128_ps::<0x31>(v1, v2));
+            carry = v3;
+        }
+        _mm_stream_ps(out.add(32 * blocks - 4), _mm256_extractf128_ps::<1>(carry));
+        true
+    }
+}
+
+/// The 32 soft pixels of a block of 16 output pairs (see [`Pixel::up_block_avx2`]) as four
+/// vectors: pixels `4 k .. 4 k + 4` in lane 0 and `16 + 4 k .. 20 + 4 k` in lane 1 of the k-th.
+///
+/// # Safety
+/// AVX2 available; 18 readable values at `a` and `b`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn soft_block_avx2(a: *const i16, b: *const i16) -> [std::arch::x86_64::__m256; 4] {
+    use std::arch::x86_64::*;
+    let (e, o) = up_pairs_avx2(a, b);
+    let clamp = |x: __m256i| _mm256_min_epi16(_mm256_max_epi16(x, _mm256_setzero_si256()), _mm256_set1_epi16(ONE_UP));
+    let (e, o) = (clamp(e), clamp(o));
+    let (lo, hi) = (_mm256_unpacklo_epi16(e, o), _mm256_unpackhi_epi16(e, o));
+    // v in [0, 8192] as the low half of the f32 bits of 1024.0 (0x4480_0000, whose ulp is
+    // 2^-13) is 1024 + v / 8192; minus 1024 (exact) it is v / 8192, the value of the
+    // portable `v as f32 * (1 / 8192)`
+    let c = _mm256_set1_epi16(0x4480);
+    let base = _mm256_set1_ps(1024.0);
+    let f = |x: __m256i| _mm256_sub_ps(_mm256_castsi256_ps(x), base);
+    // lo lane 0 = pairs 0..4, hi lane 0 = pairs 4..8, lo lane 1 = 8..12, hi lane 1 = 12..16;
+    // each unpack with c takes two pairs per lane
+    [
+        f(_mm256_unpacklo_epi16(lo, c)),
+        f(_mm256_unpackhi_epi16(lo, c)),
+        f(_mm256_unpacklo_epi16(hi, c)),
+        f(_mm256_unpackhi_epi16(hi, c)),
+    ]
 }
 
 /// Prefetch the cache lines of `bytes` into L2.
@@ -220,6 +275,11 @@ pub(super) fn upsample<T: Pixel>(
         #[cfg(target_arch = "x86_64")]
         if avx2 {
             let nt = STREAM && (out.as_ptr() as usize).is_multiple_of(16);
+            // SAFETY: AVX2 is available; block m reads a, b [16 m, 16 m + 18) and writes out
+            // [32 m, 32 m + 32), in bounds for 16 m + 16 <= pairs (as below)
+            if nt && unsafe { T::up_row_shifted_avx2(a.as_ptr(), b.as_ptr(), out.as_mut_ptr(), pairs / 16, zero) } {
+                k = pairs / 16 * 16;
+            }
             while k + 16 <= pairs {
                 if zero(k) {
                     // SAFETY: as below (the same store kind as the computed blocks: mixing
