@@ -256,36 +256,47 @@ pub(super) fn paint_max(soft: &mut Soft<'_>, x: f32, y: f32, r: f32, aspect: f32
     let big = 1.0 + 0.5 / r;
     let (ca, sa, cb, sb) = (cs * ia, sn * ia, cs * ib, sn * ib);
     let qa = ca * ca + sb * sb;
-    for yy in y0..=y1 {
-        let dy = yy as f32 - y;
-        let qb = 2.0 * dy * (ca * sa - cb * sb);
-        let qc = dy * dy * (sa * sa + cb * cb) - big * big;
-        let disc = qb * qb - 4.0 * qa * qc;
-        if disc < 0.0 {
-            continue;
+    // the row bounds of 8 rows at a time (vectorised: the same values as row by row; an
+    // empty row gets (inf, -inf))
+    let mut b0 = y0;
+    while b0 <= y1 {
+        let (mut los, mut his) = ([0.0f32; 8], [0.0f32; 8]);
+        for (l, (lo, hi)) in los.iter_mut().zip(his.iter_mut()).enumerate() {
+            // (through i32: the same value as from usize, rows < MAX_SIDE, but it vectorises)
+            let dy = (b0 + l) as i32 as f32 - y;
+            let qb = 2.0 * dy * (ca * sa - cb * sb);
+            let qc = dy * dy * (sa * sa + cb * cb) - big * big;
+            let disc = qb * qb - 4.0 * qa * qc;
+            let root = disc.max(0.0).sqrt();
+            let empty = disc < 0.0;
+            *lo = if empty { f32::INFINITY } else { x + (-qb - root) / (2.0 * qa) - 1.0 };
+            *hi = if empty { f32::NEG_INFINITY } else { x + (-qb + root) / (2.0 * qa) + 1.0 };
         }
-        let root = disc.sqrt();
-        let (lo, hi) = (x + (-qb - root) / (2.0 * qa) - 1.0, x + (-qb + root) / (2.0 * qa) + 1.0);
-        if hi < 0.0 || lo > (wl - 1) as f32 {
-            continue;
+        for (l, (&lo, &hi)) in los.iter().zip(&his).enumerate().take(y1 + 1 - b0) {
+            let yy = b0 + l;
+            if hi < 0.0 || lo > (wl - 1) as f32 {
+                continue;
+            }
+            let dy = yy as f32 - y;
+            let (x0, x1) = (lo.ceil().max(0.0) as usize, (hi.floor() as usize).min(wl - 1));
+            if x0 > x1 {
+                continue;
+            }
+            let sp = &mut span[yy];
+            *sp = (sp.0.min(x0), sp.1.max(x1 + 1));
+            // blocks of 8 values (a row is only a few cells: a plain loop would run scalar)
+            for_blocks(
+                &mut s[yy * wl + x0..=yy * wl + x1],
+                x0,
+                |dx| {
+                    let dx = dx - x;
+                    let (u, v) = ((dx * cs + dy * sn) * ia, (dy * cs - dx * sn) * ib);
+                    (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0)
+                },
+                |c, v| c.max(v),
+            );
         }
-        let (x0, x1) = (lo.ceil().max(0.0) as usize, (hi.floor() as usize).min(wl - 1));
-        if x0 > x1 {
-            continue;
-        }
-        let sp = &mut span[yy];
-        *sp = (sp.0.min(x0), sp.1.max(x1 + 1));
-        // blocks of 8 values (a row is only a few cells: a plain loop would run scalar)
-        for_blocks(
-            &mut s[yy * wl + x0..=yy * wl + x1],
-            x0,
-            |dx| {
-                let dx = dx - x;
-                let (u, v) = ((dx * cs + dy * sn) * ia, (dy * cs - dx * sn) * ib);
-                (r * (1.0 - (u * u + v * v).sqrt()) + 0.5).clamp(0.0, 1.0)
-            },
-            |c, v| c.max(v),
-        );
+        b0 += 8;
     }
 }
 
