@@ -224,7 +224,8 @@ fn soft_output_at_any_alignment_equals_portable() {
     let m = layout();
     for (k, p) in [medium(), CorruptParams { blur: 0.0, ..medium() }].iter().enumerate() {
         for (w, h) in [(128usize, 128usize), (96, 40), (70, 33)] {
-            let img: Vec<u8> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| m[(y % 128) * 128 + x % 128]).collect();
+            let img: Vec<u8> =
+                (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| m[(y % 128) * 128 + x % 128]).collect();
             let want = run_one::<f32>(&img, w, h, p, k as u64, false);
             let ctx = Ctx::new(p, w, h, k as u64, true);
             let mut buf = vec![0.0f32; w * h + 16];

@@ -38,7 +38,13 @@ pub trait Pixel: Copy + Send + Sync {
     /// # Safety
     /// AVX2 available; as [`Pixel::up_block_avx2`] for every block; the caller fences.
     #[cfg(target_arch = "x86_64")]
-    unsafe fn up_row_shifted_avx2(a: *const i16, b: *const i16, out: *mut Self, blocks: usize, zero: impl Fn(usize) -> bool) -> bool {
+    unsafe fn up_row_shifted_avx2(
+        a: *const i16,
+        b: *const i16,
+        out: *mut Self,
+        blocks: usize,
+        zero: impl Fn(usize) -> bool,
+    ) -> bool {
         let _ = (a, b, out, blocks, zero);
         false
     }
@@ -154,7 +160,13 @@ impl Pixel for f32 {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     #[inline] // called per row from the per-image work in pipeline.rs (another codegen unit)
-    unsafe fn up_row_shifted_avx2(a: *const i16, b: *const i16, out: *mut f32, blocks: usize, zero: impl Fn(usize) -> bool) -> bool {
+    unsafe fn up_row_shifted_avx2(
+        a: *const i16,
+        b: *const i16,
+        out: *mut f32,
+        blocks: usize,
+        zero: impl Fn(usize) -> bool,
+    ) -> bool {
         use std::arch::x86_64::*;
         if blocks == 0 || (out as usize) % 32 != 16 {
             return false;
