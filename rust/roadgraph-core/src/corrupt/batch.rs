@@ -48,7 +48,9 @@ pub fn corrupt_batch_into<T: Pixel>(
         let sc = &mut sc.0;
         for (j, (si, di)) in s.chunks(px).zip(d.chunks_mut(px)).enumerate() {
             let index = offset.wrapping_add((ci * per + j) as u64);
-            let next = s.get((j + 1) * px..(j + 2) * px).unwrap_or(&[]);
+            // prefetched two images ahead (the first image of a job prefetches images 1 and 2)
+            let ahead = if j == 0 { 1 } else { j + 2 };
+            let next = s.get(ahead * px..((j + 3) * px).min(s.len())).unwrap_or(&[]);
             corrupt_one(&ctx, sc, si, next, index, di);
         }
         crate::raster::bits::fence();

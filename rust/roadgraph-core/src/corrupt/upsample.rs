@@ -244,8 +244,8 @@ fn prefetch(bytes: &[u8]) {
 /// `value >= 0.5`, the soft output the value clamped to [0, 1] (a multiple of 1/8192), so
 /// thresholding the soft output at 0.5 gives the binary output exactly.
 ///
-/// `next` (empty, or `w * h` bytes: the next image's input) is prefetched a row per output
-/// row, so that its downsampling finds it in the cache.
+/// `next` (empty, or whole images' inputs: those a few images ahead) is prefetched a part per
+/// output row, so that their downsampling finds them in the cache.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn upsample<T: Pixel>(
@@ -262,8 +262,10 @@ pub(super) fn upsample<T: Pixel>(
     let ws = wl + 2;
     let pairs = w / 2;
     let _ = avx2;
+    // bytes of `next` to prefetch per output row
+    let per = next.len() / h;
     for y in 0..h {
-        if let Some(row) = next.get(y * w..(y + 1) * w) {
+        if let Some(row) = next.get(y * per..(y + 1) * per) {
             prefetch(row);
         }
         let i = y / 2;
