@@ -4,9 +4,10 @@ Every real input of roadgraph is a network's prediction: soft and ragged, with g
 roads, bulges beside them, specks, worse with distance from the ego. :func:`corrupt` turns
 clean masks into such predictions, seeded and batched, as a binary mask or as the
 probability map itself (``soft=True``). Speed at 128 x 128 (``benches/bench_corrupt.py``,
-chunks of 256): 13 (mild) to 20 (strong, soft) us of CPU per layout, i.e. 100k-150k
-layouts/s on two idle cores; 2-3x a NumPy + OpenCV blur + noise + threshold of each
-layout, in the same run, on the shared machine.
+chunks of 256): 11 (mild) to 17 (strong, soft) us of CPU per layout, i.e. about 115k-185k
+layouts/s on two idle cores; 4.7-7x a NumPy + OpenCV blur + noise + threshold of each
+layout in the same run on a quiet machine (2.7-4x under load, which the two-thread
+corruption feels more than the one-thread reference).
 
 The model (``roadgraph_core::corrupt`` has the exact definitions): the mask is seen at half
 resolution (the *coarse prediction*: each cell the road fraction of its 2 x 2 block); bulges
