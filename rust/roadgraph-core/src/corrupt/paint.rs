@@ -131,6 +131,11 @@ pub(super) fn count_sum(row: &[u64], a: usize, b: usize) -> (u64, u64) {
         let pc = v.count_ones() as u64;
         c += pc;
         s += pc * 64 * (wa + k) as u64;
+        if v.wrapping_add(v & v.wrapping_neg()) & v == 0 {
+            // one run of set bits (or none), the usual case across a road: an arithmetic series
+            s += pc * v.trailing_zeros() as u64 + pc * pc.saturating_sub(1) / 2;
+            continue;
+        }
         for (t, &mask) in M.iter().enumerate() {
             s += ((v & mask).count_ones() as u64) << t;
         }

@@ -2,7 +2,7 @@
 
 use super::blur::conv_h;
 use super::downsample::downsample;
-use super::paint::{area_clear, centre, centre_scan, paint_cut, paint_max, pick_road_cell, Soft};
+use super::paint::{area_clear, centre, centre_scan, count_sum, paint_cut, paint_max, pick_road_cell, Soft};
 use super::pipeline::{corrupt_one, Ctx, Scratch};
 use super::*;
 use proptest::prelude::*;
@@ -315,6 +315,35 @@ fn painting_only_the_reach_equals_the_whole_box() {
             }
         }
         assert_eq!(a, b);
+    }
+}
+
+#[test]
+fn count_sum_equals_the_bit_by_bit_sums() {
+    // runs of set bits (the shortcut), scattered bits and both, across word boundaries
+    let mut rng = crate::rng::SplitMix64::for_sample(5, 6);
+    for case in 0..2000 {
+        let row: Vec<u64> = (0..3)
+            .map(|_| match case % 3 {
+                0 => {
+                    let (lo, len) = (rng.below(64) as u32, rng.below(65) as u32);
+                    let ones = if len == 0 { 0 } else { u64::MAX >> (64 - len) };
+                    ones << lo
+                }
+                1 => rng.next_u64(),
+                _ => u64::MAX,
+            })
+            .collect();
+        let a = rng.below(192) as usize;
+        let b = a + rng.below((192 - a) as u64) as usize;
+        let (mut c, mut s) = (0u64, 0u64);
+        for i in a..=b {
+            if row[i / 64] >> (i % 64) & 1 == 1 {
+                c += 1;
+                s += i as u64;
+            }
+        }
+        assert_eq!(count_sum(&row, a, b), (c, s), "{row:x?} {a}..={b}");
     }
 }
 
