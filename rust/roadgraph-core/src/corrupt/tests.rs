@@ -2,7 +2,7 @@
 
 use super::blur::conv_h;
 use super::downsample::downsample;
-use super::paint::{area_clear, centre, centre_scan, paint_cut, paint_max, pick_road_cell, Soft};
+use super::paint::{area_clear, centre, centre_scan, count_sum, paint_cut, paint_max, pick_road_cell, Soft};
 use super::pipeline::{corrupt_one, Ctx, Scratch};
 use super::*;
 use proptest::prelude::*;
@@ -218,6 +218,28 @@ fn avx2_build_and_span_skipping_equal_portable_full() {
 }
 
 #[test]
+fn soft_output_at_any_alignment_equals_portable() {
+    // the AVX2 upsampling streams 32-byte stores at shifted positions when a row starts 16
+    // bytes past a 32-byte boundary: every start offset gives the portable values
+    let m = layout();
+    for (k, p) in [medium(), CorruptParams { blur: 0.0, ..medium() }].iter().enumerate() {
+        for (w, h) in [(128usize, 128usize), (96, 40), (70, 33)] {
+            let img: Vec<u8> =
+                (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| m[(y % 128) * 128 + x % 128]).collect();
+            let want = run_one::<f32>(&img, w, h, p, k as u64, false);
+            let ctx = Ctx::new(p, w, h, k as u64, true);
+            let mut buf = vec![0.0f32; w * h + 16];
+            for off in 0..8 {
+                let dst = &mut buf[off..off + w * h];
+                corrupt_one(&ctx, &mut Scratch::default(), &img, &[], 3, dst);
+                crate::raster::bits::fence();
+                assert!(dst.iter().zip(&want).all(|(x, y)| x.to_bits() == y.to_bits()), "{w}x{h} at {off}");
+            }
+        }
+    }
+}
+
+#[test]
 fn road_statistics_match_a_byte_count() {
     for (w, h) in [(128usize, 128usize), (200, 30), (131, 9), (1, 7), (257, 5)] {
         let img: Vec<u8> = (0..w * h).map(|i| (((i * 2654435761usize) >> 7) % 5 < 2) as u8).collect();
@@ -296,6 +318,35 @@ fn painting_only_the_reach_equals_the_whole_box() {
     }
 }
 
+#[test]
+fn count_sum_equals_the_bit_by_bit_sums() {
+    // runs of set bits (the shortcut), scattered bits and both, across word boundaries
+    let mut rng = crate::rng::SplitMix64::for_sample(5, 6);
+    for case in 0..2000 {
+        let row: Vec<u64> = (0..3)
+            .map(|_| match case % 3 {
+                0 => {
+                    let (lo, len) = (rng.below(64) as u32, rng.below(65) as u32);
+                    let ones = if len == 0 { 0 } else { u64::MAX >> (64 - len) };
+                    ones << lo
+                }
+                1 => rng.next_u64(),
+                _ => u64::MAX,
+            })
+            .collect();
+        let a = rng.below(192) as usize;
+        let b = a + rng.below((192 - a) as u64) as usize;
+        let (mut c, mut s) = (0u64, 0u64);
+        for i in a..=b {
+            if row[i / 64] >> (i % 64) & 1 == 1 {
+                c += 1;
+                s += i as u64;
+            }
+        }
+        assert_eq!(count_sum(&row, a, b), (c, s), "{row:x?} {a}..={b}");
+    }
+}
+
 /// Random road bytes and their bit rows (as the downsampling makes them).
 fn road_and_bits(wl: usize, hl: usize, density: u32, rng: &mut crate::rng::SplitMix64) -> (Vec<u8>, Vec<u64>) {
     let ww = wl.div_ceil(64);
@@ -366,7 +417,6 @@ fn area_clear_bytes(road: &[u8], wl: usize, hl: usize, x: f32, y: f32, r: f32) -
 #[test]
 fn horizontal_blur_equals_the_clamped_sum() {
     let mut rng = crate::rng::SplitMix64::for_sample(7, 8);
-    let mut pad = Vec::new();
     for _ in 0..300 {
         let n = 1 + rng.below(80) as usize;
         let src: Vec<f32> = (0..n).map(|_| rng.f32()).collect();
@@ -377,7 +427,7 @@ fn horizontal_blur_equals_the_clamped_sum() {
         };
         let k: [f32; 5] = std::array::from_fn(|_| rng.f32());
         let mut out = vec![-1.0f32; n];
-        conv_h::<5>(&k, &src, &mut out, c0, c1, &mut pad);
+        conv_h::<5>(&k, &src, &mut out, c0, c1);
         for j in 0..n {
             if (c0..c1).contains(&j) {
                 let mut acc = 0.0f32;
