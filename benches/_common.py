@@ -13,9 +13,11 @@ from typing import Any
 import numpy as np
 
 
-def synthetic_map(size: int, seed: int = 0, spacing: float = 96.0, width: float = 5.0):
+def synthetic_map(size: int, seed: int = 0, spacing: float = 96.0, width: float = 5.0, diagonal: float = 0.0):
     """A jittered street lattice (80 % of the 4-neighbour streets, nodes ``spacing`` px apart)
-    and its drawing: ``(Graph, (size, size) uint8 0/1 mask)``, roads ``width`` px wide."""
+    and its drawing: ``(Graph, (size, size) uint8 0/1 mask)``, roads ``width`` px wide. In a
+    ``diagonal`` fraction of the cells a diagonal street joins two opposite corners (0: none;
+    the lattice's random draws are the same either way)."""
     from roadgraph.graph import Graph
     from roadgraph.imaging import draw_graph
 
@@ -29,6 +31,12 @@ def synthetic_map(size: int, seed: int = 0, spacing: float = 96.0, width: float 
     v = np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], 1)
     e = np.concatenate([h, v])
     e = e[rng.random(len(e)) < 0.8]
+    if diagonal > 0:
+        cells = idx[:-1, :-1].ravel()
+        pick = cells[rng.random(len(cells)) < diagonal]
+        flip = rng.random(len(pick)) < 0.5
+        d = np.where(flip[:, None], np.stack([pick + 1, pick + n], 1), np.stack([pick, pick + n + 1], 1))
+        e = np.concatenate([e, d])
     gt = Graph(nodes, e, size, size)
     return gt, draw_graph(gt, width=width)
 

@@ -89,30 +89,11 @@ def patch_mosaic(folder: str, n: int = 64, gap: int = 96, margin: int = 48):
 
 
 def jittered_map(size: int, seed: int, spacing: float, width: float, diagonal: float = 0.0):
-    """A jittered street lattice like ``_common.synthetic_map`` (80 % of the streets, nodes
-    jittered by ``spacing / 5``) with, in a ``diagonal`` fraction of the cells, a diagonal
-    street between two opposite corners: ``(Graph, mask uint8 0/1)``."""
-    from roadgraph.graph import Graph
-    from roadgraph.imaging import draw_graph
+    """``_common.synthetic_map`` with diagonals in a ``diagonal`` fraction of the cells:
+    ``(Graph, mask uint8 0/1)``."""
+    from _common import synthetic_map
 
-    rng = np.random.default_rng(seed)
-    n = int((size - 40) // spacing) + 1
-    c, r = np.meshgrid(np.arange(n), np.arange(n))
-    nodes = np.stack([20 + c.ravel() * spacing, 20 + r.ravel() * spacing], 1) + rng.uniform(-spacing / 5, spacing / 5, (n * n, 2))
-    nodes = np.clip(nodes, 2, size - 3)
-    idx = np.arange(n * n).reshape(n, n)
-    e = np.concatenate(
-        [np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], 1), np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], 1)]
-    )
-    e = e[rng.random(len(e)) < 0.8]
-    if diagonal > 0:
-        cells = idx[:-1, :-1].ravel()
-        pick = cells[rng.random(len(cells)) < diagonal]
-        flip = rng.random(len(pick)) < 0.5
-        d = np.where(flip[:, None], np.stack([pick + 1, pick + n], 1), np.stack([pick, pick + n + 1], 1))
-        e = np.concatenate([e, d])
-    gt = Graph(nodes, e, size, size)
-    return gt, draw_graph(gt, width=width)
+    return synthetic_map(size, seed=seed, spacing=spacing, width=width, diagonal=diagonal)
 
 
 def city_map(size: int = 1536, seed: int = 21, spacing: float = 112.0, width: float = 7.0):
