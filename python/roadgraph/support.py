@@ -59,6 +59,10 @@ junction map 0.945 -> 0.977, the city 0.879 -> 0.911, the 64 px diagonal lattice
 0.993; no map lower), over the 5 corrupted ones 0.864 -> 0.881 / 0.858 -> 0.870 (no map
 lower).
 
+Layouts: :func:`support_layouts` (what ``parse_batch(x, "ae", support=True)`` runs) checks a
+batch of network layout graphs against the classic parses of their own inputs with the same
+rules, all pairs in one call (:func:`support_batch`), then simplifies their chains.
+
 Examples
 --------
 >>> import numpy as np
