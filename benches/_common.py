@@ -12,6 +12,28 @@ from typing import Any
 
 import numpy as np
 
+#: Metres per pixel of ``roadgraph osm-raster``'s default and of the synthetic maps.
+MPP = 0.3125
+
+
+def map_scores(g: Any, gt: Any, max_nodes: int | None = 500) -> dict:
+    """:func:`roadgraph.map_metrics.evaluate` of ``g`` against ``gt`` at :data:`MPP` with the
+    map benches' settings: junctions within 5 m, APLS control nodes every 50 m snapped within
+    4 m, paths of at least 10 m, ``max_nodes`` control nodes (None: all), seed 0."""
+    from roadgraph import map_metrics as mm
+
+    return mm.evaluate(
+        g,
+        gt,
+        metres_per_pixel=MPP,
+        junction_radius_m=5.0,
+        control_spacing_m=50.0,
+        snap_radius_m=4.0,
+        min_path_m=10.0,
+        max_nodes=max_nodes,
+        seed=0,
+    )
+
 
 def synthetic_map(size: int, seed: int = 0, spacing: float = 96.0, width: float = 5.0, diagonal: float = 0.0):
     """A jittered street lattice (80 % of the 4-neighbour streets, nodes ``spacing`` px apart)

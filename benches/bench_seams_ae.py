@@ -43,7 +43,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 DEFAULT_PBF = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data", "osm", "helsinki.osm.pbf"))
-MPP = 0.3125  # metres per pixel of osm-raster's default and of the synthetic map
+
+from _common import MPP  # noqa: E402  (metres per pixel of osm-raster's default and of the synthetic map)
 
 
 def shifted(mask: np.ndarray, gt, s: int):
@@ -80,19 +81,9 @@ def seam_lines(width: int, height: int, tile: int, overlap: int):
 def scores(g, gt, tile: int, overlap: int) -> dict:
     import networkx as nx
 
-    from roadgraph import map_metrics as mm
+    from _common import map_scores
 
-    s = mm.evaluate(
-        g,
-        gt,
-        metres_per_pixel=MPP,
-        junction_radius_m=5.0,
-        control_spacing_m=50.0,
-        snap_radius_m=4.0,
-        min_path_m=10.0,
-        max_nodes=500,
-        seed=0,
-    )
+    s = map_scores(g, gt, max_nodes=500)
     cx, cy = seam_lines(g.width, g.height, tile, overlap)
     ends = g.nodes[g.degrees() == 1].astype(np.float64)
     truth_ends = gt.nodes[gt.degrees() == 1].astype(np.float64)

@@ -57,7 +57,6 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 RUNS = os.path.normpath(os.path.join(HERE, "..", "..", "main", "runs"))
-MPP = 0.3125
 MAPS = ("osm-val", "osm-val7", "lattice", "jit64-5", "jit64-7d", "jit96-7d", "junctions", "city")
 
 
@@ -246,19 +245,9 @@ def graphs(name: str, method: str, runs: str, cache: str | None, skeleton_params
 
 
 def score(g, gt) -> dict:
-    from roadgraph import map_metrics as mm
+    from _common import map_scores
 
-    s = mm.evaluate(
-        g,
-        gt,
-        metres_per_pixel=MPP,
-        junction_radius_m=5.0,
-        control_spacing_m=50.0,
-        snap_radius_m=4.0,
-        min_path_m=10.0,
-        max_nodes=None,
-        seed=0,
-    )
+    s = map_scores(g, gt, max_nodes=None)
     return {k: round(float(s[k]), 4) for k in ("junction_precision", "junction_recall", "junction_f1", "apls")}
 
 
