@@ -28,6 +28,15 @@ def _two_roads(w: int = 384, h: int = 256) -> np.ndarray:
     return m
 
 
+def _two_roads_tif(tmp_path):
+    """:func:`_two_roads` as a 1-bit GeoTIFF (UTM 35N, 0.5 m pixels), opened for windowed reads."""
+    from roadgraph import geo
+
+    T = (0.5, 0.0, 385000.25, 0.0, -0.5, 6672000.25)
+    geo.write_geotiff(tmp_path / "m.tif", _two_roads(), T, "EPSG:32635", nbits=1)
+    return geo.open_raster(tmp_path / "m.tif")
+
+
 def _skeleton(m: np.ndarray) -> Graph:
     from roadgraph.support import SKELETON_PARAMS
 
@@ -175,11 +184,8 @@ def test_params_and_bad_input():
 def test_dask_equals_local_with_support(tmp_path):
     distributed = pytest.importorskip("distributed")
     pytest.importorskip("rasterio")
-    from roadgraph import geo
 
-    T = (0.5, 0.0, 385000.25, 0.0, -0.5, 6672000.25)
-    geo.write_geotiff(tmp_path / "m.tif", _two_roads(), T, "EPSG:32635", nbits=1)
-    src = geo.open_raster(tmp_path / "m.tif")
+    src = _two_roads_tif(tmp_path)
     local = parse_map(src, method=_Rung(), support=True)
     assert _off_road(local, _two_roads()) == 0
     with (
@@ -194,11 +200,8 @@ def test_dask_without_a_client_starts_one_cluster_for_tiles_and_skeleton(tmp_pat
     distributed = pytest.importorskip("distributed")
     pytest.importorskip("rasterio")
     import roadgraph.maps as maps
-    from roadgraph import geo
 
-    T = (0.5, 0.0, 385000.25, 0.0, -0.5, 6672000.25)
-    geo.write_geotiff(tmp_path / "m.tif", _two_roads(), T, "EPSG:32635", nbits=1)
-    src = geo.open_raster(tmp_path / "m.tif")
+    src = _two_roads_tif(tmp_path)
     local = parse_map(src, method=_Rung(), support=True)
     made = []
 
