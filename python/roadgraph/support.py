@@ -749,9 +749,8 @@ def support_batch(
     cell = (big.nodes[:, 1] // ch).astype(np.int64) * cols + (big.nodes[:, 0] // cw).astype(np.int64)
     order = np.argsort(cell, kind="stable")
     start = np.searchsorted(cell[order], np.arange(len(todo) + 1))
-    local = np.empty(len(cell), np.int64)
-    for i in range(len(todo)):
-        local[order[start[i] : start[i + 1]]] = np.arange(start[i + 1] - start[i])
+    local = np.empty(len(cell), np.int64)  # each node's index within its pair
+    local[order] = np.arange(len(cell)) - start[cell[order]]
     ecell = cell[big.edges[:, 0]]
     eorder = np.argsort(ecell, kind="stable")
     estart = np.searchsorted(ecell[eorder], np.arange(len(todo) + 1))
@@ -802,6 +801,7 @@ def support_layouts(
     from .graph import simplify_batch
     from .parsing import parse_batch
 
+    s = check_float(simplify, "simplify", min=0.0)
     graphs = list(graphs)
     if not graphs and len(images) == 0:
         return []
@@ -821,5 +821,4 @@ def support_layouts(
         for k, sk in zip(idx, parse_batch(batch, "classic", **SKELETON_PARAMS)):
             skeletons[k] = sk
     out = support_batch(graphs, skeletons, params, **kw)
-    s = check_float(simplify, "simplify", min=0.0)
     return simplify_batch(out, s) if s > 0 else out
