@@ -212,6 +212,13 @@ def load_training_checkpoint(path: str, model, opt) -> tuple[int, dict, dict]:
     if meta.get("format") != "roadgraph-ae-train/1":
         raise ValueError(f"{path}: not a roadgraph training checkpoint")
     model.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
+    load_optimizer_state(opt, tensors, meta)
+    return int(meta["step"]), json.loads(meta.get("best", "{}")), json.loads(meta["train"])
+
+
+def load_optimizer_state(opt: torch.optim.Optimizer, tensors: dict, meta: dict) -> None:
+    """Restore the optimizer state that :func:`_state_tensors` stored (``optim.*`` tensors and
+    the ``optim`` metadata of a training checkpoint)."""
     state: dict = {}
     for k, v in tensors.items():
         if k.startswith("optim."):
@@ -227,7 +234,6 @@ def load_training_checkpoint(path: str, model, opt) -> tuple[int, dict, dict]:
         for k, v in list(st.items()):
             if torch.is_tensor(v) and v.shape == p.shape:
                 st[k] = torch.empty_like(p).copy_(v)
-    return int(meta["step"]), json.loads(meta.get("best", "{}")), json.loads(meta["train"])
 
 
 # ------------------------------------------------------------------- validation
