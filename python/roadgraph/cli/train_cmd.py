@@ -131,6 +131,7 @@ def register(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue OUT/last.safetensors exactly")
     p.add_argument("--no-progress", action="store_true")
     register_calibrate(sub)
+    register_restorer(sub)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -366,4 +367,76 @@ def run_calibrate(args: argparse.Namespace) -> int:
     print(f"wrote {args.out}")
     if args.json:
         print_json({"out": args.out, "settings": cal.chosen["settings"], **note})
+    return 0
+
+
+def register_restorer(sub) -> None:
+    from ..train.restorer import RestorerTrainConfig
+
+    d = RestorerTrainConfig()
+    p = add_command(
+        sub,
+        "train-restorer",
+        run_restorer,
+        "train the mask restorer (noisy mask -> clean road probability; roadgraph.restore)",
+    )
+    p.add_argument("--out", default=d.out_dir, help="output folder (default: %(default)s)")
+    p.add_argument("--real", metavar="DIR", help="folder of clean real road masks (e.g. osm-patches); omit for synthetic-only")
+    p.add_argument(
+        "--synthetic-ratio", type=float, default=d.synthetic_ratio, help="synthetic share with --real (default %(default)s)"
+    )
+    p.add_argument("--synth-params", default="{}", help="generator parameters: a JSON object or a weighted list (as for train)")
+    p.add_argument("--iterations", type=int, default=d.iterations, help="training steps (default %(default)s)")
+    p.add_argument("--batch-size", type=int, default=d.batch_size, help="batch size (default %(default)s)")
+    p.add_argument("--lr", type=float, default=d.lr, help="AdamW peak learning rate (default %(default)s)")
+    p.add_argument("--warmup", type=int, default=d.warmup, help="linear warm-up steps, then cosine (default %(default)s)")
+    p.add_argument("--corrupt", default=d.corrupt, help="corruption mix of the inputs (default %(default)s)")
+    p.add_argument(
+        "--corrupt-soft", type=float, default=d.corrupt_soft, help="share kept as probability maps (default %(default)s)"
+    )
+    p.add_argument(
+        "--seed", type=int, default=d.seed, help="seed of batches, corruption and initial weights (default %(default)s)"
+    )
+    add_device_arg(p, "where the network trains", default=d.device)
+    p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
+    p.add_argument("--resume", action="store_true", help="go on from OUT/last.safetensors")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (one JSON line per validation instead)")
+
+
+def run_restorer(args: argparse.Namespace) -> int:
+    """Train the mask restorer; writes OUT/last.safetensors (resumable, every 50 steps and on
+    interruption), OUT/metrics.jsonl and OUT/final.safetensors (for roadgraph.restore / --restore)."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    from ..train.restorer import RestorerTrainConfig, train_restorer
+    from ._common import CLIError, print_json
+
+    check_device(args.device)
+    try:
+        synth_params = json.loads(args.synth_params)
+    except json.JSONDecodeError as e:
+        raise CLIError(f"--synth-params: not JSON ({e})") from None
+    cfg = RestorerTrainConfig(
+        out_dir=args.out,
+        iterations=args.iterations,
+        batch_size=args.batch_size,
+        synthetic_ratio=args.synthetic_ratio,
+        real_dir=args.real,
+        synth_params=synth_params,
+        corrupt=args.corrupt,
+        corrupt_soft=args.corrupt_soft,
+        lr=args.lr,
+        warmup=args.warmup,
+        seed=args.seed,
+        device=args.device,
+        progress=not args.no_progress,
+    )
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    try:
+        final = train_restorer(cfg, resume=args.resume)
+    except (ValueError, FileNotFoundError, TypeError) as e:
+        raise CLIError(str(e)) from None
+    print_json({"out": args.out, "model": final})
     return 0

@@ -8,11 +8,13 @@
 - :mod:`.autoencoder` — :class:`GraphAutoEncoder` (training forward, supervised forward, ``predict``)
 - :mod:`.checkpoint` — safetensors model files (config in the metadata; nothing is unpickled)
 - :mod:`.inference` — :func:`parse_batch_ae` (masks -> list of :class:`roadgraph.Graph`)
+- :mod:`.restorer` — :class:`MaskRestorer`, the U-Net of :func:`roadgraph.restore` (noisy mask
+  -> probability of the clean layout), its loss and model files
 """
 
 from .config import ModelConfig
 
-__all__ = ["ModelConfig", "GraphAutoEncoder", "parse_batch_ae", "load_model", "save_model"]
+__all__ = ["ModelConfig", "GraphAutoEncoder", "parse_batch_ae", "load_model", "save_model", "MaskRestorer"]
 
 
 def __getattr__(name):  # lazy: importing the package does not build torch modules
@@ -24,6 +26,10 @@ def __getattr__(name):  # lazy: importing the package does not build torch modul
         from .inference import parse_batch_ae
 
         return parse_batch_ae
+    if name == "MaskRestorer":
+        from .restorer import MaskRestorer
+
+        return MaskRestorer
     if name in ("load_model", "save_model"):
         from . import checkpoint
 

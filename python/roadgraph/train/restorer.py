@@ -1,0 +1,210 @@
+"""Training of the mask restorer (:class:`roadgraph.model.restorer.MaskRestorer`): clean layouts
+(synthetic and, optionally, a folder of real masks), corrupted on the fly by
+:func:`roadgraph.corrupt` (a mix of presets, a share kept soft), the clean mask as the target.
+
+Every batch is a pure function of (seed, step) (:class:`~roadgraph.train.data.MixedBatches`,
+:class:`~roadgraph.train.data.CorruptInputs`), and ``last.safetensors`` (weights, AdamW state,
+step) is rewritten atomically every ``checkpoint_every`` steps, so an interrupted run resumed
+with the same ``out_dir`` goes on where it stopped and sees the batches it would have seen.
+``roadgraph train-restorer`` is the command line of :func:`train_restorer`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+__all__ = ["RestorerTrainConfig", "train_restorer", "VAL_SEED"]
+
+#: Seed of the fixed validation layouts (synthetic, generator defaults, medium corruption).
+VAL_SEED = 424_242
+
+
+@dataclass
+class RestorerTrainConfig:
+    """Settings of :func:`train_restorer` (the ``roadgraph train-restorer`` options by field name)."""
+
+    out_dir: str = "runs/restorer"
+    iterations: int = 3000
+    batch_size: int = 32
+    synthetic_ratio: float = 0.5  # share of synthetic layouts per batch when real_dir is given
+    real_dir: str | None = None
+    synth_params: Any = field(default_factory=dict)  # a dict or a weighted list (train.data.synth_mix)
+    corrupt: str = "none:1,mild:1,medium:2,strong:1"  # train.data.corruption_mix
+    corrupt_soft: float = 0.5  # share of corrupted inputs kept as probability maps
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    warmup: int = 150  # linear warm-up steps, then cosine to 5 % of lr
+    seed: int = 0
+    device: str = "auto"
+    channels: tuple = (16, 32, 64, 64)
+    checkpoint_every: int = 50
+    val_every: int = 250
+    val_layouts: int = 128
+    progress: bool = True
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["channels"] = list(self.channels)
+        return d
+
+
+def lr_at(cfg: RestorerTrainConfig, step: int) -> float:
+    """Learning rate of ``step`` (0-based): linear warm-up over ``warmup`` steps, then cosine
+    from ``lr`` to 5 % of it at the last step."""
+    if step < cfg.warmup:
+        return cfg.lr * (step + 1) / cfg.warmup
+    span = max(cfg.iterations - cfg.warmup - 1, 1)
+    t = min((step - cfg.warmup) / span, 1.0)
+    return cfg.lr * (0.05 + 0.95 * 0.5 * (1.0 + math.cos(math.pi * t)))
+
+
+def _validate_cfg(cfg: RestorerTrainConfig) -> None:
+    from .data import corruption_mix
+
+    for name in ("iterations", "batch_size", "checkpoint_every", "val_every"):
+        v = getattr(cfg, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name}: must be a positive integer, got {v!r}")
+    if not 0.0 <= cfg.synthetic_ratio <= 1.0:
+        raise ValueError(f"synthetic_ratio: must lie in [0, 1], got {cfg.synthetic_ratio}")
+    if not 0.0 <= cfg.corrupt_soft <= 1.0:
+        raise ValueError(f"corrupt_soft: must lie in [0, 1], got {cfg.corrupt_soft}")
+    if not cfg.lr > 0:
+        raise ValueError(f"lr: must be positive, got {cfg.lr}")
+    if not any(p is not None for _, p in corruption_mix(cfg.corrupt)):
+        raise ValueError(f"corrupt: the mix {cfg.corrupt!r} corrupts nothing (a restorer learns from corrupted inputs)")
+    if cfg.real_dir is not None and not os.path.isdir(cfg.real_dir):
+        raise FileNotFoundError(f"real_dir: {cfg.real_dir}: no such folder")
+
+
+def _val_iou(net, x, y) -> float:
+    """Median IoU of the restored masks (p >= 0.5) to the clean ones."""
+    import torch
+
+    was = net.training
+    net.eval()
+    with torch.inference_mode():
+        p = torch.sigmoid(net(x)) >= 0.5
+    net.train(was)
+    t = y >= 0.5
+    inter = (p & t).sum((1, 2, 3)).double()
+    union = (p | t).sum((1, 2, 3)).double()
+    return float(torch.where(union > 0, inter / union.clamp(min=1), torch.ones_like(union)).median())
+
+
+def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Callable[[str], None] | None = print) -> str:
+    """Train a mask restorer (``resume=True``: go on from ``out_dir/last.safetensors``);
+    returns the path of ``out_dir/final.safetensors``. ``metrics.jsonl`` gets one line per
+    validation (step, loss, learning rate, median IoU of the restored validation masks: 128
+    synthetic layouts, medium corruption as probability maps).
+
+    Raises ``ValueError`` for settings out of range, for ``out_dir`` holding a run already
+    without ``resume`` (or a run of another seed or width with it), and ``FileNotFoundError``
+    for a missing ``real_dir`` or, with ``resume``, a missing ``last.safetensors``."""
+    import torch
+
+    from ..model.checkpoint import read_checkpoint, write_checkpoint_atomic
+    from ..model.restorer import MaskRestorer, RestorerConfig, restorer_loss, save_restorer
+    from .data import CorruptInputs, MixedBatches, load_mask_folder
+    from .loop import _resolve_device, _state_tensors, load_optimizer_state
+
+    _validate_cfg(cfg)
+    os.makedirs(cfg.out_dir, exist_ok=True)
+    device = _resolve_device(cfg.device)
+    torch.manual_seed(cfg.seed)
+    net = MaskRestorer(RestorerConfig(channels=tuple(int(c) for c in cfg.channels))).to(device)  # type: ignore[arg-type]
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    last = os.path.join(cfg.out_dir, "last.safetensors")
+    start = 0
+    if resume and not os.path.exists(last):
+        raise FileNotFoundError(f"{cfg.out_dir}: no last.safetensors to resume")
+    if not resume and os.path.exists(last):
+        raise ValueError(f"{cfg.out_dir}: holds a run already (resume it, or pick another out_dir)")
+    if resume:
+        tensors, meta = read_checkpoint(last)
+        if meta.get("format") != "roadgraph-restorer-train/1":
+            raise ValueError(f"{last}: not a restorer training checkpoint")
+        saved = json.loads(meta["train"])
+        if saved.get("seed") != cfg.seed or list(saved.get("channels", [])) != list(cfg.channels):
+            raise ValueError(f"{last}: a run with another seed or channels; use a new out_dir")
+        net.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
+        load_optimizer_state(opt, tensors, meta)
+        start = int(meta["step"])
+        if log:
+            log(f"resuming {cfg.out_dir} at step {start}")
+    with open(os.path.join(cfg.out_dir, "train_config.json"), "w") as f:
+        json.dump(cfg.to_dict(), f, indent=1, sort_keys=True)
+
+    real = load_mask_folder(cfg.real_dir) if cfg.real_dir else None
+    batches = MixedBatches(cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real=real, synth_params=cfg.synth_params)
+    corrupt = CorruptInputs(cfg.corrupt, cfg.seed, soft=cfg.corrupt_soft)
+    from ..corruption import corrupt as corrupt_fn
+    from ..synth import generate
+
+    val_clean = np.asarray(generate(cfg.val_layouts, seed=VAL_SEED).images, np.uint8)
+    val_x = torch.from_numpy(np.asarray(corrupt_fn(val_clean, "medium", seed=VAL_SEED, soft=True), np.float32))[:, None]
+    val_x, val_y = val_x.to(device), torch.from_numpy(val_clean.astype(np.float32))[:, None].to(device)
+
+    def save_last(step: int) -> None:
+        tensors, og = _state_tensors(net, opt)
+        meta = {
+            "format": "roadgraph-restorer-train/1",
+            "config": net.cfg.to_json(),
+            "train": json.dumps(cfg.to_dict(), sort_keys=True),
+            "step": str(step),
+            "optim": json.dumps(og),
+        }
+        write_checkpoint_atomic(last, tensors, meta)
+
+    bar = None
+    if cfg.progress and start < cfg.iterations:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.iterations, initial=start, unit="it", dynamic_ncols=True, desc="restorer")
+    metrics = os.path.join(cfg.out_dir, "metrics.jsonl")
+    if start == 0 and os.path.exists(metrics):
+        os.remove(metrics)
+    net.train()
+    t0, run, completed = time.perf_counter(), float("nan"), start
+    try:
+        for step in range(start, cfg.iterations):
+            clean = batches.images(step)
+            x = torch.from_numpy(corrupt(clean, step))[:, None].to(device)
+            y = torch.from_numpy(clean.astype(np.float32))[:, None].to(device)
+            for g in opt.param_groups:
+                g["lr"] = lr_at(cfg, step)
+            loss = restorer_loss(net(x), y)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            run = loss.item() if run != run else 0.95 * run + 0.05 * loss.item()
+            done = completed = step + 1
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{run:.4f}")
+            if done % cfg.val_every == 0 or done == cfg.iterations:
+                row = {"step": done, "loss": run, "lr": lr_at(cfg, step), "val_iou_medium": _val_iou(net, val_x, val_y)}
+                row["time_s"] = time.perf_counter() - t0
+                with open(metrics, "a") as f:
+                    f.write(json.dumps(row) + "\n")
+                if log and bar is None:
+                    log(json.dumps(row))
+            if done % cfg.checkpoint_every == 0 or done == cfg.iterations:
+                save_last(done)
+    except KeyboardInterrupt:  # nothing lost: the steps done so far are saved, then the interrupt goes on
+        if completed > start:
+            save_last(completed)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    final = os.path.join(cfg.out_dir, "final.safetensors")
+    save_restorer(net.eval(), final, extra={"train": cfg.to_dict()})
+    return final
