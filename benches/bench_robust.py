@@ -10,7 +10,9 @@ Usage::
 
 For every parser (``classic``, ``ae``, ``ae-denoise``, ``supervised``: :func:`roadgraph.parse_batch`;
 ``ae+support``, ``ae-denoise+support``, ``supervised+support`` (by name in ``--methods`` only):
-the same with ``support=True``, the skeleton check of each input;
+the same with ``support=True``, the skeleton check of each input; ``restore+classic``,
+``restore+ae``, ``restore+ae-denoise``, ``restore+supervised`` (by name only): the parser
+behind the learned mask restorer, ``restore=True``;
 ``skimage``: skimage ``skeletonize`` + ``sknw`` untuned, ``reference_graph`` of
 ``benches/bench_classic.py``; each ``--checkpoint [NAME=]MODEL``: the auto-encoder with that
 model file, e.g. a training run's ``final.safetensors``, a method named ``NAME`` (default: the
@@ -65,6 +67,8 @@ SYNTH_SEED = 987_654_321
 METHODS = ("classic", "ae", "ae-denoise", "supervised", "skimage")
 #: Also known to ``--methods`` (not run by default): the networks with ``support=True``.
 SUPPORTED = ("ae+support", "ae-denoise+support", "supervised+support")
+#: Also known to ``--methods`` (not run by default): the parsers behind the learned restorer.
+RESTORED = ("restore+classic", "restore+ae", "restore+ae-denoise", "restore+supervised")
 LEVELS = ("clean", "mild", "medium", "strong")
 METHOD_NAMES = {
     "classic": "roadgraph classic",
@@ -75,6 +79,10 @@ METHOD_NAMES = {
     "ae+support": "auto-encoder + skeleton check",
     "ae-denoise+support": "auto-encoder (denoising) + skeleton check",
     "supervised+support": "supervised + skeleton check",
+    "restore+classic": "restorer + classic",
+    "restore+ae": "restorer + auto-encoder",
+    "restore+ae-denoise": "restorer + auto-encoder (denoising)",
+    "restore+supervised": "restorer + supervised",
 }
 
 
@@ -136,6 +144,11 @@ def default_parsers() -> dict[str, Callable[[np.ndarray], list]]:
         "ae+support": lambda x: parse_batch(x, method="ae", support=True),
         "ae-denoise+support": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise", support=True),
         "supervised+support": lambda x: parse_batch(x, method="supervised", support=True),
+        # the learned mask restorer in front (roadgraph.restore)
+        "restore+classic": lambda x: parse_batch(x, method="classic", restore=True),
+        "restore+ae": lambda x: parse_batch(x, method="ae", restore=True),
+        "restore+ae-denoise": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise", restore=True),
+        "restore+supervised": lambda x: parse_batch(x, method="supervised", restore=True),
     }
 
 
@@ -160,7 +173,7 @@ def checkpoint_parsers(specs: Sequence[str]) -> dict[str, Callable[[np.ndarray],
     out: dict[str, Callable[[np.ndarray], list]] = {}
     for spec in specs:
         name, path = parse_checkpoint_spec(spec)
-        if name in out or name in METHODS or name in SUPPORTED:
+        if name in out or name in METHODS or name in SUPPORTED or name in RESTORED:
             raise ValueError(f"checkpoint: the name {name!r} is taken (give NAME=MODEL)")
         out[name] = lambda x, path=path: parse_batch(x, method="ae", checkpoint=path)
     return out

@@ -8,6 +8,7 @@ torch until a model is used):
 - :func:`thin`, :func:`thin_batch`, :func:`normalize_width` — Rust thinning (:mod:`roadgraph.imaging`)
 - :func:`clean`, :func:`clean_batch` — cleaning of predicted masks / probability maps (:mod:`roadgraph.cleaning`)
 - :func:`corrupt` — prediction-like corruption of road masks (:mod:`roadgraph.corruption`)
+- :func:`restore` — learned restoration of noisy masks, in front of any parser (:mod:`roadgraph.restoration`)
 - :mod:`roadgraph.synth` — synthetic layouts, :mod:`roadgraph.topology`, :mod:`roadgraph.metrics`
 """
 
@@ -32,6 +33,7 @@ _LAZY = {
     "corrupt": ("roadgraph.corruption", "corrupt"),
     "clean": ("roadgraph.cleaning", "clean"),
     "clean_batch": ("roadgraph.cleaning", "clean_batch"),
+    "restore": ("roadgraph.restoration", "restore"),
 }
 _SUBMODULES = {
     "synth",
@@ -48,6 +50,7 @@ _SUBMODULES = {
     "osm",
     "parsing",
     "corruption",
+    "restoration",
 }
 
 __all__ = ["Graph", "__version__", *_LAZY, *sorted(_SUBMODULES)]

@@ -146,6 +146,10 @@ def parse_batch(images: Any, method: str = "classic", **kwargs: Any) -> list[Gra
         checks a network's map graph. Off by default for layouts: it lifts accuracy on
         corrupted inputs, costs triplet F1 on heavily corrupted synthetic layouts and about
         1 ms per layout of CPU (README, "Noisy masks").
+        Every method also takes ``restore=True`` (or a restorer checkpoint path): the input
+        first goes through the learned mask restorer (:func:`roadgraph.restore`), and the
+        method parses the restored probability map. For network predictions (noisy, gappy
+        masks); see the README for what it gains and costs.
 
     Returns
     -------
@@ -160,8 +164,25 @@ def parse_batch(images: Any, method: str = "classic", **kwargs: Any) -> list[Gra
     return _parse_batch(images, method, "images", kwargs)
 
 
+def _restored(images: Any, spec: Any, name: str) -> Any:
+    """``images`` through :func:`roadgraph.restoration.restore` (``spec``: True = the shipped
+    restorer, else a checkpoint path or a MaskRestorer); a list image by image."""
+    from .restoration import restore
+
+    if spec is True:
+        spec = None
+    elif spec is False or spec is None or isinstance(spec, (bool, int, float)):
+        raise TypeError(f"restore: expected True, a restorer checkpoint path or a MaskRestorer, got {spec!r}")
+    if isinstance(images, (list, tuple)):
+        return [restore(a, spec, _name=f"{name}[{k}]") for k, a in enumerate(images)]
+    return restore(images, spec, _name=name)
+
+
 def _parse_batch(images: Any, method: str, name: str, kwargs: dict) -> list[Graph]:
     _check_method(method)
+    spec = kwargs.pop("restore", False)
+    if spec is not False:
+        images = _restored(images, spec, name)
     if method == "classic":
         from .classic import parse_batch_classic
 

@@ -37,20 +37,43 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
 
 
-def _cmd(args: argparse.Namespace) -> int:
-    """Corrupt a binary road mask or map the way a segmentation network's prediction of it looks (roadgraph.corrupt: ragged
-    correlated edges, specks, bulges, small gaps across roads), seeded, and write it as a PNG or .npy."""
+def check_out(path: str, overwrite: bool) -> None:
+    """An output path a map may be written to: ``.png`` or ``.npy``, not there unless ``overwrite``."""
+    if os.path.exists(path) and not overwrite:
+        raise CLIError(f"{path}: exists (pass --overwrite)")
+    if os.path.splitext(path)[1].lower() not in (".png", ".npy"):
+        raise CLIError(f"{path}: expected a .png or .npy output")
+
+
+def write_map(path: str, out, soft: bool) -> None:
+    """Write a (h, w) float32 map atomically: ``.npy`` as it is, ``.png`` as 0/255 (a mask) or,
+    with ``soft``, as 8-bit grey ``round(255 p)``."""
+    import io
+
     import cv2
     import numpy as np
 
     from .._fs import write_bytes_atomic
+
+    if os.path.splitext(path)[1].lower() == ".npy":
+        buf = io.BytesIO()
+        np.save(buf, out)
+        data = buf.getvalue()
+    else:
+        img = np.round(out * 255).astype(np.uint8) if soft else (out * 255).astype(np.uint8)
+        ok, enc = cv2.imencode(".png", img)
+        if not ok:  # pragma: no cover - cv2 failure
+            raise CLIError(f"{path}: could not encode the PNG")
+        data = enc.tobytes()
+    write_bytes_atomic(path, data)
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    """Corrupt a binary road mask or map the way a segmentation network's prediction of it looks (roadgraph.corrupt: ragged
+    correlated edges, specks, bulges, small gaps across roads), seeded, and write it as a PNG or .npy."""
     from ..corruption import MAP_PRESETS, corrupt, gap_spacing_px
 
-    if os.path.exists(args.out) and not args.overwrite:
-        raise CLIError(f"{args.out}: exists (pass --overwrite)")
-    ext = os.path.splitext(args.out)[1].lower()
-    if ext not in (".png", ".npy"):
-        raise CLIError(f"{args.out}: expected a .png or .npy output")
+    check_out(args.out, args.overwrite)
     mask = read_input(args.file, soft=False)
     kw = {}
     try:
@@ -62,19 +85,7 @@ def _cmd(args: argparse.Namespace) -> int:
         out = corrupt(mask, args.preset, seed=args.seed, soft=args.soft, ego=ego, **kw)
     except (TypeError, ValueError) as e:
         raise CLIError(str(e)) from None
-    if ext == ".npy":
-        import io
-
-        buf = io.BytesIO()
-        np.save(buf, out)
-        data = buf.getvalue()
-    else:
-        img = np.round(out * 255).astype(np.uint8) if args.soft else (out * 255).astype(np.uint8)
-        ok, enc = cv2.imencode(".png", img)
-        if not ok:  # pragma: no cover - cv2 failure
-            raise CLIError(f"{args.out}: could not encode the PNG")
-        data = enc.tobytes()
-    write_bytes_atomic(args.out, data)
+    write_map(args.out, out, args.soft)
     road = float((out >= 0.5).mean())
     if args.json:
         print_json({"out": args.out, "preset": args.preset, "seed": args.seed, "shape": list(out.shape), "road_fraction": road})

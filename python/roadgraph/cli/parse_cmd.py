@@ -20,6 +20,9 @@ for every file. What each method does with a probability map: :mod:`roadgraph.pa
 ``--support`` (``--method ae`` / ``supervised``): each network graph is checked against the
 skeleton graph of its own input and repaired there (:func:`roadgraph.support.support_layouts`).
 
+``--restore [MODEL]`` (every method): the input first goes through the learned mask restorer
+(:func:`roadgraph.restore`), and the method parses the restored probability map.
+
 ``--device`` (``auto``, ``cpu``, ``cuda``, ``cuda:N``; :mod:`roadgraph.cli._device`) is where
 ``--method ae`` / ``supervised`` runs its network (``auto``, the default: CUDA when available);
 the classic parser runs on the CPU and ignores it. A CUDA request on a machine without one:
@@ -62,6 +65,15 @@ def _add_method_args(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="--method ae/supervised: check each graph against its input's skeleton graph and repair it there "
         "(roadgraph.support.support_layouts; more accurate on noisy masks, about 1 ms per layout more)",
+    )
+    p.add_argument(
+        "--restore",
+        nargs="?",
+        const="restorer",
+        default=None,
+        metavar="MODEL",
+        help="run the learned mask restorer first (roadgraph.restore; for network predictions: noisy, gappy masks); "
+        "MODEL: a restorer file (default: the shipped one)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
 
@@ -106,6 +118,10 @@ def _method_kwargs(args: argparse.Namespace) -> dict:
         if args.method == "classic":
             raise CLIError("--support: only for --method ae or supervised (the classic parser is the skeleton)")
         kw["support"] = True
+    if args.restore is not None:
+        if args.restore != "restorer" and not os.path.isfile(args.restore):
+            raise CLIError(f"--restore: {args.restore}: no such restorer file")
+        kw["restore"] = True if args.restore == "restorer" else args.restore
     if args.checkpoint is None:
         return kw
     if args.method == "classic":

@@ -1,0 +1,132 @@
+"""Learned restoration of noisy road masks: :func:`restore` runs the shipped mask restorer (a
+small U-Net, :mod:`roadgraph.model.restorer`) on masks or probability maps and returns the
+probability of the clean road layout, for any parser to read.
+
+Where :func:`roadgraph.clean` applies rules (specks, holes, gap bridging), the restorer has
+learnt from corrupted synthetic layouts and OSM patches what roads look like: it closes gaps,
+removes bulges and specks, straightens ragged edges and puts back thin roads a prediction half
+lost. ``parse_batch(x, method, restore=True)`` runs it in front of any parser.
+
+Examples
+--------
+>>> import numpy as np, roadgraph as rg
+>>> clean = rg.synth.generate(4, seed=1).images
+>>> noisy = rg.corrupt(clean, "medium", seed=0)
+>>> p = rg.restore(noisy)
+>>> p.shape, p.dtype, bool(p.min() >= 0 and p.max() <= 1)
+((4, 128, 128), dtype('float32'), True)
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .model.restorer import MaskRestorer
+
+__all__ = ["restore", "get_restorer", "resolve_restorer", "SHIPPED_RESTORER"]
+
+_WEIGHTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights")
+#: Name of the shipped restorer (``checkpoint=`` of :func:`restore`).
+SHIPPED_RESTORER = "restorer"
+
+
+def resolve_restorer(checkpoint: str | None) -> str:
+    """``None`` / ``"restorer"`` -> the shipped model file; anything else is a path."""
+    name = SHIPPED_RESTORER if checkpoint is None else str(checkpoint)
+    if name == SHIPPED_RESTORER:
+        path = os.path.join(_WEIGHTS, "restorer.safetensors")
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"no shipped restorer in {_WEIGHTS} (train one with `roadgraph train-restorer`)")
+        return path
+    if not os.path.isfile(name):
+        raise FileNotFoundError(f"{name}: no such restorer checkpoint")
+    return name
+
+
+@lru_cache(maxsize=4)
+def _cached(path: str, mtime: float, device: str) -> MaskRestorer:
+    from .model.restorer import load_restorer
+
+    return load_restorer(path, device)
+
+
+def get_restorer(checkpoint: Any = None, device: Any = "cpu") -> MaskRestorer:
+    """A loaded restorer (cached per path and device); a ``MaskRestorer`` is passed through."""
+    import torch
+
+    from .model.inference import resolve_device
+
+    if isinstance(checkpoint, torch.nn.Module):
+        return checkpoint  # type: ignore[return-value]
+    path = resolve_restorer(checkpoint)
+    return _cached(os.path.abspath(path), os.path.getmtime(path), str(resolve_device(device)))
+
+
+def restore(
+    images: Any, checkpoint: Any = None, *, batch_size: int = 64, device: Any = None, _name: str = "images"
+) -> np.ndarray:
+    """Restore road masks or probability maps: the probability of the clean road layout.
+
+    Parameters
+    ----------
+    images : array_like, shape (h, w) or (n, h, w)
+        Binary masks (road = nonzero) or probability maps (float in [0, 1], 0..255 grey;
+        :func:`roadgraph.parsing.as_input` tells them apart and validates). Any size: images
+        are padded with background to a multiple of 16 px and cropped back. The restorer was
+        trained on 128 x 128 ego layouts with roads 4-8 px wide.
+    checkpoint : None, "restorer", a path, or a MaskRestorer
+        None = the shipped restorer (``roadgraph/weights/restorer.safetensors``).
+    batch_size : int
+        Images per forward pass.
+    device : None, "cpu", "cuda", "cuda:N" or "auto"
+        Where the network runs (None: a given model's own device, else the CPU).
+
+    Returns
+    -------
+    np.ndarray, float32, the shape of ``images``
+        Probability of road in [0, 1]; ``>= 0.5`` is the restored mask. Every parser of
+        roadgraph reads it as a probability map.
+
+    Raises
+    ------
+    ValueError
+        NaN or out-of-range values, or not 2-D / 3-D (named ``images``); ``batch_size < 1``.
+    """
+    import torch
+    import torch.nn.functional as F
+
+    from .model.inference import resolve_device
+    from .model.restorer import MULTIPLE
+    from .parsing import as_input
+
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise ValueError(f"batch_size: must be a positive integer, got {batch_size!r}")
+    if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:  # an empty batch
+        return np.zeros(images.shape, np.float32)
+    arr, soft = as_input(images, _name, ndim=(2, 3))
+    single = arr.ndim == 2
+    x = arr[None] if single else arr
+    n, h, w = x.shape
+    out = np.zeros((n, h, w), np.float32)
+    dev = resolve_device(device, checkpoint)
+    net = get_restorer(checkpoint, dev)
+    ph, pw = -h % MULTIPLE, -w % MULTIPLE
+    was = net.training
+    net.eval()
+    try:
+        with torch.inference_mode():
+            for s in range(0, n, batch_size):
+                xb = x[s : s + batch_size]
+                t = torch.from_numpy(np.asarray(xb, np.float32) if soft else (xb != 0).astype(np.float32))[:, None]
+                if ph or pw:
+                    t = F.pad(t, (0, pw, 0, ph))
+                p = torch.sigmoid(net(t.to(dev)))[:, 0, :h, :w]
+                out[s : s + batch_size] = p.cpu().numpy()
+    finally:
+        net.train(was)
+    return out[0] if single else out

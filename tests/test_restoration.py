@@ -1,0 +1,221 @@
+"""The learned mask restorer: ``roadgraph.restore`` (shapes, dtypes, errors, what the shipped
+restorer does to corrupted and clean layouts), ``parse_batch(..., restore=)``, ``roadgraph
+parse --restore``, and its training (resumable, nothing lost on interruption)."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+import roadgraph as rg
+from helpers import LAYOUTS, draw_polylines
+from roadgraph.cli import main
+from roadgraph.metrics import triplet_scores
+from roadgraph.model.restorer import MaskRestorer, RestorerConfig, load_restorer, restorer_loss, save_restorer
+from roadgraph.train import data as train_data
+from roadgraph.train.restorer import RestorerTrainConfig, lr_at, train_restorer
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a, b = a > 0, b > 0
+    inter = (a & b).sum(axis=(1, 2))
+    union = (a | b).sum(axis=(1, 2))
+    return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+
+
+@pytest.fixture(scope="module")
+def layouts():
+    b = rg.synth.generate(48, seed=2024)
+    return np.ascontiguousarray(b.images), b.graphs()
+
+
+# ------------------------------------------------------------------ the shipped restorer
+def test_restore_shapes_dtypes_and_sizes(layouts):
+    clean, _ = layouts
+    p = rg.restore(clean[:3])
+    assert p.shape == (3, 128, 128) and p.dtype == np.float32
+    assert 0.0 <= p.min() and p.max() <= 1.0
+    one = rg.restore(clean[0])
+    assert one.shape == (128, 128)
+    np.testing.assert_allclose(one, p[0], atol=1e-5)  # batched == alone
+    odd = rg.restore(clean[0][:100, :70])  # padded to 112 x 80 and cropped back
+    assert odd.shape == (100, 70)
+    assert rg.restore(np.zeros((0, 128, 128), np.uint8)).shape == (0, 128, 128)
+    # 0/255 masks and bool masks are the same input as 0/1
+    np.testing.assert_array_equal(rg.restore(clean[:2] * 255), p[:2])
+    np.testing.assert_array_equal(rg.restore(clean[:2] > 0), p[:2])
+
+
+def test_restore_repairs_corrupted_layouts_and_keeps_clean_ones(layouts):
+    clean, _ = layouts
+    noisy = rg.corrupt(clean, "medium", seed=3)
+    restored = rg.restore(noisy) >= 0.5
+    before, after = np.median(_iou(clean, noisy)), np.median(_iou(clean, restored))
+    assert after >= before + 0.15, (before, after)
+    assert np.median(_iou(clean, rg.restore(clean) >= 0.5)) >= 0.9
+    soft = rg.corrupt(clean, "medium", seed=3, soft=True)  # a probability map restores as well
+    assert np.median(_iou(clean, rg.restore(soft) >= 0.5)) >= before + 0.15
+
+
+def test_parse_batch_with_restore_parses_medium_layouts_better(layouts):
+    clean, truth = layouts
+    noisy = rg.corrupt(clean, "medium", seed=5)
+    for method in ("classic", "ae"):
+        plain = triplet_scores(rg.parse_batch(noisy, method), truth)["f1"]
+        fixed = triplet_scores(rg.parse_batch(noisy, method, restore=True), truth)["f1"]
+        assert fixed > plain + 0.03, (method, plain, fixed)
+    # restore=True is parse(restore(x)) exactly
+    direct = rg.parse_batch(rg.restore(noisy[:8]), "classic")
+    via = rg.parse_batch(noisy[:8], "classic", restore=True)
+    assert [g.edges.tolist() for g in direct] == [g.edges.tolist() for g in via]
+    # a list of images of different sizes (networks)
+    gs = rg.parse_batch([noisy[0], noisy[1][:96, :96]], "ae", restore=True)
+    assert (gs[1].width, gs[1].height) == (96, 96)
+
+
+def test_restore_bad_input(tmp_path, layouts):
+    clean, _ = layouts
+    x = clean[:2].astype(np.float32) * 0.5
+    x[0, 3, 3] = np.nan
+    with pytest.raises(ValueError, match="images: probability map contains NaN"):
+        rg.restore(x)
+    with pytest.raises(ValueError, match="image: probability map contains NaN"):
+        rg.parse(x[0], "classic", restore=True)
+    with pytest.raises(ValueError, match="batch_size"):
+        rg.restore(clean[:1], batch_size=0)
+    with pytest.raises(FileNotFoundError, match="no such restorer checkpoint"):
+        rg.restore(clean[:1], str(tmp_path / "missing.safetensors"))
+    with pytest.raises(ValueError, match="not a mask restorer"):
+        load_restorer(os.path.join(os.path.dirname(rg.__file__), "weights", "ae.safetensors"))
+    with pytest.raises(TypeError, match="restore: expected True"):
+        rg.parse_batch(clean[:1], "classic", restore=1)
+
+
+# ------------------------------------------------------------------ model and loss
+def test_model_file_round_trip(tmp_path):
+    torch.manual_seed(0)
+    net = MaskRestorer(RestorerConfig(channels=(4, 4, 8, 8))).eval()
+    path = str(tmp_path / "r.safetensors")
+    save_restorer(net, path, extra={"note": "test"})
+    back = load_restorer(path)
+    assert back.cfg.channels == (4, 4, 8, 8)
+    x = torch.rand(2, 1, 64, 48)
+    with torch.inference_mode():
+        torch.testing.assert_close(back(x), net(x))
+    assert back(x).shape == (2, 1, 64, 48)
+
+
+def test_loss_is_small_for_the_target_and_large_for_its_inverse():
+    y = torch.zeros(2, 1, 32, 32)
+    y[:, :, 10:16, :] = 1
+    good = restorer_loss((2 * y - 1) * 20, y)
+    bad = restorer_loss((1 - 2 * y) * 20, y)
+    assert good.item() < 0.01 and bad.item() > 10
+    empty = torch.zeros_like(y)
+    assert restorer_loss(torch.full_like(y, -20.0), empty).item() < 0.01  # an empty layout predicted empty
+
+
+# ------------------------------------------------------------------ training
+def _cfg(out, **kw) -> RestorerTrainConfig:
+    base = dict(out_dir=str(out), iterations=4, batch_size=4, channels=(4, 4, 8, 8), checkpoint_every=2, val_every=2)
+    base.update(val_layouts=8, progress=False, warmup=2, seed=7)
+    base.update(kw)
+    return RestorerTrainConfig(**base)
+
+
+def _weights(path: str) -> dict:
+    from roadgraph.model.checkpoint import read_checkpoint
+
+    return read_checkpoint(path)[0]
+
+
+def test_lr_schedule():
+    cfg = RestorerTrainConfig(iterations=100, warmup=10, lr=1.0)
+    assert lr_at(cfg, 0) == pytest.approx(0.1) and lr_at(cfg, 9) == pytest.approx(1.0)
+    assert lr_at(cfg, 10) == pytest.approx(1.0) and lr_at(cfg, 99) == pytest.approx(0.05)
+
+
+def test_resumed_training_equals_the_uninterrupted_run(tmp_path):
+    torch.set_num_threads(1)
+    full = train_restorer(_cfg(tmp_path / "a"), log=None)
+    train_restorer(_cfg(tmp_path / "b", iterations=2), log=None)
+    resumed = train_restorer(_cfg(tmp_path / "b"), resume=True, log=None)
+    a, b = _weights(full), _weights(resumed)
+    assert a.keys() == b.keys()
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=k)
+    rows = [json.loads(s) for s in open(tmp_path / "a" / "metrics.jsonl")]
+    assert [r["step"] for r in rows] == [2, 4] and all(0 <= r["val_iou_medium"] <= 1 for r in rows)
+
+
+def test_interrupted_training_keeps_its_steps(tmp_path, monkeypatch):
+    real = train_data.CorruptInputs.__call__
+
+    def stop_at_3(self, images, step):
+        if step == 3:
+            raise KeyboardInterrupt
+        return real(self, images, step)
+
+    monkeypatch.setattr(train_data.CorruptInputs, "__call__", stop_at_3)
+    with pytest.raises(KeyboardInterrupt):
+        train_restorer(_cfg(tmp_path / "r", checkpoint_every=100), log=None)
+    from roadgraph.model.checkpoint import read_checkpoint
+
+    assert read_checkpoint(str(tmp_path / "r" / "last.safetensors"))[1]["step"] == "3"
+
+
+def test_training_settings_errors(tmp_path):
+    with pytest.raises(ValueError, match="corrupts nothing"):
+        train_restorer(_cfg(tmp_path / "x", corrupt="none:1"), log=None)
+    with pytest.raises(ValueError, match="iterations"):
+        train_restorer(_cfg(tmp_path / "x", iterations=0), log=None)
+    with pytest.raises(FileNotFoundError, match="real_dir"):
+        train_restorer(_cfg(tmp_path / "x", real_dir=str(tmp_path / "nope")), log=None)
+    with pytest.raises(FileNotFoundError, match=r"no last\.safetensors"):
+        train_restorer(_cfg(tmp_path / "x"), resume=True, log=None)
+
+
+# ------------------------------------------------------------------ command line
+def test_cli_parse_restore_and_train_restorer(tmp_path, capsys):
+    img = tmp_path / "cross.png"
+    cv2.imwrite(str(img), draw_polylines(LAYOUTS["cross"][0], 128, 255))
+    rc = main(["parse", str(img), "--out", str(tmp_path / "out"), "--restore", "--json"])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    g = rg.Graph.from_json((tmp_path / "out" / "cross.json").read_text())
+    assert g.num_nodes >= 4 and g.num_edges >= 3  # the cross comes through restoration
+    rc = main(["parse", str(img), "--out", str(tmp_path / "o2"), "--restore", str(tmp_path / "none.safetensors")])
+    assert rc == 2 and "no such restorer file" in capsys.readouterr().err
+    assert not (tmp_path / "o2").exists()
+    rc = main(["train-restorer", "--out", str(tmp_path / "t"), "--iterations", "2", "--batch-size", "2", "--no-progress"])
+    assert rc == 0 and (tmp_path / "t" / "final.safetensors").is_file()
+    capsys.readouterr()
+    rc = main(["train-restorer", "--out", str(tmp_path / "t"), "--iterations", "2", "--batch-size", "2", "--no-progress"])
+    assert rc == 2 and "holds a run already" in capsys.readouterr().err
+
+
+def test_cli_restore_writes_the_restored_map(tmp_path, capsys, layouts):
+    clean, _ = layouts
+    noisy = rg.corrupt(clean[0], "medium", seed=1)
+    np.save(tmp_path / "noisy.npy", noisy)
+    rc = main(["restore", str(tmp_path / "noisy.npy"), "--out", str(tmp_path / "p.npy"), "--json"])
+    assert rc == 0
+    p = np.load(tmp_path / "p.npy")
+    np.testing.assert_array_equal(p, rg.restore(noisy))
+    rc = main(["restore", str(tmp_path / "noisy.npy"), "--out", str(tmp_path / "m.png"), "--mask"])
+    assert rc == 0
+    m = cv2.imread(str(tmp_path / "m.png"), cv2.IMREAD_UNCHANGED)
+    np.testing.assert_array_equal(m, (p >= 0.5).astype(np.uint8) * 255)
+    capsys.readouterr()
+    rc = main(["restore", str(tmp_path / "noisy.npy"), "--out", str(tmp_path / "m.png"), "--mask"])
+    assert rc == 2 and "exists" in capsys.readouterr().err
+    bad = noisy.astype(np.float32) * 0.5
+    bad[0, 0] = np.nan
+    np.save(tmp_path / "bad.npy", bad)
+    rc = main(["restore", str(tmp_path / "bad.npy"), "--out", str(tmp_path / "b.npy")])
+    assert rc == 2 and "NaN" in capsys.readouterr().err and not (tmp_path / "b.npy").exists()
