@@ -12,7 +12,8 @@ For every parser (``classic``, ``ae``, ``ae-denoise``, ``supervised``: :func:`ro
 ``ae+support``, ``ae-denoise+support``, ``supervised+support`` (by name in ``--methods`` only):
 the same with ``support=True``, the skeleton check of each input; ``restore+classic``,
 ``restore+ae``, ``restore+ae-denoise``, ``restore+supervised`` (by name only): the parser
-behind the learned mask restorer, ``restore=True``;
+behind the learned mask restorer, ``restore=True`` (``restore+ae+support``,
+``restore+ae-denoise+support``: with the skeleton check as well);
 ``skimage``: skimage ``skeletonize`` + ``sknw`` untuned, ``reference_graph`` of
 ``benches/bench_classic.py``; each ``--checkpoint [NAME=]MODEL``: the auto-encoder with that
 model file, e.g. a training run's ``final.safetensors``, a method named ``NAME`` (default: the
@@ -68,7 +69,14 @@ METHODS = ("classic", "ae", "ae-denoise", "supervised", "skimage")
 #: Also known to ``--methods`` (not run by default): the networks with ``support=True``.
 SUPPORTED = ("ae+support", "ae-denoise+support", "supervised+support")
 #: Also known to ``--methods`` (not run by default): the parsers behind the learned restorer.
-RESTORED = ("restore+classic", "restore+ae", "restore+ae-denoise", "restore+supervised")
+RESTORED = (
+    "restore+classic",
+    "restore+ae",
+    "restore+ae-denoise",
+    "restore+supervised",
+    "restore+ae+support",
+    "restore+ae-denoise+support",
+)
 LEVELS = ("clean", "mild", "medium", "strong")
 METHOD_NAMES = {
     "classic": "roadgraph classic",
@@ -83,6 +91,8 @@ METHOD_NAMES = {
     "restore+ae": "restorer + auto-encoder",
     "restore+ae-denoise": "restorer + auto-encoder (denoising)",
     "restore+supervised": "restorer + supervised",
+    "restore+ae+support": "restorer + auto-encoder + skeleton check",
+    "restore+ae-denoise+support": "restorer + auto-encoder (denoising) + skeleton check",
 }
 
 
@@ -149,6 +159,8 @@ def default_parsers() -> dict[str, Callable[[np.ndarray], list]]:
         "restore+ae": lambda x: parse_batch(x, method="ae", restore=True),
         "restore+ae-denoise": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise", restore=True),
         "restore+supervised": lambda x: parse_batch(x, method="supervised", restore=True),
+        "restore+ae+support": lambda x: parse_batch(x, method="ae", restore=True, support=True),
+        "restore+ae-denoise+support": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise", restore=True, support=True),
     }
 
 

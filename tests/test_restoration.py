@@ -219,3 +219,15 @@ def test_cli_restore_writes_the_restored_map(tmp_path, capsys, layouts):
     np.save(tmp_path / "bad.npy", bad)
     rc = main(["restore", str(tmp_path / "bad.npy"), "--out", str(tmp_path / "b.npy")])
     assert rc == 2 and "NaN" in capsys.readouterr().err and not (tmp_path / "b.npy").exists()
+
+
+def test_windows_of_a_large_image_give_the_whole_image_result():
+    m = np.zeros((600, 520), np.uint8)
+    m[:, 250:257] = 1
+    m[300:307, :] = 1
+    m[100:104, 40:200] = 1
+    noisy = rg.corrupt(m, "map", seed=2)
+    whole = rg.restore(noisy, window=1024)
+    np.testing.assert_allclose(rg.restore(noisy, window=256), whole, atol=1e-5)
+    with pytest.raises(ValueError, match="window"):
+        rg.restore(noisy, window=100)

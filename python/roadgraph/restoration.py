@@ -67,8 +67,19 @@ def get_restorer(checkpoint: Any = None, device: Any = "cpu") -> MaskRestorer:
     return _cached(os.path.abspath(path), os.path.getmtime(path), str(resolve_device(device)))
 
 
+#: Context each side of a window of a large image (px, a multiple of 16): more than the shipped
+#: restorer's receptive field (206 px each side), so windows give the whole-image result.
+HALO = 224
+
+
 def restore(
-    images: Any, checkpoint: Any = None, *, batch_size: int = 64, device: Any = None, _name: str = "images"
+    images: Any,
+    checkpoint: Any = None,
+    *,
+    batch_size: int = 64,
+    device: Any = None,
+    window: int = 1024,
+    _name: str = "images",
 ) -> np.ndarray:
     """Restore road masks or probability maps: the probability of the clean road layout.
 
@@ -83,6 +94,11 @@ def restore(
         None = the shipped restorer (``roadgraph/weights/restorer.safetensors``).
     batch_size : int
         Images per forward pass.
+    window : int
+        A 2-D image larger than ``window`` px either way (a map) is restored in windows of
+        ``window`` x ``window`` px (a multiple of 16), each read with :data:`HALO` px of context
+        on every side, so that its result equals the whole-image result (to float rounding)
+        in bounded memory.
     device : None, "cpu", "cuda", "cuda:N" or "auto"
         Where the network runs (None: a given model's own device, else the CPU).
 
@@ -106,6 +122,8 @@ def restore(
 
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ValueError(f"batch_size: must be a positive integer, got {batch_size!r}")
+    if isinstance(window, bool) or not isinstance(window, int) or window < 16 or window % 16:
+        raise ValueError(f"window: must be a positive multiple of 16, got {window!r}")
     if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:  # an empty batch
         return np.zeros(images.shape, np.float32)
     arr, soft = as_input(images, _name, ndim=(2, 3))
@@ -115,18 +133,31 @@ def restore(
     out = np.zeros((n, h, w), np.float32)
     dev = resolve_device(device, checkpoint)
     net = get_restorer(checkpoint, dev)
-    ph, pw = -h % MULTIPLE, -w % MULTIPLE
+
+    def run(xb: np.ndarray) -> np.ndarray:  # (k, hh, ww) -> (k, hh, ww) probabilities
+        hh, ww = xb.shape[1:]
+        t = torch.from_numpy(np.asarray(xb, np.float32) if soft else (xb != 0).astype(np.float32))[:, None]
+        ph, pw = -hh % MULTIPLE, -ww % MULTIPLE
+        if ph or pw:
+            t = F.pad(t, (0, pw, 0, ph))
+        return torch.sigmoid(net(t.to(dev)))[:, 0, :hh, :ww].cpu().numpy()
+
     was = net.training
     net.eval()
     try:
         with torch.inference_mode():
-            for s in range(0, n, batch_size):
-                xb = x[s : s + batch_size]
-                t = torch.from_numpy(np.asarray(xb, np.float32) if soft else (xb != 0).astype(np.float32))[:, None]
-                if ph or pw:
-                    t = F.pad(t, (0, pw, 0, ph))
-                p = torch.sigmoid(net(t.to(dev)))[:, 0, :h, :w]
-                out[s : s + batch_size] = p.cpu().numpy()
+            if single and (h > window or w > window):
+                # windows on a 16 px grid with HALO px of context: the pooling grids and the
+                # zero padding at the image border are those of the whole image
+                for y0 in range(0, h, window):
+                    for x0 in range(0, w, window):
+                        ya, xa = max(y0 - HALO, 0), max(x0 - HALO, 0)
+                        yb, xb_ = min(y0 + window + HALO, h), min(x0 + window + HALO, w)
+                        p = run(x[:, ya:yb, xa:xb_])
+                        out[0, y0 : y0 + window, x0 : x0 + window] = p[0, y0 - ya : y0 - ya + window, x0 - xa : x0 - xa + window]
+            else:
+                for s in range(0, n, batch_size):
+                    out[s : s + batch_size] = run(x[s : s + batch_size])
     finally:
         net.train(was)
     return out[0] if single else out
