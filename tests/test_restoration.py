@@ -231,3 +231,16 @@ def test_windows_of_a_large_image_give_the_whole_image_result():
     np.testing.assert_allclose(rg.restore(noisy, window=256), whole, atol=1e-5)
     with pytest.raises(ValueError, match="window"):
         rg.restore(noisy, window=100)
+
+
+def test_bench_restore_map_runs_and_checks_the_windows(capsys, monkeypatch):
+    from helpers import ROOT, load_bench
+
+    monkeypatch.syspath_prepend(os.path.join(ROOT, "benches"))  # the bench imports _common
+    bench = load_bench("bench_restore_map")
+    assert bench.main(["--size", "640", "--seeds", "1"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["window_max_diff"] < 1e-4
+    assert set(out["results"]) == {f"{lv}|{p}" for lv in ("clean", "map corruption") for p in ("classic", "restorer + classic")}
+    clean = out["results"]["clean|classic"][0]
+    assert clean["apls"] > 0.9 and clean["junction_f1"] > 0.9  # the classic parse of a clean lattice
