@@ -308,3 +308,44 @@ def test_a_skeleton_junction_no_edge_passes_gets_no_node():
     assert nx.number_connected_components(g.to_networkx()) == 1
     deg = g.degrees()
     assert int((deg == 3).sum()) == 1 and np.hypot(*(g.nodes[deg == 3][0] - [128.0, 128.0])) <= 3.0
+
+
+def test_two_junctions_closer_than_a_road_width_become_one():
+    # a tiny loop of junctions on a straight road (what the ae drew at a Y merge on a map): two
+    # nodes of degree 3, 4 px apart, and a third one beside them; no skeleton junction near
+    m = np.zeros((256, 320), np.uint8)
+    cv2.line(m, (0, 128), (319, 128), 1, 7)
+    sk = _skeleton(m)
+    net = Graph([[0, 128], [148, 128], [152, 128], [150, 126], [319, 128]], [[0, 1], [1, 2], [1, 3], [2, 3], [2, 4]], 320, 256)
+    g = support(net, sk)
+    assert int((g.degrees() >= 3).sum()) == 0 and g.num_edges >= 1  # one straight road, no junction
+    # two real junctions a few road widths apart (an offset T) stay two
+    m2 = m.copy()
+    cv2.line(m2, (140, 128), (140, 0), 1, 7)
+    cv2.line(m2, (170, 128), (170, 255), 1, 7)
+    net2 = Graph(
+        [[0, 128], [140, 128], [170, 128], [319, 128], [140, 0], [170, 255]], [[0, 1], [1, 2], [2, 3], [1, 4], [2, 5]], 320, 256
+    )
+    assert int((support(net2, _skeleton(m2)).degrees() >= 3).sum()) == 2
+
+
+def test_merge_close_junctions_joins_pairs_at_the_snapped_one_or_halfway():
+    from roadgraph.support import _merge_close_junctions
+
+    # a chain of junctions 0 - 1 - 2 (5 px apart: one) and 3 (20 px on: its own), 4 a dead end
+    N = np.array([[0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [30.0, 0.0], [30.0, 9.0]])
+    E = np.array([[0, 1], [1, 2], [2, 3], [3, 4]])
+    deg = np.array([3, 3, 3, 3, 1])
+    snapped = np.array([False, True, False, False, False])
+    rep = _merge_close_junctions(N.copy(), E, deg, np.arange(5), snapped, 8.0)
+    assert rep.tolist() == [1, 1, 1, 3, 4]
+    M = N.copy()
+    r = _merge_close_junctions(M, E, deg, np.arange(5), np.zeros(5, bool), 8.0)
+    assert r.tolist() == [0, 0, 0, 3, 4] and np.allclose(M[0], [5.0, 0.0])  # none snapped: at the mean
+    assert np.allclose(M[3:], N[3:])
+    # the snapped member keeps its place (it sits on a skeleton junction)
+    S = N.copy()
+    _merge_close_junctions(S, E, deg, np.arange(5), snapped, 8.0)
+    assert np.allclose(S[1], [5.0, 0.0])
+    # pair = 8 does not join a dead end, nor junctions 20 px apart
+    assert _merge_close_junctions(N.copy(), E, np.array([3, 1, 3, 3, 1]), np.arange(5), snapped, 8.0).tolist() == [0, 1, 2, 3, 4]

@@ -37,8 +37,10 @@ thinned; its polylines follow the road centre lines) -- is the evidence each of 
    the network drew too early moves to where the roads fork);
 6. **junctions and ends**: a node of degree >= 3 within ``snap`` of a skeleton junction
    moves onto it, and nodes moved onto the same skeleton junction become one (a junction the
-   network split in two); a dead end and a skeleton dead end within ``end_radius`` of each
-   other (mutually nearest) become one, at the skeleton's (a road stopped a little short);
+   network split in two), and two junctions joined by an edge shorter than ``pair`` (about a
+   road width) become one (a junction drawn twice, a tiny loop of junctions); a dead end and
+   a skeleton dead end within ``end_radius`` of each other (mutually nearest) become one, at
+   the skeleton's (a road stopped a little short);
 7. **spurs again** (as step 3): the junction merge can leave a copy of a road hanging a few
    px along it from the merged junction.
 
@@ -131,6 +133,9 @@ class SupportParams:
     #: Split kept edges also at the skeleton junctions their skeleton path passes where no
     #: node of the graph is (a crossing drawn without a junction).
     cross: bool = True
+    #: Two junctions (degree >= 3) joined by an edge shorter than this become one, about a
+    #: road width (a junction drawn twice, a tiny loop of junctions; 0: never).
+    pair: float = 8.0
     #: Skeleton sample spacing (its polylines are resampled this finely).
     step: float = 2.0
 
@@ -468,6 +473,39 @@ def _spurs(N: np.ndarray, E: np.ndarray, real_end: Any, spur: float) -> np.ndarr
     return E[~drop]
 
 
+def _merge_close_junctions(
+    N: np.ndarray, E: np.ndarray, deg: np.ndarray, rep: np.ndarray, snapped: np.ndarray, pair: float
+) -> np.ndarray:
+    """``rep`` with every two junctions (``deg >= 3``) joined by an edge shorter than ``pair``
+    made one (union-find over ``rep``, whose groups are nodes already made one). A merged
+    group sits on the skeleton junction one of its members was snapped to (the first such),
+    else at the mean of its members (``N`` is updated in place)."""
+    a, b = E[:, 0], E[:, 1]
+    short = (deg[a] >= 3) & (deg[b] >= 3) & (np.hypot(*(N[a] - N[b]).T) < pair)
+    if not short.any():
+        return rep
+    rep = rep.copy()
+
+    def find(v: int) -> int:
+        while rep[v] != v:
+            v = int(rep[v])
+        return v
+
+    for u, v in E[short].tolist():
+        ru, rv = find(u), find(v)
+        if ru == rv:
+            continue
+        if snapped[rv] and not snapped[ru]:
+            ru, rv = rv, ru
+        rep[rv] = ru
+        snapped[ru] |= snapped[rv]
+    out = np.array([find(v) for v in range(len(rep))], dtype=rep.dtype)
+    for r in np.unique(out[np.r_[a[short], b[short]]]).tolist():
+        if not snapped[r]:
+            N[r] = N[out == r].mean(axis=0)
+    return out
+
+
 def _unique(edges: np.ndarray) -> np.ndarray:
     """Edges (E, 2) as sorted unique pairs, self edges dropped."""
     e = np.sort(edges.reshape(-1, 2), axis=1)
@@ -669,6 +707,7 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
     deg = degrees()
     rep = np.arange(len(N))
     J = np.flatnonzero(deg >= 3)
+    snapped = np.zeros(len(N), bool)
     if len(J) and len(juncs):
         d, k = cKDTree(skeleton.nodes[juncs].astype(np.float64)).query(N[J])
         first: dict[int, int] = {}
@@ -676,6 +715,11 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
             if dv <= p.snap:
                 N[v] = skeleton.nodes[juncs[kv]]
                 rep[v] = first.setdefault(kv, v)
+                snapped[v] = True
+    # two junctions an edge shorter than ``pair`` apart become one (at the skeleton junction
+    # one of them moved onto, else halfway)
+    if p.pair > 0 and len(E):
+        rep = _merge_close_junctions(N, E, deg, rep, snapped.copy(), p.pair)
     # dead ends onto the skeleton's dead ends within ``end_radius`` (mutually nearest pairs;
     # a network stops a road a little short of its end)
     T = np.flatnonzero(deg == 1)
