@@ -395,7 +395,7 @@ _COLOURS = {
     "supervised": (44, 160, 44),
     "skimage": (40, 39, 214),
 }
-_EXTRA_COLOURS = [(189, 103, 148), (75, 86, 140), (194, 119, 227), (34, 189, 188)]
+_EXTRA_COLOURS = [(75, 86, 140), (194, 119, 227), (34, 189, 188), (207, 190, 23), (127, 127, 127), (0, 0, 0)]
 
 
 def plot(res: dict, path: str, title: str = "", cols: int = 2) -> None:
