@@ -164,9 +164,10 @@ def parse_batch(images: Any, method: str = "classic", **kwargs: Any) -> list[Gra
     return _parse_batch(images, method, "images", kwargs)
 
 
-def _restored(images: Any, spec: Any, name: str) -> Any:
+def _restored(images: Any, spec: Any, name: str, device: Any = None) -> Any:
     """``images`` through :func:`roadgraph.restoration.restore` (``spec``: True = the shipped
-    restorer, else a checkpoint path or a MaskRestorer); a list image by image."""
+    restorer, else a checkpoint path or a MaskRestorer) on ``device`` (the method's own
+    ``device=``, if it has one); a list image by image."""
     from .restoration import restore
 
     if spec is True:
@@ -174,15 +175,15 @@ def _restored(images: Any, spec: Any, name: str) -> Any:
     elif spec is False or spec is None or isinstance(spec, (bool, int, float)):
         raise TypeError(f"restore: expected True, a restorer checkpoint path or a MaskRestorer, got {spec!r}")
     if isinstance(images, (list, tuple)):
-        return [restore(a, spec, _name=f"{name}[{k}]") for k, a in enumerate(images)]
-    return restore(images, spec, _name=name)
+        return [restore(a, spec, device=device, _name=f"{name}[{k}]") for k, a in enumerate(images)]
+    return restore(images, spec, device=device, _name=name)
 
 
 def _parse_batch(images: Any, method: str, name: str, kwargs: dict) -> list[Graph]:
     _check_method(method)
     spec = kwargs.pop("restore", False)
     if spec is not False:
-        images = _restored(images, spec, name)
+        images = _restored(images, spec, name, kwargs.get("device"))
     if method == "classic":
         from .classic import parse_batch_classic
 
