@@ -204,7 +204,7 @@ def test_corrupt_checkpoints_are_value_errors(tmp_path):
 def test_shipped_model_loads_if_present():
     import os
 
-    from roadgraph.model.inference import _WEIGHTS
+    from roadgraph.model.checkpoint import WEIGHTS as _WEIGHTS
 
     path = os.path.join(_WEIGHTS, "ae.safetensors")
     if not os.path.exists(path):

@@ -30,22 +30,16 @@ if TYPE_CHECKING:
 
 __all__ = ["restore", "get_restorer", "resolve_restorer", "SHIPPED_RESTORER"]
 
-_WEIGHTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights")
 #: Name of the shipped restorer (``checkpoint=`` of :func:`restore`).
 SHIPPED_RESTORER = "restorer"
 
 
 def resolve_restorer(checkpoint: str | None) -> str:
     """``None`` / ``"restorer"`` -> the shipped model file; anything else is a path."""
-    name = SHIPPED_RESTORER if checkpoint is None else str(checkpoint)
-    if name == SHIPPED_RESTORER:
-        path = os.path.join(_WEIGHTS, "restorer.safetensors")
-        if not os.path.isfile(path):
-            raise FileNotFoundError(f"no shipped restorer in {_WEIGHTS} (train one with `roadgraph train-restorer`)")
-        return path
-    if not os.path.isfile(name):
-        raise FileNotFoundError(f"{name}: no such restorer checkpoint")
-    return name
+    from .model.checkpoint import resolve_named
+
+    named = {SHIPPED_RESTORER: "restorer.safetensors"}
+    return resolve_named(checkpoint, SHIPPED_RESTORER, named, "restorer", "roadgraph train-restorer", kind="restorer ")
 
 
 @lru_cache(maxsize=4)

@@ -61,7 +61,7 @@ junction map 0.945 -> 0.977, the city 0.879 -> 0.911, the 64 px diagonal lattice
 0.993; no map lower), over the 5 corrupted ones 0.864 -> 0.881 / 0.858 -> 0.870 (no map
 lower). ``pair`` (two junctions closer than a road width become one) came from looking at the
 Helsinki misses (tiny loops of junctions the network drew at Y merges), so Helsinki is no
-independent evidence for it (junction F1 0.927 -> 0.930); its value, about one road width, was
+independent evidence for it (junction F1 0.9266 -> 0.9296); its value, about one road width, was
 set before measuring, and on the validation maps it changes only the city map (junction F1 0.902
 -> 0.905, APLS 0.827 -> 0.826; with the map corruption 0.812 -> 0.813, 0.801 -> 0.801).
 

@@ -15,7 +15,27 @@ from .config import ModelConfig
 if TYPE_CHECKING:
     from .autoencoder import GraphAutoEncoder
 
-__all__ = ["save_model", "load_model", "read_checkpoint", "write_checkpoint_atomic"]
+__all__ = ["save_model", "load_model", "read_checkpoint", "write_checkpoint_atomic", "resolve_named", "WEIGHTS"]
+
+#: The folder of the shipped model files.
+WEIGHTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "weights")
+
+
+def resolve_named(checkpoint: Any, default: str, named: dict[str, str], what: str, train_cmd: str, kind: str = "") -> str:
+    """The file of a model given by name or path: ``None`` -> ``default``; a key of ``named``
+    -> that shipped file in :data:`WEIGHTS`; anything else must be an existing path.
+    ``FileNotFoundError`` names what is missing (``what``: "model", "restorer"; ``kind`` prefixes
+    "checkpoint" in the message for a path; ``train_cmd``: how to make one)."""
+    name = default if checkpoint is None else str(checkpoint)
+    if name in named:
+        path = os.path.join(WEIGHTS, named[name])
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"no shipped {name!r} {what} in {WEIGHTS} (train one with `{train_cmd}`)")
+        return path
+    if not os.path.isfile(name):
+        raise FileNotFoundError(f"{name}: no such {kind}checkpoint")
+    return name
+
 
 _MODEL_PREFIX = "model."
 

@@ -26,7 +26,6 @@ __all__ = [
     "SHIPPED",
 ]
 
-_WEIGHTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "weights")
 _NAMED = {
     "ae": "ae.safetensors",
     "default": "ae.safetensors",
@@ -41,15 +40,9 @@ def resolve_checkpoint(checkpoint: str | None) -> str:
     """``None`` / ``"ae"`` -> the shipped model; ``"ae-denoise"`` -> the auto-encoder fine-tuned
     to denoise (for network predictions; see the README); ``"supervised"`` -> the shipped
     baseline; anything else is a path."""
-    name = "ae" if checkpoint is None else str(checkpoint)
-    if name in _NAMED:
-        path = os.path.join(_WEIGHTS, _NAMED[name])
-        if not os.path.isfile(path):
-            raise FileNotFoundError(f"no shipped {name!r} model in {_WEIGHTS} (train one with `roadgraph train`)")
-        return path
-    if not os.path.isfile(name):
-        raise FileNotFoundError(f"{name}: no such checkpoint")
-    return name
+    from .checkpoint import resolve_named
+
+    return resolve_named(checkpoint, "ae", _NAMED, "model", "roadgraph train")
 
 
 @lru_cache(maxsize=4)
