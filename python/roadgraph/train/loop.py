@@ -193,18 +193,26 @@ def _state_tensors(model: torch.nn.Module, opt: torch.optim.Optimizer) -> tuple[
     return tensors, {"param_groups": sd["param_groups"]}
 
 
-def save_training_checkpoint(path: str, model, opt, step: int, cfg: TrainConfig, best: dict, world_size: int = 1) -> None:
+def write_training_checkpoint(path: str, model, opt, fmt: str, step: int, train: dict, **extra: str) -> None:
+    """Weights, optimizer state (:func:`_state_tensors`), the model config (``model.cfg``), the
+    run settings ``train``, ``step`` and the ``extra`` metadata strings, written atomically as
+    a training checkpoint of format ``fmt`` (read back with :func:`load_optimizer_state`)."""
     tensors, og = _state_tensors(model, opt)
     meta = {
-        "format": "roadgraph-ae-train/1",
+        "format": fmt,
         "config": model.cfg.to_json(),
-        "train": json.dumps(cfg.to_dict(), sort_keys=True),
+        "train": json.dumps(train, sort_keys=True),
         "step": str(step),
         "optim": json.dumps(og),
-        "best": json.dumps(best),
-        "world_size": str(world_size),
+        **extra,
     }
     write_checkpoint_atomic(path, tensors, meta)
+
+
+def save_training_checkpoint(path: str, model, opt, step: int, cfg: TrainConfig, best: dict, world_size: int = 1) -> None:
+    write_training_checkpoint(
+        path, model, opt, "roadgraph-ae-train/1", step, cfg.to_dict(), best=json.dumps(best), world_size=str(world_size)
+    )
 
 
 def load_training_checkpoint(path: str, model, opt) -> tuple[int, dict, dict]:

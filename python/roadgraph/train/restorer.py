@@ -22,6 +22,8 @@ import numpy as np
 
 __all__ = ["RestorerTrainConfig", "train_restorer", "VAL_SEED"]
 
+#: ``format`` metadata of a restorer training checkpoint (``out_dir/last.safetensors``).
+TRAIN_FORMAT = "roadgraph-restorer-train/1"
 #: Seed of the fixed validation layouts (synthetic, generator defaults, medium corruption).
 VAL_SEED = 424_242
 
@@ -110,10 +112,10 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
     for a missing ``real_dir`` or, with ``resume``, a missing ``last.safetensors``."""
     import torch
 
-    from ..model.checkpoint import read_checkpoint, write_checkpoint_atomic
+    from ..model.checkpoint import read_checkpoint
     from ..model.restorer import MaskRestorer, RestorerConfig, restorer_loss, save_restorer
     from .data import CorruptInputs, MixedBatches, load_mask_folder
-    from .loop import _resolve_device, _state_tensors, load_optimizer_state
+    from .loop import _resolve_device, load_optimizer_state, write_training_checkpoint
 
     _validate_cfg(cfg)
     os.makedirs(cfg.out_dir, exist_ok=True)
@@ -129,7 +131,7 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         raise ValueError(f"{cfg.out_dir}: holds a run already (resume it, or pick another out_dir)")
     if resume:
         tensors, meta = read_checkpoint(last)
-        if meta.get("format") != "roadgraph-restorer-train/1":
+        if meta.get("format") != TRAIN_FORMAT:
             raise ValueError(f"{last}: not a restorer training checkpoint")
         saved = json.loads(meta["train"])
         if saved.get("seed") != cfg.seed or list(saved.get("channels", [])) != list(cfg.channels):
@@ -153,15 +155,7 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
     val_x, val_y = val_x.to(device), torch.from_numpy(val_clean.astype(np.float32))[:, None].to(device)
 
     def save_last(step: int) -> None:
-        tensors, og = _state_tensors(net, opt)
-        meta = {
-            "format": "roadgraph-restorer-train/1",
-            "config": net.cfg.to_json(),
-            "train": json.dumps(cfg.to_dict(), sort_keys=True),
-            "step": str(step),
-            "optim": json.dumps(og),
-        }
-        write_checkpoint_atomic(last, tensors, meta)
+        write_training_checkpoint(last, net, opt, TRAIN_FORMAT, step, cfg.to_dict())
 
     bar = None
     if cfg.progress and start < cfg.iterations:
