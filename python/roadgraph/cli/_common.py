@@ -93,3 +93,34 @@ def read_input(path: str, soft: bool | None, size: tuple[int, int] | None = None
         return _read(path, size=size, soft=soft)
     except (FileNotFoundError, DataError) as e:
         raise CLIError(str(e)) from None
+
+
+def check_out(path: str, overwrite: bool) -> None:
+    """An output path a map may be written to: ``.png`` or ``.npy``, not there unless ``overwrite``."""
+    if os.path.exists(path) and not overwrite:
+        raise CLIError(f"{path}: exists (pass --overwrite)")
+    if os.path.splitext(path)[1].lower() not in (".png", ".npy"):
+        raise CLIError(f"{path}: expected a .png or .npy output")
+
+
+def write_map(path: str, out, soft: bool) -> None:
+    """Write a (h, w) float32 map atomically: ``.npy`` as it is, ``.png`` as 0/255 (a mask) or,
+    with ``soft``, as 8-bit grey ``round(255 p)``."""
+    import io
+
+    import cv2
+    import numpy as np
+
+    from .._fs import write_bytes_atomic
+
+    if os.path.splitext(path)[1].lower() == ".npy":
+        buf = io.BytesIO()
+        np.save(buf, out)
+        data = buf.getvalue()
+    else:
+        img = np.round(out * 255).astype(np.uint8) if soft else (out * 255).astype(np.uint8)
+        ok, enc = cv2.imencode(".png", img)
+        if not ok:  # pragma: no cover - cv2 failure
+            raise CLIError(f"{path}: could not encode the PNG")
+        data = enc.tobytes()
+    write_bytes_atomic(path, data)

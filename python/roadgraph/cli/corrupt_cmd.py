@@ -14,9 +14,8 @@ or a float32 ``.npy``). ``--gap-spacing-m`` sets the mean gap spacing in metres 
 from __future__ import annotations
 
 import argparse
-import os
 
-from ._common import CLIError, add_command, print_json, read_input
+from ._common import CLIError, add_command, check_out, print_json, read_input, write_map
 
 
 def register(sub) -> None:
@@ -35,37 +34,6 @@ def register(sub) -> None:
     )
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
-
-
-def check_out(path: str, overwrite: bool) -> None:
-    """An output path a map may be written to: ``.png`` or ``.npy``, not there unless ``overwrite``."""
-    if os.path.exists(path) and not overwrite:
-        raise CLIError(f"{path}: exists (pass --overwrite)")
-    if os.path.splitext(path)[1].lower() not in (".png", ".npy"):
-        raise CLIError(f"{path}: expected a .png or .npy output")
-
-
-def write_map(path: str, out, soft: bool) -> None:
-    """Write a (h, w) float32 map atomically: ``.npy`` as it is, ``.png`` as 0/255 (a mask) or,
-    with ``soft``, as 8-bit grey ``round(255 p)``."""
-    import io
-
-    import cv2
-    import numpy as np
-
-    from .._fs import write_bytes_atomic
-
-    if os.path.splitext(path)[1].lower() == ".npy":
-        buf = io.BytesIO()
-        np.save(buf, out)
-        data = buf.getvalue()
-    else:
-        img = np.round(out * 255).astype(np.uint8) if soft else (out * 255).astype(np.uint8)
-        ok, enc = cv2.imencode(".png", img)
-        if not ok:  # pragma: no cover - cv2 failure
-            raise CLIError(f"{path}: could not encode the PNG")
-        data = enc.tobytes()
-    write_bytes_atomic(path, data)
 
 
 def _cmd(args: argparse.Namespace) -> int:

@@ -15,9 +15,8 @@ from __future__ import annotations
 import argparse
 import os
 
-from ._common import CLIError, add_command, print_json, read_input
+from ._common import CLIError, add_command, check_out, print_json, read_input, write_map
 from ._device import add_device_arg, check_device
-from .corrupt_cmd import check_out, write_map
 
 
 def register(sub) -> None:
