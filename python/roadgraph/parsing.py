@@ -172,7 +172,7 @@ def _restored(images: Any, spec: Any, name: str, device: Any = None) -> Any:
 
     if spec is True:
         spec = None
-    elif spec is False or spec is None or isinstance(spec, (bool, int, float)):
+    elif spec is None or isinstance(spec, (bool, int, float)):
         raise TypeError(f"restore: expected True, a restorer checkpoint path or a MaskRestorer, got {spec!r}")
     if isinstance(images, (list, tuple)):
         return [restore(a, spec, device=device, _name=f"{name}[{k}]") for k, a in enumerate(images)]

@@ -483,12 +483,12 @@ def _merge_close_junctions(
     """``rep`` with every two junctions (``deg >= 3``) joined by an edge shorter than ``pair``
     made one (union-find over ``rep``, whose groups are nodes already made one). A merged
     group sits on the skeleton junction one of its members was snapped to (the first such),
-    else at the mean of its members (``N`` is updated in place)."""
+    else at the mean of its members (``N`` is updated in place; ``rep`` and ``snapped`` are not)."""
     a, b = E[:, 0], E[:, 1]
     short = (deg[a] >= 3) & (deg[b] >= 3) & (np.hypot(*(N[a] - N[b]).T) < pair)
     if not short.any():
         return rep
-    rep = rep.copy()
+    rep, snapped = rep.copy(), snapped.copy()
 
     def find(v: int) -> int:
         while rep[v] != v:
@@ -721,9 +721,9 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
                 rep[v] = first.setdefault(kv, v)
                 snapped[v] = True
     # two junctions an edge shorter than ``pair`` apart become one (at the skeleton junction
-    # one of them moved onto, else halfway)
+    # one of them moved onto, else at their mean)
     if p.pair > 0 and len(E):
-        rep = _merge_close_junctions(N, E, deg, rep, snapped.copy(), p.pair)
+        rep = _merge_close_junctions(N, E, deg, rep, snapped, p.pair)
     # dead ends onto the skeleton's dead ends within ``end_radius`` (mutually nearest pairs;
     # a network stops a road a little short of its end)
     T = np.flatnonzero(deg == 1)
