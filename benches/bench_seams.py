@@ -20,6 +20,12 @@ Printed per path and offset: APLS, junction F1, dead ends, and *extra dead ends 
 exact path equals it node for node (unshifted, and on each shifted map), the APLS spread over the offsets, and the
 speed (median of ``--repeats``) of both paths on the unshifted map, same run.
 
+*What a mask can show*: the truth planarised (``roadgraph.graph.planarize_batch``: every
+crossing of two of its edges made a junction, as the raster draws a bridge or a tunnel) is
+scored against the truth as if it were a parse -- the score of a parser that reads every
+pixel of the mask right, a ceiling for any mask parser that cannot see layers -- and the
+whole-map parse is scored against the planar truth.
+
 Prints a table and a final JSON line.
 """
 
@@ -149,6 +155,11 @@ def main(argv=None) -> int:
             }
         res[f"{path}_apls_spread"] = round(max(apls) - min(apls), 4)
     sw = map_metrics.evaluate(whole, gt, metres_per_pixel=scale)
+    from roadgraph.graph import planarize_batch
+
+    planar = planarize_batch([gt])[0]
+    s_ceiling = map_metrics.evaluate(planar, gt, metres_per_pixel=scale)
+    s_planar = map_metrics.evaluate(whole, planar, metres_per_pixel=scale)
     g0 = parse_map(m, method="classic")
     same = bool(
         np.array_equal(np.asarray(g0.nodes), np.asarray(whole.nodes))
@@ -172,6 +183,11 @@ def main(argv=None) -> int:
         print(f"{r[0]:11s} {r[1]:>6s} {r[2]:4d} {r[3]:7.3f} {r[4]:8.3f} {r[5]:9d} {r[6]:11d}")
     print(f"{'whole map':11s} {'':>6s} {'':>4s} {sw['apls']:7.3f} {sw['junction_f1']:8.3f} {len(dead_ends(whole)):9d}")
     print(f"exact path == whole-map parse (node for node): {same}; on each shifted map: {same_shifted}")
+    print(
+        f"what a mask can show: the truth with its {planar.num_nodes - gt.num_nodes} crossings made junctions scores "
+        f"APLS {s_ceiling['apls']:.4f}, junction F1 {s_ceiling['junction_f1']:.4f} against the truth; the whole-map "
+        f"parse against that planar truth: APLS {s_planar['apls']:.4f}, junction F1 {s_planar['junction_f1']:.4f}"
+    )
     print(f"APLS spread over offsets: exact {res['exact_apls_spread']:.4f}, tile-merge {res['tile-merge_apls_spread']:.4f}")
     print(
         f"time (median of {args.repeats}): exact {times['exact']:.3f} s, tile-merge {times['tile-merge']:.3f} s, "
@@ -184,6 +200,9 @@ def main(argv=None) -> int:
                 "junction_f1": round(sw["junction_f1"], 4),
                 "dead_ends": len(dead_ends(whole)),
             },
+            "planar_crossings": planar.num_nodes - gt.num_nodes,
+            "planar_truth_vs_truth": {"apls": round(s_ceiling["apls"], 4), "junction_f1": round(s_ceiling["junction_f1"], 4)},
+            "whole_vs_planar_truth": {"apls": round(s_planar["apls"], 4), "junction_f1": round(s_planar["junction_f1"], 4)},
             "exact_equals_whole": same,
             "exact_equals_whole_shifted": same_shifted,
             "time_s": {k: round(v, 4) for k, v in times.items()},

@@ -212,3 +212,21 @@ def test_parse_map_support_switch(tmp_path, monkeypatch, flag, expected):
     out = tmp_path / "g.json"
     assert main(["parse-map", str(tmp_path / "m.png"), "--method", "ae", "--out", str(out), "--no-progress", *flag]) == 0
     assert seen["support"] is expected and out.exists()
+
+
+def test_eval_map_planar_truth_scores_a_bridge_as_the_mask_draws_it(tmp_path, capsys):
+    # truth: a road passing over another (a bridge: no shared node); a mask parse sees a crossing
+    bridge = Graph([[0, 150], [300, 150], [150, 0], [150, 300]], [[0, 1], [2, 3]], 300, 300)
+    crossing = Graph([[0, 150], [300, 150], [150, 0], [150, 300], [150, 150]], [[0, 4], [1, 4], [2, 4], [3, 4]], 300, 300)
+    gt = _write(tmp_path / "gt.json", {**bridge.to_dict(), "metres_per_pixel": 1.0})
+    p = _write(tmp_path / "pred.json", crossing.to_dict())
+    assert main(["eval-map", p, gt, "--json"]) == 0
+    plain = _last_json(capsys.readouterr().out)
+    # junctions are the degree != 2 nodes: 4 road ends match, the crossing does not
+    assert plain["junction_precision"] == pytest.approx(0.8) and plain["junction_recall"] == 1.0
+    assert plain["apls"] < 0.9 and plain["planar_truth"] is False
+    assert main(["eval-map", p, gt, "--json", "--planar-truth"]) == 0
+    out = capsys.readouterr().out
+    s = _last_json(out)
+    assert "1 crossings of" in out and s["planar_truth"] is True
+    assert s["junction_f1"] == 1.0 and s["apls"] == pytest.approx(1.0)

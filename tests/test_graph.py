@@ -85,3 +85,73 @@ def test_overlay_colours(tmp_path):
         T.draw(np.zeros((10, 10)))
     with pytest.raises(ValueError, match="scale"):
         T.draw(scale=0)
+
+
+def _brute_crossings(nodes: np.ndarray, edges: np.ndarray) -> list[tuple[int, int, float, float]]:
+    """Every proper crossing (i, j, t, u), i < j edge indices sharing no node, in float64."""
+    out = []
+    p = nodes.astype(np.float64)
+    for i in range(len(edges)):
+        for j in range(i + 1, len(edges)):
+            if len({*edges[i].tolist(), *edges[j].tolist()}) < 4:
+                continue
+            a, b = p[edges[i, 0]], p[edges[i, 1]]
+            c, d = p[edges[j, 0]], p[edges[j, 1]]
+            r, s = b - a, d - c
+            den = r[0] * s[1] - r[1] * s[0]
+            if abs(den) <= 1e-12 * np.hypot(*r) * np.hypot(*s):
+                continue
+            q = c - a
+            t = (q[0] * s[1] - q[1] * s[0]) / den
+            u = (q[0] * r[1] - q[1] * r[0]) / den
+            if 1e-6 < t < 1 - 1e-6 and 1e-6 < u < 1 - 1e-6:
+                out.append((i, j, t, u))
+    return out
+
+
+def test_planarize_a_bridge_becomes_a_crossing():
+    from roadgraph.graph import planarize_batch
+
+    # an east-west road with a north-south road passing over it (no shared node), and a T
+    g = Graph([[0, 50], [100, 50], [40, 0], [40, 100], [80, 50], [80, 90]], [[0, 4], [4, 1], [2, 3], [4, 5]], 128, 128)
+    (h,) = planarize_batch([g])
+    assert h.num_nodes == 7 and h.nodes[:6].tolist() == g.nodes.tolist()
+    assert h.nodes[6].tolist() == [40.0, 50.0]
+    assert h.edges.tolist() == [[0, 6], [1, 4], [2, 6], [3, 6], [4, 5], [4, 6]]
+    assert h.degrees()[6] == 4
+    assert planarize_batch([h])[0] == h  # already planar: unchanged
+    assert planarize_batch([]) == []
+    with pytest.raises(TypeError, match=r"sequence of roadgraph\.Graph"):
+        planarize_batch([g.nodes])
+
+
+def test_planarize_matches_brute_force_on_random_segments():
+    from hypothesis import given, settings, strategies as st
+
+    from roadgraph.graph import planarize_batch
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.integers(0, 2**31 - 1), st.integers(2, 30), st.sampled_from([8.0, 90.0, 400.0]))
+    def check(seed, n_edges, span):
+        rng = np.random.default_rng(seed)
+        # short and long edges over several grid cells, some sharing nodes
+        nodes = rng.uniform(0, span, (n_edges + 4, 2)).astype(np.float32)
+        edges = rng.integers(0, len(nodes), (n_edges, 2))
+        edges = edges[edges[:, 0] != edges[:, 1]]
+        g = Graph(nodes, edges, 512, 512)
+        (h,) = planarize_batch([g])
+        want = _brute_crossings(g.nodes, g.edges)
+        assert h.num_nodes == g.num_nodes + len(want)
+        assert np.array_equal(h.nodes[: g.num_nodes], g.nodes)
+        for k, (i, _j, t, _u) in enumerate(want):
+            a, b = g.nodes[g.edges[i]].astype(np.float64)
+            assert np.allclose(h.nodes[g.num_nodes + k], a + t * (b - a), atol=1e-3)
+
+        # total length is kept, and every new node is a degree-4 crossing
+        def length(x):
+            return float(np.linalg.norm(x.nodes[x.edges[:, 0]] - x.nodes[x.edges[:, 1]], axis=1).sum())
+
+        assert length(h) == pytest.approx(length(g), rel=1e-4)
+        assert (h.degrees()[g.num_nodes :] == 4).all()
+
+    check()

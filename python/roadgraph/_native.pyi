@@ -48,6 +48,7 @@ __all__ = [
     "topology_batch",
     "topology_tables",
     "simplify_graph_batch",
+    "planarize_graph_batch",
     "merge_defaults",
     "tile_origins",
     "extract_tiles",
@@ -223,6 +224,9 @@ def topology_tables() -> _TopologyTables:
 
 def simplify_graph_batch(graphs: _Packed, sizes: NDArray[np.int64], tol: float) -> _Packed:
     """The packed batch with each graph's redundant degree-2 nodes removed (Douglas-Peucker of every chain at ``tol`` px)."""
+
+def planarize_graph_batch(graphs: _Packed, sizes: NDArray[np.int64]) -> _Packed:
+    """The packed batch with every proper crossing of two edges made a node of both."""
 
 # --- tiles.rs ----------------------------------------------------------------------------
 

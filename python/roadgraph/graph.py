@@ -23,7 +23,7 @@ import numpy as np
 
 from ._fs import write_bytes_atomic
 
-__all__ = ["Graph", "pack_graphs", "simplify_batch"]
+__all__ = ["Graph", "pack_graphs", "simplify_batch", "planarize_batch"]
 
 
 def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
@@ -446,10 +446,56 @@ def simplify_batch(graphs: Sequence[Graph], tol: float = 3.0) -> list[Graph]:
         raise TypeError("graphs: expected a sequence of roadgraph.Graph")
     if not graphs:
         return []
-    sizes = np.array([[g.width, g.height] for g in graphs], np.int64)
-    nodes, no, edges, eo = _native.simplify_graph_batch(pack_graphs(graphs), sizes, t)
+    return _unpack(graphs, _native.simplify_graph_batch(pack_graphs(graphs), _sizes(graphs), t))
+
+
+def _sizes(graphs: Sequence[Graph]) -> np.ndarray:
+    return np.array([[g.width, g.height] for g in graphs], np.int64)
+
+
+def _unpack(graphs: Sequence[Graph], packed: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]) -> list[Graph]:
+    nodes, no, edges, eo = packed
     no_l, eo_l = no.tolist(), eo.tolist()
     return [
         Graph._trusted(nodes[no_l[k] : no_l[k + 1]], edges[eo_l[k] : eo_l[k + 1]], g.width, g.height)
         for k, g in enumerate(graphs)
     ]
+
+
+def planarize_batch(graphs: Sequence[Graph]) -> list[Graph]:
+    """Each graph with every crossing of two of its edges made a node, in one Rust call.
+
+    Two straight edges that share no node and cross at a point strictly inside both are each
+    cut there, at one new node (degree 4). That is the graph a road *mask* shows: an
+    OpenStreetMap graph draws a bridge or a tunnel as two ways crossing without a shared
+    node, and a raster of it as a crossing. Scoring a mask parser against the planarised
+    truth (``roadgraph eval-map --planar-truth``) leaves out what no mask can tell.
+
+    Edges that only touch at an end, or overlap along a line, are left as they are; three
+    edges through one point give three new nodes there (one per crossing pair).
+
+    Parameters
+    ----------
+    graphs : sequence of Graph
+
+    Returns
+    -------
+    list of Graph
+        Same sizes; the original nodes first (same order), then the crossing nodes;
+        canonical edges.
+
+    Examples
+    --------
+    >>> g = Graph([[0, 5], [20, 5], [10, 0], [10, 30]], [[0, 1], [2, 3]], 32, 32)
+    >>> h = planarize_batch([g])[0]
+    >>> h.nodes[4].tolist(), h.edges.tolist()
+    ([10.0, 5.0], [[0, 4], [1, 4], [2, 4], [3, 4]])
+    """
+    from . import _native
+
+    graphs = list(graphs)
+    if not all(isinstance(g, Graph) for g in graphs):
+        raise TypeError("graphs: expected a sequence of roadgraph.Graph")
+    if not graphs:
+        return []
+    return _unpack(graphs, _native.planarize_graph_batch(pack_graphs(graphs), _sizes(graphs)))

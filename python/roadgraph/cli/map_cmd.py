@@ -222,6 +222,12 @@ def register(sub) -> None:
         help="TOPO propagation distance of city-scale (Sat2Graph / SAM-Road) or spacenet; implies --topo",
     )
     e.add_argument("--seed", type=int, default=0, help="APLS sampling seed (default 0)")
+    e.add_argument(
+        "--planar-truth",
+        action="store_true",
+        help="score against GT.json with every crossing of two of its edges made a junction "
+        "(roadgraph.graph.planarize_batch): what a road mask can show, bridges and tunnels drawn as crossings",
+    )
     e.add_argument("--json", action="store_true", help="print one JSON object as the last line")
 
 
@@ -492,6 +498,12 @@ def _eval_map(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         scale = 1.0
+    if args.planar_truth:
+        from ..graph import planarize_batch
+
+        before = gt.num_nodes
+        gt = planarize_batch([gt])[0]
+        print(f"planar truth: {gt.num_nodes - before} crossings of {args.gt} made junctions")
     s = map_metrics.evaluate(
         pred,
         gt,
@@ -518,5 +530,5 @@ def _eval_map(args: argparse.Namespace) -> int:
         f"length      ratio {'n/a' if lr is None else f'{lr:.4f}'}  ({s['length_pred_m']:.0f} m pred / {s['length_gt_m']:.0f} m gt)"
     )
     if args.json:
-        print_json(s)
+        print_json({**s, "planar_truth": bool(args.planar_truth)})
     return 0

@@ -67,6 +67,23 @@ pub fn simplify_batch(graphs: &[Graph], tol: f32) -> crate::Result<Vec<Graph>> {
         .collect())
 }
 
+/// Each graph planarised ([`crate::geom::planarize`]: every proper crossing of two edges that
+/// share no node becomes a node of both, as a road mask draws it; bridges and tunnels of an
+/// OSM graph become crossings). Graphs are independent (rayon); the result does not depend on
+/// the thread count.
+pub fn planarize_batch(graphs: &[Graph]) -> crate::Result<Vec<Graph>> {
+    for g in graphs {
+        g.validate()?;
+    }
+    Ok(graphs
+        .par_iter()
+        .map(|g| {
+            let (nodes, edges) = crate::geom::planarize(&g.nodes, &g.edges);
+            Graph { nodes, edges, width: g.width, height: g.height }
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod simplify_tests {
     use super::*;

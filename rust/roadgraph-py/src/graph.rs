@@ -1,5 +1,5 @@
 //! Binding of the core's operations on whole graphs (`roadgraph_core::graph`): batched
-//! simplification of degree-2 chains. Graphs cross as one packed batch (`packed.rs`).
+//! simplification of degree-2 chains, planarisation. Graphs cross as one packed batch (`packed.rs`).
 
 use numpy::PyReadonlyArray2;
 use pyo3::prelude::*;
@@ -22,6 +22,14 @@ fn simplify_graph_batch<'py>(
     pack(py, &out)
 }
 
+/// The packed batch with every proper crossing of two edges made a node of both.
+#[pyfunction]
+fn planarize_graph_batch<'py>(py: Python<'py>, graphs: PackedIn<'py>, sizes: PyReadonlyArray2<'py, i64>) -> PyResult<Packed<'py>> {
+    let graphs = unpack_graphs(&graphs, &sizes)?;
+    let out = py.detach(|| in_pool(|| roadgraph_core::graph::planarize_batch(&graphs))).py()?;
+    pack(py, &out)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    add_functions!(m; simplify_graph_batch)
+    add_functions!(m; simplify_graph_batch, planarize_graph_batch)
 }

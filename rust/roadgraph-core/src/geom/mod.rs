@@ -13,6 +13,7 @@
 pub mod chains;
 pub mod dist;
 pub mod hash;
+pub mod planar;
 pub mod real;
 pub mod simplify;
 pub mod spatial;
@@ -21,6 +22,7 @@ pub mod union_find;
 pub use chains::{simplify_chains, simplify_graph, walk_chains, Adjacency, ChainRules, Chains, LoopRule};
 pub use dist::{dist, dist2, lerp, line_dist, poly_len, seg_closest, seg_dist, seg_dist2};
 pub use hash::{FastHash, FastMap, FastSet};
+pub use planar::planarize;
 pub use real::Real;
 pub use simplify::{douglas_peucker, douglas_peucker_by, douglas_peucker_mask};
 pub use spatial::{cell_key, sort_big, SpatialHash};
