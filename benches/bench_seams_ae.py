@@ -20,7 +20,9 @@ for the networks). The old default is overlap 16 before, the new one overlap 64 
 (``support_s``: seconds of the skeleton parse and the check). Reported: junction F1, APLS (the
 ``eval-map`` defaults), connected components (truth in brackets), and *seam ends*: dead
 ends of the parsed graph more than 5 m from any dead end of the truth and within 20 px of a
-tile seam (a cut line between two tiles' cores). ``--heal-radii`` adds a sweep of the radius
+tile seam (a cut line between two tiles' cores); *not whole*: those of them with no dead end
+of the whole-map classic parse (``parse_map(method="classic")``, seamless) within 5 m either
+(a dead end the mask itself has is no seam's). ``--heal-radii`` adds a sweep of the radius
 on the synthetic map at the first overlap and offset (how :data:`~roadgraph.maps.NEURAL_HEAL_RADIUS`
 was chosen).
 Seam invariance: the spread (max - min) of APLS over the offsets.
@@ -78,7 +80,7 @@ def seam_lines(width: int, height: int, tile: int, overlap: int):
     return out
 
 
-def scores(g, gt, tile: int, overlap: int) -> dict:
+def scores(g, gt, tile: int, overlap: int, whole=None) -> dict:
     import networkx as nx
 
     from _common import map_scores
@@ -87,18 +89,23 @@ def scores(g, gt, tile: int, overlap: int) -> dict:
     cx, cy = seam_lines(g.width, g.height, tile, overlap)
     ends = g.nodes[g.degrees() == 1].astype(np.float64)
     truth_ends = gt.nodes[gt.degrees() == 1].astype(np.float64)
-    seam = 0
+    whole_ends = whole.nodes[whole.degrees() == 1].astype(np.float64) if whole is not None else np.zeros((0, 2))
+    seam = seam_new = 0
     for p in ends:
         if len(truth_ends) and np.hypot(*(truth_ends - p).T).min() <= 5.0 / MPP:
             continue
         d = min(np.abs(cx - p[0]).min(initial=1e9), np.abs(cy - p[1]).min(initial=1e9))
         seam += int(d <= 20)
-    return {
+        seam_new += int(d <= 20 and not (len(whole_ends) and np.hypot(*(whole_ends - p).T).min() <= 5.0 / MPP))
+    out = {
         "junction_f1": round(s["junction_f1"], 4),
         "apls": round(s["apls"], 4),
         "components": nx.number_connected_components(g.to_networkx()),
         "seam_ends": seam,
     }
+    if whole is not None:
+        out["seam_ends_not_whole"] = seam_new
+    return out
 
 
 def run_map(name, mask, gt, args, out_rows):
@@ -122,17 +129,18 @@ def run_map(name, mask, gt, args, out_rows):
             t0 = time.perf_counter()
             skeleton = parse_map(m, method="classic", **SKELETON_PARAMS)
             sk_s = time.perf_counter() - t0
+            whole = parse_map(m, method="classic")  # the whole-map parse (seamless, default parameters)
             for label, heal in (("before", 0.0), ("after", maps.NEURAL_HEAL_RADIUS), ("support", maps.NEURAL_HEAL_RADIUS)):
                 g = col.merge(w, h, args.tile, ov, **{**base, "heal_radius": heal})
                 if label == "support":
                     t0 = time.perf_counter()
                     g = support(g, skeleton)
                     row["support_s"] = round(sk_s + time.perf_counter() - t0, 2)
-                row[label] = scores(g, g_t, args.tile, ov)
+                row[label] = scores(g, g_t, args.tile, ov, whole)
                 r = row[label]
                 out_rows.append(
                     f"{name:10s} {ov:7d} {frac:6.2f} {label:7s} {r['junction_f1']:8.3f} {r['apls']:7.3f} "
-                    f"{r['components']:5d} ({truth_comp}) {r['seam_ends']:9d}"
+                    f"{r['components']:5d} ({truth_comp}) {r['seam_ends']:9d} {r['seam_ends_not_whole']:9d}"
                 )
                 print(out_rows[-1], flush=True)
             if frac == args.offsets[0] and ov == args.overlaps[0] and name == "synthetic" and args.heal_radii:
@@ -170,7 +178,8 @@ def main() -> int:
 
     rows: list[str] = []
     print(
-        f"{'map':10s} {'overlap':>7s} {'offset':>6s} {'merge':7s} {'junc F1':>8s} {'APLS':>7s} {'comp (truth)':>12s} {'seam ends':>9s}"
+        f"{'map':10s} {'overlap':>7s} {'offset':>6s} {'merge':7s} {'junc F1':>8s} {'APLS':>7s} {'comp (truth)':>12s} {'seam ends':>9s} "
+        f"{'not whole':>9s}"
     )
     out = {"method": args.method, "tile": args.tile, "overlaps": args.overlaps}
     gt, drawn = synthetic_map(args.size, seed=args.seed)

@@ -329,6 +329,23 @@ def test_two_junctions_closer_than_a_road_width_become_one():
     assert int((support(net2, _skeleton(m2)).degrees() >= 3).sum()) == 2
 
 
+def test_a_spur_beside_another_roads_end_goes_but_a_road_stopped_short_stays():
+    # road B straight along y = 70; road A ends at (100, 52), 18 px above it. The network drew a
+    # spur off B whose tip (104, 63) is 12 px from A's end but lies on B's own skeleton road:
+    # A's end does not make it a real dead end. A itself, stopped 8 px short, is one.
+    sk = Graph([[0, 70], [200, 70], [0, 52], [100, 52]], [[0, 1], [2, 3]], 256, 256)
+    net = Graph([[0, 70], [100, 70], [200, 70], [104, 63], [0, 52], [92, 52]], [[0, 1], [1, 2], [1, 3], [4, 5]], 256, 256)
+    g = support(net, sk)
+    assert g.nodes.tolist() == [[0, 70], [100, 70], [200, 70], [0, 52], [100, 52]]  # A's end snapped onto the skeleton's
+    assert g.edges.tolist() == [[0, 1], [1, 2], [3, 4]]
+    assert int((g.degrees() >= 3).sum()) == 0
+    # without the check, the spur's tip counts as A's dead end and the false junction stays
+    old = support(net, sk, end_road=False)
+    assert [104.0, 63.0] in old.nodes.tolist() and int((old.degrees() >= 3).sum()) == 1
+    with pytest.raises(TypeError):
+        SupportParams(end_road="yes").validate()
+
+
 def test_merge_close_junctions_joins_pairs_at_the_snapped_one_or_halfway():
     from roadgraph.support import _merge_close_junctions
 

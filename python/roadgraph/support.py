@@ -19,7 +19,8 @@ thinned; its polylines follow the road centre lines) -- is the evidence each of 
    roads drawn straight over a crossing meet at it, and a chord over a roundabout or a
    dual carriageway follows it; only junctions some edge passes get a node);
 2. **gaps**: a dead end (degree 1) that is not a skeleton dead end (none within
-   ``end_radius``) is joined, along the skeleton path (its polyline, as degree-2 nodes), to
+   ``end_radius`` along its own skeleton road: ``end_road``, not the end of a parallel road
+   that stops close by) is joined, along the skeleton path (its polyline, as degree-2 nodes), to
    the nearest node the skeleton reaches from it within ``bridge`` without going back along
    its own road; one that reaches none is extended along the skeleton to the skeleton's dead
    end (a road the network stopped short);
@@ -64,6 +65,11 @@ Helsinki misses (tiny loops of junctions the network drew at Y merges), so Helsi
 independent evidence for it (junction F1 0.9266 -> 0.9296); its value, about one road width, was
 set before measuring, and on the validation maps it changes only the city map (junction F1 0.902
 -> 0.905, APLS 0.827 -> 0.826; with the map corruption 0.812 -> 0.813, 0.801 -> 0.801).
+``end_road`` (session 8: a skeleton dead end makes a dead end real only along its own road)
+was a lead from the same Helsinki misses (spurs kept because a parallel road ended within
+``end_radius`` of their tip), decided on the validation maps before Helsinki was measured: the
+8 clean maps are unchanged, the 5 corrupted ones gain a little (mean junction F1 0.8810 ->
+0.8815, APLS 0.8703 -> 0.8707; no map lower); Helsinki ``ae`` junction F1 0.9296 -> 0.9327.
 
 Layouts: :func:`support_layouts` (what ``parse_batch(x, "ae", support=True)`` runs) checks a
 batch of network layout graphs against the classic parses of their own inputs with the same
@@ -140,14 +146,21 @@ class SupportParams:
     #: Two junctions (degree >= 3) joined by an edge shorter than this become one, about a
     #: road width (a junction drawn twice, a tiny loop of junctions; 0: never).
     pair: float = 8.0
+    #: A dead end near a skeleton dead end is a real one only when that skeleton dead end
+    #: lies along its own road: the skeleton reaches it from the point nearest the dead end
+    #: within ``end_radius + tol`` (not the end of a parallel road that stops close by).
+    end_road: bool = True
     #: Skeleton sample spacing (its polylines are resampled this finely).
     step: float = 2.0
 
     def validate(self) -> SupportParams:
         """``self`` if every distance is a finite number >= 0 (``ratio``, ``step`` > 0), else a
-        ``ValueError`` (``TypeError`` for a non-number) naming the field."""
+        ``ValueError`` (``TypeError`` for a non-number, or a switch that is not a bool) naming the
+        field."""
         for f in fields(self):
-            if f.name in ("split", "snap_ends", "cross"):
+            if f.name in ("split", "snap_ends", "cross", "end_road"):
+                if not isinstance(getattr(self, f.name), (bool, np.bool_)):
+                    raise TypeError(f"{f.name}: expected a bool, got {type(getattr(self, f.name)).__name__}")
                 continue
             v = check_float(getattr(self, f.name), f.name, min=0.0)
             if f.name in ("ratio", "step") and v == 0:
@@ -615,11 +628,23 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
     def degrees() -> np.ndarray:
         return np.bincount(E.ravel(), minlength=len(N))
 
+    end_tree = cKDTree(ends) if len(ends) else None
+    end_samples = np.flatnonzero(sdeg == 1)  # skeleton node k is sample k, ``ends[i]`` is sample end_samples[i]
+
     def real_end(v: np.ndarray) -> np.ndarray:
-        if not len(ends):
+        if end_tree is None:
             return np.zeros(len(v), bool)
-        d, _ = cKDTree(ends).query(N[v])
-        return d <= p.end_radius
+        d, _ = end_tree.query(N[v])
+        ok = d <= p.end_radius
+        if not p.end_road or not ok.any():
+            return ok
+        # the skeleton dead end must lie along the dead end's own road
+        idx = np.flatnonzero(ok)
+        _, start = tree.query(N[v[idx]])
+        reach = _Reach(G, X, tree, start, p.end_radius + p.tol)
+        for r, (i, cand) in enumerate(zip(idx.tolist(), end_tree.query_ball_point(N[v[idx]], p.end_radius))):
+            ok[i] = bool(np.isfinite(reach.dist(r, end_samples[np.asarray(cand, np.int64)])).any())
+        return ok
 
     # 2. gaps: dead ends joined along the skeleton, or extended to its dead end
     deg = degrees()
@@ -639,7 +664,6 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
         owner = _owners(X, N, (deg > 0) & near, p.tol)
         reach = _Reach(G, X, tree, at[tips], p.bridge)
         done: set[tuple[int, int]] = set()
-        end_samples = np.flatnonzero(sdeg == 1)  # skeleton node k is sample k
         stride = max(1, int(round(16.0 / p.step)))
 
         def add_path(v: int, path: list[int], t: int | None) -> None:
