@@ -42,7 +42,7 @@ def osm_junctions(pbf: str) -> np.ndarray:
     net = osm.read(pbf)
     e, _ = net.edges()
     deg = np.bincount(e.ravel(), minlength=net.num_nodes)
-    return net._n.to_latlon(net.nodes_m())[deg >= 3][:, ::-1]
+    return net.nodes_lonlat()[deg >= 3]
 
 
 def distances(lonlat: np.ndarray, ref: np.ndarray, radius_m: float = 5.0) -> np.ndarray:

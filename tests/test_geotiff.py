@@ -380,7 +380,7 @@ def test_osm_raster_geotiff_loop(tmp_path, capsys):
     net = osm.read(SMALL)
     e, _ = net.edges()
     deg = np.bincount(e.ravel(), minlength=net.num_nodes)
-    lonlat = net._n.to_latlon(net.nodes_m())[deg >= 3][:, ::-1]
+    lonlat = net.nodes_lonlat()[deg >= 3]
     geod = pyproj.Geod(ellps="WGS84")
 
     def matched(gf):

@@ -259,6 +259,11 @@ class RoadNetwork:
         """Node positions (N, 2) float64, metres (x east, y north)."""
         return self._n.nodes_m()
 
+    def nodes_lonlat(self) -> np.ndarray:
+        """Node positions (N, 2) float64, WGS84 longitude and latitude in degrees (the OSM
+        nodes' own, through the local projection and back)."""
+        return np.asarray(self._n.to_latlon(self.nodes_m()), np.float64)[:, ::-1].copy()
+
     def edges(self) -> tuple[np.ndarray, np.ndarray]:
         """Edges (E, 2) int64 and their class index (E,) uint8 into :data:`CLASSES`."""
         return self._n.edges()
