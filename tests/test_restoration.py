@@ -94,6 +94,23 @@ def test_restore_bad_input(tmp_path, layouts):
         load_restorer(os.path.join(os.path.dirname(rg.__file__), "weights", "ae.safetensors"))
     with pytest.raises(TypeError, match="restore: expected True"):
         rg.parse_batch(clean[:1], "classic", restore=1)
+    # a given model with a device it does not live on: a clear error, as for the auto-encoders
+    net = MaskRestorer(RestorerConfig())
+    with pytest.raises(ValueError, match="the given model lives on cpu, not meta"):
+        rg.restore(clean[:1], net, device="meta")
+    assert rg.restore(clean[:1], net, device="cpu").shape == clean[:1].shape
+
+
+def test_cli_restore_hands_its_device_on(tmp_path, monkeypatch, layouts):
+    import roadgraph.restoration as restoration
+
+    seen = []
+    real = restoration.restore
+    monkeypatch.setattr(restoration, "restore", lambda x, ckpt, device=None: seen.append(device) or real(x, ckpt))
+    np.save(tmp_path / "x.npy", layouts[0][0])
+    for i, dev in enumerate(("auto", "cpu")):
+        assert main(["restore", str(tmp_path / "x.npy"), "--out", str(tmp_path / f"p{i}.npy"), "--device", dev]) == 0
+    assert seen == ["auto", "cpu"]  # auto means CUDA when available, not the CPU always
 
 
 # ------------------------------------------------------------------ model and loss

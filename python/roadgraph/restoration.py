@@ -105,12 +105,14 @@ def restore(
     Raises
     ------
     ValueError
-        NaN or out-of-range values, or not 2-D / 3-D (named ``images``); ``batch_size < 1``.
+        NaN or out-of-range values, or not 2-D / 3-D (named ``images``); ``batch_size < 1``;
+        a CUDA ``device`` without CUDA; a given ``MaskRestorer`` with a ``device`` it does not
+        live on.
     """
     import torch
     import torch.nn.functional as F
 
-    from .model.inference import resolve_device
+    from .model.inference import check_given_device, resolve_device
     from .model.restorer import MULTIPLE
     from .parsing import as_input
 
@@ -127,6 +129,7 @@ def restore(
     out = np.zeros((n, h, w), np.float32)
     dev = resolve_device(device, checkpoint)
     net = get_restorer(checkpoint, dev)
+    check_given_device(checkpoint, device, dev)
 
     def run(xb: np.ndarray) -> np.ndarray:  # (k, hh, ww) -> (k, hh, ww) probabilities
         hh, ww = xb.shape[1:]

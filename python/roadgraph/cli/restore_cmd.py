@@ -42,7 +42,7 @@ def _cmd(args: argparse.Namespace) -> int:
         raise CLIError(f"--checkpoint: {args.checkpoint}: no such restorer file")
     x = read_input(args.file, soft=None)
     try:
-        p = restore(x, args.checkpoint, device=None if args.device == "auto" else args.device)
+        p = restore(x, args.checkpoint, device=args.device)
     except (TypeError, ValueError, FileNotFoundError) as e:
         raise CLIError(f"{args.file}: {e}") from None
     if args.mask:  # 0/1: uint8 in a .npy, 0/255 in a PNG

@@ -71,6 +71,15 @@ def resolve_device(device: Any = None, model: Any = None) -> torch.device:
         raise ValueError(f"device: expected cpu, cuda, cuda:N or auto, got {name!r}") from None
 
 
+def check_given_device(model: Any, device: Any, dev: torch.device) -> None:
+    """A ``ValueError`` when ``model`` is a module given with an explicit ``device`` (resolved:
+    ``dev``) that it does not live on (a path or name is loaded onto ``dev`` instead)."""
+    if isinstance(model, torch.nn.Module) and device is not None:
+        p = next(model.parameters(), None)
+        if p is not None and p.device != dev:
+            raise ValueError(f"device: the given model lives on {p.device}, not {dev} (move it, or pass device=None)")
+
+
 def get_model(checkpoint: Any = None, device: Any = "cpu") -> GraphAutoEncoder:
     """A loaded model (cached per path and device); a ``GraphAutoEncoder`` instance is passed
     through as it is (on its own device)."""
@@ -201,10 +210,7 @@ def parse_batch_ae(
     """
     dev = resolve_device(device, checkpoint)
     model = get_model(checkpoint, dev)
-    if isinstance(checkpoint, torch.nn.Module) and device is not None:
-        p = next(model.parameters(), None)
-        if p is not None and p.device != dev:
-            raise ValueError(f"device: the given model lives on {p.device}, not {dev} (move it, or pass device=None)")
+    check_given_device(checkpoint, device, dev)
     clean = bool(overrides.pop("clean_input", model.cfg.clean_input))
     x, shapes = prepare_images(images, model.cfg.size, name=_name, clean=clean)
     graphs: list[Graph] = []
