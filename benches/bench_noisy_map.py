@@ -13,7 +13,8 @@ stage at map scale (by strips == whole), and what the classic parser makes of th
    map vs after corrupting it).
 5. **Helsinki** (``--helsinki PBF``, default ``../shared/data/osm/helsinki.osm.pbf``; skipped
    when absent): ``roadgraph osm-raster``, ``roadgraph corrupt --preset map`` (3 seeds), the
-   whole-map classic parse and ``roadgraph parse-map --method classic`` (tiled), scored by
+   whole-map classic parse and ``roadgraph parse-map --method classic`` (tiled), and
+   ``parse-map --method ae`` (the auto-encoder's tiles, seams healed, skeleton check), scored by
    ``roadgraph eval-map``. Target: classic APLS >= 0.75 on the noisy raster.
 
 Prints a table and a final JSON line. ``nice python benches/bench_noisy_map.py [--quick]``.
@@ -252,6 +253,11 @@ def main(argv=None) -> int:
                 run([PY, "-m", "roadgraph.cli", "parse-map", cp_, "--method", "classic", "--out", pc, "--no-progress"])
                 _, so = run([PY, "-m", "roadgraph.cli", "eval-map", pc, hg, "--json"])
                 tc = json.loads(so.strip().splitlines()[-1])
+                # the auto-encoder on the same noisy map (tiles, seams healed, skeleton check)
+                pa = os.path.join(work, f"preda{s}.json")
+                run([PY, "-m", "roadgraph.cli", "parse-map", noisy_p, "--method", "ae", "--out", pa, "--no-progress"])
+                _, so = run([PY, "-m", "roadgraph.cli", "eval-map", pa, hg, "--json"])
+                ta = json.loads(so.strip().splitlines()[-1])
                 hel.append(
                     {
                         "seed": s,
@@ -262,6 +268,8 @@ def main(argv=None) -> int:
                         "apls_parse_map": float(tl["apls"]),
                         "junction_f1_parse_map": float(tl["junction_f1"]),
                         "apls_clean_map_then_parse_map": float(tc["apls"]),
+                        "apls_ae": float(ta["apls"]),
+                        "junction_f1_ae": float(ta["junction_f1"]),
                     }
                 )
             hm_ = {k: float(np.median([p[k] for p in hel])) for k in hel[0] if k != "seed"}
@@ -284,6 +292,9 @@ def main(argv=None) -> int:
                 )
             )
             rows.append(("Helsinki noisy, clean_map then parse-map: APLS", f"{hm_['apls_clean_map_then_parse_map']:.3f}", ""))
+            rows.append(
+                ("Helsinki noisy, parse-map --method ae: APLS / jF1", f"{hm_['apls_ae']:.3f} / {hm_['junction_f1_ae']:.3f}", "")
+            )
             rows.append(("  per seed whole APLS", " ".join(f"{p['apls']:.3f}" for p in hel), ""))
         except (RuntimeError, subprocess.TimeoutExpired) as e:
             res["helsinki_error"] = str(e)[-500:]

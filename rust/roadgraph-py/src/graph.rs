@@ -24,7 +24,11 @@ fn simplify_graph_batch<'py>(
 
 /// The packed batch with every proper crossing of two edges made a node of both.
 #[pyfunction]
-fn planarize_graph_batch<'py>(py: Python<'py>, graphs: PackedIn<'py>, sizes: PyReadonlyArray2<'py, i64>) -> PyResult<Packed<'py>> {
+fn planarize_graph_batch<'py>(
+    py: Python<'py>,
+    graphs: PackedIn<'py>,
+    sizes: PyReadonlyArray2<'py, i64>,
+) -> PyResult<Packed<'py>> {
     let graphs = unpack_graphs(&graphs, &sizes)?;
     let out = py.detach(|| in_pool(|| roadgraph_core::graph::planarize_batch(&graphs))).py()?;
     pack(py, &out)
