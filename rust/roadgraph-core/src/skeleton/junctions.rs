@@ -13,7 +13,7 @@
 //!    that leave a direction open, e.g. the two halves of a straight road, do not move it
 //!    along that direction);
 //! 3. the move is made only where the point lies within `RMS_TOL * w` (root mean square) of
-//!    the lines (they do meet there), within `junction_reach * w` of the old position, and,
+//!    the lines (they do meet there), inside the image, within `junction_reach * w` of the old position, and,
 //!    for a move beyond `w`, within `w / 2` of one of the junction's branches or of a branch
 //!    the clean-up merged into it (the roads meet on a road: the merged one);
 //! 4. every branch at the junction is cut back to the point nearest the new position within
@@ -194,6 +194,10 @@ impl Work {
         let shift = dist(j, xf);
         if rms.is_nan() || rms > (RMS_TOL * w) as f64 || shift.is_nan() || shift > reach {
             return None;
+        }
+        let (xmax, ymax) = (self.width as f32 - 0.5, self.height as f32 - 0.5);
+        if !(xf[0] >= -0.5 && xf[0] <= xmax && xf[1] >= -0.5 && xf[1] <= ymax) {
+            return None; // the lines meet outside the image: a node stays inside it
         }
         if shift > w {
             // on one of its roads, or on a branch merged into it (the inner branch of a
