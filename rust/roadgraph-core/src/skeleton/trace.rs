@@ -52,6 +52,90 @@ pub(super) fn cluster_nodes(
     nodes
 }
 
+/// The pixel branches of a skeleton whose node clusters are marked ([`cluster_nodes`]):
+/// every walk from a node pixel into a path pixel (`pixels` in order, neighbours in the order
+/// of `nbr`) that ends at a node pixel, then every ring without node pixels (its first pixel
+/// becomes a node, pushed onto `nodes`). `grid[i]`: 0 = background, else 1 + the number of
+/// neighbours (3 = a path pixel); `step(p, k, j)`: the coordinates of neighbour `k` (pixel `j`)
+/// of the pixel at `p`. Path pixels walked are marked [`VISITED`].
+#[inline(always)]
+fn trace_branches(
+    pixels: impl Iterator<Item = usize> + Clone,
+    grid: &[u8],
+    mark: &mut [u32],
+    nodes: &mut Vec<Node>,
+    nbr: impl Fn(usize, usize) -> usize,
+    pt: impl Fn(usize) -> [f32; 2],
+    step: impl Fn([f32; 2], usize, usize) -> [f32; 2],
+) -> Vec<Branch> {
+    let is_node = |i: usize| grid[i] != 0 && grid[i] != 3;
+    // walk from node pixel `q` into path pixel `r`; returns the polyline and the last pixel
+    let walk = |q: usize, r: usize, mark: &mut [u32]| -> (Vec<[f32; 2]>, usize) {
+        let mut p = pt(r);
+        let mut pts = Vec::with_capacity(32);
+        pts.push(pt(q));
+        pts.push(p);
+        mark[r] = VISITED;
+        let (mut prev, mut cur) = (q, r);
+        loop {
+            let mut next: Option<(usize, usize)> = None;
+            for k in 0..8 {
+                let j = nbr(cur, k);
+                if grid[j] != 0 && j != prev && (next.is_none() || is_node(j)) {
+                    next = Some((j, k));
+                }
+            }
+            let Some((nxt, k)) = next else { return (pts, cur) };
+            p = step(p, k, nxt);
+            pts.push(p);
+            if is_node(nxt) || mark[nxt] == VISITED {
+                return (pts, nxt);
+            }
+            mark[nxt] = VISITED;
+            prev = cur;
+            cur = nxt;
+        }
+    };
+    let mut branches: Vec<Branch> = Vec::new();
+    for q in pixels.clone() {
+        if !is_node(q) {
+            continue;
+        }
+        for k in 0..8 {
+            let r = nbr(q, k);
+            if grid[r] == 0 || is_node(r) || mark[r] == VISITED {
+                continue;
+            }
+            let (pts, end) = walk(q, r, mark);
+            if is_node(end) {
+                branches.push(Branch::new(mark[q] as usize - 1, mark[end] as usize - 1, pts));
+            }
+        }
+    }
+    // rings without node pixels
+    for s0 in pixels {
+        if is_node(s0) || mark[s0] == VISITED {
+            continue;
+        }
+        let id = nodes.len();
+        let p = pt(s0);
+        nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, placed: None, alive: true });
+        mark[s0] = VISITED;
+        let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
+        if let Some(r) = first {
+            if mark[r] != VISITED {
+                let (mut pts, _) = walk(s0, r, mark);
+                *pts.last_mut().unwrap() = p;
+                branches.push(Branch::new(id, id, pts));
+            }
+        }
+    }
+    branches
+}
+
+/// `mark` of a walked path pixel (node pixels hold their cluster's index + 1, 0 = unmarked).
+const VISITED: u32 = u32::MAX;
+
 /// Appends `base + i` for every nonzero byte `row[i]`, ascending (skeletons are sparse: 8
 /// background bytes are skipped at a time).
 pub(super) fn push_nonzero(row: &[u8], base: u64, out: &mut Vec<u64>) {
@@ -134,74 +218,13 @@ impl Work {
         let is_node = |i: usize| grid[i] != 0 && grid[i] != 3;
         let pt = |i: usize| [((i % w2) - 1) as f32, ((i / w2) - 1) as f32];
         // mark: cluster id for node pixels, VISITED for traced path pixels
-        // (0 = unmarked, so the array starts zeroed; cluster `id` is stored as `id + 1`)
-        const VISITED: u32 = u32::MAX;
         let mut nodes = cluster_nodes(pix.iter().copied(), mark, is_node, nbr, pt);
-        let mut branches: Vec<Branch> = Vec::new();
-        // walk from node pixel `q` into path pixel `r`; returns the polyline and last pixel
-        // neighbour k's offset in (x, y), in the order of `off`
+        // neighbour k's offset in (x, y), in the order of `off`: coordinates step with it
+        // (no division per pixel)
         const DXY: [[f32; 2]; 8] =
             [[-1.0, -1.0], [0.0, -1.0], [1.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1.0], [0.0, 1.0], [1.0, 1.0]];
-        let walk = |q: usize, r: usize, mark: &mut [u32]| -> (Vec<[f32; 2]>, usize) {
-            let mut p = pt(r);
-            let mut pts = Vec::with_capacity(32);
-            pts.push(pt(q));
-            pts.push(p);
-            mark[r] = VISITED;
-            let (mut prev, mut cur) = (q, r);
-            loop {
-                let mut next: Option<(usize, usize)> = None;
-                for k in 0..8 {
-                    let j = nbr(cur, k);
-                    if grid[j] != 0 && j != prev && (next.is_none() || is_node(j)) {
-                        next = Some((j, k));
-                    }
-                }
-                let Some((nxt, k)) = next else { return (pts, cur) };
-                // coordinates step with the offset (no division per pixel)
-                p = [p[0] + DXY[k][0], p[1] + DXY[k][1]];
-                pts.push(p);
-                if is_node(nxt) || mark[nxt] == VISITED {
-                    return (pts, nxt);
-                }
-                mark[nxt] = VISITED;
-                prev = cur;
-                cur = nxt;
-            }
-        };
-        for &q in &pix {
-            if !is_node(q) {
-                continue;
-            }
-            for k in 0..8 {
-                let r = nbr(q, k);
-                if grid[r] == 0 || is_node(r) || mark[r] == VISITED {
-                    continue;
-                }
-                let (pts, end) = walk(q, r, mark);
-                if is_node(end) {
-                    branches.push(Branch::new(mark[q] as usize - 1, mark[end] as usize - 1, pts));
-                }
-            }
-        }
-        // rings without node pixels
-        for &s0 in &pix {
-            if is_node(s0) || mark[s0] == VISITED {
-                continue;
-            }
-            let id = nodes.len();
-            let p = pt(s0);
-            nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, placed: None, alive: true });
-            mark[s0] = VISITED;
-            let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
-            if let Some(r) = first {
-                if mark[r] != VISITED {
-                    let (mut pts, _) = walk(s0, r, mark);
-                    *pts.last_mut().unwrap() = p;
-                    branches.push(Branch::new(id, id, pts));
-                }
-            }
-        }
+        let step = |p: [f32; 2], k: usize, _: usize| [p[0] + DXY[k][0], p[1] + DXY[k][1]];
+        let branches = trace_branches(pix.iter().copied(), grid, mark, &mut nodes, nbr, pt, step);
         let tips = pix.iter().filter(|&&i| grid[i] == 2).count();
         // leave the buffers zeroed (only skeleton pixels were written)
         for &i in &pix {
@@ -279,66 +302,8 @@ pub(super) fn trace_sparse(idx: &[u64], width: usize, height: usize) -> Result<W
     let nbr = |i: usize, k: usize| nb[i][k] as usize;
     let is_node = |i: usize| grid[i] != 0 && grid[i] != 3;
     let pt = |i: usize| [xs[i] as f32, ys[i] as f32];
-    const VISITED: u32 = u32::MAX;
     let mut nodes = cluster_nodes(0..n, &mut mark, is_node, nbr, pt);
-    let walk = |q: usize, r: usize, mark: &mut [u32]| -> (Vec<[f32; 2]>, usize) {
-        let mut pts = Vec::with_capacity(32);
-        pts.push(pt(q));
-        pts.push(pt(r));
-        mark[r] = VISITED;
-        let (mut prev, mut cur) = (q, r);
-        loop {
-            let mut next: Option<usize> = None;
-            for k in 0..8 {
-                let j = nbr(cur, k);
-                if grid[j] != 0 && j != prev && (next.is_none() || is_node(j)) {
-                    next = Some(j);
-                }
-            }
-            let Some(nxt) = next else { return (pts, cur) };
-            pts.push(pt(nxt));
-            if is_node(nxt) || mark[nxt] == VISITED {
-                return (pts, nxt);
-            }
-            mark[nxt] = VISITED;
-            prev = cur;
-            cur = nxt;
-        }
-    };
-    let mut branches: Vec<Branch> = Vec::new();
-    for q in 0..n {
-        if !is_node(q) {
-            continue;
-        }
-        for k in 0..8 {
-            let r = nbr(q, k);
-            if grid[r] == 0 || is_node(r) || mark[r] == VISITED {
-                continue;
-            }
-            let (pts, end) = walk(q, r, &mut mark);
-            if is_node(end) {
-                branches.push(Branch::new(mark[q] as usize - 1, mark[end] as usize - 1, pts));
-            }
-        }
-    }
-    // rings without node pixels
-    for s0 in 0..n {
-        if is_node(s0) || mark[s0] == VISITED {
-            continue;
-        }
-        let id = nodes.len();
-        let p = pt(s0);
-        nodes.push(Node { sum: [p[0] as f64, p[1] as f64], count: 1.0, exit: None, end: None, placed: None, alive: true });
-        mark[s0] = VISITED;
-        let first = (0..8).map(|k| nbr(s0, k)).find(|&j| grid[j] != 0);
-        if let Some(r) = first {
-            if mark[r] != VISITED {
-                let (mut pts, _) = walk(s0, r, &mut mark);
-                *pts.last_mut().unwrap() = p;
-                branches.push(Branch::new(id, id, pts));
-            }
-        }
-    }
+    let branches = trace_branches(0..n, grid, &mut mark, &mut nodes, nbr, pt, |_, _, j| pt(j));
     let tips = (0..n).filter(|&i| grid[i] == 2).count();
     Ok(Work::new(nodes, branches, 1.0, (width, height), n, tips))
 }
