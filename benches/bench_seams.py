@@ -159,7 +159,7 @@ def main(argv=None) -> int:
 
     planar = planarize_batch([gt])[0]
     s_ceiling = map_metrics.evaluate(planar, gt, metres_per_pixel=scale)
-    s_planar = map_metrics.evaluate(whole, planar, metres_per_pixel=scale)
+    s_planar = map_metrics.evaluate(whole, gt, metres_per_pixel=scale, planar_truth=True)
     g0 = parse_map(m, method="classic")
     same = bool(
         np.array_equal(np.asarray(g0.nodes), np.asarray(whole.nodes))

@@ -111,3 +111,17 @@ def test_apls_is_deterministic_and_samples():
     b = mm.apls(h, g, max_nodes=40)
     assert a == b
     assert 0.0 <= a["apls"] <= 1.0
+
+
+def test_evaluate_against_the_planar_truth():
+    # a bridge in the truth, a crossing in the parse: wrong against the truth, right against
+    # what the mask shows
+    bridge = Graph([[0, 50], [100, 50], [50, 0], [50, 100]], [[0, 1], [2, 3]], 128, 128)
+    crossing = Graph([[0, 50], [100, 50], [50, 0], [50, 100], [50, 50]], [[0, 4], [1, 4], [2, 4], [3, 4]], 128, 128)
+    plain = mm.evaluate(crossing, bridge)
+    planar = mm.evaluate(crossing, bridge, planar_truth=True)
+    assert plain["planar_truth"] is False and "planar_crossings" not in plain
+    assert planar["planar_truth"] is True and planar["planar_crossings"] == 1
+    assert plain["junctions_gt"] == 4 and planar["junctions_gt"] == 5
+    assert planar["junction_f1"] == 1.0 and planar["apls"] == pytest.approx(1.0)
+    assert plain["apls"] < 0.9

@@ -953,14 +953,25 @@ def evaluate(
     apls_preset: str | None = None,
     topo: bool = False,
     topo_preset: str | None = None,
+    planar_truth: bool = False,
 ) -> dict[str, Any]:
     """All map-level scores: junction P / R / F1, APLS (``apls_preset``, see :func:`apls`;
     the explicit APLS arguments override the preset), length ratio and counts, and with
-    ``topo=True`` (or a ``topo_preset``) TOPO precision / recall / F1 (:func:`topo`)."""
+    ``topo=True`` (or a ``topo_preset``) TOPO precision / recall / F1 (:func:`topo`).
+
+    ``planar_truth=True`` scores against ``gt`` with every crossing of two of its edges made
+    a junction (:func:`roadgraph.graph.planarize_batch`: what a road mask shows of a bridge or
+    a tunnel; ``docs/map-metrics.md``); ``planar_crossings`` says how many there were."""
     _check_graph(pred, "pred")
     _check_graph(gt, "gt")
     s = _positive(metres_per_pixel, "metres_per_pixel")
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"planar_truth": bool(planar_truth)}
+    if planar_truth:
+        from .graph import planarize_batch
+
+        planar = planarize_batch([gt])[0]
+        out["planar_crossings"] = planar.num_nodes - gt.num_nodes
+        gt = planar
     out.update(junction_scores(pred, gt, _positive(junction_radius_m, "junction_radius_m") / s))
     out.update(
         apls(

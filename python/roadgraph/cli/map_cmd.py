@@ -498,12 +498,6 @@ def _eval_map(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         scale = 1.0
-    if args.planar_truth:
-        from ..graph import planarize_batch
-
-        before = gt.num_nodes
-        gt = planarize_batch([gt])[0]
-        print(f"planar truth: {gt.num_nodes - before} crossings of {args.gt} made junctions")
     s = map_metrics.evaluate(
         pred,
         gt,
@@ -511,8 +505,11 @@ def _eval_map(args: argparse.Namespace) -> int:
         **{name: getattr(args, flag) for name, flag in _EVAL_ARGS.items()},
         topo=args.topo or args.topo_preset is not None,
         topo_preset=args.topo_preset,
+        planar_truth=args.planar_truth,
     )
     lr = s["length_ratio"]
+    if args.planar_truth:
+        print(f"planar truth: {s['planar_crossings']} crossings of {args.gt} made junctions")
     print(f"scale {scale:.4g} m/px, junction radius {args.radius_m:g} m")
     print(
         f"junctions   precision {s['junction_precision']:.4f}  recall {s['junction_recall']:.4f}  "
@@ -530,5 +527,5 @@ def _eval_map(args: argparse.Namespace) -> int:
         f"length      ratio {'n/a' if lr is None else f'{lr:.4f}'}  ({s['length_pred_m']:.0f} m pred / {s['length_gt_m']:.0f} m gt)"
     )
     if args.json:
-        print_json({**s, "planar_truth": bool(args.planar_truth)})
+        print_json(s)
     return 0
