@@ -13,7 +13,8 @@ For every parser (``classic``, ``ae``, ``ae-denoise``, ``supervised``: :func:`ro
 the same with ``support=True``, the skeleton check of each input; ``restore+classic``,
 ``restore+ae``, ``restore+ae-denoise``, ``restore+supervised`` (by name only): the parser
 behind the learned mask restorer, ``restore=True`` (``restore+ae+support``,
-``restore+ae-denoise+support``: with the skeleton check as well);
+``restore+ae-denoise+support``: with the skeleton check as well; ``auto+classic``, ``auto+ae``,
+``auto+ae-denoise+support``: ``restore="auto"``, the restorer only where it disagrees with the input);
 ``skimage``: skimage ``skeletonize`` + ``sknw`` untuned, ``reference_graph`` of
 ``benches/bench_classic.py``; each ``--checkpoint [NAME=]MODEL``: the auto-encoder with that
 model file, e.g. a training run's ``final.safetensors``, a method named ``NAME`` (default: the
@@ -76,6 +77,9 @@ RESTORED = (
     "restore+supervised",
     "restore+ae+support",
     "restore+ae-denoise+support",
+    "auto+classic",
+    "auto+ae",
+    "auto+ae-denoise+support",
 )
 LEVELS = ("clean", "mild", "medium", "strong")
 METHOD_NAMES = {
@@ -93,6 +97,9 @@ METHOD_NAMES = {
     "restore+supervised": "restorer + supervised",
     "restore+ae+support": "restorer + auto-encoder + skeleton check",
     "restore+ae-denoise+support": "restorer + auto-encoder (denoising) + skeleton check",
+    "auto+classic": "restorer where needed + classic",
+    "auto+ae": "restorer where needed + auto-encoder",
+    "auto+ae-denoise+support": "restorer where needed + auto-encoder (denoising) + skeleton check",
 }
 
 
@@ -161,6 +168,10 @@ def default_parsers() -> dict[str, Callable[[np.ndarray], list]]:
         "restore+supervised": lambda x: parse_batch(x, method="supervised", restore=True),
         "restore+ae+support": lambda x: parse_batch(x, method="ae", restore=True, support=True),
         "restore+ae-denoise+support": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise", restore=True, support=True),
+        # restore="auto": the restorer only where its output disagrees with the input
+        "auto+classic": lambda x: parse_batch(x, method="classic", restore="auto"),
+        "auto+ae": lambda x: parse_batch(x, method="ae", restore="auto"),
+        "auto+ae-denoise+support": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise", restore="auto", support=True),
     }
 
 

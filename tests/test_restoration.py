@@ -113,6 +113,43 @@ def test_cli_restore_hands_its_device_on(tmp_path, monkeypatch, layouts):
     assert seen == ["auto", "cpu"]  # auto means CUDA when available, not the CPU always
 
 
+def test_agreement_is_the_iou_of_input_and_restored_road():
+    from roadgraph.restoration import agreement
+
+    x = np.zeros((2, 8, 8), np.uint8)
+    x[0, 2, 2:6] = 255  # 4 road pixels
+    r = np.zeros((2, 8, 8), np.float32)
+    r[0, 2, 3:7] = 0.9  # 3 of them kept, 1 added: IoU 3 / 5
+    r[0, 5, 5] = 0.4  # below one half: not road
+    assert agreement(x, r).tolist() == [pytest.approx(0.6), 1.0]  # the second: both empty
+    soft = x.astype(np.float32) / 255 * 0.7  # a probability map: road where >= 0.5
+    assert agreement(soft, r)[0] == pytest.approx(0.6)
+    assert float(agreement(x[0], r[0])) == pytest.approx(0.6)
+    assert agreement([x[0], x[1][:4, :4]], [r[0], r[1][:4, :4]]).tolist() == [pytest.approx(0.6), 1.0]
+
+
+def test_restore_auto_restores_only_what_the_restorer_disagrees_with(layouts):
+    from roadgraph.restoration import AUTO_IOU, agreement
+
+    clean, _ = layouts
+    noisy = rg.corrupt(clean, "medium", seed=7)
+    mix = np.concatenate([clean[:16], noisy[16:32]])
+    keep = agreement(mix, rg.restore(mix)) >= AUTO_IOU
+    assert keep[:16].mean() >= 0.9 and keep[16:].mean() <= 0.1  # clean kept, corrupted restored
+    for method in ("classic", "ae"):
+        got = rg.parse_batch(mix, method, restore="auto")
+        as_is = rg.parse_batch(mix, method)
+        fixed = rg.parse_batch(mix, method, restore=True)
+        want = [a if k else b for a, b, k in zip(as_is, fixed, keep)]
+        assert [g.edges.tolist() for g in got] == [g.edges.tolist() for g in want]
+        assert all(np.array_equal(g.nodes, w.nodes) for g, w in zip(got, want))
+    # a list of images of different sizes, and one image
+    gs = rg.parse_batch([noisy[0], clean[1][:96, :96]], "ae", restore="auto")
+    assert (gs[1].width, gs[1].height) == (96, 96)
+    i = int(np.flatnonzero(keep)[0])  # one clean image the restorer agrees with: parsed as it is
+    assert rg.parse(mix[i], "classic", restore="auto") == rg.parse(mix[i], "classic")
+
+
 # ------------------------------------------------------------------ model and loss
 def test_model_file_round_trip(tmp_path):
     torch.manual_seed(0)
@@ -206,6 +243,8 @@ def test_cli_parse_restore_and_train_restorer(tmp_path, capsys):
     assert rc == 0, out
     g = rg.Graph.from_json((tmp_path / "out" / "cross.json").read_text())
     assert g.num_nodes >= 4 and g.num_edges >= 3  # the cross comes through restoration
+    rc = main(["parse", str(img), "--out", str(tmp_path / "auto"), "--restore", "auto", "--json"])
+    assert rc == 0 and rg.Graph.from_json((tmp_path / "auto" / "cross.json").read_text()).num_edges >= 3
     rc = main(["parse", str(img), "--out", str(tmp_path / "o2"), "--restore", str(tmp_path / "none.safetensors")])
     assert rc == 2 and "no such restorer file" in capsys.readouterr().err
     assert not (tmp_path / "o2").exists()

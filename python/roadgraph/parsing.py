@@ -149,7 +149,10 @@ def parse_batch(images: Any, method: str = "classic", **kwargs: Any) -> list[Gra
         Every method also takes ``restore=True`` (or a restorer checkpoint path): the input
         first goes through the learned mask restorer (:func:`roadgraph.restore`), and the
         method parses the restored probability map. For network predictions (noisy, gappy
-        masks); see the README for what it gains and costs.
+        masks); see the README for what it gains and costs. ``restore="auto"``: the shipped
+        restorer runs on every input, and an input its restored mask agrees with (IoU at
+        least :data:`roadgraph.restoration.AUTO_IOU`: it looked clean) is parsed as it is,
+        any other one restored; for inputs that may or may not be clean.
 
     Returns
     -------
@@ -179,9 +182,30 @@ def _restored(images: Any, spec: Any, name: str, device: Any = None) -> Any:
     return restore(images, spec, device=device, _name=name)
 
 
+def _parse_auto(images: Any, method: str, name: str, kwargs: dict) -> list[Graph]:
+    """``restore="auto"``: the inputs the restorer agrees with as they are, the others restored
+    (two batches, one parse each, the graphs back in input order)."""
+    from .restoration import AUTO_IOU, agreement
+
+    restored = _restored(images, True, name, kwargs.get("device"))
+    keep = agreement(images, restored) >= AUTO_IOU
+    seq = isinstance(images, (list, tuple))
+    out: list[Graph | None] = [None] * len(keep)
+    for mask, src in ((keep, images), (~keep, restored)):
+        idx = np.flatnonzero(mask)
+        if not len(idx):
+            continue
+        part = [src[i] for i in idx.tolist()] if seq else np.asarray(src)[idx]
+        for i, g in zip(idx.tolist(), _parse_batch(part, method, name, dict(kwargs))):
+            out[i] = g
+    return out  # type: ignore[return-value]  # every slot is filled
+
+
 def _parse_batch(images: Any, method: str, name: str, kwargs: dict) -> list[Graph]:
     _check_method(method)
     spec = kwargs.pop("restore", False)
+    if isinstance(spec, str) and spec == "auto":
+        return _parse_auto(images, method, name, kwargs)
     if spec is not False:
         images = _restored(images, spec, name, kwargs.get("device"))
     if method == "classic":

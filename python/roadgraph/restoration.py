@@ -28,10 +28,18 @@ import numpy as np
 if TYPE_CHECKING:
     from .model.restorer import MaskRestorer
 
-__all__ = ["restore", "get_restorer", "resolve_restorer", "SHIPPED_RESTORER"]
+__all__ = ["restore", "agreement", "get_restorer", "resolve_restorer", "SHIPPED_RESTORER", "AUTO_IOU"]
 
 #: Name of the shipped restorer (``checkpoint=`` of :func:`restore`).
 SHIPPED_RESTORER = "restorer"
+
+#: ``restore="auto"`` of :func:`roadgraph.parse_batch`: an input whose restored mask agrees
+#: with it at least this well (:func:`agreement`, IoU) is parsed as it is, any other one
+#: restored. Chosen on validation (synthetic layouts and the OSM patches, ``ae``, every
+#: level): clean inputs restore at IoU 0.93-1.00 (5th percentile to maximum), mildly corrupted
+#: ones at 0.34-0.95 (0.85-0.90 at the 95th percentile); thresholds 0.90-0.98 tie with
+#: restoring everything on every corrupted level and on clean inputs (0.95 best with 0.98).
+AUTO_IOU = 0.95
 
 
 def resolve_restorer(checkpoint: str | None) -> str:
@@ -47,6 +55,35 @@ def _cached(path: str, mtime: float, device: str) -> MaskRestorer:
     from .model.restorer import load_restorer
 
     return load_restorer(path, device)
+
+
+def agreement(images: Any, restored: Any) -> np.ndarray:
+    """How well each restored image agrees with its input: the IoU of the input's road
+    (nonzero for a mask, ``>= 0.5`` for a probability map) and the restored road
+    (``restored >= 0.5``).
+
+    Parameters
+    ----------
+    images : array_like (n, h, w) or (h, w), or a list of 2-D images
+        The inputs, as :func:`restore` takes them.
+    restored : the same shape(s), float
+        :func:`restore` of ``images``.
+
+    Returns
+    -------
+    ndarray of float64, shape (n,) (a 0-d array for one 2-D image); 1.0 where both are empty.
+    """
+    from .parsing import as_input
+
+    if isinstance(images, (list, tuple)):
+        return np.array([float(agreement(a, r)) for a, r in zip(images, restored)])
+    arr, soft = as_input(images, "images", ndim=(2, 3))
+    road = arr >= 0.5 if soft else arr != 0
+    rb = np.asarray(restored) >= 0.5
+    axes = tuple(range(road.ndim - 2, road.ndim))
+    inter = (road & rb).sum(axes)
+    union = (road | rb).sum(axes)
+    return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
 
 
 def get_restorer(checkpoint: Any = None, device: Any = "cpu") -> MaskRestorer:

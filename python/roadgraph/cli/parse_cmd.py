@@ -21,7 +21,9 @@ for every file. What each method does with a probability map: :mod:`roadgraph.pa
 skeleton graph of its own input and repaired there (:func:`roadgraph.support.support_layouts`).
 
 ``--restore [MODEL]`` (every method): the input first goes through the learned mask restorer
-(:func:`roadgraph.restore`), and the method parses the restored probability map.
+(:func:`roadgraph.restore`), and the method parses the restored probability map
+(``--restore auto``: only where the restored mask disagrees with the input, see
+:data:`roadgraph.restoration.AUTO_IOU`).
 
 ``--device`` (``auto``, ``cpu``, ``cuda``, ``cuda:N``; :mod:`roadgraph.cli._device`) is where
 ``--method ae`` / ``supervised`` runs its network (``auto``, the default: CUDA when available);
@@ -73,7 +75,8 @@ def _add_method_args(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="MODEL",
         help="run the learned mask restorer first (roadgraph.restore; for network predictions: noisy, gappy masks); "
-        "MODEL: a restorer file (default: the shipped one)",
+        "MODEL: a restorer file (default: the shipped one), or 'auto': the shipped one, and an input it "
+        "agrees with (it looked clean) is parsed as it is",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
 
@@ -119,7 +122,7 @@ def _method_kwargs(args: argparse.Namespace) -> dict:
             raise CLIError("--support: only for --method ae or supervised (the classic parser is the skeleton)")
         kw["support"] = True
     if args.restore is not None:
-        if args.restore != "restorer" and not os.path.isfile(args.restore):
+        if args.restore not in ("restorer", "auto") and not os.path.isfile(args.restore):
             raise CLIError(f"--restore: {args.restore}: no such restorer file")
         kw["restore"] = True if args.restore == "restorer" else args.restore
     if args.checkpoint is None:
