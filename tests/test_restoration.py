@@ -126,6 +126,8 @@ def test_agreement_is_the_iou_of_input_and_restored_road():
     assert agreement(soft, r)[0] == pytest.approx(0.6)
     assert float(agreement(x[0], r[0])) == pytest.approx(0.6)
     assert agreement([x[0], x[1][:4, :4]], [r[0], r[1][:4, :4]]).tolist() == [pytest.approx(0.6), 1.0]
+    assert agreement(x[:0], r[:0]).shape == (0,)
+    assert rg.parse_batch(x[:0], "ae", restore="auto") == []  # as without the restorer
 
 
 def test_restore_auto_restores_only_what_the_restorer_disagrees_with(layouts):

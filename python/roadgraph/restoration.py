@@ -77,6 +77,8 @@ def agreement(images: Any, restored: Any) -> np.ndarray:
 
     if isinstance(images, (list, tuple)):
         return np.array([float(agreement(a, r)) for a, r in zip(images, restored)])
+    if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:  # an empty batch
+        return np.zeros(0)
     arr, soft = as_input(images, "images", ndim=(2, 3))
     road = arr >= 0.5 if soft else arr != 0
     rb = np.asarray(restored) >= 0.5
