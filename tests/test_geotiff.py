@@ -432,3 +432,19 @@ def test_png_with_transform_and_crs(tif, tmp_path, capsys):
     assert "georeferenced" in _one_error_line(capsys)
     assert main(["parse-map", str(png), "--out", str(out), "--transform", "1,0,0,0,1,0", "--crs", "EPSG:0", "--no-progress"]) == 2
     assert "crs" in _one_error_line(capsys)
+
+
+def test_bench_geo_roundtrip_on_the_fixture(tmp_path, capsys, monkeypatch):
+    from helpers import ROOT, load_bench
+
+    monkeypatch.syspath_prepend(os.path.join(ROOT, "benches"))
+    bench = load_bench("bench_geo_roundtrip")
+    assert bench.main(["--pbf", SMALL, "--methods", "classic", "--keep", str(tmp_path)]) == 0
+    out = _last_json(capsys.readouterr().out)
+    truth, classic = out["graphs"]["truth (GT.json)"], out["graphs"]["classic"]
+    # the georeferencing alone: every OSM junction, within centimetres
+    assert truth["matched"] == out["osm_junctions"] > 5 and truth["max_m"] < 0.2 and truth["within_1m"] == 1.0
+    # the parse on top: most junctions matched, the median well within a metre
+    assert classic["matched"] >= 0.8 * out["osm_junctions"] and classic["median_m"] < 1.0
+    assert (tmp_path / "map.tif").is_file() and (tmp_path / "classic.json").is_file()
+    assert bench.main(["--pbf", str(tmp_path / "missing.pbf")]) == 2
