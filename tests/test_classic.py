@@ -131,6 +131,11 @@ def test_mask_conventions_and_errors():
     assert parse(m > 0) == parse(m) == parse(m.astype(np.float32) / 255)
     assert parse(np.zeros((S, S), np.uint8)).num_nodes == 0
     assert parse_batch_classic(np.zeros((0, S, S), np.uint8)) == []
+    from roadgraph import parse_batch
+
+    for method in ("classic", "ae"):  # no images, no graphs, for every method and with the restorer
+        assert parse_batch(np.zeros((0, S, S), np.uint8), method) == []
+        assert parse_batch(np.zeros((0, S, S), np.float32), method, restore=True) == []
     with pytest.raises(ValueError, match="shape"):
         parse_batch_classic(m)
     with pytest.raises(ValueError, match="NaN"):

@@ -203,6 +203,8 @@ def _parse_auto(images: Any, method: str, name: str, kwargs: dict) -> list[Graph
 
 def _parse_batch(images: Any, method: str, name: str, kwargs: dict) -> list[Graph]:
     _check_method(method)
+    if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:
+        return []  # no images, no graphs (every method alike)
     spec = kwargs.pop("restore", False)
     if isinstance(spec, str) and spec == "auto":
         return _parse_auto(images, method, name, kwargs)
