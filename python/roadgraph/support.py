@@ -158,7 +158,7 @@ class SupportParams:
         ``ValueError`` (``TypeError`` for a non-number, or a switch that is not a bool) naming the
         field."""
         for f in fields(self):
-            if f.name in ("split", "snap_ends", "cross", "end_road"):
+            if isinstance(f.default, bool):  # a switch
                 if not isinstance(getattr(self, f.name), (bool, np.bool_)):
                     raise TypeError(f"{f.name}: expected a bool, got {type(getattr(self, f.name)).__name__}")
                 continue
@@ -751,8 +751,8 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
     # dead ends onto the skeleton's dead ends within ``end_radius`` (mutually nearest pairs;
     # a network stops a road a little short of its end)
     T = np.flatnonzero(deg == 1)
-    if p.snap_ends and len(T) and len(ends):
-        d, k = cKDTree(ends).query(N[T])
+    if p.snap_ends and len(T) and end_tree is not None:
+        d, k = end_tree.query(N[T])
         _, back_k = cKDTree(N[T]).query(ends)
         for i, (dv, kv) in enumerate(zip(d.tolist(), k.tolist())):
             if dv <= p.end_radius and back_k[kv] == i:
