@@ -37,6 +37,14 @@ def add_command(
     return p
 
 
+def json_option(text: str, flag: str) -> Any:
+    """The value of a JSON option (``flag``, e.g. ``"--grid"``); not JSON: a ``CLIError`` naming it."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise CLIError(f"{flag}: not JSON ({e})") from None
+
+
 def print_json(obj: Any) -> None:
     """Print one JSON object on one line (the last line of ``--json`` output)."""
     sys.stdout.write(json.dumps(obj) + "\n")

@@ -9,7 +9,7 @@ import os
 
 from ..model.config import ModelConfig
 from ..train.config import TrainConfig
-from ._common import add_command
+from ._common import add_command, json_option
 from ._device import add_device_arg, check_device
 
 #: The defaults of ``roadgraph train`` are those of the run settings (torch-free modules).
@@ -165,10 +165,7 @@ def run(args: argparse.Namespace) -> int:
     if args.supervised and args.real:
         raise CLIError("--supervised trains on synthetic ground truth only; drop --real")
 
-    try:
-        synth_params = json.loads(args.synth_params)
-    except json.JSONDecodeError as e:
-        raise CLIError(f"--synth-params: not JSON ({e})") from None
+    synth_params = json_option(args.synth_params, "--synth-params")
     from ..train.data import synth_mix
 
     try:
@@ -308,10 +305,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
         raise CLIError(f"{args.out}: exists (pass --overwrite)")
     grid = None
     if args.grid:
-        try:
-            grid = json.loads(args.grid)
-        except json.JSONDecodeError as e:
-            raise CLIError(f"--grid: not JSON ({e})") from None
+        grid = json_option(args.grid, "--grid")
         if not isinstance(grid, dict) or not grid:
             raise CLIError("--grid: expected a non-empty JSON object of setting -> list of values")
     from ..model.inference import get_model
@@ -411,10 +405,7 @@ def run_restorer(args: argparse.Namespace) -> int:
     from ._common import CLIError, print_json
 
     check_device(args.device)
-    try:
-        synth_params = json.loads(args.synth_params)
-    except json.JSONDecodeError as e:
-        raise CLIError(f"--synth-params: not JSON ({e})") from None
+    synth_params = json_option(args.synth_params, "--synth-params")
     cfg = RestorerTrainConfig(
         out_dir=args.out,
         iterations=args.iterations,
