@@ -123,6 +123,9 @@ def test_planarize_a_bridge_becomes_a_crossing():
     assert planarize_batch([]) == []
     with pytest.raises(TypeError, match=r"sequence of roadgraph\.Graph"):
         planarize_batch([g.nodes])
+    # a coordinate far beyond any map: a clear error, not a grid of 10^28 cells
+    with pytest.raises(ValueError, match="coordinates must be finite and within"):
+        planarize_batch([Graph([[0, 0], [1e30, 5]], [[0, 1]], 32, 32)])
 
 
 def test_planarize_matches_brute_force_on_random_segments():

@@ -72,8 +72,12 @@ pub fn simplify_batch(graphs: &[Graph], tol: f32) -> crate::Result<Vec<Graph>> {
 /// OSM graph become crossings). Graphs are independent (rayon); the result does not depend on
 /// the thread count.
 pub fn planarize_batch(graphs: &[Graph]) -> crate::Result<Vec<Graph>> {
+    let max = crate::geom::planar::MAX_COORD;
     for g in graphs {
         g.validate()?;
+        if let Some(q) = g.nodes.iter().find(|q| !(q[0].abs() <= max && q[1].abs() <= max)) {
+            return Err(crate::Error::arg("graphs", format!("node {q:?}: coordinates must be finite and within +-{max} px")));
+        }
     }
     Ok(graphs
         .par_iter()

@@ -2,13 +2,17 @@
 //!
 //! A road graph from OpenStreetMap is not planar: a bridge or a tunnel is two ways that cross
 //! without a shared node. A road *mask* cannot show that (it draws a crossing), so the graph a
-//! mask shows is the planarised one. Candidate pairs come from a uniform grid over the edges'
-//! bounding boxes (sorted cell keys, no hashing order), so the result is deterministic.
+//! mask shows is the planarised one. Candidate pairs come from a uniform grid: each
+//! edge is registered in the cells around points along it (so a long diagonal edge costs its
+//! length, not its bounding box), keys sorted (no hashing order), so the result is deterministic.
 
 use super::cell_key;
 
 /// Grid cell side, pixels: a few typical map edges long.
 const CELL: f64 = 32.0;
+/// Largest absolute node coordinate [`planarize`] takes, pixels (2^24: far beyond any map;
+/// it bounds the grid cells an edge is registered in).
+pub const MAX_COORD: f32 = 16_777_216.0;
 /// Crossing parameters closer than this to an edge's ends are touches, not crossings.
 const END_EPS: f64 = 1e-6;
 
@@ -34,25 +38,33 @@ fn crossing(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> Option<(f64, 
 /// pairs `(i, j)`, `i < j` edge indices), and each crossed edge replaced by its pieces.
 /// Edges that touch at an end, or overlap collinearly, are left as they are. Three edges
 /// through one point give three new nodes there (one per pair). Returns `(nodes, edges)`;
-/// edges are `[min, max]`, sorted.
+/// edges are `[min, max]`, sorted. Node coordinates must be finite and within
+/// [`MAX_COORD`] (checked by [`crate::graph::planarize_batch`]).
 pub fn planarize(nodes: &[[f32; 2]], edges: &[[u32; 2]]) -> (Vec<[f32; 2]>, Vec<[u32; 2]>) {
     let p = |i: u32| {
         let q = nodes[i as usize];
         [q[0] as f64, q[1] as f64]
     };
-    // (cell, edge) for every cell an edge's bounding box covers
+    // (cell, edge) for the 3 x 3 cells around points at most a cell apart along each edge:
+    // every point of the edge lies within a cell of one of them, so every cell the edge
+    // passes is among those (two crossing edges share the crossing point's cell)
     let mut cells: Vec<(u64, u32)> = Vec::new();
     for (k, e) in edges.iter().enumerate() {
         let (a, b) = (p(e[0]), p(e[1]));
-        let (x0, x1) = ((a[0].min(b[0]) / CELL).floor() as i64, (a[0].max(b[0]) / CELL).floor() as i64);
-        let (y0, y1) = ((a[1].min(b[1]) / CELL).floor() as i64, (a[1].max(b[1]) / CELL).floor() as i64);
-        for cx in x0..=x1 {
-            for cy in y0..=y1 {
-                cells.push((cell_key(cx, cy), k as u32));
+        let steps = ((b[0] - a[0]).abs().max((b[1] - a[1]).abs()) / CELL).ceil().max(1.0) as usize;
+        for i in 0..=steps {
+            let t = i as f64 / steps as f64;
+            let (cx, cy) =
+                (((a[0] + t * (b[0] - a[0])) / CELL).floor() as i64, ((a[1] + t * (b[1] - a[1])) / CELL).floor() as i64);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    cells.push((cell_key(cx + dx, cy + dy), k as u32));
+                }
             }
         }
     }
     cells.sort_unstable();
+    cells.dedup();
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     let mut s = 0;
     while s < cells.len() {
@@ -110,6 +122,16 @@ pub fn planarize(nodes: &[[f32; 2]], edges: &[[u32; 2]]) -> (Vec<[f32; 2]>, Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_long_diagonal_edge_is_found_at_its_crossings() {
+        // 10^5 px across: registered along its length, not over its bounding box
+        let nodes = [[0.0, 0.0], [100_000.0, 100_000.0], [60_000.0, 59_990.0], [59_990.0, 60_000.0]];
+        let (n, e) = planarize(&nodes, &[[0, 1], [2, 3]]);
+        assert_eq!(n.len(), 5);
+        assert!((n[4][0] - 59_995.0).abs() < 0.01 && (n[4][1] - 59_995.0).abs() < 0.01);
+        assert_eq!(e, vec![[0, 4], [1, 4], [2, 4], [3, 4]]);
+    }
 
     #[test]
     fn a_cross_becomes_a_four_way_node() {
