@@ -230,3 +230,9 @@ def test_eval_map_planar_truth_scores_a_bridge_as_the_mask_draws_it(tmp_path, ca
     s = _last_json(out)
     assert "1 crossings of" in out and s["planar_truth"] is True
     assert s["junction_f1"] == 1.0 and s["apls"] == pytest.approx(1.0)
+    # a truth with a coordinate far outside any map: one line, exit 2, with or without the option
+    far = _write(tmp_path / "far.json", {**Graph([[0, 150], [1e30, 150]], [[0, 1]], 300, 300).to_dict(), "metres_per_pixel": 1.0})
+    for extra in (["--planar-truth"], []):
+        assert main(["eval-map", p, far, *extra]) == 2
+        err = capsys.readouterr().err
+        assert "far.json" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

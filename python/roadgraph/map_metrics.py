@@ -969,7 +969,10 @@ def evaluate(
     if planar_truth:
         from .graph import planarize_batch
 
-        planar = planarize_batch([gt])[0]
+        try:
+            planar = planarize_batch([gt])[0]
+        except ValueError as e:
+            raise ValueError(f"gt: {e}") from None
         out["planar_crossings"] = planar.num_nodes - gt.num_nodes
         gt = planar
     out.update(junction_scores(pred, gt, _positive(junction_radius_m, "junction_radius_m") / s))

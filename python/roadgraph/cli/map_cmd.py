@@ -498,15 +498,18 @@ def _eval_map(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         scale = 1.0
-    s = map_metrics.evaluate(
-        pred,
-        gt,
-        metres_per_pixel=scale,
-        **{name: getattr(args, flag) for name, flag in _EVAL_ARGS.items()},
-        topo=args.topo or args.topo_preset is not None,
-        topo_preset=args.topo_preset,
-        planar_truth=args.planar_truth,
-    )
+    try:
+        s = map_metrics.evaluate(
+            pred,
+            gt,
+            metres_per_pixel=scale,
+            **{name: getattr(args, flag) for name, flag in _EVAL_ARGS.items()},
+            topo=args.topo or args.topo_preset is not None,
+            topo_preset=args.topo_preset,
+            planar_truth=args.planar_truth,
+        )
+    except ValueError as e:  # graphs the metrics cannot take (e.g. coordinates far outside any map)
+        raise CLIError(f"{args.pred} vs {args.gt}: {e}") from None
     lr = s["length_ratio"]
     if args.planar_truth:
         print(f"planar truth: {s['planar_crossings']} crossings of {args.gt} made junctions")
