@@ -347,3 +347,38 @@ def test_shipped_models_clean_their_inputs_and_cli_takes_shipped_names(tmp_path)
         == 0
     )
     assert (tmp_path / "o" / "r.json").exists()
+
+
+@pytest.mark.parametrize("name", ["ae", "ae-denoise", "supervised", "restorer"])
+def test_shipped_models_record_their_training_domain(name):
+    from roadgraph.model.checkpoint import WEIGHTS, training_domain
+
+    d = training_domain(name)
+    assert d is not None and d["input_size"] == 128
+    lo, hi = d["train_widths"]
+    assert 3.0 < lo <= d["train_width"] <= hi < 30.0
+    # the same record through the file's path and its JSON sidecar
+    assert training_domain(f"{WEIGHTS}/{name}.safetensors") == d == training_domain(f"{WEIGHTS}/{name}.json")
+
+
+def test_training_domain_of_files_without_one_and_errors(tmp_path):
+    from roadgraph.model.checkpoint import training_domain
+    from roadgraph.train.data import measure_domain
+
+    m = GraphAutoEncoder(ModelConfig(channels=(0, 8, 8), refine_channels=4, relation_channels=4))
+    save_model(m, str(tmp_path / "old.safetensors"))  # no domain recorded
+    assert training_domain(tmp_path / "old.safetensors") is None
+    with pytest.raises(ValueError, match="records no training domain"):
+        training_domain(str(tmp_path / "old.safetensors"), required=True)
+    with pytest.raises(FileNotFoundError, match="no such checkpoint"):
+        training_domain(str(tmp_path / "missing.safetensors"))
+    dom = measure_domain(np.pad(np.ones((4, 64, 9), np.uint8), ((0, 0), (0, 0), (28, 27))))
+    assert dom["input_size"] == 64 and 8.0 <= dom["train_width"] <= 10.0
+    save_model(m, str(tmp_path / "new.safetensors"), extra={"domain": dom})
+    assert training_domain(str(tmp_path / "new.safetensors")) == dom == training_domain(str(tmp_path / "new.json"))
+    save_model(m, str(tmp_path / "bad.safetensors"), extra={"domain": {"input_size": 64, "train_width": 5}})
+    with pytest.raises(ValueError, match="lacks"):
+        training_domain(str(tmp_path / "bad.safetensors"))
+    (tmp_path / "x.safetensors").write_bytes(b"junk")
+    with pytest.raises(ValueError, match="not a readable"):
+        training_domain(str(tmp_path / "x.safetensors"))

@@ -15,7 +15,16 @@ from .config import ModelConfig
 if TYPE_CHECKING:
     from .autoencoder import GraphAutoEncoder
 
-__all__ = ["save_model", "load_model", "read_checkpoint", "write_checkpoint_atomic", "resolve_named", "WEIGHTS"]
+__all__ = [
+    "save_model",
+    "load_model",
+    "read_checkpoint",
+    "write_checkpoint_atomic",
+    "resolve_named",
+    "training_domain",
+    "SHIPPED_FILES",
+    "WEIGHTS",
+]
 
 #: The folder of the shipped model files.
 WEIGHTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "weights")
@@ -38,6 +47,111 @@ def resolve_named(checkpoint: Any, default: str, named: dict[str, str], what: st
 
 
 _MODEL_PREFIX = "model."
+
+#: The shipped model files by name (the auto-encoders, the supervised baseline, the restorer).
+SHIPPED_FILES = {
+    "ae": "ae.safetensors",
+    "default": "ae.safetensors",
+    "ae-denoise": "ae-denoise.safetensors",
+    "supervised": "supervised.safetensors",
+    "restorer": "restorer.safetensors",
+}
+#: Keys every recorded training domain holds (see :func:`training_domain`).
+DOMAIN_KEYS = ("input_size", "train_width", "train_widths")
+
+
+def _read_metadata(path: str) -> dict[str, str]:
+    from safetensors import safe_open
+
+    try:
+        with safe_open(path, framework="pt", device="cpu") as f:
+            return dict(f.metadata() or {})
+    except Exception as e:  # safetensors raises its own SafetensorError (not a ValueError)
+        if isinstance(e, OSError):
+            raise
+        raise ValueError(f"{path}: not a readable safetensors file ({e})") from None
+
+
+def training_domain(name_or_path: Any, *, required: bool = False) -> dict[str, Any] | None:
+    """The input domain a model was trained on, as its file records it (``extra["domain"]`` of
+    the safetensors metadata and of the JSON sidecar; written by ``roadgraph train`` and
+    ``roadgraph train-restorer``, from a sample of the run's training layouts).
+
+    Parameters
+    ----------
+    name_or_path : str or os.PathLike
+        A shipped name (``"ae"``, ``"default"``, ``"ae-denoise"``, ``"supervised"``,
+        ``"restorer"``), a model or restorer file (``.safetensors``: its metadata is read, no
+        weights), or a JSON sidecar (``.json``, as in ``roadgraph/weights``).
+    required : bool
+        ``True``: a file that records no domain is a ``ValueError`` instead of ``None``.
+
+    Returns
+    -------
+    dict or None
+        ``input_size`` (int, px: the square size the network was trained at),
+        ``train_width`` (float, px: the median road width of its training layouts),
+        ``train_widths`` ([lo, hi] floats, px: the 5th and 95th percentile of those widths),
+        plus ``samples``, ``estimator`` (how widths were measured:
+        :func:`roadgraph.cleaning.estimate_road_width`) and, where recorded, ``source``.
+        ``None`` for a file without a recorded domain (older checkpoints).
+
+    Raises
+    ------
+    FileNotFoundError
+        Neither a shipped name nor an existing file.
+    ValueError
+        Not a readable model file or JSON; a recorded domain without the keys above or with
+        values out of range; ``required=True`` and nothing recorded.
+
+    Examples
+    --------
+    >>> from roadgraph.model.checkpoint import training_domain
+    >>> d = training_domain("ae")
+    >>> d["input_size"], d["train_widths"][0] <= d["train_width"] <= d["train_widths"][1]
+    (128, True)
+    """
+    name = os.fspath(name_or_path) if isinstance(name_or_path, (str, os.PathLike)) else None
+    if name is None:
+        raise TypeError(f"name_or_path: expected a shipped name or a path, got {type(name_or_path).__name__}")
+    path = resolve_named(name, "ae", SHIPPED_FILES, "model", "roadgraph train")
+    if path.endswith(".json"):
+        try:
+            with open(path, encoding="utf-8") as f:
+                doc = json.load(f)
+        except (ValueError, UnicodeDecodeError) as e:
+            raise ValueError(f"{path}: not a JSON model sidecar ({e})"[:300]) from None
+        extra = doc.get("extra") if isinstance(doc, dict) else None
+    else:
+        meta = _read_metadata(path)
+        try:
+            extra = json.loads(meta["extra"]) if "extra" in meta else None
+        except (ValueError, RecursionError):
+            raise ValueError(f"{path}: the extra metadata is not JSON") from None
+    dom = extra.get("domain") if isinstance(extra, dict) else None
+    if dom is None:
+        if required:
+            raise ValueError(
+                f"{path}: records no training domain (a checkpoint of an older roadgraph; "
+                "retrain it, or give the road width it was trained at by hand)"
+            )
+        return None
+    _check_domain(dom, path)
+    return dict(dom)
+
+
+def _check_domain(dom: Any, path: str) -> None:
+    import math
+
+    if not isinstance(dom, dict) or any(k not in dom for k in DOMAIN_KEYS):
+        raise ValueError(f"{path}: the recorded training domain lacks {', '.join(DOMAIN_KEYS)}")
+    size, w, ws = dom["input_size"], dom["train_width"], dom["train_widths"]
+    ok = isinstance(size, int) and not isinstance(size, bool) and 1 <= size <= _MAX_INT
+    nums = [w, *ws] if isinstance(ws, list) and len(ws) == 2 else []
+    ok = ok and len(nums) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in nums)
+    ok = ok and 0 < ws[0] <= w <= ws[1] <= size
+    if not ok:
+        raise ValueError(f"{path}: the recorded training domain is out of range: {json.dumps(dom)[:200]}")
 
 
 def write_checkpoint_atomic(path: str, tensors: dict[str, torch.Tensor], metadata: dict[str, str]) -> None:

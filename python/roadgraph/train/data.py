@@ -19,7 +19,14 @@ __all__ = [
     "split_counts",
     "corruption_mix",
     "CorruptInputs",
+    "measure_domain",
+    "merge_domains",
+    "DOMAIN_QUANTILES",
 ]
+
+#: Quantiles of the per-sample road width that :func:`measure_domain` records as the
+#: ``train_widths`` range of a checkpoint (the central 90 % of its training layouts).
+DOMAIN_QUANTILES = (0.05, 0.95)
 
 
 def step_seed(seed: int, step: int, stream: int = 0, rank: int = 0) -> int:
@@ -292,3 +299,58 @@ class CorruptInputs:
 
             out = clean_batch(out).astype(np.float32)
         return out
+
+
+def measure_domain(images: np.ndarray, note: str | None = None) -> dict:
+    """The road-width domain of training layouts, as every checkpoint records it (``extra["domain"]``,
+    read back by :func:`roadgraph.model.checkpoint.training_domain`).
+
+    Parameters
+    ----------
+    images : ndarray, (n, s, s), clean road masks (nonzero = road) or probability maps
+        A sample of the layouts a run trains on (a few hundred), as they reach the network.
+    note : str, optional
+        Where the sample came from (stored as ``source``).
+
+    Returns
+    -------
+    dict
+        ``input_size`` (s, px), ``train_width`` (median road width, px), ``train_widths``
+        ([lo, hi]: the :data:`DOMAIN_QUANTILES` of the per-sample widths, px), ``samples``
+        (layouts with road measured) and ``estimator`` (``roadgraph.cleaning.estimate_road_width``,
+        the width the classic parser and the domain stage measure). Widths are rounded to 0.01 px.
+    """
+    from ..cleaning import estimate_road_width
+
+    a = np.asarray(images)
+    if a.ndim != 3 or a.shape[1] != a.shape[2]:
+        raise ValueError(f"images: expected (n, s, s) square layouts, got shape {a.shape}")
+    soft = a.dtype.kind == "f"
+    w = np.array([estimate_road_width(m) for m in a if ((m >= 0.5) if soft else (m != 0)).any()], np.float64)
+    if len(w) == 0:
+        raise ValueError("images: no layout with a road to measure")
+    lo, hi = np.quantile(w, DOMAIN_QUANTILES)
+    out = {
+        "input_size": int(a.shape[1]),
+        "train_width": round(float(np.median(w)), 2),
+        "train_widths": [round(float(lo), 2), round(float(hi), 2)],
+        "samples": int(len(w)),
+        "estimator": "roadgraph.cleaning.estimate_road_width",
+    }
+    if note:
+        out["source"] = note
+    return out
+
+
+def merge_domains(earlier: dict | None, later: dict) -> dict:
+    """The domain of a model fine-tuned on ``later``'s data from weights trained on ``earlier``'s:
+    ``train_widths`` spans both ranges, ``train_width`` and ``input_size`` are the later run's
+    (the data the weights saw last). ``earlier=None`` -> ``later``."""
+    if not earlier:
+        return dict(later)
+    out = dict(later)
+    lo = min(float(earlier["train_widths"][0]), float(later["train_widths"][0]))
+    hi = max(float(earlier["train_widths"][1]), float(later["train_widths"][1]))
+    out["train_widths"] = [round(lo, 2), round(hi, 2)]
+    out["samples"] = int(earlier.get("samples", 0)) + int(later.get("samples", 0))
+    return out
