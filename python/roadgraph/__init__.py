@@ -4,7 +4,9 @@ The public surface (loaded lazily, so ``import roadgraph`` stays cheap and never
 torch until a model is used):
 
 - :class:`Graph` — the one graph type (:mod:`roadgraph.graph`)
-- :func:`parse`, :func:`parse_batch` — mask(s) -> Graph (:mod:`roadgraph.parsing`)
+- :class:`Parser` — the pipeline of stages (domain, cleaning, restorer, parse, skeleton check,
+  simplify) and its presets (:mod:`roadgraph.pipeline`); one object parses a layout, a batch, a map
+- :func:`parse`, :func:`parse_batch` — mask(s) -> Graph with the default preset or any parser (:mod:`roadgraph.parsing`)
 - :func:`thin`, :func:`thin_batch`, :func:`normalize_width` — Rust thinning (:mod:`roadgraph.imaging`)
 - :func:`clean`, :func:`clean_batch` — cleaning of predicted masks / probability maps (:mod:`roadgraph.cleaning`)
 - :func:`corrupt` — prediction-like corruption of road masks (:mod:`roadgraph.corruption`)
@@ -22,6 +24,7 @@ from .graph import Graph
 __version__ = "0.1.0"
 
 _LAZY = {
+    "Parser": ("roadgraph.pipeline", "Parser"),
     "parse": ("roadgraph.parsing", "parse"),
     "parse_batch": ("roadgraph.parsing", "parse_batch"),
     "thin": ("roadgraph.imaging", "thin"),
@@ -51,6 +54,8 @@ _SUBMODULES = {
     "parsing",
     "corruption",
     "restoration",
+    "pipeline",
+    "domain",
 }
 
 __all__ = ["Graph", "__version__", *_LAZY, *sorted(_SUBMODULES)]

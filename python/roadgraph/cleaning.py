@@ -142,7 +142,7 @@ check_fields(CleanParams, _DEFAULTS)
 def _source(arr: Any, name: str, ndim: tuple[int, ...]) -> tuple[np.ndarray, bool]:
     """``(array, soft)``: a C-contiguous uint8 mask (road = nonzero) or float32
     probabilities, as :func:`roadgraph.parsing.as_input` tells them apart."""
-    from .parsing import as_input
+    from ._validate import as_input
 
     return as_input(arr, name, ndim)
 

@@ -292,7 +292,7 @@ class Graph:
                 img = img[..., :3].max(axis=2)
             if img.shape != (h, w):
                 raise ValueError(f"image: expected shape ({h}, {w}), got {img.shape}")
-            from .parsing import as_input
+            from ._validate import as_input
 
             arr, soft = as_input(img, "image", ndim=(2,))
             if soft:

@@ -138,7 +138,7 @@ def load_map(src: Any) -> np.ndarray:
 def _map_input(src: Any, soft: bool | None) -> tuple[np.ndarray | None, np.ndarray | None]:
     """``(mask, None)`` or ``(None, float32 probabilities)`` of a map argument."""
     from ._validate import as_probability
-    from .parsing import as_input
+    from ._validate import as_input
 
     if soft not in (None, True, False):
         raise ValueError(f"soft: expected True, False or None, got {soft!r}")
@@ -518,7 +518,7 @@ def _parse_source(
 
 def parse_map(
     map: Any,
-    method: str | Parser = "classic",
+    method: Any = "classic",
     tile: int = TILE,
     overlap: int | None = None,
     *,
@@ -615,6 +615,147 @@ def parse_map(
     ConnectionError
         ``scheduler`` cannot be reached.
     """
+    from .pipeline import Parser as _Pipeline
+
+    opts = dict(
+        batch_size=batch_size,
+        fuse_radius=fuse_radius,
+        join_radius=join_radius,
+        simplify_tol=simplify_tol,
+        dedup_radius=dedup_radius,
+        bridge_radius=bridge_radius,
+        heal_radius=heal_radius,
+        progress=progress,
+        soft=soft,
+        engine=engine,
+        scheduler=scheduler,
+        workers=workers,
+        client=client,
+        rows_per_task=rows_per_task,
+        scheduler_timeout=scheduler_timeout,
+        exact=exact,
+        support=support,
+    )
+    if isinstance(method, _Pipeline):
+        if parse_kwargs:
+            raise TypeError(f"parse_map: give a Parser or parser keywords, not both ({sorted(parse_kwargs)})")
+        return _parse_map_with(method, map, tile=tile, overlap=overlap, **opts)
+    if isinstance(method, str):
+        from .pipeline import METHODS
+
+        if method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        return _parse_map_with(_map_parser(method, parse_kwargs), map, tile=tile, overlap=overlap, **opts)
+    if callable(method):
+        return _parse_map_impl(map, method, tile, overlap, **opts, **parse_kwargs)
+    raise TypeError(f"method: expected a method name, a roadgraph.Parser or a callable, got {type(method).__name__}")
+
+
+def _map_parser(method: str, kwargs: dict[str, Any]) -> Any:
+    """The :class:`roadgraph.Parser` of ``parse_map(m, method, **kwargs)``: the method, with the
+    keyword forms every stage takes (``restore=``, ``checkpoint=``, ``clean=``, settings)."""
+    from .pipeline import Parser as _Pipeline
+
+    return _Pipeline(method, **kwargs)
+
+
+def _map_width(map: Any, soft: bool | None) -> float:
+    """The road width of a whole map, px: measured once (an array whole, a window source on its
+    middle strip of at most 4096 rows), so that every tile is mapped into a network's domain alike."""
+    from .cleaning import estimate_road_width
+
+    if hasattr(map, "read_rows"):
+        h = int(map.height)
+        y0 = max(0, h // 2 - 2048)
+        return estimate_road_width(map.read_rows(y0, min(h, y0 + 4096)))
+    m, prob = _map_input(map, soft)
+    return estimate_road_width(m if prob is None else prob)
+
+
+def _parse_map_with(parser: Any, map: Any, *, tile: int = TILE, overlap: int | None = None, **opts: Any) -> Graph:
+    """:meth:`roadgraph.Parser.parse_map`: the parser's stages on a whole map.
+
+    The restorer (when on) restores the whole map first (a 2-D image is restored in windows,
+    mapped into the restorer's width domain by one rescale for the map); the domain stage
+    measures the map's road width once and hands it to every tile; the parse stage parses the
+    tiles (the classic parser by its seamless strips); the check stage is on for the networks
+    unless the parser turns it off; the simplify stage runs on the merged graph."""
+    from .pipeline import Domain, Restore
+
+    p = parser
+    if opts.get("exact") and p.parsing.network:
+        raise ValueError("exact: only for method 'classic' (the seamless classic map parse)")
+    if p.restore.on:
+        if hasattr(map, "read_rows") or opts.get("engine", "local") != "local":
+            raise ValueError(
+                "restore: a map read by windows or parsed on Dask is not restored here; restore it first "
+                "(rg.restore on the array, or `roadgraph restore MAP --out RESTORED.tif`), then parse the result"
+            )
+        m, prob = _map_input(map, opts.get("soft"))
+        src = m if prob is None else prob
+        restored = p._restore(src[None], "map")[0]
+        if p.restore.mode == "auto":
+            from .restoration import AUTO_IOU, agreement
+
+            iou = AUTO_IOU if p.restore.iou is None else p.restore.iou
+            if float(agreement(src, restored)) >= iou:
+                restored = src
+        map, opts["soft"] = restored, restored.dtype.kind == "f"
+        p = p.replace(restore=Restore(False))
+    if p.parsing.network and p.domain.normalize == "auto" and p.domain.width is None:
+        p = p.replace(domain=Domain("auto", _map_width(map, opts.get("soft")), p.domain.metres_per_pixel))
+    support = opts.pop("support", None)
+    if support is None:
+        support = p.check.enabled if p.check.enabled is not None else p.parsing.network
+    if p.parsing.network:
+        g = _parse_map_impl(map, p.replace(check=_no_check()), tile, overlap, support=support, **opts)
+    else:
+        kw: dict[str, Any] = dict(p.parsing.settings)
+        if p.parsing.classic is not None:
+            kw["params"] = p.parsing.classic
+        if p.clean.params is not None or p.clean.enabled is False:
+            kw["clean"] = p.clean.params if p.clean.params is not None else False
+        g = _parse_map_impl(map, "classic", tile, overlap, support=support, **opts, **kw)
+    if p.simplify.tol > 0:
+        from .graph import simplify_batch
+
+        g = simplify_batch([g], p.simplify.tol)[0]
+    return g
+
+
+def _no_check() -> Any:
+    from .pipeline import Check
+
+    return Check(False)
+
+
+def _parse_map_impl(
+    map: Any,
+    method: str | Parser,
+    tile: int,
+    overlap: int | None,
+    *,
+    batch_size: int = BATCH_SIZE,
+    fuse_radius: float = FUSE_RADIUS,
+    join_radius: float = JOIN_RADIUS,
+    simplify_tol: float = SIMPLIFY_TOL,
+    dedup_radius: float = DEDUP_RADIUS,
+    bridge_radius: float = BRIDGE_RADIUS,
+    heal_radius: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    soft: bool | None = None,
+    engine: str = "local",
+    scheduler: str | None = None,
+    workers: int | None = None,
+    client: Any = None,
+    rows_per_task: int | None = None,
+    scheduler_timeout: float = 10.0,
+    exact: bool | None = None,
+    support: bool | None = None,
+    **parse_kwargs: Any,
+) -> Graph:
+    """:func:`parse_map` after the parser is resolved: ``method`` a method name (with
+    ``parse_kwargs`` for the named parser), or a tile callable."""
     classic = isinstance(method, str) and method == "classic"
     if overlap is None:
         overlap = OVERLAP if classic else min(NEURAL_OVERLAP, check_int(tile, "tile", min=8) // 2)

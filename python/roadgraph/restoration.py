@@ -28,7 +28,7 @@ import numpy as np
 if TYPE_CHECKING:
     from .model.restorer import MaskRestorer
 
-__all__ = ["restore", "agreement", "get_restorer", "resolve_restorer", "SHIPPED_RESTORER", "AUTO_IOU"]
+__all__ = ["restore", "agreement", "restorer_domain", "get_restorer", "resolve_restorer", "SHIPPED_RESTORER", "AUTO_IOU"]
 
 #: Name of the shipped restorer (``checkpoint=`` of :func:`restore`).
 SHIPPED_RESTORER = "restorer"
@@ -48,6 +48,29 @@ def resolve_restorer(checkpoint: str | None) -> str:
 
     named = {SHIPPED_RESTORER: "restorer.safetensors"}
     return resolve_named(checkpoint, SHIPPED_RESTORER, named, "restorer", "roadgraph train-restorer", kind="restorer ")
+
+
+def restorer_domain(checkpoint: Any = None) -> Any:
+    """The :class:`roadgraph.domain.TrainingDomain` of a restorer (frameless: any image size;
+    the road widths it was trained on), read from its file."""
+    import torch
+
+    from .domain import domain_of
+
+    if isinstance(checkpoint, torch.nn.Module):
+        src = getattr(checkpoint, "source_path", None)
+        if src is None:
+            raise ValueError("a restorer given as a module carries no training domain: pass normalize=False, or give its path")
+        return domain_of(src, framed=False)
+    path = resolve_restorer(checkpoint)
+    return _domain_cached(os.path.abspath(path), os.path.getmtime(path))
+
+
+@lru_cache(maxsize=8)
+def _domain_cached(path: str, mtime: float) -> Any:
+    from .domain import domain_of
+
+    return domain_of(path, framed=False)
 
 
 @lru_cache(maxsize=4)
@@ -73,7 +96,7 @@ def agreement(images: Any, restored: Any) -> np.ndarray:
     -------
     ndarray of float64, shape (n,) (a 0-d array for one 2-D image); 1.0 where both are empty.
     """
-    from .parsing import as_input
+    from ._validate import as_input
 
     if isinstance(images, (list, tuple)):
         return np.array([float(agreement(a, r)) for a, r in zip(images, restored)])
@@ -153,7 +176,7 @@ def restore(
 
     from .model.inference import check_given_device, resolve_device
     from .model.restorer import MULTIPLE
-    from .parsing import as_input
+    from ._validate import as_input
 
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ValueError(f"batch_size: must be a positive integer, got {batch_size!r}")

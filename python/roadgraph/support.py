@@ -870,8 +870,8 @@ def support_layouts(
     -------
     list of Graph.
     """
+    from .classic import parse_batch_classic
     from .graph import simplify_batch
-    from .parsing import parse_batch
 
     s = check_float(simplify, "simplify", min=0.0)
     graphs = list(graphs)
@@ -890,7 +890,7 @@ def support_layouts(
         raise ValueError(f"graphs, images: expected one graph per image, got {len(graphs)} graphs for {n} images")
     skeletons: list[Graph] = [graphs[0]] * n
     for idx, batch in batches:
-        for k, sk in zip(idx, parse_batch(batch, "classic", **SKELETON_PARAMS)):
+        for k, sk in zip(idx, parse_batch_classic(batch, **SKELETON_PARAMS)):
             skeletons[k] = sk
     out = support_batch(graphs, skeletons, params, **kw)
     return simplify_batch(out, s) if s > 0 else out

@@ -212,7 +212,7 @@ def read_probability(path: str | os.PathLike, size: Sequence[int] | None = None)
 def _is_mask(a: np.ndarray) -> bool:
     """A file's values are a binary mask: bool; integers that are 0 and at most one other
     value; floats that are 0/1 or 0/255 (the rule of :func:`roadgraph.parsing.as_input`)."""
-    from ..parsing import _two_valued
+    from .._validate import _two_valued
 
     if a.dtype.kind == "b":
         return True

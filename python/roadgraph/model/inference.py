@@ -89,6 +89,27 @@ def get_model(checkpoint: Any = None, device: Any = "cpu") -> GraphAutoEncoder:
     return _cached(os.path.abspath(path), os.path.getmtime(path), str(resolve_device(device)))
 
 
+def model_domain(checkpoint: Any = None, device: Any = None) -> Any:
+    """The :class:`roadgraph.domain.TrainingDomain` of a network (a shipped name, a path, or a
+    loaded module: the file it was loaded from), read from its checkpoint."""
+    from ..domain import domain_of
+
+    if isinstance(checkpoint, torch.nn.Module):
+        src = getattr(checkpoint, "source_path", None)
+        if src is None:
+            raise ValueError("a model given as a module carries no training domain: pass normalize=False, or give its path")
+        return domain_of(src, framed=True, size=int(checkpoint.cfg.size))
+    path = resolve_checkpoint(checkpoint)
+    return _domain_cached(os.path.abspath(path), os.path.getmtime(path))
+
+
+@lru_cache(maxsize=8)
+def _domain_cached(path: str, mtime: float) -> Any:
+    from ..domain import domain_of
+
+    return domain_of(path, framed=True)
+
+
 def prepare_images(
     images: Any, size: int, *, name: str = "images", clean: bool = False
 ) -> tuple[torch.Tensor, list[tuple[int, int]]]:
@@ -117,7 +138,7 @@ def prepare_images(
 
 def _prepare(images: Any, size: int, name: str) -> tuple[torch.Tensor, list[tuple[int, int]]]:
     from .._validate import is_soft
-    from ..parsing import as_input
+    from .._validate import as_input
 
     def one(a: np.ndarray, soft: bool) -> torch.Tensor:
         soft = soft and is_soft(a)

@@ -1,0 +1,358 @@
+"""The domain stage: measure an input and map it into a learned model's training domain.
+
+The classic parser is invariant to the road width by construction (its rules are multiples of
+the estimated width). The learned stages are not: the auto-encoders, the supervised baseline
+and the mask restorer were trained on roads of a few pixels in 128 px layouts, and a real
+network draws roads at the full carriageway width, often at 256 px or more. This stage sits in
+front of every learned component (:class:`roadgraph.pipeline.Parser` puts it there):
+
+1. **Measure**: the road width of every image (:func:`measure_widths`, the Rust core's
+   estimate ``A = w (L + t w / 2)`` from road area, skeleton length and tips, the one the
+   classic parser uses) and its size.
+2. **Map in**: a framed model (the auto-encoders, the supervised baseline: an image *is* one
+   layout, resized to the model's input size) sees each image's width as it will be after that
+   resize, ``w * size / side``. Inside the trained band (:class:`TrainingDomain`) nothing
+   changes. Outside it, the image is redrawn at its own resolution so that after the resize
+   its roads are the trained width: thinned, and every skeleton pixel drawn again as a disc
+   that carries the probability of that skeleton pixel (:func:`redraw`). A frameless model (the
+   restorer, fully convolutional) is rescaled instead, so that its roads are the trained width
+   (:func:`rescale`), and its output is resized back.
+3. **Map back**: the graph comes back in the caller's pixel frame (the redraw keeps the frame;
+   the networks map their 128 px graph back as before; the restorer's output is resized back).
+
+Soft evidence stays soft: a probability map stays a probability map. The redraw is
+``dilate(skeleton * p, disc)``: the skeleton of the hysteresis mask of ``p`` (the classic
+parser's threshold), each of its pixels keeping its own probability, spread over a disc of the
+trained width. A weak road stays weak (0.4 on its centre line -> 0.4 over the redrawn road), a
+confident one confident, background stays 0. The rescale of the restorer is an area resize,
+which keeps every value in [0, 1]. Why a redraw and not an erosion or a plain resize for the
+framed models: a framed model must keep its frame (a 40 m layout stays 40 m; downscaling a
+128 px layout with 20 px roads to 38 px would lose the layout), and an erosion by a fixed
+radius breaks a road wherever it is narrower than the average (a real prediction's width
+varies along a road and at junctions); the redraw makes every road exactly the trained width
+whatever its width was (``benches/bench_domain.py`` measures both against the widths 3-30 px).
+
+``normalize="auto"`` (the default of every entry point) applies the stage; ``normalize=False``
+leaves the input as it is and warns (:class:`DomainWarning`) when an image lies outside the
+model's domain, naming the measured width and the fix.
+
+>>> import numpy as np
+>>> from roadgraph.domain import measure_widths, redraw
+>>> m = np.zeros((1, 128, 128), np.uint8); m[0, :, 50:70] = 1        # a 20 px road
+>>> round(float(measure_widths(m)[0]))
+20
+>>> r = redraw(m, 6.0)
+>>> 5.0 < float(measure_widths(r)[0]) < 7.5
+True
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from . import _native
+
+__all__ = [
+    "TrainingDomain",
+    "domain_of",
+    "DomainWarning",
+    "NORMALIZE",
+    "measure_widths",
+    "redraw",
+    "rescale",
+    "framed_scale",
+    "out_of_domain",
+    "to_framed_domain",
+    "check_normalize",
+]
+
+#: Values of ``normalize=``: ``"auto"`` (map every image outside the model's domain into it) or
+#: ``False`` (leave it, and warn when it lies outside).
+NORMALIZE = ("auto", False)
+
+
+class DomainWarning(UserWarning):
+    """An input lies outside what a learned model was trained on, and it was not mapped in."""
+
+
+@dataclass(frozen=True)
+class TrainingDomain:
+    """What a learned model was trained on, read from its checkpoint
+    (:func:`roadgraph.model.checkpoint.training_domain`).
+
+    Attributes
+    ----------
+    width : float
+        The typical road width of its training inputs, px (the core's estimate, at ``size``).
+        Inputs outside the band are mapped to this width.
+    widths : (float, float)
+        The band of road widths it was trained on (core estimates, px at ``size``); inside it an
+        input is left as it is.
+    size : int or None
+        The input size of a framed model (an image is one layout, resized to ``size``); None for
+        a frameless (fully convolutional) model such as the restorer.
+    metres_per_pixel : float or None
+        The ground resolution of its training layouts, when known (40 m over 128 px: 0.3125).
+    """
+
+    width: float
+    widths: tuple[float, float]
+    size: int | None = None
+    metres_per_pixel: float | None = None
+
+    def __post_init__(self) -> None:
+        lo, hi = (float(v) for v in self.widths)
+        if not (0 < lo <= float(self.width) <= hi):
+            raise ValueError(f"TrainingDomain: expected 0 < widths[0] <= width <= widths[1], got {self.width} in {self.widths}")
+        object.__setattr__(self, "widths", (lo, hi))
+        object.__setattr__(self, "width", float(self.width))
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any], *, framed: bool) -> TrainingDomain:
+        """The domain a checkpoint records (:func:`roadgraph.model.checkpoint.training_domain`);
+        ``framed=False`` for a fully convolutional model (no frame size)."""
+        lo, hi = record["train_widths"]
+        size = int(record["input_size"]) if framed else None
+        mpp = record.get("metres_per_pixel")
+        return cls(float(record["train_width"]), (float(lo), float(hi)), size, None if mpp is None else float(mpp))
+
+    def describe(self) -> str:
+        lo, hi = self.widths
+        at = f" at {self.size} px" if self.size else ""
+        return f"{lo:g}-{hi:g} px{at}"
+
+
+def domain_of(checkpoint: Any, *, framed: bool, size: int | None = None) -> TrainingDomain:
+    """The training domain of a model (a shipped name or a path), read from its file. A file
+    that records none (a checkpoint older than 0.2) is a ``ValueError`` naming the fix."""
+    from .model.checkpoint import training_domain
+
+    rec = training_domain(checkpoint)
+    if rec is None:
+        raise ValueError(
+            f"{checkpoint}: the checkpoint records no training domain (road widths, input size); "
+            "retrain or re-record it (scripts/record-domains), or pass normalize=False"
+        )
+    dom = TrainingDomain.from_record(rec, framed=framed)
+    if framed and size is not None and dom.size != size:
+        dom = TrainingDomain(dom.width, dom.widths, int(size), dom.metres_per_pixel)
+    return dom
+
+
+def check_normalize(value: Any, name: str = "normalize") -> Any:
+    """``value`` if it is a valid ``normalize=`` (``"auto"``, ``False``; ``True`` means ``"auto"``)."""
+    if value is True:
+        return "auto"
+    if value is False or (isinstance(value, str) and value == "auto"):
+        return value
+    raise ValueError(f"{name}: expected 'auto' or False, got {value!r}")
+
+
+def _as_batch(images: Any) -> tuple[np.ndarray, bool]:
+    from ._validate import is_soft
+
+    a = np.asarray(images)
+    if a.ndim == 2:
+        a = a[None]
+    if a.ndim != 3:
+        raise ValueError(f"images: expected (n, h, w) or (h, w), got shape {a.shape}")
+    soft = a.dtype.kind == "f" and is_soft(a)
+    return a, soft
+
+
+def _road(a: np.ndarray, soft: bool) -> np.ndarray:
+    """The road mask the width is measured on: nonzero, or ``p >= 0.5`` of a probability map."""
+    m = (a >= 0.5) if soft else (a != 0)
+    return np.ascontiguousarray(m, np.uint8)
+
+
+def measure_widths(images: Any) -> np.ndarray:
+    """Road width of each image, pixels: the Rust core's estimate (the classic parser's).
+
+    Parameters
+    ----------
+    images : array_like, shape (n, h, w) or (h, w)
+        Masks (road = nonzero) or probability maps (float in [0, 1]; road = ``p >= 0.5``).
+
+    Returns
+    -------
+    ndarray of float32, shape (n,)
+        The width ``w`` solving ``A = w (L + t w / 2)`` (road area ``A``, skeleton length ``L``,
+        skeleton tips ``t``); 0 for an image without road.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> m = np.zeros((2, 64, 64), np.uint8); m[0, :, 30:37] = 1
+    >>> measure_widths(m).round(1).tolist()
+    [7.0, 0.0]
+    """
+    a, soft = _as_batch(images)
+    if len(a) == 0:
+        return np.zeros(0, np.float32)
+    m = _road(a, soft)
+    skel = _native.thin_batch(m)
+    w = np.asarray(_native.road_width_batch(skel, m), np.float32)
+    w[m.reshape(len(m), -1).max(axis=1) == 0] = 0.0
+    return w
+
+
+def _disc(diameter: float) -> np.ndarray:
+    """Pixel centres within ``diameter / 2`` of the centre (the discs of :func:`roadgraph.normalize_width`)."""
+    r = max(0.0, float(diameter) / 2.0)
+    k = int(np.floor(r))
+    yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
+    return ((xx * xx + yy * yy) <= r * r + 1e-6).astype(np.uint8)
+
+
+def redraw(images: Any, width: float | Sequence[float]) -> np.ndarray:
+    """Redraw every road at ``width`` px, keeping the frame and the evidence.
+
+    The road (nonzero, or the hysteresis mask of a probability map:
+    :func:`roadgraph.cleaning.hysteresis`) is thinned (the Rust thinning), and every skeleton
+    pixel is drawn again as a disc of diameter ``width`` carrying its own value: ``1`` for a
+    mask, the pixel's probability for a probability map (the largest where discs overlap).
+
+    Parameters
+    ----------
+    images : array_like, shape (n, h, w) or (h, w)
+        Masks or probability maps.
+    width : float or sequence of float (one per image)
+        Disc diameter, px (at least 1).
+
+    Returns
+    -------
+    ndarray, the shape of ``images``
+        ``uint8`` 0/1 for masks, ``float32`` in [0, 1] for probability maps.
+    """
+    from .cleaning import hysteresis
+
+    a, soft = _as_batch(images)
+    n = len(a)
+    widths = np.broadcast_to(np.asarray(width, np.float64), (n,))
+    if n and not np.all(widths >= 1.0):
+        raise ValueError(f"width: expected at least 1 px, got {widths.min()}")
+    m = np.stack([hysteresis(img) for img in a]).astype(np.uint8) if soft else _road(a, False)
+    out = np.zeros(a.shape, np.float32 if soft else np.uint8)
+    if n == 0:
+        return out
+    skel = _skeleton_to_border(m, measure_widths(m))
+    for k in range(n):
+        v = skel[k].astype(np.float32) * a[k] if soft else skel[k]
+        out[k] = cv2.dilate(v, _disc(widths[k]))
+    return out.reshape(np.shape(images)) if np.ndim(images) == 2 else out
+
+
+def _skeleton_to_border(masks: np.ndarray, widths: np.ndarray) -> np.ndarray:
+    """The skeletons of ``masks`` (n, h, w) with every road that leaves the image still reaching
+    its border: each mask is padded by repeating its border pixels (a road runs on straight
+    outside the image for more than its width) before thinning, and the skeleton cropped back
+    (a plain thinning stops a road of width ``w`` about ``w / 2`` short of the border, which
+    moves a border exit inwards and changes the layout's topology)."""
+    pad = int(np.ceil(float(np.max(widths, initial=1.0)))) + 2
+    padded = np.pad(masks, ((0, 0), (pad, pad), (pad, pad)), mode="edge")
+    skel = _native.thin_batch(np.ascontiguousarray(padded))
+    return np.ascontiguousarray(skel[:, pad:-pad, pad:-pad])
+
+
+def rescale(image: np.ndarray, factor: float) -> np.ndarray:
+    """``image`` (h, w) resized by ``factor`` (area interpolation down, linear up), float32."""
+    h, w = image.shape
+    hh, ww = max(1, int(round(h * factor))), max(1, int(round(w * factor)))
+    interp = cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR
+    return cv2.resize(np.ascontiguousarray(image, np.float32), (ww, hh), interpolation=interp)
+
+
+def framed_scale(shape: tuple[int, int], size: int) -> float:
+    """How a framed model of input ``size`` scales an image of ``shape``: ``size / max(h, w)``
+    (a non-square image is resized to ``size`` x ``size``; its longer side sets the width)."""
+    return float(size) / float(max(shape))
+
+
+def out_of_domain(widths: np.ndarray, scales: np.ndarray, domain: TrainingDomain) -> np.ndarray:
+    """Which images lie outside ``domain``: a measured road whose width at the model's scale
+    (``widths * scales``) is outside ``domain.widths``. Images without road are inside."""
+    w = np.asarray(widths, np.float64) * np.asarray(scales, np.float64)
+    lo, hi = domain.widths
+    return (np.asarray(widths) > 0) & ((w < lo) | (w > hi))
+
+
+def warn_outside(widths: np.ndarray, scales: np.ndarray, domain: TrainingDomain, what: str, stacklevel: int = 3) -> None:
+    """A :class:`DomainWarning` naming the measured widths of the images outside ``domain``."""
+    bad = out_of_domain(widths, scales, domain)
+    if not bad.any():
+        return
+    w = np.asarray(widths, np.float64)[bad] * np.asarray(scales, np.float64)[bad]
+    k = int(bad.sum())
+    warnings.warn(
+        f"{what}: {k} of {len(bad)} image(s) have roads {w.min():.1f}-{w.max():.1f} px wide at the model's scale, "
+        f"outside the {domain.describe()} it was trained on; the graphs may be wrong. "
+        "Pass normalize='auto' (the default) to map them into its domain, or redraw the input (roadgraph.domain.redraw).",
+        DomainWarning,
+        stacklevel=stacklevel,
+    )
+
+
+def to_framed_domain(
+    images: Any, domain: TrainingDomain, *, normalize: Any = "auto", width: float | None = None, what: str = "parse"
+) -> Any:
+    """Map a batch into a framed model's domain (see the module docstring).
+
+    Parameters
+    ----------
+    images : array_like (n, h, w), or a list of 2-D images
+        What the model would see, already validated.
+    domain : TrainingDomain
+        The model's (``domain.size`` set).
+    normalize : {"auto", False}
+        ``False``: nothing changes; a :class:`DomainWarning` names the images outside.
+    width : float, optional
+        The road width of every image, px at its own resolution (a map's, measured once), instead
+        of measuring each image.
+
+    Returns
+    -------
+    The images, those outside the domain redrawn at their own resolution (same shapes and
+    dtype class: masks stay 0/1 ``uint8``, probability maps ``float32``); the input object
+    itself when nothing changes.
+    """
+    if domain.size is None:
+        raise ValueError("to_framed_domain: the model has no frame (size); use rescale")
+    seq = isinstance(images, (list, tuple))
+    items = list(images) if seq else None
+    shapes = [np.shape(a) for a in items] if seq else [np.shape(images)[1:]] * len(images)  # type: ignore[arg-type]
+    if not shapes:
+        return images
+    scales = np.array([framed_scale(s, domain.size) for s in shapes])
+    if width is not None:
+        widths = np.full(len(shapes), float(width), np.float32)
+    elif seq:
+        widths = np.array([measure_widths(a)[0] for a in items], np.float32)  # type: ignore[union-attr]
+    else:
+        widths = measure_widths(images)
+    if normalize is False:
+        warn_outside(widths, scales, domain, what, stacklevel=4)
+        return images
+    bad = np.flatnonzero(out_of_domain(widths, scales, domain))
+    if not len(bad):
+        return images
+    target = domain.width / scales[bad]
+    if seq:
+        out = list(items)  # type: ignore[arg-type]
+        for k, t in zip(bad.tolist(), target.tolist()):
+            out[k] = redraw(out[k], t)
+        return out
+    arr = np.asarray(images)
+    redrawn = redraw(arr[bad], target)
+    if redrawn.dtype != arr.dtype:
+        arr = arr.astype(np.float32) if redrawn.dtype == np.float32 else arr.copy()
+    else:
+        arr = arr.copy()
+    arr[bad] = redrawn
+    return arr

@@ -1,0 +1,541 @@
+"""One way in: :class:`Parser`, a pipeline of typed stages that parses a layout, a batch or a map.
+
+The stages run in this order; each is a small frozen dataclass, validated when it is made:
+
+1. :class:`Domain` -- measures each input (road width, size, metres per pixel) and maps it into
+   the training domain of every learned stage behind it, and the graph back
+   (:mod:`roadgraph.domain`); nothing for the classic parser alone, which is invariant.
+2. :class:`Clean` -- the rule-based cleaning (:mod:`roadgraph.cleaning`: hysteresis of
+   probability maps, specks, holes, gap bridging), in front of every parser.
+3. :class:`Restore` -- the learned mask restorer (:mod:`roadgraph.restoration`), off, on, or
+   ``"auto"`` (only where the restored mask disagrees with the input).
+4. :class:`Parse` -- ``"classic"`` (the Rust skeleton parser) or a network (``"ae"``,
+   ``"supervised"``, a checkpoint path).
+5. :class:`Check` -- a network's graph checked against the skeleton graph of its own input
+   (:mod:`roadgraph.support`).
+6. :class:`Simplify` -- Douglas-Peucker of the final polylines (off by default).
+
+The input is validated once (:func:`roadgraph._validate.as_input`), at the door. The same object
+parses one image (:meth:`Parser.parse`), a batch (:meth:`Parser.parse_batch`) and a map of any
+size by tiles (:meth:`Parser.parse_map`); :func:`roadgraph.parse`, :func:`roadgraph.parse_batch`,
+:func:`roadgraph.maps.parse_map` and the CLI are thin wrappers over it.
+
+Named presets (:meth:`Parser.preset`, :data:`PRESETS`):
+
+- ``"fast"``: the classic parser with its cleaning (no network; about 0.1 ms a layout);
+- ``"robust"``: the auto-encoder behind the restorer where needed (``restore="auto"``), the
+  configuration that holds on clean drawings, network predictions and the width and scale
+  sweep alike (``benches/bench_domain.py``, ``benches/bench_robust.py``);
+- ``"paper"``: the self-supervised auto-encoder as the paper publishes it (no cleaning, no
+  restorer, no check).
+
+:data:`DEFAULT_PRESET` is what ``rg.parse(x)`` uses.
+
+>>> import numpy as np, roadgraph as rg
+>>> m = np.zeros((128, 128), np.uint8); m[:, 60:67] = 1
+>>> rg.Parser.preset("fast").parse(m)
+Graph(num_nodes=2, num_edges=1, size=128x128)
+>>> rg.Parser(method="classic", simplify=2.0).parse_batch(np.stack([m, m.T]))
+[Graph(num_nodes=2, num_edges=1, size=128x128), Graph(num_nodes=2, num_edges=1, size=128x128)]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from ._validate import as_input, check_float, check_int
+from .domain import check_normalize
+from .graph import Graph
+
+__all__ = [
+    "Parser",
+    "Domain",
+    "Clean",
+    "Restore",
+    "Parse",
+    "Check",
+    "Simplify",
+    "PRESETS",
+    "DEFAULT_PRESET",
+    "METHODS",
+]
+
+#: Parser methods: the classic parser and the shipped networks (a checkpoint path is a network too).
+METHODS = ("classic", "ae", "supervised")
+
+
+def _frozen_mapping(d: Mapping[str, Any] | None, name: str) -> tuple[tuple[str, Any], ...]:
+    if d is None:
+        return ()
+    if not isinstance(d, Mapping):
+        raise TypeError(f"{name}: expected a mapping of settings, got {type(d).__name__}")
+    return tuple(sorted(d.items()))
+
+
+@dataclass(frozen=True)
+class Domain:
+    """The domain stage (:mod:`roadgraph.domain`).
+
+    Parameters
+    ----------
+    normalize : {"auto", False}
+        ``"auto"``: every input outside a learned stage's training domain (road width at the
+        model's scale) is mapped into it, and the graph back; ``False``: inputs are left as
+        they are, and one outside gets a :class:`roadgraph.domain.DomainWarning`.
+    width : float, optional
+        The road width of the input in px, when the caller knows it (else it is measured per
+        image; a map is measured once).
+    metres_per_pixel : float, optional
+        The input's ground resolution, when known: a layout covering far more ground than the
+        networks' 40 m (a map tile) gets a warning to use :meth:`Parser.parse_map`.
+    """
+
+    normalize: Any = "auto"
+    width: float | None = None
+    metres_per_pixel: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "normalize", check_normalize(self.normalize))
+        if self.width is not None:
+            object.__setattr__(self, "width", check_float(self.width, "width", min=0.5, max=1e4))
+        if self.metres_per_pixel is not None:
+            object.__setattr__(self, "metres_per_pixel", check_float(self.metres_per_pixel, "metres_per_pixel", min=1e-6))
+
+
+@dataclass(frozen=True)
+class Clean:
+    """The cleaning stage. ``enabled=None``: the method's default (on for the classic parser;
+    a network's checkpoint says, ``clean_input``, on for the shipped ones). ``params``: a
+    :class:`roadgraph.cleaning.CleanParams` for the classic parser (None: the defaults)."""
+
+    enabled: bool | None = None
+    params: Any = None
+
+    def __post_init__(self) -> None:
+        if self.enabled is not None and not isinstance(self.enabled, bool):
+            raise TypeError(f"clean: expected True, False or None, got {self.enabled!r}")
+        if self.params is not None:
+            from .cleaning import CleanParams
+
+            if not isinstance(self.params, CleanParams):
+                raise TypeError(f"clean params: expected a CleanParams, got {type(self.params).__name__}")
+            object.__setattr__(self, "params", self.params.validate())
+
+
+@dataclass(frozen=True)
+class Restore:
+    """The learned restorer. ``mode``: ``False`` (off), ``True`` (every input), ``"auto"``
+    (every input is restored; one whose restored mask agrees with it at IoU >= ``iou`` is
+    parsed as it is, the others restored). ``checkpoint``: None (the shipped restorer), a path
+    or a ``MaskRestorer``."""
+
+    mode: Any = False
+    checkpoint: Any = None
+    iou: float | None = None
+
+    def __post_init__(self) -> None:
+        m = self.mode
+        if isinstance(m, str):
+            if m != "auto":
+                # a path given as the mode: the old ``restore="path"`` form
+                object.__setattr__(self, "checkpoint", m)
+                object.__setattr__(self, "mode", True)
+        elif not isinstance(m, bool):
+            if m is None or isinstance(m, (int, float)):
+                raise TypeError(f"restore: expected True, False, 'auto', a restorer checkpoint path or a MaskRestorer, got {m!r}")
+            object.__setattr__(self, "checkpoint", m)  # a MaskRestorer given as the mode
+            object.__setattr__(self, "mode", True)
+        if self.iou is not None:
+            object.__setattr__(self, "iou", check_float(self.iou, "iou", min=0.0, max=1.0))
+
+    @property
+    def on(self) -> bool:
+        return self.mode is not False
+
+
+@dataclass(frozen=True)
+class Parse:
+    """The parser. ``method``: ``"classic"``, ``"ae"``, ``"supervised"``; ``checkpoint``: a
+    network's (None: the method's shipped model; ``"ae-denoise"``, a path or a module);
+    ``settings``: the classic parser's :class:`~roadgraph.classic.ClassicParams` fields or a
+    network's inference overrides (:func:`roadgraph.model.inference.parse_batch_ae`);
+    ``device`` and ``batch_size`` for the networks."""
+
+    method: str = "classic"
+    checkpoint: Any = None
+    settings: tuple[tuple[str, Any], ...] = ()
+    device: Any = None
+    batch_size: int = 32
+    classic: Any = None
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {self.method!r}")
+        if isinstance(self.settings, Mapping):
+            object.__setattr__(self, "settings", _frozen_mapping(self.settings, "settings"))
+        object.__setattr__(self, "batch_size", check_int(self.batch_size, "batch_size", min=1))
+        if self.method == "classic" and self.checkpoint is not None:
+            raise ValueError("checkpoint: only for the networks (method 'ae' or 'supervised')")
+
+    @property
+    def network(self) -> bool:
+        return self.method != "classic"
+
+    @property
+    def model(self) -> Any:
+        """The network's checkpoint (name, path or module)."""
+        if self.checkpoint is not None:
+            return self.checkpoint
+        return "supervised" if self.method == "supervised" else None
+
+
+@dataclass(frozen=True)
+class Check:
+    """The skeleton check of a network's graph (:func:`roadgraph.support.support_layouts`; on a
+    map :func:`roadgraph.support.support`). ``enabled=None``: off for layouts, on for maps
+    parsed by a network."""
+
+    enabled: bool | None = None
+    params: Any = None
+
+    def __post_init__(self) -> None:
+        if self.enabled is not None and not isinstance(self.enabled, bool):
+            raise TypeError(f"support: expected True or False, got {type(self.enabled).__name__} {self.enabled!r}")
+
+
+@dataclass(frozen=True)
+class Simplify:
+    """Douglas-Peucker of the final graph's polylines at ``tol`` px (0: off)."""
+
+    tol: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tol", check_float(self.tol, "simplify", min=0.0))
+
+
+#: The named presets of :meth:`Parser.preset`: keyword arguments of :class:`Parser`.
+PRESETS: dict[str, dict[str, Any]] = {
+    "fast": dict(method="classic"),
+    "robust": dict(method="ae", restore="auto"),
+    "paper": dict(method="ae", clean=False, normalize=False),
+}
+#: The preset of ``rg.parse(x)`` / ``rg.parse_batch(x)`` (see ``docs/benchmarks.md``, "Presets").
+DEFAULT_PRESET = "robust"
+
+
+@dataclass(frozen=True, init=False, repr=False)
+class Parser:
+    """A road-graph parser: the stages :class:`Domain` -> :class:`Clean` -> :class:`Restore` ->
+    :class:`Parse` -> :class:`Check` -> :class:`Simplify`, composed once and used for layouts,
+    batches and maps.
+
+    Build it from keywords (each goes to its stage) or from stage objects::
+
+        Parser(method="ae", restore="auto")                    # keywords
+        Parser(parsing=Parse("ae", checkpoint="ae-denoise"), check=Check(True))
+        Parser.preset("robust")
+
+    Parameters
+    ----------
+    method, checkpoint, device, batch_size, settings
+        :class:`Parse`.
+    normalize, width, metres_per_pixel
+        :class:`Domain`.
+    clean
+        ``True`` / ``False`` / ``None`` or a ``CleanParams``: :class:`Clean`.
+    restore
+        ``False`` / ``True`` / ``"auto"`` / a restorer path: :class:`Restore`.
+    support
+        :class:`Check` (``True`` / ``False`` / ``None``).
+    simplify
+        :class:`Simplify` tolerance, px.
+    """
+
+    domain: Domain
+    clean: Clean
+    restore: Restore
+    parsing: Parse
+    check: Check
+    simplify: Simplify
+
+    def __init__(
+        self,
+        method: str | None = None,
+        *,
+        checkpoint: Any = None,
+        restore: Any = None,
+        support: bool | None = None,
+        clean: Any = None,
+        normalize: Any = None,
+        width: float | None = None,
+        metres_per_pixel: float | None = None,
+        simplify: Any = None,
+        device: Any = None,
+        batch_size: int | None = None,
+        settings: Mapping[str, Any] | None = None,
+        domain: Domain | None = None,
+        parsing: Parse | None = None,
+        check: Check | None = None,
+        **overrides: Any,
+    ) -> None:
+        parse = parsing
+        if parse is None:
+            sets = dict(settings or {})
+            sets.update(overrides)
+            classic = sets.pop("params", None)
+            parse = Parse(
+                method or "classic",
+                checkpoint=checkpoint,
+                settings=_frozen_mapping(sets, "settings"),
+                device=device,
+                batch_size=32 if batch_size is None else batch_size,
+                classic=classic,
+            )
+        elif method is not None or checkpoint is not None or overrides:
+            raise TypeError("Parser: give the parse stage either as parsing=Parse(...) or as keywords, not both")
+        if domain is None:
+            domain = Domain("auto" if normalize is None else normalize, width, metres_per_pixel)
+        if isinstance(clean, Clean):
+            clean_stage = clean
+        elif clean is None or isinstance(clean, bool):
+            clean_stage = Clean(clean)
+        else:
+            clean_stage = Clean(True, clean)
+        restore_stage = restore if isinstance(restore, Restore) else Restore(False if restore is None else restore)
+        check_stage = check if check is not None else Check(support)
+        if check_stage.enabled and not parse.network:
+            raise ValueError("support: only for the networks (method 'ae' or 'supervised'); the classic parser is the skeleton")
+        object.__setattr__(self, "domain", domain)
+        object.__setattr__(self, "clean", clean_stage)
+        object.__setattr__(self, "restore", restore_stage)
+        object.__setattr__(self, "parsing", parse)
+        object.__setattr__(self, "check", check_stage)
+        simplify_stage = simplify if isinstance(simplify, Simplify) else Simplify(0.0 if simplify is None else simplify)
+        object.__setattr__(self, "simplify", simplify_stage)
+
+    # -- construction --------------------------------------------------------------------------
+
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> Parser:
+        """A named preset (:data:`PRESETS`: ``"robust"``, ``"fast"``, ``"paper"``), with
+        keyword overrides (``Parser.preset("robust", device="cuda")``)."""
+        if name not in PRESETS:
+            raise ValueError(f"preset: expected one of {', '.join(PRESETS)}, got {name!r}")
+        return cls(**{**PRESETS[name], **overrides})
+
+    @classmethod
+    def default(cls) -> Parser:
+        """The preset ``rg.parse(x)`` uses (:data:`DEFAULT_PRESET`)."""
+        return cls.preset(DEFAULT_PRESET)
+
+    def replace(self, **stages: Any) -> Parser:
+        """A copy with whole stages replaced (``p.replace(check=Check(True))``)."""
+        names = {f.name: f.type for f in dataclasses.fields(self)}
+        unknown = set(stages) - set(names)
+        if unknown:
+            raise TypeError(f"replace: unknown stage(s) {sorted(unknown)}; the stages are {', '.join(names)}")
+        new = object.__new__(Parser)
+        for k in names:
+            object.__setattr__(new, k, stages.get(k, getattr(self, k)))
+        if new.check.enabled and not new.parsing.network:
+            raise ValueError("support: only for the networks (method 'ae' or 'supervised')")
+        return new
+
+    def __repr__(self) -> str:
+        parts = [f"method={self.parsing.method!r}"]
+        if self.parsing.checkpoint is not None:
+            parts.append(f"checkpoint={self.parsing.checkpoint!r}")
+        if self.restore.on:
+            parts.append(f"restore={self.restore.mode!r}")
+        if self.check.enabled:
+            parts.append("support=True")
+        if self.clean.enabled is False:
+            parts.append("clean=False")
+        if self.domain.normalize is False:
+            parts.append("normalize=False")
+        if self.simplify.tol:
+            parts.append(f"simplify={self.simplify.tol:g}")
+        return f"Parser({', '.join(parts)})"
+
+    # -- layouts ---------------------------------------------------------------------------------
+
+    def parse(self, image: Any) -> Graph:
+        """Parse one road mask or probability map, shape (h, w), into a :class:`Graph`."""
+        arr = np.asarray(image)
+        if arr.ndim != 2:
+            raise ValueError(f"image: expected a 2-D mask (h, w), got shape {arr.shape}")
+        return self._run(arr[None], "image")[0]
+
+    def parse_batch(self, images: Any) -> list[Graph]:
+        """Parse a batch of masks or probability maps, (n, h, w) or a list of 2-D images of any
+        sizes (the networks; the classic parser takes one size per call), into one
+        :class:`Graph` per image, in that image's pixel frame."""
+        return self._run(images, "images")
+
+    def __call__(self, tiles: np.ndarray) -> list[Graph]:
+        """A tile parser for :func:`roadgraph.maps.parse_map` (same as :meth:`parse_batch`)."""
+        return self._run(tiles, "tiles")
+
+    def _run(self, images: Any, name: str) -> list[Graph]:
+        if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:
+            return []
+        seq = isinstance(images, (list, tuple))
+        if seq and not self.parsing.network and images and len({np.shape(a) for a in images}) == 1:
+            images, seq = np.stack([np.asarray(a) for a in images]), False
+        if seq:
+            if not images:
+                return []
+            checked = [as_input(a, f"{name}[{k}]", ndim=(2,)) for k, a in enumerate(images)]
+            x: Any = [a for a, _ in checked]
+            soft = any(s for _, s in checked)
+            if not self.parsing.network:
+                raise ValueError(f"{name}: the classic parser takes images of one size per call; got several sizes")
+        else:
+            x, soft = as_input(images, name, ndim=(3,))
+        return self._stages(x, soft, name)
+
+    def _stages(self, x: Any, soft: bool, name: str) -> list[Graph]:
+        """The stages after the input check (``x`` validated: uint8 masks or float32 maps)."""
+        src = x
+        if self.restore.on:
+            x = self._restore(x, name)
+            if self.restore.mode == "auto":
+                return self._auto(src, x, name)
+            soft = True
+        return self._finish(x, soft, name)
+
+    def _finish(self, x: Any, soft: bool, name: str) -> list[Graph]:
+        graphs = self._parse(x, soft, name)
+        if self.check.enabled:
+            from .support import support_layouts
+
+            graphs = support_layouts(graphs, x, self.check.params)
+        if self.simplify.tol > 0:
+            from .graph import simplify_batch
+
+            graphs = simplify_batch(graphs, self.simplify.tol)
+        return graphs
+
+    def _auto(self, src: Any, restored: Any, name: str) -> list[Graph]:
+        from .restoration import AUTO_IOU, agreement
+
+        iou = AUTO_IOU if self.restore.iou is None else self.restore.iou
+        keep = agreement(src, restored) >= iou
+        seq = isinstance(src, (list, tuple))
+        out: list[Graph | None] = [None] * len(keep)
+        for mask, part_src, soft in ((keep, src, None), (~keep, restored, True)):
+            idx = np.flatnonzero(mask)
+            if not len(idx):
+                continue
+            part = [part_src[i] for i in idx.tolist()] if seq else np.asarray(part_src)[idx]
+            if soft is None:
+                soft = any(np.asarray(a).dtype.kind == "f" for a in part) if seq else part.dtype.kind == "f"
+            for i, g in zip(idx.tolist(), self._finish(part, bool(soft), name)):
+                out[i] = g
+        return out  # type: ignore[return-value]  # every slot is filled
+
+    # -- stages ----------------------------------------------------------------------------------
+
+    def _restore(self, x: Any, name: str) -> Any:
+        """The restorer on ``x``, each image mapped into its width domain and back."""
+        from .domain import measure_widths, out_of_domain, rescale, warn_outside
+        from .restoration import restore, restorer_domain
+
+        dom = restorer_domain(self.restore.checkpoint)
+        items = list(x) if isinstance(x, (list, tuple)) else None
+        imgs = items if items is not None else list(x)
+        if self.domain.width is not None:
+            widths = np.full(len(imgs), self.domain.width, np.float32)
+        else:
+            widths = np.array([measure_widths(a)[0] for a in imgs], np.float32) if items is not None else measure_widths(x)
+        ones = np.ones(len(imgs))
+        if self.domain.normalize is False:
+            warn_outside(widths, ones, dom, "restore", stacklevel=5)
+            bad = np.zeros(len(imgs), bool)
+        else:
+            bad = out_of_domain(widths, ones, dom)
+        dev = self.parsing.device
+        if items is None and not bad.any():
+            return restore(x, self.restore.checkpoint, device=dev, _name=name)
+        out = []
+        for k, a in enumerate(imgs):
+            if bad[k]:
+                f = dom.width / float(widths[k])
+                small = rescale(np.asarray(a, np.float32) if np.asarray(a).dtype.kind == "f" else (np.asarray(a) != 0).astype(np.float32), f)
+                r = restore(np.clip(small, 0.0, 1.0), self.restore.checkpoint, device=dev, _name=f"{name}[{k}]")
+                import cv2
+
+                out.append(np.clip(cv2.resize(r, (a.shape[1], a.shape[0]), interpolation=cv2.INTER_LINEAR), 0.0, 1.0))
+            else:
+                out.append(restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]"))
+        return out if items is not None else np.stack(out)
+
+    def _parse(self, x: Any, soft: bool, name: str) -> list[Graph]:
+        p = self.parsing
+        settings = dict(p.settings)
+        if not p.network:
+            from .classic import parse_batch_classic
+
+            clean: Any = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
+            return parse_batch_classic(x, p.classic, clean=clean, **settings)
+        from .domain import to_framed_domain
+        from .model.inference import model_domain, parse_batch_ae
+
+        if self.clean.enabled is not None:
+            settings["clean_input"] = self.clean.enabled
+        dom = model_domain(p.model, p.device)
+        x = to_framed_domain(x, dom, normalize=self.domain.normalize, width=self.domain.width, what=f"parse ({p.method})")
+        return parse_batch_ae(x, p.model, batch_size=p.batch_size, device=p.device, _name=name, **settings)
+
+    # -- maps ------------------------------------------------------------------------------------
+
+    def parse_map(self, map: Any, **options: Any) -> Graph:
+        """Parse a map of any size by tiles into one :class:`Graph` in map pixels
+        (:func:`roadgraph.maps.parse_map`: ``tile``, ``overlap``, ``engine``, ``progress``, the
+        merging parameters, ... go there). The domain stage measures the map's road width
+        once, so that every tile is mapped alike; the restorer, when on, restores the whole map
+        (in windows) before the tiles are cut."""
+        from .maps import _parse_map_with
+
+        return _parse_map_with(self, map, **options)
+
+    def describe(self) -> dict[str, Any]:
+        """The stages and their settings, as plain data (what the CLI prints and the benches record)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            stage = getattr(self, f.name)
+            out[f.name] = {k: (v if isinstance(v, (str, int, float, bool, type(None), tuple)) else repr(v)) for k, v in dataclasses.asdict(stage).items()}
+        return out
+
+
+def parser_from(spec: Any = None, *, method: str | None = None, kwargs: Mapping[str, Any] | None = None) -> Parser:
+    """The :class:`Parser` an entry point's arguments name: a Parser as it is, a preset name, a
+    method name (``Parser(method=...)``), or None (the default preset); ``kwargs`` are the old
+    keyword forms (``restore=``, ``support=``, ``checkpoint=``, settings), applied on top."""
+    kw = dict(kwargs or {})
+    if isinstance(spec, Parser):
+        if kw or method is not None:
+            raise TypeError("parser: give a Parser or keyword settings, not both")
+        return spec
+    if spec is None and method is None:
+        return Parser.preset(DEFAULT_PRESET, **kw) if kw else Parser.default()
+    name = spec if spec is not None else method
+    if not isinstance(name, str):
+        raise TypeError(f"parser: expected a Parser, a preset or a method name, got {type(name).__name__}")
+    if name in PRESETS and name not in METHODS:
+        return Parser.preset(name, **kw)
+    return Parser(name, **kw)
+
+
+def describe_presets() -> dict[str, str]:
+    """Each preset's stages in one line (for ``--help`` and the docs)."""
+    return {k: repr(Parser.preset(k)) for k in PRESETS}
+
+
+#: What :func:`roadgraph.maps.parse_map` calls on a batch of tiles (a Parser is one).
+TileParser = Callable[[np.ndarray], Sequence[Graph]]
