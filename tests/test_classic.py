@@ -6,8 +6,14 @@ import cv2
 import numpy as np
 import pytest
 
-from roadgraph import Graph, parse, parse_batch, topology_label
+from roadgraph import Graph, parse_batch, topology_label
+from roadgraph import parse as _parse
 from roadgraph.classic import ClassicParams, graphs_from_skeletons, parse_batch_classic
+
+
+def parse(m, method: str = "classic", **kw):
+    """The classic parser's parse of one layout (``rg.parse``'s default preset is a network)."""
+    return _parse(m, method, **kw)
 
 S = 128
 C = (64, 64)

@@ -11,13 +11,13 @@ SCRIPT = textwrap.dedent(
     """
     import os, numpy as np, roadgraph as rg
     img = np.zeros((64, 128, 128), np.uint8); img[:, :, 60:67] = 1
-    rg.parse_batch(img); rg.thin_batch(img); rg.synth.generate(256, seed=0)  # parent pools start
+    rg.parse_batch(img, "fast"); rg.thin_batch(img); rg.synth.generate(256, seed=0)  # parent pools start
     pid = os.fork()
     if pid == 0:
-        ok = all(g.num_nodes == 2 for g in rg.parse_batch(img))
+        ok = all(g.num_nodes == 2 for g in rg.parse_batch(img, "fast"))
         ok &= int(rg.thin_batch(img).sum()) > 0
         ok &= len(rg.synth.generate(256, seed=1)) == 256
-        ok &= len(rg.topology_labels(rg.parse_batch(img))) == 64
+        ok &= len(rg.topology_labels(rg.parse_batch(img, "fast"))) == 64
         os._exit(0 if ok else 3)
     _, status = os.waitpid(pid, 0)
     print("child", os.waitstatus_to_exitcode(status))

@@ -44,6 +44,7 @@ __all__ = [
     "classic_defaults",
     "graph_from_skeleton_batch",
     "road_width_batch",
+    "road_widths",
     "parse_classic_batch",
     "topology_batch",
     "topology_tables",
@@ -189,6 +190,9 @@ def graph_from_skeleton_batch(
     params: _Params = None,
 ) -> _Packed:
     """Graphs of thinned skeletons (B, H, W) uint8 with road widths (B,) float32 (masks (B, H, W) uint8 optional), ``params`` over ``classic_defaults()``; packed."""
+
+def road_widths(masks: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """Road width (px) of each mask (B, H, W) uint8, thinned and measured along the skeleton's links (the domain stage's estimate); (B,) float32, 0 without road."""
 
 def road_width_batch(skeletons: NDArray[np.uint8], masks: NDArray[np.uint8]) -> NDArray[np.float32]:
     """Road width estimate (px) of the classic parser per mask (B, H, W) uint8 and its skeleton (B, H, W) uint8; (B,) float32."""

@@ -159,6 +159,15 @@ def check_float(value: Any, name: str, *, min: float | None = None, max: float |
     return v
 
 
+def checked(images: Any, name: str, ndim: Sequence[int], soft: bool | None) -> tuple[np.ndarray, bool]:
+    """``as_input(images, name, ndim)``, or, when the caller validated ``images`` already (the
+    pipeline checks its input once, at the door) and says what it is (``soft``), the array as
+    it is."""
+    if soft is None:
+        return as_input(images, name, ndim)
+    return np.asarray(images), bool(soft)
+
+
 #: How many times :func:`as_input` ran (the test that the input is checked once per call reads it).
 AS_INPUT_CALLS = 0
 
@@ -206,6 +215,8 @@ def as_input(images: Any, name: str = "images", ndim: Sequence[int] = (3,)) -> t
         As :func:`~roadgraph._validate.as_mask` / :func:`~roadgraph._validate.as_probability`:
         not numbers, wrong shape, NaN, values out of range.
     """
+    global AS_INPUT_CALLS
+    AS_INPUT_CALLS += 1
     if isinstance(images, np.ndarray):
         a = images
     else:

@@ -131,7 +131,13 @@ def _clean_params(clean: Any) -> CleanParams | None:
 
 
 def parse_batch_classic(
-    images: Any, params: ClassicParams | None = None, *, thinning: str = "rust", clean: Any = True, **kw: Any
+    images: Any,
+    params: ClassicParams | None = None,
+    *,
+    thinning: str = "rust",
+    clean: Any = True,
+    _soft: bool | None = None,
+    **kw: Any,
 ) -> list[Graph]:
     """Parse a batch of road masks or road probability maps (n, h, w) with the classic
     parser, in one Rust call.
@@ -197,7 +203,7 @@ def parse_batch_classic(
 
     p = _params(params, kw)
     cp = _clean_params(clean)
-    arr, soft = _batch(images, "images")
+    arr, soft = _batch(images, "images", _soft)
     n, h, w = arr.shape
     if n == 0:
         return []

@@ -147,7 +147,7 @@ def _source(arr: Any, name: str, ndim: tuple[int, ...]) -> tuple[np.ndarray, boo
     return as_input(arr, name, ndim)
 
 
-def _batch(images: Any, name: str) -> tuple[np.ndarray, bool]:
+def _batch(images: Any, name: str, soft: bool | None = None) -> tuple[np.ndarray, bool]:
     """A batch (n, h, w) for the core; a sequence of equally shaped 2-D images is stacked."""
     if isinstance(images, (list, tuple)):
         if not images:
@@ -159,6 +159,8 @@ def _batch(images: Any, name: str) -> tuple[np.ndarray, bool]:
     arr = images if isinstance(images, np.ndarray) else np.asarray(images)
     if arr.ndim == 3 and arr.shape[0] == 0 and arr.dtype.kind in "biuf":
         return np.zeros(arr.shape, np.uint8), False
+    if soft is not None:
+        return arr, bool(soft)
     return _source(arr, name, (3,))
 
 
@@ -180,7 +182,9 @@ def _params(params: CleanParams | None, kw: dict[str, Any]) -> CleanParams:
     return p.replace(**kw).validate()
 
 
-def clean_batch(masks: Any, params: CleanParams | None = None, *, classic: ClassicParams | None = None, **kw: Any) -> np.ndarray:
+def clean_batch(
+    masks: Any, params: CleanParams | None = None, *, classic: ClassicParams | None = None, _soft: bool | None = None, **kw: Any
+) -> np.ndarray:
     """Clean a batch of predicted road masks or probability maps (one Rust call, in parallel).
 
     For each image, every size relative to its road width ``w`` (the classic parser's
@@ -231,7 +235,7 @@ def clean_batch(masks: Any, params: CleanParams | None = None, *, classic: Class
     ((2, 64, 64), 1, 0)
     """
     p = _params(params, kw)
-    arr, _soft = _batch(masks, "masks")
+    arr, _ = _batch(masks, "masks", _soft)
     if arr.shape[0] == 0:
         return np.zeros(arr.shape, np.uint8)
     return _native.clean_batch(arr, False, p.to_dict(), _classic(classic))

@@ -173,7 +173,8 @@ def _road(a: np.ndarray, soft: bool) -> np.ndarray:
 
 
 def measure_widths(images: Any) -> np.ndarray:
-    """Road width of each image, pixels: the Rust core's estimate (the classic parser's).
+    """Road width of each image, pixels: the Rust core's estimate
+    (``roadgraph_core::skeleton::road_widths``).
 
     Parameters
     ----------
@@ -183,8 +184,11 @@ def measure_widths(images: Any) -> np.ndarray:
     Returns
     -------
     ndarray of float32, shape (n,)
-        The width ``w`` solving ``A = w (L + t w / 2)`` (road area ``A``, skeleton length ``L``,
-        skeleton tips ``t``); 0 for an image without road.
+        The width ``w`` solving ``A = w (L + t w / 2)`` (road area ``A``, skeleton length ``L``
+        measured along the skeleton's links, orthogonal steps 1 and diagonal ones sqrt 2, and
+        skeleton tips ``t``): the classic parser's estimate, which counts skeleton pixels, is
+        the same on axis-aligned roads and up to sqrt 2 too wide on diagonal ones. 0 for an
+        image without road.
 
     Examples
     --------
@@ -196,11 +200,7 @@ def measure_widths(images: Any) -> np.ndarray:
     a, soft = _as_batch(images)
     if len(a) == 0:
         return np.zeros(0, np.float32)
-    m = _road(a, soft)
-    skel = _native.thin_batch(m)
-    w = np.asarray(_native.road_width_batch(skel, m), np.float32)
-    w[m.reshape(len(m), -1).max(axis=1) == 0] = 0.0
-    return w
+    return np.asarray(_native.road_widths(_road(a, soft)), np.float32)
 
 
 def _disc(diameter: float) -> np.ndarray:
@@ -231,14 +231,18 @@ def redraw(images: Any, width: float | Sequence[float]) -> np.ndarray:
     ndarray, the shape of ``images``
         ``uint8`` 0/1 for masks, ``float32`` in [0, 1] for probability maps.
     """
-    from .cleaning import hysteresis
+    from .cleaning import CleanParams
 
     a, soft = _as_batch(images)
     n = len(a)
     widths = np.broadcast_to(np.asarray(width, np.float64), (n,))
     if n and not np.all(widths >= 1.0):
         raise ValueError(f"width: expected at least 1 px, got {widths.min()}")
-    m = np.stack([hysteresis(img) for img in a]).astype(np.uint8) if soft else _road(a, False)
+    if soft:
+        cp = CleanParams()
+        m = _native.hysteresis_batch(np.ascontiguousarray(a, np.float32), float(cp.high), float(cp.low), False)
+    else:
+        m = _road(a, False)
     out = np.zeros(a.shape, np.float32 if soft else np.uint8)
     if n == 0:
         return out

@@ -693,12 +693,12 @@ def _parse_map_with(parser: Any, map: Any, *, tile: int = TILE, overlap: int | N
             )
         m, prob = _map_input(map, opts.get("soft"))
         src = m if prob is None else prob
-        restored = p._restore(src[None], "map")[0]
+        restored = p._restore(src[None], prob is not None, "map")[0]
         if p.restore.mode == "auto":
             from .restoration import AUTO_IOU, agreement
 
             iou = AUTO_IOU if p.restore.iou is None else p.restore.iou
-            if float(agreement(src, restored)) >= iou:
+            if float(agreement(src, restored, _soft=prob is not None)) >= iou:
                 restored = src
         map, opts["soft"] = restored, restored.dtype.kind == "f"
         p = p.replace(restore=Restore(False))

@@ -403,9 +403,9 @@ class Parser:
         """The stages after the input check (``x`` validated: uint8 masks or float32 maps)."""
         src = x
         if self.restore.on:
-            x = self._restore(x, name)
+            x = self._restore(x, soft, name)
             if self.restore.mode == "auto":
-                return self._auto(src, x, name)
+                return self._auto(src, soft, x, name)
             soft = True
         return self._finish(x, soft, name)
 
@@ -414,34 +414,32 @@ class Parser:
         if self.check.enabled:
             from .support import support_layouts
 
-            graphs = support_layouts(graphs, x, self.check.params)
+            graphs = support_layouts(graphs, x, self.check.params, _soft=soft)
         if self.simplify.tol > 0:
             from .graph import simplify_batch
 
             graphs = simplify_batch(graphs, self.simplify.tol)
         return graphs
 
-    def _auto(self, src: Any, restored: Any, name: str) -> list[Graph]:
+    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str) -> list[Graph]:
         from .restoration import AUTO_IOU, agreement
 
         iou = AUTO_IOU if self.restore.iou is None else self.restore.iou
-        keep = agreement(src, restored) >= iou
+        keep = agreement(src, restored, _soft=src_soft) >= iou
         seq = isinstance(src, (list, tuple))
         out: list[Graph | None] = [None] * len(keep)
-        for mask, part_src, soft in ((keep, src, None), (~keep, restored, True)):
+        for mask, part_src, soft in ((keep, src, src_soft), (~keep, restored, True)):
             idx = np.flatnonzero(mask)
             if not len(idx):
                 continue
             part = [part_src[i] for i in idx.tolist()] if seq else np.asarray(part_src)[idx]
-            if soft is None:
-                soft = any(np.asarray(a).dtype.kind == "f" for a in part) if seq else part.dtype.kind == "f"
-            for i, g in zip(idx.tolist(), self._finish(part, bool(soft), name)):
+            for i, g in zip(idx.tolist(), self._finish(part, soft, name)):
                 out[i] = g
         return out  # type: ignore[return-value]  # every slot is filled
 
     # -- stages ----------------------------------------------------------------------------------
 
-    def _restore(self, x: Any, name: str) -> Any:
+    def _restore(self, x: Any, soft: bool, name: str) -> Any:
         """The restorer on ``x``, each image mapped into its width domain and back."""
         from .domain import measure_widths, out_of_domain, rescale, warn_outside
         from .restoration import restore, restorer_domain
@@ -461,18 +459,18 @@ class Parser:
             bad = out_of_domain(widths, ones, dom)
         dev = self.parsing.device
         if items is None and not bad.any():
-            return restore(x, self.restore.checkpoint, device=dev, _name=name)
+            return restore(x, self.restore.checkpoint, device=dev, _name=name, _soft=soft)
         out = []
         for k, a in enumerate(imgs):
             if bad[k]:
                 f = dom.width / float(widths[k])
                 small = rescale(np.asarray(a, np.float32) if np.asarray(a).dtype.kind == "f" else (np.asarray(a) != 0).astype(np.float32), f)
-                r = restore(np.clip(small, 0.0, 1.0), self.restore.checkpoint, device=dev, _name=f"{name}[{k}]")
+                r = restore(np.clip(small, 0.0, 1.0), self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=True)
                 import cv2
 
                 out.append(np.clip(cv2.resize(r, (a.shape[1], a.shape[0]), interpolation=cv2.INTER_LINEAR), 0.0, 1.0))
             else:
-                out.append(restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]"))
+                out.append(restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=np.asarray(a).dtype.kind == "f"))
         return out if items is not None else np.stack(out)
 
     def _parse(self, x: Any, soft: bool, name: str) -> list[Graph]:
@@ -482,7 +480,7 @@ class Parser:
             from .classic import parse_batch_classic
 
             clean: Any = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
-            return parse_batch_classic(x, p.classic, clean=clean, **settings)
+            return parse_batch_classic(x, p.classic, clean=clean, _soft=soft, **settings)
         from .domain import to_framed_domain
         from .model.inference import model_domain, parse_batch_ae
 
@@ -490,7 +488,7 @@ class Parser:
             settings["clean_input"] = self.clean.enabled
         dom = model_domain(p.model, p.device)
         x = to_framed_domain(x, dom, normalize=self.domain.normalize, width=self.domain.width, what=f"parse ({p.method})")
-        return parse_batch_ae(x, p.model, batch_size=p.batch_size, device=p.device, _name=name, **settings)
+        return parse_batch_ae(x, p.model, batch_size=p.batch_size, device=p.device, _name=name, _soft=soft, **settings)
 
     # -- maps ------------------------------------------------------------------------------------
 

@@ -80,7 +80,7 @@ def _cached(path: str, mtime: float, device: str) -> MaskRestorer:
     return load_restorer(path, device)
 
 
-def agreement(images: Any, restored: Any) -> np.ndarray:
+def agreement(images: Any, restored: Any, *, _soft: bool | None = None) -> np.ndarray:
     """How well each restored image agrees with its input: the IoU of the input's road
     (nonzero for a mask, ``>= 0.5`` for a probability map) and the restored road
     (``restored >= 0.5``).
@@ -96,13 +96,13 @@ def agreement(images: Any, restored: Any) -> np.ndarray:
     -------
     ndarray of float64, shape (n,) (a 0-d array for one 2-D image); 1.0 where both are empty.
     """
-    from ._validate import as_input
+    from ._validate import checked
 
     if isinstance(images, (list, tuple)):
-        return np.array([float(agreement(a, r)) for a, r in zip(images, restored)])
+        return np.array([float(agreement(a, r, _soft=None if _soft is None else np.asarray(a).dtype.kind == "f")) for a, r in zip(images, restored)])
     if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:  # an empty batch
         return np.zeros(0)
-    arr, soft = as_input(images, "images", ndim=(2, 3))
+    arr, soft = checked(images, "images", (2, 3), _soft)
     road = arr >= 0.5 if soft else arr != 0
     rb = np.asarray(restored) >= 0.5
     axes = tuple(range(road.ndim - 2, road.ndim))
@@ -136,6 +136,7 @@ def restore(
     device: Any = None,
     window: int = 1024,
     _name: str = "images",
+    _soft: bool | None = None,
 ) -> np.ndarray:
     """Restore road masks or probability maps: the probability of the clean road layout.
 
@@ -176,7 +177,7 @@ def restore(
 
     from .model.inference import check_given_device, resolve_device
     from .model.restorer import MULTIPLE
-    from ._validate import as_input
+    from ._validate import checked
 
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ValueError(f"batch_size: must be a positive integer, got {batch_size!r}")
@@ -184,7 +185,7 @@ def restore(
         raise ValueError(f"window: must be a positive multiple of 16, got {window!r}")
     if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:  # an empty batch
         return np.zeros(images.shape, np.float32)
-    arr, soft = as_input(images, _name, ndim=(2, 3))
+    arr, soft = checked(images, _name, (2, 3), _soft)
     single = arr.ndim == 2
     x = arr[None] if single else arr
     n, h, w = x.shape

@@ -105,6 +105,21 @@ def register(sub) -> None:
         p.add_argument(flag, type=float, default=default, help=what + ", px (default %(default)s)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae / supervised")
     p.add_argument(
+        "--restore",
+        nargs="?",
+        const="restorer",
+        default=None,
+        metavar="MODEL",
+        help="restore the whole map with the learned restorer first (any method; 'auto': only where it disagrees with the map)",
+    )
+    p.add_argument(
+        "--normalize",
+        default="auto",
+        choices=("auto", "off"),
+        help="the domain stage of the networks: a map whose road width lies outside their training widths is redrawn "
+        "tile by tile at their width (auto, default) or parsed as it is (off: a warning)",
+    )
+    p.add_argument(
         "--no-support",
         dest="support",
         action="store_false",
@@ -401,8 +416,14 @@ def _parse_map(args: argparse.Namespace) -> int:
     if transform is not None:
         gtransform, crs = transform, args.crs
     t_read = time.perf_counter() - t0
-    kwargs = {"checkpoint": args.checkpoint} if args.checkpoint and args.method != "classic" else {}
+    kwargs: dict[str, Any] = {"checkpoint": args.checkpoint} if args.checkpoint and args.method != "classic" else {}
     kwargs.update(device)
+    if args.restore is not None:
+        if args.restore not in ("restorer", "auto") and not os.path.isfile(args.restore):
+            raise CLIError(f"--restore: {args.restore}: no such restorer file")
+        kwargs["restore"] = True if args.restore == "restorer" else args.restore
+    if args.normalize == "off":
+        kwargs["normalize"] = False
     soft = None if source is not None else m.dtype == np.float32
     try:
         g = maps.parse_map(

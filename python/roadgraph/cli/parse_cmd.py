@@ -3,12 +3,18 @@
 - ``roadgraph parse IMAGE... --method classic --out DIR`` -> ``DIR/NAME.json`` (the graph)
   and ``DIR/NAME.png`` (overlay: layout grey — a probability map as its grey levels —, edges
   white, nodes red).
-- ``roadgraph eval --method classic --labels LABELS.csv IMAGE_DIR [--size N] [--normalize-width PX]``
+- ``roadgraph eval --method classic --labels LABELS.csv IMAGE_DIR [--size N] [--normalize auto|off]``
   -> topology accuracy, average node count, exceeding ratio, 9 x 9 confusion matrix and parse
   time per layout (one batched call, image loading excluded, after a one-image warm-up).
   Images are loaded by :class:`roadgraph.data.BevFolder`, the loader training uses: by default
-  at their native size (all the same) and as drawn; ``--size`` resizes, ``--normalize-width``
-  redraws every road at that width with the Rust thinning (masks only).
+  at their native size (all the same) and as drawn; ``--size`` resizes.
+
+Both build one :class:`roadgraph.Parser`: ``--preset`` (``robust``, ``fast``, ``paper``) or
+``--method`` with the stage options (``--checkpoint``, ``--support``, ``--restore``,
+``--normalize``); neither: the default preset of :func:`roadgraph.parse`. ``--normalize auto``
+(the default) is the domain stage: an input whose road width lies outside what a network was
+trained on is mapped into its domain (:mod:`roadgraph.domain`); ``--normalize off`` parses it
+as it is, with a warning.
 
 Inputs are masks or road probability maps (``.npy``, grey PNG / TIFF): by default each file
 is one or the other by its values (:func:`roadgraph.data.io.read_input`: a 0/255 or 0/1 PNG
@@ -54,7 +60,21 @@ from ._device import add_device_arg, parser_device
 
 
 def _add_method_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--method", default="classic", choices=METHODS, help="parser (default: classic)")
+    from ..pipeline import DEFAULT_PRESET, PRESETS
+
+    p.add_argument(
+        "--preset",
+        default=None,
+        choices=tuple(PRESETS),
+        help=f"a named parser (roadgraph.Parser.preset; default without --method: {DEFAULT_PRESET})",
+    )
+    p.add_argument("--method", default=None, choices=METHODS, help="the parse stage alone, every other stage at its default")
+    p.add_argument(
+        "--normalize",
+        default="auto",
+        choices=("auto", "off"),
+        help="the domain stage: map inputs outside a network's training widths into them (auto, default) or not (off: a warning)",
+    )
     p.add_argument(
         "--checkpoint",
         default=None,
@@ -103,18 +123,34 @@ def register(sub: Any) -> None:
         metavar="N",
         help="resize every image to N x N px (default: keep the native size; all images must share it)",
     )
-    e.add_argument(
-        "--normalize-width",
-        type=float,
-        default=None,
-        metavar="PX",
-        help="redraw every road PX px wide (Rust thinning) before parsing (default: as drawn; masks only)",
-    )
+    e.add_argument("--normalize-width", type=float, default=None, help=argparse.SUPPRESS)  # retired: an error naming --normalize
     add_input_args(e)
     _add_method_args(e)
 
 
 # ------------------------------------------------------------------ helpers
+def _parser(args: argparse.Namespace) -> Any:
+    """The :class:`roadgraph.Parser` the options name."""
+    from ..pipeline import DEFAULT_PRESET, PRESETS, Parser
+
+    if getattr(args, "normalize_width", None) is not None:
+        raise CLIError(
+            "--normalize-width: retired in 0.2; the domain stage (--normalize auto, the default) redraws inputs outside a "
+            "network's training widths at its own width"
+        )
+    if args.preset is not None and args.method is not None:
+        raise CLIError("--preset and --method: give one (a preset names its method)")
+    base = dict(PRESETS[args.preset or DEFAULT_PRESET]) if args.method is None else {"method": args.method}
+    args.method = base.get("method", "classic")
+    base.update(_method_kwargs(args))
+    if args.normalize == "off":
+        base["normalize"] = False
+    try:
+        return Parser(**base)
+    except (ValueError, TypeError) as e:
+        raise CLIError(str(e)) from None
+
+
 def _method_kwargs(args: argparse.Namespace) -> dict:
     kw: dict[str, Any] = parser_device(args, args.method)
     if args.support:
@@ -136,22 +172,21 @@ def _method_kwargs(args: argparse.Namespace) -> dict:
     return {**kw, "checkpoint": args.checkpoint}
 
 
-def _parse(images: np.ndarray, method: str, kw: dict) -> list:
-    from ..parsing import parse_batch
-
+def _parse(images: np.ndarray, parser: Any) -> list:
+    method = parser.parsing.method
     try:
-        return parse_batch(images, method=method, **kw)
+        return parser.parse_batch(images)
     except ImportError as e:
         raise CLIError(f"--method {method}: not available in this installation ({e})") from None
     except (ValueError, TypeError, FileNotFoundError) as e:
         raise CLIError(f"--method {method}: {e}") from None
 
 
-def _timed_parse(images: np.ndarray, method: str, kw: dict) -> tuple[list, float]:
+def _timed_parse(images: np.ndarray, parser: Any) -> tuple[list, float]:
     """Parse in one batched call after a one-image warm-up; returns graphs and ms per layout."""
-    _parse(images[:1], method, kw)
+    _parse(images[:1], parser)
     t0 = time.perf_counter()
-    graphs = _parse(images, method, kw)
+    graphs = _parse(images, parser)
     dt = time.perf_counter() - t0
     return graphs, 1e3 * dt / max(len(images), 1)
 
@@ -161,7 +196,7 @@ def run_parse(args: argparse.Namespace) -> int:
     """Parse road layout masks into road graphs: DIR/NAME.json and DIR/NAME.png per image."""
     from ..topology import LABEL_NAMES, topology_labels
 
-    kw = _method_kwargs(args)
+    parser = _parser(args)
     if not 1 <= args.scale <= 32:
         raise CLIError(f"--scale: must be 1..32, got {args.scale}")
     names: dict[str, str] = {}
@@ -184,7 +219,7 @@ def run_parse(args: argparse.Namespace) -> int:
         group = [masks[i] for i in idx]
         if len({m.dtype for m in group}) > 1:  # masks beside probability maps: masks as 0/1
             group = [m.astype(np.float32) if m.dtype == np.uint8 else m for m in group]
-        out = _parse(np.stack(group), args.method, kw)
+        out = _parse(np.stack(group), parser)
         t_parse += time.perf_counter() - t0
         for i, g in zip(idx, out):
             graphs[i] = g
@@ -229,6 +264,7 @@ def run_parse(args: argparse.Namespace) -> int:
             {
                 "n": len(graphs),
                 "method": args.method,
+                "parser": repr(parser),
                 "out": out_dir,
                 "ms_per_layout": 1e3 * t_parse / max(len(graphs), 1),
                 "graphs": rows,
@@ -244,11 +280,9 @@ def _load_eval_images(args: argparse.Namespace, files: list[str]) -> np.ndarray:
     from ..data.folder import BevFolder
     from ..data.io import DataError
 
-    size, width = args.size, args.normalize_width
+    size, width = args.size, None
     if size is not None and not 8 <= size <= 4096:
         raise CLIError(f"--size: must be 8..4096, got {size}")
-    if width is not None and not (np.isfinite(width) and 0 < width <= (size or 4096) / 4):
-        raise CLIError(f"--normalize-width: must be in (0, size / 4], got {width}")
     try:
         ds = BevFolder(args.image_dir, files=files, labels=None, size=size, width=width, soft=args.soft)
         images, _ = ds.arrays()
@@ -256,13 +290,9 @@ def _load_eval_images(args: argparse.Namespace, files: list[str]) -> np.ndarray:
         raise CLIError(str(e)) from None
     except DataError as e:
         hint = "; pass --size N to resize them all" if size is None and " px, got " in str(e) else ""
-        if "width normalisation" in str(e):
-            e = DataError(f"{str(e).split(';')[0]}; --normalize-width redraws binary masks (drop it, or pass --binary)")
         raise CLIError(f"{e}{hint}") from None
     except ValueError as e:
         raise CLIError(f"{args.image_dir}: {e}") from None
-    if width is not None and size is None and width > min(images.shape[1:]) / 4:
-        raise CLIError(f"--normalize-width: must be at most a quarter of the image side, got {width}")
     return images
 
 
@@ -272,7 +302,7 @@ def run_eval(args: argparse.Namespace) -> int:
     from ..metrics import evaluate_topology
     from ..topology import LABEL_NAMES, minimal_nodes
 
-    kw = _method_kwargs(args)
+    parser = _parser(args)
     if not 0.0 < args.band < 0.5:
         raise CLIError(f"--band: must be in (0, 0.5), got {args.band}")
     if not os.path.isdir(args.image_dir):
@@ -288,12 +318,13 @@ def run_eval(args: argparse.Namespace) -> int:
     images = _load_eval_images(args, [r.file for r in rows])
     truth = [r.label for r in rows]
 
-    graphs, ms = _timed_parse(images, args.method, kw)
+    graphs, ms = _timed_parse(images, parser)
     m = evaluate_topology(graphs, truth, band=args.band)
     ideal = float(np.mean(minimal_nodes(truth)))
     result = {
         "n": m["n"],
         "method": args.method,
+        "parser": repr(parser),
         "accuracy": m["accuracy"],
         "avg_nodes": m["avg_nodes"],
         "ideal_avg_nodes": ideal,
@@ -302,7 +333,7 @@ def run_eval(args: argparse.Namespace) -> int:
         "ms_per_layout": ms,
     }
     out = sys.stdout
-    out.write(f"method {args.method}: {m['n']} layouts from {args.image_dir}\n")
+    out.write(f"{parser!r}: {m['n']} layouts from {args.image_dir}\n")
     out.write(f"  topology accuracy  {100 * m['accuracy']:.1f} %\n")
     out.write(
         f"  nodes per layout   {m['avg_nodes']:.2f} (minimal ideal {ideal:.2f}, exceeding {100 * m['exceeding_ratio']:.1f} %)\n"

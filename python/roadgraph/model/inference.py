@@ -111,7 +111,7 @@ def _domain_cached(path: str, mtime: float) -> Any:
 
 
 def prepare_images(
-    images: Any, size: int, *, name: str = "images", clean: bool = False
+    images: Any, size: int, *, name: str = "images", clean: bool = False, _soft: bool | None = None
 ) -> tuple[torch.Tensor, list[tuple[int, int]]]:
     """(n, h, w) masks or probability maps (n may be 0), or a list of 2-D ones of any sizes ->
     (n, 1, size, size) float32 network input and the original image shapes, ``(h, w)`` each
@@ -128,17 +128,21 @@ def prepare_images(
       through :func:`roadgraph.cleaning.clean_batch` (hysteresis, specks, holes, gap bridging;
       one Rust call) and becomes a 0/1 mask.
     """
-    x, shapes = _prepare(images, size, name)
+    x, shapes = _prepare(images, size, name, _soft)
     if clean and len(x):
         from ..cleaning import clean_batch
 
-        x = torch.from_numpy(clean_batch(x[:, 0].numpy())).to(torch.float32)[:, None]
+        from .._validate import is_soft
+
+        xn = x[:, 0].numpy()
+        soft = is_soft(xn)
+        arr = xn if soft else (xn != 0).astype(np.uint8)
+        x = torch.from_numpy(clean_batch(arr, _soft=soft)).to(torch.float32)[:, None]
     return x, shapes
 
 
-def _prepare(images: Any, size: int, name: str) -> tuple[torch.Tensor, list[tuple[int, int]]]:
-    from .._validate import is_soft
-    from .._validate import as_input
+def _prepare(images: Any, size: int, name: str, given: bool | None = None) -> tuple[torch.Tensor, list[tuple[int, int]]]:
+    from .._validate import checked, is_soft
 
     def one(a: np.ndarray, soft: bool) -> torch.Tensor:
         soft = soft and is_soft(a)
@@ -151,13 +155,13 @@ def _prepare(images: Any, size: int, name: str) -> tuple[torch.Tensor, list[tupl
         return t
 
     if isinstance(images, (list, tuple)):
-        inputs = [as_input(a, f"{name}[{k}]", ndim=(2,)) for k, a in enumerate(images)]
+        inputs = [checked(a, f"{name}[{k}]", (2,), None if given is None else np.asarray(a).dtype.kind == "f") for k, a in enumerate(images)]
         pairs = [(a, soft) for a, soft in inputs]
     else:
         arr = np.asarray(images)
         if arr.ndim == 3 and arr.shape[0] == 0:
             return torch.zeros(0, 1, size, size), []
-        arr, soft = as_input(arr, name, ndim=(2, 3))
+        arr, soft = checked(arr, name, (2, 3), given)
         if arr.ndim == 2:
             arr = arr[None]
         if arr.shape[1:] == (size, size):
@@ -200,6 +204,7 @@ def parse_batch_ae(
     batch_size: int = 32,
     device: Any = None,
     _name: str = "images",
+    _soft: bool | None = None,
     **overrides: Any,
 ) -> list[Graph]:
     """Parse road masks or road probability maps with the graph auto-encoder.
@@ -233,7 +238,7 @@ def parse_batch_ae(
     model = get_model(checkpoint, dev)
     check_given_device(checkpoint, device, dev)
     clean = bool(overrides.pop("clean_input", model.cfg.clean_input))
-    x, shapes = prepare_images(images, model.cfg.size, name=_name, clean=clean)
+    x, shapes = prepare_images(images, model.cfg.size, name=_name, clean=clean, _soft=_soft)
     graphs: list[Graph] = []
     was_training = model.training
     model.eval()

@@ -31,6 +31,7 @@ macro_rules! slots {
 mod clean;
 mod components;
 mod corrupt;
+mod domain;
 mod errors;
 mod fresh;
 mod graph;
@@ -53,6 +54,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     raster::register(m)?;
     synth::register(m)?;
     thin::register(m)?;
+    domain::register(m)?;
     clean::register(m)?;
     corrupt::register(m)?;
     components::register(m)?;

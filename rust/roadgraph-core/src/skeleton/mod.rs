@@ -70,4 +70,4 @@ pub use parse::{graph_from_skeleton, graph_from_skeleton_batch, parse_batch, par
 pub(crate) use parse::{DeadEnd, Staged};
 pub use polyline::douglas_peucker;
 pub use tiled::{parse_mask_by_strips, parse_pieces, required_overlap, thin_piece, PieceSkeleton, FIRST_OVERLAP, STRIP_ROWS};
-pub use width::{road_width_batch, road_width_from, road_width_of};
+pub use width::{road_width_along, road_width_batch, road_width_from, road_width_of, road_widths};

@@ -80,6 +80,97 @@ pub fn road_width_batch(masks: &[u8], skels: &[u8], n: usize, width: usize, heig
     masks.par_chunks(px).zip(skels.par_chunks(px)).map(|(m, s)| road_width_of(m, s, width, height)).collect()
 }
 
+/// Skeleton length measured along its local direction, and its tips. An 8-connected skeleton
+/// has one pixel per row (or column) of its run whatever its angle, so its pixel count is its
+/// length only along the axes (a diagonal road is sqrt 2 longer than its pixels, and an
+/// even-width road thins to a zig-zag whose links would be sqrt 2 too long). Each skeleton
+/// pixel counts `1 / max(|cos a|, |sin a|)`, `a` the principal direction of the skeleton
+/// pixels within [`DIRECTION_RADIUS`] of it (their second moments): 1 on axis-aligned runs
+/// and zig-zags, sqrt 2 on diagonals, the true length per pixel in between.
+fn directed_length_and_tips(skel: &[u8], width: usize, height: usize) -> (f64, usize) {
+    let at = |x: isize, y: isize| x >= 0 && y >= 0 && (x as usize) < width && (y as usize) < height && skel[y as usize * width + x as usize] != 0;
+    let r = DIRECTION_RADIUS;
+    let (mut len, mut tips) = (0.0f64, 0usize);
+    for y in 0..height as isize {
+        for x in 0..width as isize {
+            if !at(x, y) {
+                continue;
+            }
+            let (mut nb, mut sxx, mut syy, mut sxy) = (0usize, 0.0f64, 0.0f64, 0.0f64);
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    if (dx == 0 && dy == 0) || !at(x + dx, y + dy) {
+                        continue;
+                    }
+                    if dx.abs() <= 1 && dy.abs() <= 1 {
+                        nb += 1;
+                    }
+                    let (fx, fy) = (dx as f64, dy as f64);
+                    sxx += fx * fx;
+                    syy += fy * fy;
+                    sxy += fx * fy;
+                }
+            }
+            tips += (nb == 1) as usize;
+            let a = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+            let (s, c) = a.sin_cos();
+            len += if sxx + syy > 0.0 { 1.0 / c.abs().max(s.abs()) } else { 1.0 };
+        }
+    }
+    (len, tips)
+}
+
+/// Radius (px) of the neighbourhood whose skeleton pixels give a pixel's direction in
+/// [`road_width_along`].
+const DIRECTION_RADIUS: isize = 3;
+
+/// The road width (px) of a `mask` and its skeleton `skel`, as [`road_width_from`] but with
+/// the skeleton's length measured along its direction ([`directed_length_and_tips`]): the
+/// same on axis-aligned roads, not up to sqrt 2 too wide on diagonal ones. 0 for a mask
+/// without road.
+/// The estimate the domain stage measures inputs with (the classic parser's rules keep
+/// [`road_width_of`], which their defaults were chosen with).
+pub fn road_width_along(mask: &[u8], skel: &[u8], width: usize, height: usize) -> Result<f32> {
+    check_image("mask", mask, width, height)?;
+    check_image("skeleton", skel, width, height)?;
+    let area = count_nonzero(mask);
+    if area == 0 {
+        return Ok(0.0);
+    }
+    let (len, tips) = directed_length_and_tips(skel, width, height);
+    if len <= 0.0 {
+        return Ok(1.0);
+    }
+    let (a, l, t) = (area as f64, len, tips as f64);
+    let w = if t > 0.0 { (-l + (l * l + 2.0 * t * a).sqrt()) / t } else { a / l };
+    Ok((w as f32).max(1.0))
+}
+
+/// Thin each of `n` masks `(n, height, width)` and measure [`road_width_along`], images in
+/// parallel: one width per image (0 where it has no road).
+pub fn road_widths(masks: &[u8], n: usize, width: usize, height: usize) -> Result<Vec<f32>> {
+    let px = crate::raster::check_size("masks", width, height)?;
+    if n.checked_mul(px) != Some(masks.len()) {
+        return Err(Error::arg("masks", format!("buffer of {} bytes does not hold {n} x {height} x {width}", masks.len())));
+    }
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    masks
+        .par_chunks(px)
+        .map_init(
+            || (crate::thin::Thinner::new(false), vec![0u8; px]),
+            |(t, sk), m| {
+                if count_nonzero(m) == 0 {
+                    return Ok(0.0);
+                }
+                t.thin(m, width, height, sk)?;
+                road_width_along(m, sk, width, height)
+            },
+        )
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,5 +241,26 @@ mod tests {
         assert_eq!(count_nonzero(&v), v.iter().filter(|&&x| x != 0).count());
         assert_eq!(count_nonzero(&[255u8; 16]), 16);
         assert_eq!(count_nonzero(&[128u8, 0, 1, 0, 0, 0, 0, 0, 2]), 3);
+    }
+
+    #[test]
+    fn width_along_links_is_the_drawn_width_at_any_angle() {
+        let (w, h) = (160usize, 160usize);
+        for &(angle, width) in &[(0.0f64, 7.0f64), (0.0, 8.0), (45.0, 7.0), (30.0, 12.0), (60.0, 5.0), (20.0, 20.0)] {
+            let (s, c) = angle.to_radians().sin_cos();
+            let mut m = vec![0u8; w * h];
+            for y in 0..h {
+                for x in 0..w {
+                    // distance to the line through the centre along (s, c)
+                    let (dx, dy) = (x as f64 - 80.0, y as f64 - 80.0);
+                    if (dx * c - dy * s).abs() <= width / 2.0 {
+                        m[y * w + x] = 1;
+                    }
+                }
+            }
+            let got = road_widths(&m, 1, w, h).unwrap()[0] as f64;
+            assert!((got - width).abs() <= 0.15 * width + 0.6, "angle {angle} width {width}: {got}");
+        }
+        assert_eq!(road_widths(&vec![0u8; w * h], 1, w, h).unwrap(), vec![0.0]);
     }
 }
