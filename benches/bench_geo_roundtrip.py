@@ -15,7 +15,7 @@ shared nodes of degree >= 3, their own latitude / longitude); distances are geod
 (``pyproj.Geod``, WGS84).
 
 Printed per graph: matched junctions of the OSM ones, the median / 90th percentile / maximum
-distance, and the share within 1 m (issue 11's figure: parsed junctions within 1 m of the
+distance, and the share within 1 m (the map target: parsed junctions within 1 m of the
 OSM nodes they stand for). The truth row (``GT.json``) is the georeferencing alone; a parse
 adds its junction placement. The PBF defaults to the Helsinki extract of ``../shared``.
 

@@ -25,7 +25,7 @@ Cases: ``local`` (``--engine local``), ``local --binary`` (skips the pass that d
 mask vs probabilities), ``dask`` (``--engine dask --workers N``, a LocalCluster of N
 processes started by the command, its start-up included). The reference is the same map as
 a PNG through the whole-map reader (``parse-map MAP.png``), in the same run; ``ratio`` is
-reference time / case time. The targets of issue 11: 16384^2 <= 7 s; 32768^2 <= 60 s and
+reference time / case time. The targets set for the map path: 16384^2 <= 7 s; 32768^2 <= 60 s and
 <= 2.5 GiB peak, on 2 cores. A shared machine's load shows in the figures.
 
 Prints a table and a final JSON line.

@@ -1,4 +1,4 @@
-"""APLS sampling stability and speed on noisy map pairs (docs/map-metrics.md, issue 11).
+"""APLS sampling stability and speed on noisy map pairs (docs/map-metrics.md).
 
     python benches/bench_map_metrics.py [--helsinki PBF] [--size 8192] [--seeds 4] [--sources 500,2000]
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# GPU check of the CUDA path (issue 13), < 5 minutes on an H100-class card:
+# GPU check of the CUDA path, < 5 minutes on an H100-class card:
 #   1. trains the auto-encoder STEPS steps at batch BATCH (on CUDA: bf16 autocast, pinned
 #      batches built one step ahead from the Rust generator); images/s from metrics.csv
 #      (median of the logged windows after the first, which warms up);

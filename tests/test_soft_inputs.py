@@ -1,5 +1,5 @@
 """Road probability maps end to end: parse / parse_batch, the auto-encoder's input, the
-probability reader, the folder loader, the overlay and the CLI (issue 10, part 2).
+probability reader, the folder loader, the overlay and the CLI.
 
 Every fixture is drawn here, in tmp_path."""
 

@@ -65,7 +65,7 @@ Helsinki misses (tiny loops of junctions the network drew at Y merges), so Helsi
 independent evidence for it (junction F1 0.9266 -> 0.9296); its value, about one road width, was
 set before measuring, and on the validation maps it changes only the city map (junction F1 0.902
 -> 0.905, APLS 0.827 -> 0.826; with the map corruption 0.812 -> 0.813, 0.801 -> 0.801).
-``end_road`` (session 8: a skeleton dead end makes a dead end real only along its own road)
+``end_road`` (commit e4f4928, 2026-12-22: a skeleton dead end makes a dead end real only along its own road)
 was a lead from the same Helsinki misses (spurs kept because a parallel road ended within
 ``end_radius`` of their tip), decided on the validation maps before Helsinki was measured: the
 8 clean maps are unchanged, the 5 corrupted ones gain a little (mean junction F1 0.8810 ->
