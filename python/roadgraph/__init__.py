@@ -19,7 +19,7 @@ from typing import Any
 
 from .graph import Graph
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _LAZY = {
     "parse": ("roadgraph.parsing", "parse"),
