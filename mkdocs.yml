@@ -9,6 +9,7 @@ docs_dir: docs
 site_dir: site
 exclude_docs: |
   requirements.txt
+  griffe_sphinx_roles.py
 strict: true
 
 theme:
@@ -66,6 +67,9 @@ plugins:
         python:
           paths: [python]
           options:
+            # the docstrings' Sphinx roles (:func:`x`) shown as inline code
+            extensions:
+              - docs/griffe_sphinx_roles.py:SphinxRoles
             docstring_style: numpy
             # keyword arguments documented by name (``**params``) and types given in the signature
             docstring_options:

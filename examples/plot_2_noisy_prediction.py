@@ -19,11 +19,8 @@ import roadgraph as rg
 batch = rg.synth.generate(32, seed=3)
 truth = batch.graphs()
 noisy = rg.corrupt(batch.images, "medium", soft=True, seed=0)  # float32 in [0, 1]
-print(
-    noisy.dtype,
-    noisy.shape,
-    f"median IoU to the clean mask {np.median([((n > 0.5) & (c > 0)).sum() / ((n > 0.5) | (c > 0)).sum() for n, c in zip(noisy, batch.images)]):.2f}",
-)
+iou = [((n > 0.5) & (c > 0)).sum() / ((n > 0.5) | (c > 0)).sum() for n, c in zip(noisy, batch.images)]
+print(noisy.dtype, noisy.shape, f"median IoU of the map at 0.5 to the clean mask: {np.median(iou):.2f}")
 
 # %%
 # The classic parser on its own (hysteresis and the cleaning stage in front), and the shipped
@@ -44,7 +41,7 @@ for row, i in enumerate(range(3)):
     for g, colour in [(plain[i], "tab:blue"), (robust[i], "tab:orange")]:
         for a, b in g.edges:
             axes[row, 2].plot(*g.nodes[[a, b]].T, color=colour, lw=2)
-for ax, title in zip(axes[0], ["noisy probability map", "restored", "classic (blue), ae + restorer (orange)"]):
+for ax, title in zip(axes[0], ["noisy probability map", "restored", "on the clean mask: classic (blue), ae + restorer (orange)"]):
     ax.set_title(title, fontsize=9)
 for ax in axes.flat:
     ax.axis("off")
