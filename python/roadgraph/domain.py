@@ -65,6 +65,7 @@ __all__ = [
     "NORMALIZE",
     "measure_widths",
     "redraw",
+    "redraw_graph",
     "rescale",
     "framed_scale",
     "out_of_domain",
@@ -89,11 +90,18 @@ class TrainingDomain:
     Attributes
     ----------
     width : float
-        The typical road width of its training inputs, px (the core's estimate, at ``size``).
-        Inputs outside the band are mapped to this width.
+        The typical (median) road width of its training inputs, px (:func:`measure_widths`, at
+        ``size``). Inputs outside ``band`` are mapped to this width.
     widths : (float, float)
-        The band of road widths it was trained on (core estimates, px at ``size``); inside it an
-        input is left as it is.
+        The road widths it was trained on (5th to 95th percentile): an input outside them, not
+        mapped in (``normalize=False``), gets a :class:`DomainWarning`.
+    band : (float, float) or None
+        The widths an input is left as it is within: the central half of the training widths
+        (their quartiles) where the checkpoint records them, else ``widths``. Chosen on the
+        validation sets (``benches/bench_domain.py``): the auto-encoder is as accurate on a
+        redrawn input as on one drawn at its typical width, and less accurate at the edges of
+        what it saw (synthetic layouts at 4 px: triplet F1 94.8 % left as they are, 96.0 %
+        redrawn; at 7 px 90.8 % and 95.5 %).
     size : int or None
         The input size of a framed model (an image is one layout, resized to ``size``); None for
         a frameless (fully convolutional) model such as the restorer.
@@ -105,6 +113,7 @@ class TrainingDomain:
     widths: tuple[float, float]
     size: int | None = None
     metres_per_pixel: float | None = None
+    band: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         lo, hi = (float(v) for v in self.widths)
@@ -112,6 +121,10 @@ class TrainingDomain:
             raise ValueError(f"TrainingDomain: expected 0 < widths[0] <= width <= widths[1], got {self.width} in {self.widths}")
         object.__setattr__(self, "widths", (lo, hi))
         object.__setattr__(self, "width", float(self.width))
+        b = self.widths if self.band is None else tuple(float(v) for v in self.band)
+        if not (lo <= b[0] <= float(self.width) <= b[1] <= hi):
+            raise ValueError(f"TrainingDomain: expected widths[0] <= band[0] <= width <= band[1] <= widths[1], got band {self.band}")
+        object.__setattr__(self, "band", b)
 
     @classmethod
     def from_record(cls, record: dict[str, Any], *, framed: bool) -> TrainingDomain:
@@ -120,7 +133,9 @@ class TrainingDomain:
         lo, hi = record["train_widths"]
         size = int(record["input_size"]) if framed else None
         mpp = record.get("metres_per_pixel")
-        return cls(float(record["train_width"]), (float(lo), float(hi)), size, None if mpp is None else float(mpp))
+        q = record.get("train_widths_quartiles")
+        band = None if q is None else (float(q[0]), float(q[1]))
+        return cls(float(record["train_width"]), (float(lo), float(hi)), size, None if mpp is None else float(mpp), band)
 
     def describe(self) -> str:
         lo, hi = self.widths
@@ -141,7 +156,7 @@ def domain_of(checkpoint: Any, *, framed: bool, size: int | None = None) -> Trai
         )
     dom = TrainingDomain.from_record(rec, framed=framed)
     if framed and size is not None and dom.size != size:
-        dom = TrainingDomain(dom.width, dom.widths, int(size), dom.metres_per_pixel)
+        dom = TrainingDomain(dom.width, dom.widths, int(size), dom.metres_per_pixel, dom.band)
     return dom
 
 
@@ -253,16 +268,82 @@ def redraw(images: Any, width: float | Sequence[float]) -> np.ndarray:
     return out.reshape(np.shape(images)) if np.ndim(images) == 2 else out
 
 
+#: ``bend_factor`` of the classic parse :func:`redraw_graph` draws (half the parser's default:
+#: curves kept to half a road width; chosen on the validation sets with 0.25 and 1.5).
+GRAPH_BEND_FACTOR = 0.5
+
+
+def redraw_graph(images: Any, width: float | Sequence[float]) -> np.ndarray:
+    """Redraw wide roads as their classic parse drawn ``width`` px wide, keeping the evidence.
+
+    The medial axis of a road far wider than a model's (a network's argmax at a full
+    carriageway width) has spurs at every bulge and junctions displaced into the blobs where
+    roads meet; the classic parser's graph of it (:func:`roadgraph.classic.parse_batch_classic`:
+    spurs under two road widths pruned, junctions at the roads' centre-line meeting points,
+    border exits on the border; curves kept to :data:`GRAPH_BEND_FACTOR` road widths) does not.
+    Each edge is drawn as a segment of ``width`` px (:func:`roadgraph.imaging.draw_graph`); a
+    probability map's redrawn road carries the largest probability within the input's own road
+    width of it. On the validation sets this maps roads 9-20 px wide into the auto-encoder's
+    domain better than :func:`redraw` (synthetic layouts at 12 / 20 px: triplet F1 94.2 / 91.7 %
+    against 88.9 / 82.9 %; OSM patches: accuracy 90.0 / 92.5 % against 87.5 / 88.5 %), and roads
+    thinner than its domain worse (3 px: 85.0 % against 86.8 %), so the stage uses it for wide
+    roads only.
+
+    Parameters, returns: as :func:`redraw`.
+    """
+    from .classic import parse_batch_classic
+    from .imaging import draw_graph
+
+    a, soft = _as_batch(images)
+    n = len(a)
+    widths = np.broadcast_to(np.asarray(width, np.float64), (n,))
+    if n and not np.all(widths >= 1.0):
+        raise ValueError(f"width: expected at least 1 px, got {widths.min()}")
+    out = np.zeros(a.shape, np.float32 if soft else np.uint8)
+    if n == 0:
+        return out
+    src = np.ascontiguousarray(a, np.float32) if soft else _road(a, False)
+    graphs = parse_batch_classic(src, clean=False, bend_factor=GRAPH_BEND_FACTOR, _soft=soft)
+    measured = measure_widths(a) if soft else None
+    for k, g in enumerate(graphs):
+        drawn = draw_graph(g, width=float(widths[k]))
+        if soft:
+            near = cv2.dilate(a[k].astype(np.float32), _disc(max(1.0, float(measured[k]))))  # type: ignore[index]
+            out[k] = drawn * near
+        else:
+            out[k] = drawn
+    return out.reshape(np.shape(images)) if np.ndim(images) == 2 else out
+
+
 def _skeleton_to_border(masks: np.ndarray, widths: np.ndarray) -> np.ndarray:
     """The skeletons of ``masks`` (n, h, w) with every road that leaves the image still reaching
-    its border: each mask is padded by repeating its border pixels (a road runs on straight
-    outside the image for more than its width) before thinning, and the skeleton cropped back
-    (a plain thinning stops a road of width ``w`` about ``w / 2`` short of the border, which
-    moves a border exit inwards and changes the layout's topology)."""
+    its border. A plain thinning stops a road of width ``w`` about ``w / 2`` short of the border,
+    which moves a border exit inwards and changes the layout's topology, and a redraw of that
+    would stop it shorter again. So each mask is padded by repeating its border pixels (a road
+    that touches the border runs on straight outside it) before thinning, the skeleton is
+    cropped back, and a skeleton tip still within one road width of the border (a road drawn
+    with a round cap up to it, the classic parser's border exit) is extended straight to it."""
+    n = len(masks)
     pad = int(np.ceil(float(np.max(widths, initial=1.0)))) + 2
     padded = np.pad(masks, ((0, 0), (pad, pad), (pad, pad)), mode="edge")
-    skel = _native.thin_batch(np.ascontiguousarray(padded))
-    return np.ascontiguousarray(skel[:, pad:-pad, pad:-pad])
+    skel = np.ascontiguousarray(_native.thin_batch(np.ascontiguousarray(padded))[:, pad:-pad, pad:-pad])
+    h, w = masks.shape[1:]
+    kernel = np.ones((3, 3), np.float32)
+    for k in range(n):
+        sk = skel[k]
+        if not sk.any():
+            continue
+        nb = cv2.filter2D(sk.astype(np.float32), -1, kernel, borderType=cv2.BORDER_CONSTANT)
+        ys, xs = np.nonzero((sk != 0) & (nb == 2.0))  # tips: one neighbour (the sum counts the pixel)
+        reach = float(widths[k]) + 1.0
+        for x, y in zip(xs.tolist(), ys.tolist()):
+            d = (x, y, w - 1 - x, h - 1 - y)
+            side = int(np.argmin(d))
+            if d[side] == 0 or d[side] > reach:
+                continue
+            end = ((0, y), (x, 0), (w - 1, y), (x, h - 1))[side]
+            cv2.line(sk, (x, y), end, 1, 1)
+    return skel
 
 
 def rescale(image: np.ndarray, factor: float) -> np.ndarray:
@@ -279,17 +360,18 @@ def framed_scale(shape: tuple[int, int], size: int) -> float:
     return float(size) / float(max(shape))
 
 
-def out_of_domain(widths: np.ndarray, scales: np.ndarray, domain: TrainingDomain) -> np.ndarray:
+def out_of_domain(widths: np.ndarray, scales: np.ndarray, domain: TrainingDomain, *, band: bool = True) -> np.ndarray:
     """Which images lie outside ``domain``: a measured road whose width at the model's scale
-    (``widths * scales``) is outside ``domain.widths``. Images without road are inside."""
+    (``widths * scales``) is outside ``domain.band`` (``band=False``: outside the training
+    widths, ``domain.widths``). Images without road are inside."""
     w = np.asarray(widths, np.float64) * np.asarray(scales, np.float64)
-    lo, hi = domain.widths
+    lo, hi = domain.band if band else domain.widths  # type: ignore[misc]  # band is set by __post_init__
     return (np.asarray(widths) > 0) & ((w < lo) | (w > hi))
 
 
 def warn_outside(widths: np.ndarray, scales: np.ndarray, domain: TrainingDomain, what: str, stacklevel: int = 3) -> None:
     """A :class:`DomainWarning` naming the measured widths of the images outside ``domain``."""
-    bad = out_of_domain(widths, scales, domain)
+    bad = out_of_domain(widths, scales, domain, band=False)
     if not bad.any():
         return
     w = np.asarray(widths, np.float64)[bad] * np.asarray(scales, np.float64)[bad]
@@ -347,13 +429,19 @@ def to_framed_domain(
     if not len(bad):
         return images
     target = domain.width / scales[bad]
+    wide = widths[bad] * scales[bad] > domain.width
     if seq:
         out = list(items)  # type: ignore[arg-type]
-        for k, t in zip(bad.tolist(), target.tolist()):
-            out[k] = redraw(out[k], t)
+        for k, t, wd in zip(bad.tolist(), target.tolist(), wide.tolist()):
+            out[k] = (redraw_graph if wd else redraw)(out[k], t)
         return out
     arr = np.asarray(images)
-    redrawn = redraw(arr[bad], target)
+    sub = arr[bad]
+    redrawn = np.zeros(sub.shape, np.float32 if sub.dtype.kind == "f" else np.uint8)
+    if (~wide).any():
+        redrawn[~wide] = redraw(sub[~wide], target[~wide])
+    if wide.any():
+        redrawn[wide] = redraw_graph(sub[wide], target[wide])
     if redrawn.dtype != arr.dtype:
         arr = arr.astype(np.float32) if redrawn.dtype == np.float32 else arr.copy()
     else:

@@ -456,7 +456,9 @@ class Parser:
             warn_outside(widths, ones, dom, "restore", stacklevel=5)
             bad = np.zeros(len(imgs), bool)
         else:
-            bad = out_of_domain(widths, ones, dom)
+            # the training widths, not the central band: a rescale is not free (the restored map
+            # is resized back), so only an input the restorer did not see is rescaled
+            bad = out_of_domain(widths, ones, dom, band=False)
         dev = self.parsing.device
         if items is None and not bad.any():
             return restore(x, self.restore.checkpoint, device=dev, _name=name, _soft=soft)

@@ -316,26 +316,29 @@ def measure_domain(images: np.ndarray, note: str | None = None) -> dict:
     -------
     dict
         ``input_size`` (s, px), ``train_width`` (median road width, px), ``train_widths``
-        ([lo, hi]: the :data:`DOMAIN_QUANTILES` of the per-sample widths, px), ``samples``
-        (layouts with road measured) and ``estimator`` (``roadgraph.cleaning.estimate_road_width``,
-        the width the classic parser and the domain stage measure). Widths are rounded to 0.01 px.
+        ([lo, hi]: the :data:`DOMAIN_QUANTILES` of the per-sample widths, px),
+        ``train_widths_quartiles`` ([q1, q3]), ``samples`` (layouts with road measured) and
+        ``estimator`` (``roadgraph.domain.measure_widths``, the width the domain stage measures
+        inputs with). Widths are rounded to 0.01 px.
     """
-    from ..cleaning import estimate_road_width
+    from ..domain import measure_widths
 
     a = np.asarray(images)
     if a.ndim != 3 or a.shape[1] != a.shape[2]:
         raise ValueError(f"images: expected (n, s, s) square layouts, got shape {a.shape}")
-    soft = a.dtype.kind == "f"
-    w = np.array([estimate_road_width(m) for m in a if ((m >= 0.5) if soft else (m != 0)).any()], np.float64)
+    w = measure_widths(a).astype(np.float64)
+    w = w[w > 0]
     if len(w) == 0:
         raise ValueError("images: no layout with a road to measure")
     lo, hi = np.quantile(w, DOMAIN_QUANTILES)
+    q1, q3 = np.quantile(w, (0.25, 0.75))
     out = {
         "input_size": int(a.shape[1]),
         "train_width": round(float(np.median(w)), 2),
         "train_widths": [round(float(lo), 2), round(float(hi), 2)],
+        "train_widths_quartiles": [round(float(q1), 2), round(float(q3), 2)],
         "samples": int(len(w)),
-        "estimator": "roadgraph.cleaning.estimate_road_width",
+        "estimator": "roadgraph.domain.measure_widths",
     }
     if note:
         out["source"] = note
