@@ -236,3 +236,14 @@ def test_eval_map_planar_truth_scores_a_bridge_as_the_mask_draws_it(tmp_path, ca
         assert main(["eval-map", p, far, *extra]) == 2
         err = capsys.readouterr().err
         assert "far.json" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_eval_map_says_when_apls_is_undefined(tmp_path, capsys):
+    # 150 x 150 m: city-scale keeps no control point 100 m from the border.
+    g = Graph([[10, 75], [140, 75], [75, 10], [75, 140], [75, 75]], [[0, 4], [4, 1], [2, 4], [4, 3]], 150, 150)
+    gt = _write(tmp_path / "gt.json", {**g.to_dict(), "metres_per_pixel": 1.0})
+    assert main(["eval-map", gt, gt, "--json", "--apls-preset", "city-scale"]) == 0
+    cap = capsys.readouterr()
+    assert "APLS        undefined" in cap.out and "border_m = 100 m" in cap.err
+    s = _last_json(cap.out)  # valid JSON: the NaN is null
+    assert s["apls"] is None and s["junction_f1"] == 1.0

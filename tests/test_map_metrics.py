@@ -125,3 +125,29 @@ def test_evaluate_against_the_planar_truth():
     assert plain["junctions_gt"] == 4 and planar["junctions_gt"] == 5
     assert planar["junction_f1"] == 1.0 and planar["apls"] == pytest.approx(1.0)
     assert plain["apls"] < 0.9
+
+
+def test_city_scale_on_a_small_map_is_nan_with_a_warning():
+    # 150 x 150 m at 1 m/px: every point is within the preset's 100 m border margin.
+    g = Graph([[10, 75], [140, 75], [75, 10], [75, 140], [75, 75]], [[0, 4], [4, 1], [2, 4], [4, 3]], 150, 150)
+    with pytest.warns(RuntimeWarning, match=r"border_m = 100 m .*150 m x 150 m"):
+        s = mm.apls(g, g, preset="city-scale")
+    assert np.isnan(s["apls"]) and "undefined" in s["apls_undefined"]
+    assert s["apls_control_gt"] == 0 and s["apls_control_pred"] == 0
+    # The same map scored without the margin is defined, and perfect.
+    s = mm.apls(g, g, preset="city-scale", border_m=0, min_path_m=30)
+    assert s["apls"] == pytest.approx(1.0) and s["apls_undefined"] is None
+    # A prediction with no edges still scores 0 on its half (nothing predicted): no NaN.
+    empty = Graph(np.zeros((0, 2)), [], 150, 150)
+    assert mm.apls(empty, g, preset="city-scale", border_m=0)["apls"] == 0.0
+
+
+def test_evaluate_warns_without_a_scale():
+    with pytest.warns(UserWarning, match="metres_per_pixel not given"):
+        s = mm.evaluate(PLUS, PLUS)
+    assert s["metres_per_pixel"] == 1.0
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mm.evaluate(PLUS, PLUS, metres_per_pixel=1.0)

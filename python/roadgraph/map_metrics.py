@@ -32,6 +32,7 @@ All functions take :class:`~roadgraph.Graph` objects in the same pixel frame and
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -42,6 +43,7 @@ from .graph import Graph
 __all__ = [
     "APLS_PRESETS",
     "AUTO_MAX_NODES",
+    "JUNCTION_RADIUS_M",
     "TOPO_PRESETS",
     "apls",
     "apls_params",
@@ -56,6 +58,8 @@ __all__ = [
 ]
 
 _GREEDY_LIMIT = 2000
+#: Junctions of the two graphs match within this many metres (:func:`evaluate`, ``roadgraph eval-map --radius-m``).
+JUNCTION_RADIUS_M = 5.0
 
 
 def _check_graph(g: Any, name: str) -> Graph:
@@ -568,11 +572,14 @@ def _apls_half(ga: Graph, gb: Graph, p: dict[str, Any], s: float, max_nodes: int
     from scipy.sparse.csgraph import dijkstra
 
     an, ae, aw, cp = _control(ga, p, s)
-    out = {"c": 0.0, "pairs": 0, "control": 0, "used": 0, "snapped": 0}
+    out = {"c": 0.0, "pairs": 0, "control": 0, "used": 0, "snapped": 0, "undefined": False}
     if len(ae) == 0 or len(cp) == 0:
         return out
     cp = cp[_filter(an[cp], ga, p, s)]
     out["control"] = len(cp)
+    if len(cp) == 0:  # the border margin / one-per-cell rule left no control point: nothing to score
+        out["c"], out["undefined"] = float("nan"), True
+        return out
     S = len(cp)
     limit = AUTO_MAX_NODES if max_nodes is None else int(max_nodes)
     # Sources: all control points, or a stratified sample of them; targets: always all.
@@ -654,7 +661,14 @@ def apls(
     Returns ``{"apls", "apls_gt_onto_pred", "apls_pred_onto_gt", "apls_pairs",
     "apls_control_gt", "apls_control_pred", "apls_sampled", "apls_preset"}``: the score,
     its halves C(gt -> pred) and C(pred -> gt), the (ordered) pairs both halves average
-    over, the control points of each graph, whether either half sampled them.
+    over, the control points of each graph, whether either half sampled them, and
+    ``"apls_undefined"``: ``None``, or why the score is NaN.
+
+    A graph with control points that all lie within ``border_m`` of the frame (the
+    ``city-scale`` preset's 100 m margin on a map smaller than about 200 m) leaves its half
+    nothing to score: that half and the APLS are NaN, with a ``RuntimeWarning`` saying so
+    (the reason is also ``"apls_undefined"``). A graph with no edges scores 0 on its half, as
+    before (nothing was predicted, or nothing to find).
     """
     _check_graph(pred, "pred")
     _check_graph(gt, "gt")
@@ -665,7 +679,11 @@ def apls(
     h1 = _apls_half(gt, pred, p, s, max_nodes, seed)
     h2 = _apls_half(pred, gt, p, s, max_nodes, seed + 1)
     c1, c2 = h1["c"], h2["c"]
-    if p["combine"] == "mean":
+    undefined = [name for name, h in (("gt", h1), ("pred", h2)) if h["undefined"]]
+    if undefined:
+        score = float("nan")
+        warnings.warn(_undefined_message(undefined, p, gt, s), RuntimeWarning, stacklevel=2)
+    elif p["combine"] == "mean":
         score = (c1 + c2) / 2
     else:
         score = 2 * c1 * c2 / (c1 + c2) if c1 > 0 and c2 > 0 else 0.0
@@ -678,7 +696,18 @@ def apls(
         "apls_control_pred": h2["control"],
         "apls_sampled": bool(h1["used"] < h1["control"] or h2["used"] < h2["control"]),
         "apls_preset": p["preset"],
+        "apls_undefined": _undefined_message(undefined, p, gt, s) if undefined else None,
     }
+
+
+def _undefined_message(names: list[str], p: dict[str, Any], g: Graph, s: float) -> str:
+    """Why APLS is NaN: the border margin left ``names`` (``"gt"`` / ``"pred"``) no control point."""
+    w, h = g.width * s, g.height * s
+    return (
+        f"APLS ({p['preset']}) is undefined (NaN): no control point of {' nor '.join(names)} lies farther than "
+        f"border_m = {p['border_m']:g} m from the edge of the {w:.0f} m x {h:.0f} m frame; "
+        "score a larger map, pass border_m=0, or use the spacenet preset"
+    )
 
 
 # ------------------------------------------------------------------------ TOPO
@@ -943,8 +972,8 @@ def evaluate(
     pred: Graph,
     gt: Graph,
     *,
-    metres_per_pixel: float = 1.0,
-    junction_radius_m: float = 5.0,
+    metres_per_pixel: float | None = None,
+    junction_radius_m: float = JUNCTION_RADIUS_M,
     control_spacing_m: float | None = None,
     snap_radius_m: float | None = None,
     min_path_m: float | None = None,
@@ -961,9 +990,22 @@ def evaluate(
 
     ``planar_truth=True`` scores against ``gt`` with every crossing of two of its edges made
     a junction (:func:`roadgraph.graph.planarize_batch`: what a road mask shows of a bridge or
-    a tunnel; ``docs/map-metrics.md``); ``planar_crossings`` says how many there were."""
+    a tunnel; ``docs/map-metrics.md``); ``planar_crossings`` says how many there were.
+
+    ``metres_per_pixel``: the scale of both graphs (a :class:`~roadgraph.Graph` carries none;
+    :meth:`roadgraph.graphio.GraphFile.scale` reads it from a graph file). Every distance in
+    metres above goes through it, so ``None`` (not given) scores at 1 m per pixel with a
+    ``UserWarning`` naming the parameter."""
     _check_graph(pred, "pred")
     _check_graph(gt, "gt")
+    if metres_per_pixel is None:
+        warnings.warn(
+            "evaluate: metres_per_pixel not given, scoring at 1 m per pixel (the junction radius and the APLS / TOPO "
+            "distances are in metres: pass metres_per_pixel=the maps' scale)",
+            UserWarning,
+            stacklevel=2,
+        )
+        metres_per_pixel = 1.0
     s = _positive(metres_per_pixel, "metres_per_pixel")
     out: dict[str, Any] = {"planar_truth": bool(planar_truth)}
     if planar_truth:

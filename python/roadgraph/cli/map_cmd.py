@@ -47,6 +47,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from typing import Any
 
 from .._fs import write_bytes_atomic
@@ -192,9 +193,15 @@ def register(sub) -> None:
     e = add_command(sub, "eval-map", _eval_map, "score a map graph against ground truth (junction F1, APLS, length ratio)")
     e.add_argument("pred", metavar="PRED.json")
     e.add_argument("gt", metavar="GT.json")
-    e.add_argument("--radius-m", type=float, default=5.0, help="junction matching radius, metres (default 5)")
-    e.add_argument("--metres-per-pixel", type=float, default=None, help="map scale (default: from the JSON files)")
     from .. import map_metrics
+
+    e.add_argument(
+        "--radius-m",
+        type=float,
+        default=map_metrics.JUNCTION_RADIUS_M,
+        help="junction matching radius, metres (default %(default)g)",
+    )
+    e.add_argument("--metres-per-pixel", type=float, default=None, help="map scale (default: from the JSON files)")
 
     e.add_argument(
         "--apls-preset",
@@ -499,15 +506,17 @@ def _eval_map(args: argparse.Namespace) -> int:
         )
         scale = 1.0
     try:
-        s = map_metrics.evaluate(
-            pred,
-            gt,
-            metres_per_pixel=scale,
-            **{name: getattr(args, flag) for name, flag in _EVAL_ARGS.items()},
-            topo=args.topo or args.topo_preset is not None,
-            topo_preset=args.topo_preset,
-            planar_truth=args.planar_truth,
-        )
+        with warnings.catch_warnings():  # an undefined APLS is said below, in its own line
+            warnings.simplefilter("ignore", RuntimeWarning)
+            s = map_metrics.evaluate(
+                pred,
+                gt,
+                metres_per_pixel=scale,
+                **{name: getattr(args, flag) for name, flag in _EVAL_ARGS.items()},
+                topo=args.topo or args.topo_preset is not None,
+                topo_preset=args.topo_preset,
+                planar_truth=args.planar_truth,
+            )
     except ValueError as e:  # graphs the metrics cannot take (e.g. coordinates far outside any map)
         raise CLIError(f"{args.pred} vs {args.gt}: {e}") from None
     lr = s["length_ratio"]
@@ -518,9 +527,14 @@ def _eval_map(args: argparse.Namespace) -> int:
         f"junctions   precision {s['junction_precision']:.4f}  recall {s['junction_recall']:.4f}  "
         f"F1 {s['junction_f1']:.4f}  ({s['junctions_matched']} matched / {s['junctions_pred']} pred / {s['junctions_gt']} gt)"
     )
-    print(
-        f"APLS        {s['apls']:.4f}  ({args.apls_preset}; gt->pred {s['apls_gt_onto_pred']:.4f}, pred->gt {s['apls_pred_onto_gt']:.4f})"
-    )
+    if s["apls_undefined"]:
+        print(f"APLS        undefined  ({s['apls_undefined']})")
+        print(f"roadgraph eval-map: warning: {s['apls_undefined']}", file=sys.stderr)
+    else:
+        print(
+            f"APLS        {s['apls']:.4f}  ({args.apls_preset}; gt->pred {s['apls_gt_onto_pred']:.4f}, "
+            f"pred->gt {s['apls_pred_onto_gt']:.4f})"
+        )
     if "topo_f1" in s:
         print(
             f"TOPO        precision {s['topo_precision']:.4f}  recall {s['topo_recall']:.4f}  F1 {s['topo_f1']:.4f}  "
@@ -529,6 +543,6 @@ def _eval_map(args: argparse.Namespace) -> int:
     print(
         f"length      ratio {'n/a' if lr is None else f'{lr:.4f}'}  ({s['length_pred_m']:.0f} m pred / {s['length_gt_m']:.0f} m gt)"
     )
-    if args.json:
-        print_json(s)
+    if args.json:  # NaN is no JSON: an undefined score is null
+        print_json({k: None if isinstance(v, float) and math.isnan(v) else v for k, v in s.items()})
     return 0
