@@ -158,3 +158,19 @@ def test_planarize_matches_brute_force_on_random_segments():
         assert (h.degrees()[g.num_nodes :] == 4).all()
 
     check()
+
+
+def test_size_defaults_to_the_frame_holding_the_nodes():
+    from roadgraph.graph import LAYOUT_SIZE
+
+    assert LAYOUT_SIZE == 128
+    g = Graph([[10, 20], [64, 100]], [[0, 1]])  # inside a layout: the layout frame
+    assert (g.width, g.height) == (128, 128)
+    g = Graph([[395, 20], [0, 20]], [[0, 1]])  # a node at 395 px needs 396 px
+    assert (g.width, g.height) == (396, 128)
+    g = Graph([[3, 130.4], [0, 20]], [[0, 1]])  # 130.4 lies in pixel 130
+    assert (g.width, g.height) == (128, 131)
+    assert (Graph(np.zeros((0, 2))).width, Graph(np.zeros((0, 2))).height) == (128, 128)
+    g = Graph([[395, 20]], [], 300, 300)  # a given size is kept
+    assert (g.width, g.height) == (300, 300)
+    assert Graph(nodes=[[1, 2], [3, 4]], edges=[[0, 1]], width=50).height == 128

@@ -16,14 +16,28 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from . import _native
 from ._fs import write_bytes_atomic
 
-__all__ = ["Graph", "pack_graphs", "simplify_batch", "planarize_batch"]
+__all__ = ["Graph", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch"]
+
+#: Side of a layout in pixels: what the package draws (the Rust core's synthetic layout size,
+#: ``synth_defaults()["size"]``), what the networks see by default and what a
+#: :class:`Graph` built without a size starts from.
+LAYOUT_SIZE: int = int(_native.synth_defaults()["size"])
+
+
+def _frame_side(coords: np.ndarray) -> int:
+    """The smallest side, at least :data:`LAYOUT_SIZE`, whose pixels hold every coordinate of
+    ``coords`` (1-D, float; pixel ``i`` covers ``[i - 0.5, i + 0.5)``)."""
+    if coords.size == 0:
+        return LAYOUT_SIZE
+    return max(LAYOUT_SIZE, int(np.floor(float(coords.max()) + 0.5)) + 1)
 
 
 def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
@@ -45,7 +59,7 @@ def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
     return np.unique(e, axis=0)
 
 
-@dataclass(eq=False)
+@dataclass(eq=False, init=False)
 class Graph:
     """An undirected road graph in the pixel frame of a ``width`` x ``height`` image.
 
@@ -56,34 +70,42 @@ class Graph:
     edges : array_like, shape (E, 2), int
         Undirected edges as node index pairs. Stored canonically: ``i < j``, unique,
         sorted, self edges dropped.
-    width, height : int
-        Size of the image the graph lives in, in pixels.
+    width, height : int, optional
+        Size of the image the graph lives in, in pixels. Not given: the layout size
+        (:data:`LAYOUT_SIZE`, 128), grown to the smallest frame whose pixels hold every
+        node (a node at ``x = 395`` needs ``width >= 396``), so a graph of a larger image
+        never silently lands in a 128 x 128 frame. A given size is kept as it is (nodes may
+        lie outside it, e.g. just past a map's edge).
 
     Examples
     --------
     >>> g = Graph([[64, 127], [64, 0]], [[0, 1]], width=128, height=128)
     >>> g.num_nodes, g.num_edges
     (2, 1)
+    >>> Graph([[395, 20], [0, 20]], [[0, 1]])
+    Graph(num_nodes=2, num_edges=1, size=396x128)
     """
 
     nodes: np.ndarray
-    edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
-    width: int = 128
-    height: int = 128
+    edges: np.ndarray
+    width: int
+    height: int
 
-    def __post_init__(self) -> None:
-        nodes = np.asarray(self.nodes, dtype=np.float64)
-        if nodes.size == 0:
-            nodes = np.zeros((0, 2), dtype=np.float64)
-        if nodes.ndim != 2 or nodes.shape[1] != 2:
-            raise ValueError(f"nodes: expected shape (N, 2), got {np.asarray(self.nodes).shape}")
-        if not np.all(np.isfinite(nodes)):
+    def __init__(self, nodes: Any, edges: Any = None, width: int | None = None, height: int | None = None) -> None:
+        arr = np.asarray(nodes, dtype=np.float64)
+        if arr.size == 0:
+            arr = np.zeros((0, 2), dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[1] != 2:
+            raise ValueError(f"nodes: expected shape (N, 2), got {np.asarray(nodes).shape}")
+        if not np.all(np.isfinite(arr)):
             raise ValueError("nodes: coordinates must be finite")
-        self.nodes = nodes.astype(np.float32)
-        self.edges = _canonical_edges(self.edges, len(self.nodes))
-        if int(self.width) <= 0 or int(self.height) <= 0:
-            raise ValueError(f"width/height: must be positive, got {self.width} x {self.height}")
-        self.width, self.height = int(self.width), int(self.height)
+        self.nodes = arr.astype(np.float32)
+        self.edges = _canonical_edges(np.zeros((0, 2), np.int64) if edges is None else edges, len(self.nodes))
+        w = _frame_side(arr[:, 0]) if width is None else width
+        h = _frame_side(arr[:, 1]) if height is None else height
+        if int(w) <= 0 or int(h) <= 0:
+            raise ValueError(f"width/height: must be positive, got {w} x {h}")
+        self.width, self.height = int(w), int(h)
 
     @classmethod
     def _trusted(cls, nodes: np.ndarray, edges: np.ndarray, width: int, height: int) -> Graph:
