@@ -246,6 +246,34 @@ def test_read_input_tells_masks_from_probabilities(tmp_path):
     assert np.array_equal(read_input(tmp_path / "m.npy"), straight_mask())  # masks are 0/1
 
 
+def test_read_input_takes_an_antialiased_mask_for_a_mask(tmp_path):
+    from roadgraph.data.io import almost_binary
+
+    m = np.zeros((S, S), np.uint8)
+    cv2.line(m, (64, 127), (64, 0), 255, 7, cv2.LINE_AA)
+    cv2.line(m, (0, 30), (127, 90), 255, 7, cv2.LINE_AA)
+    assert len(np.unique(m)) > 2 and almost_binary(m)
+    cv2.imwrite(str(tmp_path / "aa.png"), m)
+    got = read_input(tmp_path / "aa.png")
+    assert got.dtype == np.uint8 and np.array_equal(got, (m >= 128).astype(np.uint8))  # thresholded at half
+    assert np.array_equal(read_input(tmp_path / "aa.png", soft=False), (m > 0).astype(np.uint8))  # --binary: nonzero
+    assert read_input(tmp_path / "aa.png", soft=True).dtype == np.float32  # --soft: probabilities
+    # 16 bit and a downscaled mask: the same rule
+    big = cv2.resize(straight_mask() * 255, (4 * S, 4 * S), interpolation=cv2.INTER_NEAREST)
+    small = cv2.resize(np.roll(big, 1, axis=1), (S // 2 + 3, S // 2 + 3), interpolation=cv2.INTER_AREA)
+    assert len(np.unique(small)) > 2 and almost_binary(small) and almost_binary(small.astype(np.uint16) * 257)
+    # probability maps stay probability maps: a blurred mask, prediction-like maps, soft corruptions
+    blurred = cv2.GaussianBlur(m, (0, 0), 2)
+    cv2.imwrite(str(tmp_path / "blur.png"), blurred)
+    assert not almost_binary(blurred) and read_input(tmp_path / "blur.png").dtype == np.float32
+    assert not almost_binary(np.rint(soft_of(straight_mask()) * 255).astype(np.uint8))
+    layouts = np.stack([draw_polylines(lines) for lines, _ in HAND_LAYOUTS.values()])
+    for level in ("mild", "medium", "strong"):
+        for x in rg.corrupt(layouts, level, seed=3, soft=True):
+            assert not almost_binary(np.rint(x * 255).astype(np.uint8)), level
+    assert not almost_binary(np.zeros((S, S), np.uint8)) and not almost_binary(m.astype(np.float32))
+
+
 def test_folder_keeps_soft_values(tmp_path):
     p = soft_of(straight_mask())
     np.save(tmp_path / "a.npy", p)

@@ -15,7 +15,9 @@ INPUT_HELP = (
     "Inputs: binary masks (road = nonzero) or road probability maps (8/16-bit grey PNG / TIFF, "
     "float TIFF, .npy float in [0, 1]). By default a PNG / TIFF / .npy holding more than one nonzero "
     "value (grey levels, floats other than 0/1) is a probability map and anything else (a 0/255 or "
-    "0/1 PNG, any JPEG) a mask; --soft / --binary decide for every file. The auto-encoders see the "
+    "0/1 PNG, any JPEG) a mask; so is an anti-aliased 0/255 PNG / TIFF whose grey pixels lie only on the "
+    "road edges (road = at least half its maximum; roadgraph.data.io.almost_binary). --soft / --binary "
+    "decide for every file. The auto-encoders see the "
     "probability itself; the classic parser thresholds it (hysteresis). NaN or values outside [0, 1]: "
     "an error naming the file, nothing written."
 )
@@ -88,7 +90,7 @@ def add_input_args(p: argparse.ArgumentParser) -> None:
         dest="soft",
         action="store_const",
         const=False,
-        help="read every input as a binary mask (road = nonzero; float .npy: >= 0.5)",
+        help="read every input as a binary mask (road = nonzero, anti-aliased edges included; float .npy: >= 0.5)",
     )
 
 

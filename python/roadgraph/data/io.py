@@ -6,7 +6,8 @@
   in [0, 1] (grey levels divided by the dtype's maximum; float values as they are).
 - :func:`read_input` — what ``roadgraph parse / eval / parse-map`` read: a mask
   (:func:`read_mask`) or a probability map (:func:`read_probability`), told apart by the
-  file's values unless the caller says which.
+  file's values unless the caller says which (an anti-aliased 0/255 mask is a mask:
+  :func:`almost_binary`).
 - :func:`read_labels` — a ``labels.csv`` with the columns ``file,label,left,front,right``
   (as in the Argoverse dev set) -> list of :class:`LabelRow`.
 - :func:`read_labelled_folder` — every mask a folder's ``labels.csv`` lists, and the labels.
@@ -32,6 +33,7 @@ __all__ = [
     "read_mask",
     "read_probability",
     "read_input",
+    "almost_binary",
     "read_labels",
     "read_labelled_folder",
     "LABEL_COLUMNS",
@@ -224,6 +226,64 @@ def _is_mask(a: np.ndarray) -> bool:
     return nz == np.count_nonzero(a == 1.0) or nz == np.count_nonzero(a == 255.0)
 
 
+#: An anti-aliased mask's grey pixels lie within this many pixels (a (2 r + 1)-square window)
+#: of a background pixel and of a full one (:func:`almost_binary`). cv2 ``LINE_AA`` draws a
+#: band up to 2 px wide on diagonals; downscaling a mask with area or linear interpolation, 1-2 px.
+ANTIALIAS_RADIUS = 2
+#: Values within this fraction of the file's maximum M of 0 / of M count as background / full.
+ANTIALIAS_TOLERANCE = 1 / 16
+#: At most this fraction of the grey pixels may lie away from an edge (where roads drawn over
+#: each other or crossing at acute angles blend). Measured with :func:`almost_binary`'s rule
+#: (R = 2, 1/16): anti-aliased masks drawn with ``cv2.LINE_AA`` 2-30 px wide, and real
+#: layouts resized with linear / area interpolation, leave at most 3.5 % of their greys
+#: away from an edge; the package's soft corruptions (mild to strong) and masks blurred with
+#: a Gaussian of 2 px, 55 % or more.
+ANTIALIAS_MAX_STRAY = 0.1
+#: ... and the grey pixels are at most this fraction of the nonzero ones (a 2 px anti-aliased
+#: line is about 60 % grey; a network's probability map 80-100 %).
+ANTIALIAS_MAX_GREY = 0.75
+
+
+def almost_binary(a: np.ndarray) -> bool:
+    """An 8 / 16-bit image (h, w) is an anti-aliased binary mask: 0, its maximum M and grey
+    levels between that sit on the edges of the roads, as ``cv2.LINE_AA``, an anti-aliasing
+    painter or a downscaled mask leave them.
+
+    The rule: the grey pixels (0 < v < M) are at most :data:`ANTIALIAS_MAX_GREY` of the
+    nonzero pixels, and of the grey pixels that are not within :data:`ANTIALIAS_TOLERANCE`
+    of 0 or M, at most :data:`ANTIALIAS_MAX_STRAY` lie farther than
+    :data:`ANTIALIAS_RADIUS` px from a background pixel (<= M / 16; beyond the image counts
+    as background) or from a full one (>= 15 M / 16). A network's probability map fails it:
+    its ramps are wider, it has grey values away from any road, or no saturated core.
+
+    >>> import cv2
+    >>> m = np.zeros((64, 64), np.uint8); _ = cv2.line(m, (0, 10), (63, 50), 255, 7, cv2.LINE_AA)
+    >>> len(np.unique(m)) > 2, almost_binary(m), almost_binary(cv2.GaussianBlur(m, (0, 0), 2))
+    (True, True, False)
+    """
+    import cv2
+
+    if a.ndim != 2 or a.dtype.kind != "u" or a.dtype.itemsize > 2 or a.size == 0:
+        return False
+    top = float(a.max())
+    if top == 0:
+        return False
+    grey = (a > 0) & (a < top)
+    ng = int(np.count_nonzero(grey))
+    if ng == 0 or ng > ANTIALIAS_MAX_GREY * np.count_nonzero(a):
+        return False
+    lo_v, hi_v = ANTIALIAS_TOLERANCE * top, (1 - ANTIALIAS_TOLERANCE) * top
+    mid = grey & (a > lo_v) & (a < hi_v)
+    nm = int(np.count_nonzero(mid))
+    if nm == 0:
+        return True
+    k = np.ones((2 * ANTIALIAS_RADIUS + 1,) * 2, np.uint8)
+    low = cv2.erode(a, k, borderType=cv2.BORDER_CONSTANT, borderValue=0)  # beyond the image: background
+    high = cv2.dilate(a, k, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    on_edge = (low[mid] <= lo_v) & (high[mid] >= hi_v)
+    return bool(nm - int(np.count_nonzero(on_edge)) <= ANTIALIAS_MAX_STRAY * nm)
+
+
 def read_input(
     path: str | os.PathLike, size: Sequence[int] | None = None, *, soft: bool | None = None, threshold: float = 0.0
 ) -> np.ndarray:
@@ -239,10 +299,13 @@ def read_input(
         ``None`` (auto): a PNG / TIFF / ``.npy`` (:data:`PROBABILITY_EXTENSIONS`) whose values
         (brightest colour channel) are not a binary mask — more than one nonzero value, or
         floats other than 0/1 and 0/255 — is a probability map; anything else is a mask
-        (so a 0/255 or 0/1 PNG is a mask, and so is every JPEG). ``True``: always a
+        (so a 0/255 or 0/1 PNG is a mask, and so is every JPEG). One exception: an 8 / 16-bit
+        image file (not ``.npy``) that :func:`almost_binary` finds to be an anti-aliased mask
+        (its greys only on road edges) is a mask, road where the value is at least half its
+        maximum (a ``threshold`` > 0 is used instead when given). ``True``: always a
         probability map (:func:`read_probability`; a 0/255 file gives 0/1 either way).
-        ``False``: always a mask (:func:`read_mask`; a ``.npy`` array: road = nonzero,
-        floats >= 0.5).
+        ``False``: always a mask (:func:`read_mask`, road = nonzero, so anti-aliased edges
+        are road too; a ``.npy`` array: road = nonzero, floats >= 0.5).
     threshold : float
         The binarisation threshold of a mask (see :func:`read_mask`).
 
@@ -266,7 +329,10 @@ def read_input(
         return read_mask(p, size, threshold=threshold)
     a = _load_npy(p, size) if npy else _brightest(_decode(p, size))
     if soft is None and not _is_mask(a):
-        return _probability_of(p, a, npy)
+        if npy or not almost_binary(a):
+            return _probability_of(p, a, npy)
+        if threshold <= 0:
+            return (a.astype(np.float64) * 2 >= int(a.max())).astype(np.uint8)
     if npy:
         from .._validate import as_mask
 
