@@ -143,6 +143,42 @@ def test_networkx_osmnx_convention_and_graphml(tmp_path):
     assert fc2["features"][0]["geometry"]["coordinates"] == pytest.approx([385000.25, 6672000.25])
 
 
+def test_geopandas_in_the_map_crs_and_geoparquet(tif, tmp_path, capsys):
+    gpd = pytest.importorskip("geopandas")
+    pytest.importorskip("pyarrow")
+    from roadgraph.graphio import write_geoparquet
+
+    gf = GraphFile(Graph([[0, 0], [100, 0], [100, 100]], [[0, 1], [1, 2]], 200, 200), T, UTM35)
+    nodes, edges = gf.to_geopandas()
+    assert nodes.crs.to_epsg() == 32635 and edges.crs.to_epsg() == 32635
+    assert nodes.loc[1, "x"] == pytest.approx(385050.25) and nodes.loc[1, "y"] == pytest.approx(6672000.25)
+    assert nodes.geometry[1].x == pytest.approx(385050.25) and list(nodes["degree"]) == [1, 2, 1]
+    assert (nodes.loc[2, "px"], nodes.loc[2, "py"]) == (100.0, 100.0)
+    assert list(edges["u"]) == [0, 1] and list(edges["v"]) == [1, 2]
+    assert edges.geometry[0].length == pytest.approx(50.0) and edges["length"][0] == pytest.approx(50.0, rel=2e-3)
+    ll_nodes, ll_edges = gf.to_geopandas("EPSG:4326")  # reprojected on request, as the networkx export
+    G = gf.to_networkx()
+    assert ll_nodes.crs.to_epsg() == 4326 and ll_nodes.loc[0, "x"] == pytest.approx(G.nodes[0]["x"])
+    assert list(ll_edges.geometry[1].coords)[1] == pytest.approx((G.nodes[2]["x"], G.nodes[2]["y"]))
+    # a graph without georeferencing: pixels, no CRS; reprojecting it is the no-CRS error
+    plain = GraphFile(Graph([[0, 0], [3, 4]], [[0, 1]], 10, 10))
+    n0, e0 = plain.to_geopandas()
+    assert n0.crs is None and e0.geometry[0].length == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="no coordinate reference system"):
+        plain.to_geopandas("EPSG:4326")
+    assert len(GraphFile(Graph(np.zeros((0, 2)), [], 10, 10), T, UTM35).to_geopandas()[1]) == 0
+    # GeoParquet of a parsed GeoTIFF: edges at PATH, nodes beside it, both in the GeoTIFF's CRS
+    out = tmp_path / "g.json"
+    assert main(["parse-map", str(tif), "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    parsed = read_graph(out)
+    paths = write_geoparquet(parsed, tmp_path / "roads.parquet")
+    assert paths == [str(tmp_path / "roads.parquet"), str(tmp_path / "roads.nodes.parquet")]
+    e_back, n_back = gpd.read_parquet(paths[0]), gpd.read_parquet(paths[1])
+    assert e_back.crs.to_epsg() == 32635 and len(e_back) == parsed.graph.num_edges > 0
+    assert len(n_back) == parsed.graph.num_nodes and np.allclose(n_back[["x", "y"]].to_numpy(), parsed.world_nodes())
+
+
 # -------------------------------------------------------------------- GeoTIFF reading
 def test_raster_source_georeferencing_and_windows(tif, monkeypatch):
     src = geo.open_raster(tif)

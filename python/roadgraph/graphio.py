@@ -29,6 +29,13 @@ matrix (9 numbers) its first two rows; a ``{"graph": {...}}`` wrapper its inner 
 scale keys ``meters_per_pixel``, ``mpp``, ``m_per_px``, ``resolution``, ``pixel_size``
 ``metres_per_pixel``.
 
+Exports of a :class:`GraphFile`: GeoJSON (:meth:`GraphFile.to_geojson`), an osmnx-style
+networkx graph / GraphML (:meth:`GraphFile.to_networkx`), and GeoDataFrames of nodes and
+edges in the map's CRS (:meth:`GraphFile.to_geopandas`; GeoParquet files:
+:func:`write_geoparquet`; both need the ``geo`` extra). They live here, not on
+:class:`~roadgraph.Graph`, because the CRS and the transform live here: a ``Graph`` is pixels
+only.
+
 Examples
 --------
 >>> from roadgraph import Graph
@@ -51,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fs import write_bytes_atomic
+from ._fs import atomic_write, write_bytes_atomic
 from .graph import Graph
 
 __all__ = [
@@ -60,6 +67,7 @@ __all__ = [
     "GraphFileError",
     "read_graph",
     "write_graph",
+    "write_geoparquet",
     "graph_transform_of_raster",
     "local_mercator_crs",
 ]
@@ -353,6 +361,53 @@ class GraphFile:
         """Write :meth:`to_graphml` atomically."""
         write_bytes_atomic(path, self.to_graphml(crs))
 
+    def to_geopandas(self, crs: str | None = None) -> tuple[Any, Any]:
+        """The graph as two ``geopandas.GeoDataFrame`` (needs the ``geo`` extra:
+        ``pip install 'roadgraph[geo]'``).
+
+        ``nodes``: one row per node, index ``node`` (the node id), columns ``x``, ``y`` (the
+        node in the output CRS), ``px``, ``py`` (pixels of the map), ``degree`` and
+        ``geometry`` (a ``Point``). ``edges``: one row per road, index ``edge``, columns
+        ``u``, ``v`` (node ids, ``u < v``), ``length`` (metres, as :meth:`edge_lengths_m`)
+        and ``geometry`` (a two-point ``LineString``).
+
+        Coordinates are in the map's own CRS (``crs=None``, the default: the CRS of the
+        GeoTIFF the graph was parsed from), or reprojected to ``crs`` (e.g.
+        ``"EPSG:4326"``). A graph without georeferencing keeps its pixel coordinates (or its
+        transform's units) and has no CRS (``crs`` must then be ``None``)."""
+        try:  # deferred: geopandas (and shapely, which it needs) is the optional ``geo`` extra
+            import geopandas as gpd
+            import shapely
+        except ImportError:  # pragma: no cover - depends on the environment
+            raise ImportError("GeoDataFrames need geopandas: pip install 'roadgraph[geo]'") from None
+        g = self.graph
+        geo = self.transform is not None and self.crs is not None
+        if not geo and crs is not None:
+            self.require_crs()  # the ValueError that says there is no CRS to reproject from
+        out_crs = (self.crs if crs is None else crs) if geo else None
+        xy = self.world_nodes(crs) if geo else self._apply(g.nodes)
+        nodes = gpd.GeoDataFrame(
+            {
+                "x": xy[:, 0],
+                "y": xy[:, 1],
+                "px": g.nodes[:, 0].astype(np.float64),
+                "py": g.nodes[:, 1].astype(np.float64),
+                "degree": g.degrees(),
+            },
+            geometry=gpd.points_from_xy(xy[:, 0], xy[:, 1]),
+            crs=out_crs,
+        )
+        nodes.index.name = "node"
+        e = g.edges
+        segments = np.stack([xy[e[:, 0]], xy[e[:, 1]]], axis=1) if len(e) else np.zeros((0, 2, 2))
+        edges = gpd.GeoDataFrame(
+            {"u": e[:, 0], "v": e[:, 1], "length": self.edge_lengths_m()},
+            geometry=shapely.linestrings(segments) if len(e) else gpd.GeoSeries([], crs=out_crs),
+            crs=out_crs,
+        )
+        edges.index.name = "edge"
+        return nodes, edges
+
 
 def read_graph(path: str | os.PathLike) -> GraphFile:
     """Read a graph JSON file (see the module docs for the versions it reads).
@@ -394,6 +449,29 @@ def write_graph(
     gf = GraphFile(graph, None if transform is None else tuple(transform)[:6], crs, metres_per_pixel, dict(extra))
     gf.save(path)
     return gf
+
+
+def write_geoparquet(graph_file: GraphFile, path: str | os.PathLike, crs: str | None = None) -> list[str]:
+    """Write :meth:`GraphFile.to_geopandas` as GeoParquet files (``roadgraph parse-map
+    --geoparquet PATH``; needs geopandas and pyarrow): the edges at ``path`` (one row per road,
+    ``LineString``) and the nodes beside it, at ``STEM.nodes.parquet`` (``roads.parquet`` ->
+    ``roads.nodes.parquet``), each atomically. ``crs``: as :meth:`GraphFile.to_geopandas` (``None``: the
+    map's own). A failure leaves neither file. Returns the paths written, edges first."""
+    try:  # deferred: pyarrow is the optional ``geo`` extra
+        import pyarrow  # noqa: F401 - geopandas writes Parquet with it
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise ImportError("GeoParquet needs pyarrow: pip install 'roadgraph[geo]'") from None
+    p = os.fspath(path)
+    stem = p[: -len(".parquet")] if p.lower().endswith(".parquet") else p
+    out = [p, f"{stem}.nodes.parquet"]
+    nodes, edges = graph_file.to_geopandas(crs)
+    atomic_write(out[0], edges.to_parquet)
+    try:
+        atomic_write(out[1], nodes.to_parquet)
+    except BaseException:
+        os.remove(out[0])
+        raise
+    return out
 
 
 # ------------------------------------------------------------------ CRS helpers
