@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from typing import Callable
 
-__all__ = ["atomic_write", "write_bytes_atomic"]
+__all__ = ["atomic_write", "write_bytes_atomic", "write_all_atomic"]
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> None:
@@ -32,3 +32,20 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
             f.write(data)
 
     atomic_write(path, write)
+
+
+def write_all_atomic(files: list[tuple[str, bytes]]) -> None:
+    """Write every ``(path, data)`` of ``files`` atomically (see :func:`atomic_write`); when
+    one fails, the ones already written are removed (best effort) and the error is raised."""
+    done: list[str] = []
+    try:
+        for path, data in files:
+            write_bytes_atomic(path, data)
+            done.append(path)
+    except BaseException:
+        for p in done:
+            try:
+                os.remove(p)
+            except OSError:
+                pass
+        raise

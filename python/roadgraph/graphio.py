@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fs import atomic_write, write_bytes_atomic
+from ._fs import write_all_atomic, write_bytes_atomic
 from .graph import Graph
 
 __all__ = [
@@ -68,6 +68,7 @@ __all__ = [
     "read_graph",
     "write_graph",
     "write_geoparquet",
+    "geoparquet_files",
     "graph_transform_of_raster",
     "local_mercator_crs",
 ]
@@ -451,27 +452,35 @@ def write_graph(
     return gf
 
 
-def write_geoparquet(graph_file: GraphFile, path: str | os.PathLike, crs: str | None = None) -> list[str]:
-    """Write :meth:`GraphFile.to_geopandas` as GeoParquet files (``roadgraph parse-map
-    --geoparquet PATH``; needs geopandas and pyarrow): the edges at ``path`` (one row per road,
-    ``LineString``) and the nodes beside it, at ``STEM.nodes.parquet`` (``roads.parquet`` ->
-    ``roads.nodes.parquet``), each atomically. ``crs``: as :meth:`GraphFile.to_geopandas` (``None``: the
-    map's own). A failure leaves neither file. Returns the paths written, edges first."""
+def geoparquet_files(graph_file: GraphFile, path: str | os.PathLike, crs: str | None = None) -> list[tuple[str, bytes]]:
+    """:meth:`GraphFile.to_geopandas` encoded as GeoParquet (needs geopandas and pyarrow), as
+    ``[(path, edges), (STEM.nodes.parquet, nodes)]`` pairs of a path and its bytes: the edges
+    (one row per road, ``LineString``) at ``path``, the nodes beside it (``roads.parquet`` ->
+    ``roads.nodes.parquet``). ``crs``: as :meth:`GraphFile.to_geopandas` (``None``: the map's
+    own). Nothing is written; :func:`write_geoparquet` writes them."""
+    import io
+
     try:  # deferred: pyarrow is the optional ``geo`` extra
         import pyarrow  # noqa: F401 - geopandas writes Parquet with it
     except ImportError:  # pragma: no cover - depends on the environment
         raise ImportError("GeoParquet needs pyarrow: pip install 'roadgraph[geo]'") from None
     p = os.fspath(path)
     stem = p[: -len(".parquet")] if p.lower().endswith(".parquet") else p
-    out = [p, f"{stem}.nodes.parquet"]
-    nodes, edges = graph_file.to_geopandas(crs)
-    atomic_write(out[0], edges.to_parquet)
-    try:
-        atomic_write(out[1], nodes.to_parquet)
-    except BaseException:
-        os.remove(out[0])
-        raise
+    out = []
+    for frame, target in zip(graph_file.to_geopandas(crs)[::-1], (p, f"{stem}.nodes.parquet")):
+        buf = io.BytesIO()
+        frame.to_parquet(buf)
+        out.append((target, buf.getvalue()))
     return out
+
+
+def write_geoparquet(graph_file: GraphFile, path: str | os.PathLike, crs: str | None = None) -> list[str]:
+    """Write :func:`geoparquet_files` (``roadgraph parse-map --geoparquet PATH``): the edges at
+    ``path``, the nodes at ``STEM.nodes.parquet``, each atomically; a failure leaves neither.
+    Returns the paths written, edges first."""
+    files = geoparquet_files(graph_file, path, crs)
+    write_all_atomic(files)
+    return [target for target, _ in files]
 
 
 # ------------------------------------------------------------------ CRS helpers
