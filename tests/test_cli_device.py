@@ -161,28 +161,36 @@ def test_cuda_graphs_match_the_cpu(data, capsys):  # pragma: no cover - GPU mach
 
 # ------------------------------------------------------------------ train defaults
 #: ``roadgraph train`` option dest -> TrainConfig field, where the names differ.
-_RENAMED = {"out": "out_dir", "node_steps": "supervised_node_steps"}
-
-
-def test_train_defaults_are_the_train_config_defaults():
+@pytest.mark.parametrize("command", ["train", "train-restorer", "calibrate"])
+def test_cli_defaults_are_the_settings_defaults(command):
+    """Every option of train / train-restorer / calibrate that sets a field of the settings
+    dataclasses has that field's default and its doc (the options are generated from them)."""
+    from roadgraph._config import doc_of
     from roadgraph.model.config import ModelConfig
-    from roadgraph.train.config import TrainConfig
+    from roadgraph.train.config import CalibrateSettings, TrainConfig
+    from roadgraph.train.restorer import RestorerTrainConfig
 
-    ns = build_parser().parse_args(["train"])
-    cfg = TrainConfig()
-    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    classes = {"train": (TrainConfig, ModelConfig), "train-restorer": (RestorerTrainConfig,), "calibrate": (CalibrateSettings,)}
+    argv = [command] + (["ae", "--out", "x.safetensors"] if command == "calibrate" else [])
+    ns = vars(build_parser().parse_args(argv))
+    sub = build_parser()._subparsers._group_actions[0].choices[command]  # type: ignore[union-attr]
+    help_text = " ".join(sub.format_help().split())
     checked = 0
-    for dest, value in vars(ns).items():
-        name = _RENAMED.get(dest, dest)
-        if name in fields and name != "synth_params":
-            assert value == getattr(cfg, name), dest
+    for cls in classes[command]:
+        cfg = cls()
+        for f in dataclasses.fields(cls):
+            if f.name not in ns or (command == "calibrate" and f.name == "batch_size"):
+                continue
+            got, want = ns[f.name], getattr(cfg, f.name)
+            assert (json.loads(got) if f.metadata.get("json") else got) == want, f.name
+            assert " ".join(doc_of(f).split())[:40] in help_text, f.name
             checked += 1
-    assert checked >= 18
-    assert json.loads(ns.synth_params) == cfg.synth_params
-    assert ns.teacher_nodes == ModelConfig().num_teacher_nodes
-    assert (not ns.no_amp) == cfg.amp and (not ns.no_progress) == cfg.progress
-    help_text = build_parser()._subparsers._group_actions[0].choices["train"].format_help()  # type: ignore[union-attr]
-    assert f"(default {cfg.iterations})" in help_text and f"(default {cfg.lr})" in help_text
+    assert checked >= {"train": 30, "train-restorer": 15, "calibrate": 5}[command]
+    if command == "train":
+        assert f"(default {TrainConfig.iterations})" in help_text and f"(default {TrainConfig.lr})" in help_text
+        assert ns["amp"] is True and ns["progress"] is True and ns["num_teacher_nodes"] == ModelConfig().num_teacher_nodes
+        flags = build_parser().parse_args(["train", "--no-amp", "--out", "o", "--node-steps", "5", "--betas", "0.5", "0.8"])
+        assert not flags.amp and flags.out_dir == "o" and flags.supervised_node_steps == 5 and flags.betas == [0.5, 0.8]
 
 
 def test_train_help_does_not_import_torch():

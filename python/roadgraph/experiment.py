@@ -55,6 +55,8 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from .train.config import CalibrateSettings
+
 __all__ = [
     "ExperimentError",
     "Experiment",
@@ -70,7 +72,7 @@ __all__ = [
 #: Seed of the synthetic evaluation layouts (not the calibration's, not training validation's).
 EVAL_SEED = 555_000_111
 #: Seed of the synthetic calibration layouts (roadgraph calibrate's default).
-CALIBRATION_SEED = 12_345
+CALIBRATION_SEED: int = CalibrateSettings.seed
 #: Train settings an experiment sets itself (not variant keys).
 _RESERVED = {"out_dir", "seed", "progress", "device", "init"}
 _SECTIONS = {"experiment", "data", "train", "calibrate", "evaluate", "variants"}

@@ -21,15 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _native
+from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
 
 __all__ = ["Graph", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch"]
-
-#: Side of a layout in pixels: what the package draws (the Rust core's synthetic layout size,
-#: ``synth_defaults()["size"]``), what the networks see by default and what a
-#: :class:`Graph` built without a size starts from.
-LAYOUT_SIZE: int = int(_native.synth_defaults()["size"])
 
 
 def _frame_side(coords: np.ndarray) -> int:

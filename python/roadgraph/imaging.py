@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ._defaults import ROAD_WIDTH
 from ._validate import as_mask, check_float
 from .graph import Graph
 
@@ -29,7 +30,7 @@ def _native():
     return n
 
 
-def draw_graph(graph: Graph, width: float = 5) -> np.ndarray:
+def draw_graph(graph: Graph, width: float = ROAD_WIDTH) -> np.ndarray:
     """Rasterise ``graph`` into a ``(graph.height, graph.width)`` uint8 image of 0/1.
 
     Each edge is a thick segment of ``width`` px with round caps: a pixel is road when its
@@ -83,7 +84,7 @@ def thin_batch(images: Any) -> np.ndarray:
     return _native().thin_batch(imgs)
 
 
-def normalize_width(image: Any, width: float = 5) -> np.ndarray:
+def normalize_width(image: Any, width: float = ROAD_WIDTH) -> np.ndarray:
     """Thin ``image``, then redraw every skeleton pixel as a disc of diameter ``width``.
 
     The result's roads are ``width`` px wide wherever they run, whatever their width in

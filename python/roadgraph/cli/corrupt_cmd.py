@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..osm import RASTER_DEFAULTS
 from ._common import CLIError, add_command, check_out, print_json, read_input, write_map
 
 
@@ -30,7 +31,11 @@ def register(sub) -> None:
     g.add_argument("--gap-spacing", type=float, metavar="PX", help="mean gap spacing, px of road centre line")
     g.add_argument("--gap-spacing-m", type=float, metavar="M", help="mean gap spacing, metres of road")
     p.add_argument(
-        "--metres-per-pixel", type=float, default=0.3125, metavar="S", help="scale for --gap-spacing-m (default 0.3125)"
+        "--metres-per-pixel",
+        type=float,
+        default=RASTER_DEFAULTS["mpp"],
+        metavar="S",
+        help="scale for --gap-spacing-m (default %(default)s, roadgraph osm-raster's)",
     )
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")

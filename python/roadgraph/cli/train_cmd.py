@@ -4,134 +4,66 @@ fully-supervised baseline)."""
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 import os
 
+from .._config import doc_of
 from ..model.config import ModelConfig
-from ..train.config import TrainConfig
+from ..train.config import CalibrateSettings, TrainConfig
 from ._common import add_command, json_option
+from ._config_args import add_config_args, config_kwargs
 from ._device import add_device_arg, check_device
 
-#: The defaults of ``roadgraph train`` are those of the run settings (torch-free modules).
-_T = TrainConfig()
-_M = ModelConfig()
+#: The fields of the run settings that are options of ``roadgraph train``, in ``--help`` order
+#: (generated from the dataclasses, torch-free modules: defaults and docs live there).
+_TRAIN_FIELDS = (
+    "out_dir",
+    "real_dir",
+    "synthetic_ratio",
+    "iterations",
+    "batch_size",
+    "lr",
+    "betas",
+    "weight_decay",
+    "lr_schedule",
+    "warmup",
+    "student_weight",
+    "student_pos_weight",
+    "coarse_weight",
+    "seed",
+    "supervised",
+    "supervised_node_steps",
+    "val_every",
+    "val_synthetic",
+    "val_labelled",
+    "checkpoint_every",
+    "synth_params",
+    "corrupt",
+    "corrupt_soft",
+    "corrupt_clean",
+    "val_corrupt",
+    "rec_loss",
+    "amp",
+    "log_every",
+    "init",
+    "progress",
+)
+_MODEL_FIELDS = ("num_teacher_nodes", "student", "relation_features")
 
 
 def register(sub) -> None:
     p = add_command(sub, "train", run, "train the self-supervised graph auto-encoder (or the supervised baseline)")
-    p.add_argument("--out", default=_T.out_dir, help="output folder (default: %(default)s)")
-    p.add_argument("--real", metavar="DIR", help="folder of real road masks (PNG, any size); omit for synthetic-only")
-    p.add_argument(
-        "--synthetic-ratio",
-        type=float,
-        default=_T.synthetic_ratio,
-        help="share of synthetic layouts per batch (default %(default)s)",
-    )
-    p.add_argument("--iterations", type=int, default=_T.iterations, help="training steps (default %(default)s)")
-    p.add_argument(
-        "--batch-size",
-        type=int,
-        default=_T.batch_size,
-        help="global batch (under torchrun: split over the processes; default %(default)s)",
-    )
-    p.add_argument("--lr", type=float, default=_T.lr, help="Adam learning rate (default %(default)s)")
-    p.add_argument("--betas", type=float, nargs=2, default=_T.betas, help=f"Adam betas (default {_T.betas[0]} {_T.betas[1]})")
-    p.add_argument("--weight-decay", type=float, default=_T.weight_decay, help="Adam weight decay (default %(default)s)")
-    p.add_argument(
-        "--lr-schedule",
-        choices=("constant", "cosine"),
-        default=_T.lr_schedule,
-        help="constant, or cosine to 5 %% of --lr (default %(default)s)",
-    )
-    p.add_argument(
-        "--student-pos-weight",
-        type=float,
-        default=_T.student_pos_weight,
-        help="BCE weight of joint cells in the student loss (default %(default)s)",
-    )
-    p.add_argument(
-        "--seed", type=int, default=_T.seed, help="seed of the batches, noise and initial weights (default %(default)s)"
-    )
-    add_device_arg(p, "where the network trains", default=_T.device)
+    add_config_args(p, TrainConfig, _TRAIN_FIELDS)
+    add_config_args(p, ModelConfig, _MODEL_FIELDS)
+    add_device_arg(p, doc_of(_field(TrainConfig, "device")), default=TrainConfig.device)
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
-    p.add_argument("--supervised", action="store_true", help="fully-supervised baseline on synthetic ground truth")
-    p.add_argument("--node-steps", type=int, help="supervised: node attention alone for this many steps (default: a quarter)")
-    p.add_argument("--val-every", type=int, default=_T.val_every, help="validate every N steps (default %(default)s)")
-    p.add_argument(
-        "--val-synthetic",
-        type=int,
-        default=_T.val_synthetic,
-        help="synthetic validation layouts (triplet F1; default %(default)s)",
-    )
-    p.add_argument("--val-labelled", metavar="DIR", help="folder with labels.csv for topology accuracy (evaluation only)")
-    p.add_argument(
-        "--checkpoint-every",
-        type=int,
-        default=_T.checkpoint_every,
-        help="write OUT/last.safetensors every N steps (default %(default)s)",
-    )
-    p.add_argument(
-        "--teacher-nodes",
-        type=int,
-        default=_M.num_teacher_nodes,
-        help="K, the teacher's node count (new runs; default %(default)s)",
-    )
-    p.add_argument(
-        "--synth-params",
-        default=json.dumps(_T.synth_params),
-        metavar="JSON",
-        help="roadgraph.synth.generate parameters of training batches, e.g. '{\"center_jitter\": 0.3}', "
-        "or a weighted mix split over every synthetic sub-batch, e.g. "
-        '\'[{"weight": 1}, {"weight": 1, "width": 6}]\' (validation uses the defaults)',
-    )
-    p.add_argument(
-        "--corrupt",
-        metavar="MIX",
-        default=_T.corrupt,
-        help="denoising: corrupt the inputs on the fly with roadgraph.corrupt presets, one level per image "
-        "drawn by weight, e.g. 'none:1,mild:1,medium:1,strong:1' (the targets stay the clean layouts)",
-    )
-    p.add_argument(
-        "--corrupt-soft",
-        type=float,
-        default=_T.corrupt_soft,
-        metavar="SHARE",
-        help="share of corrupted inputs given as soft probability maps (default %(default)s: thresholded at 0.5)",
-    )
-    p.add_argument(
-        "--corrupt-clean",
-        action="store_true",
-        help="clean the corrupted inputs with roadgraph.clean before the network (train for clean_input)",
-    )
-    p.add_argument(
-        "--val-corrupt",
-        default=_T.val_corrupt,
-        choices=("mild", "medium", "strong"),
-        help="preset of the corrupted validation copies when --corrupt is set (default %(default)s)",
-    )
-    p.add_argument(
-        "--rec-loss",
-        choices=("ms_ssim", "l1"),
-        default=_T.rec_loss,
-        help="reconstruction loss (ablation: l1 instead of the paper's MS-SSIM; default %(default)s)",
-    )
-    p.add_argument(
-        "--no-student",
-        action="store_true",
-        help="ablation: no teacher / student split (no student head trained; the teacher's maps give the nodes)",
-    )
-    p.add_argument(
-        "--no-relation-features",
-        action="store_true",
-        help="ablation: the relation classifier reads the ROI CNN features only (no segment length)",
-    )
-    p.add_argument("--no-amp", action="store_true", help="CUDA: float32 forward instead of bf16 autocast")
-    p.add_argument("--log-every", type=int, default=_T.log_every, help="metrics.csv row every N steps (default %(default)s)")
-    p.add_argument("--init", metavar="MODEL", help="start from this model file's weights and config (fine-tuning)")
     p.add_argument("--resume", action="store_true", help="continue OUT/last.safetensors exactly")
-    p.add_argument("--no-progress", action="store_true")
     register_calibrate(sub)
     register_restorer(sub)
+
+
+def _field(cls: type, name: str) -> dataclasses.Field:
+    return next(f for f in dataclasses.fields(cls) if f.name == name)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -154,18 +86,19 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device)
     if not 0.0 <= args.synthetic_ratio <= 1.0:
         raise CLIError("--synthetic-ratio must lie in [0, 1]")
-    if args.real and not os.path.isdir(args.real):
-        raise CLIError(f"{args.real}: no such folder")
+    if args.real_dir and not os.path.isdir(args.real_dir):
+        raise CLIError(f"{args.real_dir}: no such folder")
     if args.val_labelled and not os.path.isfile(os.path.join(args.val_labelled, "labels.csv")):
         raise CLIError(f"{args.val_labelled}: no labels.csv")
-    if args.resume and not os.path.isfile(os.path.join(args.out, "last.safetensors")):
-        raise CLIError(f"{args.out}: no last.safetensors to resume")
-    if not args.resume and os.path.isfile(os.path.join(args.out, "last.safetensors")):
-        raise CLIError(f"{args.out}: holds a run already (pass --resume, or another --out)")
-    if args.supervised and args.real:
+    if args.resume and not os.path.isfile(os.path.join(args.out_dir, "last.safetensors")):
+        raise CLIError(f"{args.out_dir}: no last.safetensors to resume")
+    if not args.resume and os.path.isfile(os.path.join(args.out_dir, "last.safetensors")):
+        raise CLIError(f"{args.out_dir}: holds a run already (pass --resume, or another --out)")
+    if args.supervised and args.real_dir:
         raise CLIError("--supervised trains on synthetic ground truth only; drop --real")
 
-    synth_params = json_option(args.synth_params, "--synth-params")
+    settings = config_kwargs(TrainConfig, args, _TRAIN_FIELDS)
+    synth_params = settings["synth_params"]
     from ..train.data import synth_mix
 
     try:
@@ -197,46 +130,22 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     from ..train.loop import train
 
-    cfg = TrainConfig(
-        out_dir=args.out,
-        iterations=args.iterations,
-        batch_size=args.batch_size,
-        synthetic_ratio=1.0 if args.supervised else args.synthetic_ratio,
-        real_dir=args.real,
-        lr=args.lr,
-        betas=tuple(args.betas),
-        weight_decay=args.weight_decay,
-        lr_schedule=args.lr_schedule,
-        seed=args.seed,
-        device=args.device,
-        student_pos_weight=args.student_pos_weight,
-        supervised=args.supervised,
-        supervised_node_steps=args.node_steps,
-        val_every=args.val_every,
-        val_synthetic=args.val_synthetic,
-        val_labelled=args.val_labelled,
-        checkpoint_every=args.checkpoint_every,
-        progress=not args.no_progress,
-        synth_params=synth_params,
-        init=args.init,
-        corrupt=args.corrupt or None,
-        corrupt_soft=args.corrupt_soft,
-        corrupt_clean=args.corrupt_clean,
-        val_corrupt=args.val_corrupt,
-        rec_loss=args.rec_loss,
-        amp=not args.no_amp,
-        log_every=args.log_every,
-    )
-    mcfg = ModelConfig(
-        num_teacher_nodes=args.teacher_nodes, student=not args.no_student, relation_features=not args.no_relation_features
-    )
+    settings.update(device=args.device, corrupt=args.corrupt or None)
+    if args.supervised:
+        settings["synthetic_ratio"] = 1.0
+    cfg = TrainConfig(**settings)
+    mcfg = ModelConfig(**config_kwargs(ModelConfig, args, _MODEL_FIELDS))
     try:
         res = train(cfg, mcfg, resume=args.resume, world=world)
     except (ValueError, FileNotFoundError, RuntimeError) as e:
         raise CLIError(str(e)) from None
     if world.main:
-        print_json({"step": res["step"], "out": args.out, "world_size": world.size, **res["val"]})
+        print_json({"step": res["step"], "out": args.out_dir, "world_size": world.size, **res["val"]})
     return 0
+
+
+#: Rows of the sweep table ``roadgraph calibrate`` prints (a choice of the command line only).
+CALIBRATE_TOP = 10
 
 
 def register_calibrate(sub) -> None:
@@ -245,8 +154,7 @@ def register_calibrate(sub) -> None:
     )
     p.add_argument("model", metavar="MODEL", help='model file, or "ae" / "supervised" for a shipped one')
     p.add_argument("--out", required=True, metavar="OUT.safetensors", help="calibrated copy (plus OUT.json)")
-    p.add_argument("--synthetic", type=int, default=2000, help="synthetic validation layouts (default 2000)")
-    p.add_argument("--seed", type=int, default=12_345, help="seed of the synthetic layouts (default 12345)")
+    add_config_args(p, CalibrateSettings, ("synthetic", "seed"))
     p.add_argument(
         "--labelled",
         action="append",
@@ -254,13 +162,13 @@ def register_calibrate(sub) -> None:
         metavar="DIR",
         help="folder with labels.csv (repeatable), e.g. OSM patches from `roadgraph osm-patches`",
     )
-    p.add_argument("--min-f1", type=float, default=0.955, help="synthetic F1 floor (default 0.955)")
+    add_config_args(p, CalibrateSettings, ("min_f1",))
     p.add_argument(
         "--max-nodes",
         type=float,
         help="mean node count ceiling on the labelled folders (default: the model's current count times 1 + --node-slack)",
     )
-    p.add_argument("--node-slack", type=float, default=0.05)
+    add_config_args(p, CalibrateSettings, ("node_slack",))
     p.add_argument(
         "--grid",
         metavar="JSON",
@@ -280,8 +188,8 @@ def register_calibrate(sub) -> None:
         choices=("yes", "no"),
         help="sweep (and write) with the inputs cleaned by roadgraph.clean first, or not (default: the model's own setting)",
     )
-    p.add_argument("--min-f1-corrupt", type=float, default=0.0, help="floor of the corrupted synthetic F1s (default 0)")
-    p.add_argument("--top", type=int, default=10, help="rows of the table to print (default 10)")
+    add_config_args(p, CalibrateSettings, ("min_f1_corrupt",))
+    p.add_argument("--top", type=int, default=CALIBRATE_TOP, help="rows of the table to print (default %(default)s)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print the chosen row as one JSON line at the end")
@@ -364,37 +272,40 @@ def run_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The fields of the restorer's run settings that are options of ``roadgraph train-restorer``.
+_RESTORER_FIELDS = (
+    "out_dir",
+    "real_dir",
+    "synthetic_ratio",
+    "synth_params",
+    "iterations",
+    "batch_size",
+    "lr",
+    "weight_decay",
+    "warmup",
+    "corrupt",
+    "corrupt_soft",
+    "seed",
+    "checkpoint_every",
+    "val_every",
+    "val_layouts",
+    "progress",
+)
+
+
 def register_restorer(sub) -> None:
     from ..train.restorer import RestorerTrainConfig
 
-    d = RestorerTrainConfig()
     p = add_command(
         sub,
         "train-restorer",
         run_restorer,
         "train the mask restorer (noisy mask -> clean road probability; roadgraph.restore)",
     )
-    p.add_argument("--out", default=d.out_dir, help="output folder (default: %(default)s)")
-    p.add_argument("--real", metavar="DIR", help="folder of clean real road masks (e.g. osm-patches); omit for synthetic-only")
-    p.add_argument(
-        "--synthetic-ratio", type=float, default=d.synthetic_ratio, help="synthetic share with --real (default %(default)s)"
-    )
-    p.add_argument("--synth-params", default="{}", help="generator parameters: a JSON object or a weighted list (as for train)")
-    p.add_argument("--iterations", type=int, default=d.iterations, help="training steps (default %(default)s)")
-    p.add_argument("--batch-size", type=int, default=d.batch_size, help="batch size (default %(default)s)")
-    p.add_argument("--lr", type=float, default=d.lr, help="AdamW peak learning rate (default %(default)s)")
-    p.add_argument("--warmup", type=int, default=d.warmup, help="linear warm-up steps, then cosine (default %(default)s)")
-    p.add_argument("--corrupt", default=d.corrupt, help="corruption mix of the inputs (default %(default)s)")
-    p.add_argument(
-        "--corrupt-soft", type=float, default=d.corrupt_soft, help="share kept as probability maps (default %(default)s)"
-    )
-    p.add_argument(
-        "--seed", type=int, default=d.seed, help="seed of batches, corruption and initial weights (default %(default)s)"
-    )
-    add_device_arg(p, "where the network trains", default=d.device)
+    add_config_args(p, RestorerTrainConfig, _RESTORER_FIELDS)
+    add_device_arg(p, doc_of(_field(RestorerTrainConfig, "device")), default=RestorerTrainConfig.device)
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--resume", action="store_true", help="go on from OUT/last.safetensors")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (one JSON line per validation instead)")
 
 
 def run_restorer(args: argparse.Namespace) -> int:
@@ -405,22 +316,7 @@ def run_restorer(args: argparse.Namespace) -> int:
     from ._common import CLIError, print_json
 
     check_device(args.device)
-    synth_params = json_option(args.synth_params, "--synth-params")
-    cfg = RestorerTrainConfig(
-        out_dir=args.out,
-        iterations=args.iterations,
-        batch_size=args.batch_size,
-        synthetic_ratio=args.synthetic_ratio,
-        real_dir=args.real,
-        synth_params=synth_params,
-        corrupt=args.corrupt,
-        corrupt_soft=args.corrupt_soft,
-        lr=args.lr,
-        warmup=args.warmup,
-        seed=args.seed,
-        device=args.device,
-        progress=not args.no_progress,
-    )
+    cfg = RestorerTrainConfig(device=args.device, **config_kwargs(RestorerTrainConfig, args, _RESTORER_FIELDS))
     if args.threads:
         import torch
 
@@ -429,5 +325,5 @@ def run_restorer(args: argparse.Namespace) -> int:
         final = train_restorer(cfg, resume=args.resume)
     except (ValueError, FileNotFoundError, TypeError) as e:
         raise CLIError(str(e)) from None
-    print_json({"out": args.out, "model": final})
+    print_json({"out": args.out_dir, "model": final})
     return 0

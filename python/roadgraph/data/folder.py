@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from .._defaults import LAYOUT_SIZE, ROAD_WIDTH
 from .io import IMAGE_EXTENSIONS, DataError, read_input, read_labels, read_mask
 from .transforms import FITS, Augment, binarize, resize_mask, resize_probability
 
@@ -122,9 +123,9 @@ class BevFolder(_Base):
         self,
         root: str | os.PathLike,
         *,
-        size: int | None = 128,
+        size: int | None = LAYOUT_SIZE,
         threshold: float = 0.0,
-        width: float | None = 5.0,
+        width: float | None = ROAD_WIDTH,
         fit: str = "stretch",
         labels: str | os.PathLike | None = "auto",
         augment: Augment | bool | None = None,

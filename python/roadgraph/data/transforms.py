@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from .._defaults import LAYOUT_SIZE
+
 __all__ = ["binarize", "resize_mask", "resize_probability", "hflip", "swap_left_right", "rotate_about_ego", "Augment", "FITS"]
 
 FITS = ("stretch", "pad", "crop")
@@ -72,7 +74,7 @@ def _fit_square(m: np.ndarray, fit: str) -> np.ndarray:
     return m
 
 
-def resize_mask(mask: np.ndarray, size: int = 128, fit: str = "stretch") -> np.ndarray:
+def resize_mask(mask: np.ndarray, size: int = LAYOUT_SIZE, fit: str = "stretch") -> np.ndarray:
     """Resize a 0/1 mask to ``size`` x ``size`` (uint8 0/1).
 
     ``fit``: ``"stretch"`` the whole image; ``"pad"`` it to a square first (left/right evenly,
@@ -99,7 +101,7 @@ def resize_mask(mask: np.ndarray, size: int = 128, fit: str = "stretch") -> np.n
     return (r >= 0.5).astype(np.uint8)
 
 
-def resize_probability(prob: np.ndarray, size: int = 128, fit: str = "stretch") -> np.ndarray:
+def resize_probability(prob: np.ndarray, size: int = LAYOUT_SIZE, fit: str = "stretch") -> np.ndarray:
     """Resize a road probability map (float in [0, 1]) to ``size`` x ``size``, float32.
 
     ``fit`` as in :func:`resize_mask`. Shrinking averages areas (the mean probability of

@@ -7,6 +7,9 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+from .._config import setting
+from .._defaults import LAYOUT_SIZE
+
 __all__ = ["ModelConfig"]
 
 
@@ -14,12 +17,13 @@ __all__ = ["ModelConfig"]
 class ModelConfig:
     """Hyper-parameters of :class:`~roadgraph.model.autoencoder.GraphAutoEncoder`.
 
-    Sizes are for 128 x 128 inputs; the encoder works on a ``size // 4`` feature grid.
+    Sizes are for ``size`` x ``size`` inputs (the layout size, 128); the encoder works on a
+    ``size // 4`` feature grid.
     """
 
-    size: int = 128
+    size: int = LAYOUT_SIZE
     channels: tuple = (0, 24, 40)  # extra 1/4-grid layer (0 = none), main grid (1/4), context grid (1/8)
-    num_teacher_nodes: int = 7  # K
+    num_teacher_nodes: int = setting(7, doc="K, the teacher's node count (new runs)", flag="--teacher-nodes")
     teacher_jitter: float = 0.015  # uniform +- in normalised units, training only
     roi_size: int = 16  # relation classifier ROI (along x across)
     roi_halfwidth_px: float = 6.0  # ROI half width across the segment, pixels
@@ -29,10 +33,12 @@ class ModelConfig:
     draw_size: int = 64  # the coarse image is drawn at this size and upsampled
     refine_channels: int = 16
     # ablation switches (the defaults are the paper's design; model files without them load as such)
-    student: bool = (
-        True  # teacher / student split; False: no student head trained, the teacher's own maps give the nodes at inference
+    student: bool = setting(
+        True, doc="teacher / student split (ablation off: no student head trained, the teacher's own maps give the nodes)"
     )
-    relation_features: bool = True  # pair geometry (segment length) appended to the ROI CNN features of the relation classifier
+    relation_features: bool = setting(
+        True, doc="pair geometry (segment length) appended to the ROI CNN features of the relation classifier (ablation off)"
+    )
     # inference
     node_threshold: float = 0.5
     nms_box: float = 0.2  # boxes this wide (normalised) suppress each other

@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from .config import CalibrateSettings
+
 __all__ = ["DEFAULT_GRID", "Calibration", "sweep", "choose", "calibrate", "write_calibrated"]
 
 #: Settings swept by default (nodes: ``node_threshold``, ``nms_box``; graph: the rest).
@@ -35,6 +37,8 @@ DEFAULT_GRID: dict[str, list] = {
     "adj_threshold": [0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5],
     "merge_straight": [0.87, 0.9, 0.93, 0.95, 0.97],
 }
+#: The defaults of :func:`calibrate` (and of ``roadgraph calibrate``).
+_C = CalibrateSettings()
 _NODE_KEYS = ("node_threshold", "nms_box", "max_nodes", "region_snap_px", "region_close_px")
 _GRAPH_KEYS = ("adj_threshold", "prune_collinear", "merge_straight", "drop_isolated", "same_region")
 
@@ -201,17 +205,17 @@ def _corrupted(images: Any, preset: str, seed: int) -> Any:
 def calibrate(
     model,
     *,
-    synthetic: int = 2000,
-    seed: int = 12_345,
+    synthetic: int = _C.synthetic,
+    seed: int = _C.seed,
     labelled: Sequence[str] = (),
     grid: Mapping[str, Sequence[Any]] | None = None,
-    min_f1: float = 0.955,
+    min_f1: float = _C.min_f1,
     max_nodes: float | None = None,
-    node_slack: float = 0.05,
-    batch_size: int = 256,
+    node_slack: float = _C.node_slack,
+    batch_size: int = _C.batch_size,
     progress: bool = False,
     corrupt: Sequence[str] = (),
-    min_f1_corrupt: float = 0.0,
+    min_f1_corrupt: float = _C.min_f1_corrupt,
     clean_input: bool | None = None,
     device: Any = "cpu",
 ) -> Calibration:

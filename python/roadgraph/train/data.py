@@ -10,6 +10,8 @@ from typing import Callable
 
 import numpy as np
 
+from .._defaults import LAYOUT_SIZE
+
 __all__ = [
     "step_seed",
     "load_mask_folder",
@@ -76,7 +78,7 @@ def default_synth() -> Callable:
     return generate
 
 
-def load_mask_folder(path: str, size: int = 128, limit: int | None = None) -> np.ndarray:
+def load_mask_folder(path: str, size: int = LAYOUT_SIZE, limit: int | None = None) -> np.ndarray:
     """All road masks under ``path`` (recursively, sorted by path; any format OpenCV reads) as
     (n, size, size) uint8 0/1, loaded by :class:`roadgraph.data.BevFolder` (the loader of
     ``roadgraph eval``): binarised at half range (``threshold=127.5`` on the 0..255 scale),
@@ -116,7 +118,7 @@ class MixedBatches:
         seed: int,
         real: np.ndarray | None = None,
         synth: Callable | None = None,
-        size: int = 128,
+        size: int = LAYOUT_SIZE,
         flip: bool = True,
         synth_params: dict | Sequence[dict] | None = None,
         rank: int = 0,

@@ -15,10 +15,12 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any, Callable
 
 import numpy as np
+
+from .._config import setting
 
 __all__ = ["RestorerTrainConfig", "train_restorer", "VAL_SEED"]
 
@@ -32,24 +34,28 @@ VAL_SEED = 424_242
 class RestorerTrainConfig:
     """Settings of :func:`train_restorer` (the ``roadgraph train-restorer`` options by field name)."""
 
-    out_dir: str = "runs/restorer"
-    iterations: int = 3000
-    batch_size: int = 32
-    synthetic_ratio: float = 0.5  # share of synthetic layouts per batch when real_dir is given
-    real_dir: str | None = None
-    synth_params: Any = field(default_factory=dict)  # a dict or a weighted list (train.data.synth_mix)
-    corrupt: str = "none:1,mild:1,medium:2,strong:1"  # train.data.corruption_mix
-    corrupt_soft: float = 0.5  # share of corrupted inputs kept as probability maps
-    lr: float = 2e-3
-    weight_decay: float = 1e-4
-    warmup: int = 150  # linear warm-up steps, then cosine to 5 % of lr
-    seed: int = 0
-    device: str = "auto"
-    channels: tuple = (16, 32, 64, 64)
-    checkpoint_every: int = 50
-    val_every: int = 250
-    val_layouts: int = 128
-    progress: bool = True
+    out_dir: str = setting("runs/restorer", doc="output folder", flag="--out")
+    iterations: int = setting(3000, doc="training steps")
+    batch_size: int = setting(32, doc="batch size")
+    synthetic_ratio: float = setting(0.5, doc="share of synthetic layouts per batch when real_dir is given")
+    real_dir: str | None = setting(
+        None, doc="folder of clean real road masks (e.g. osm-patches); omit for synthetic-only", flag="--real", metavar="DIR"
+    )
+    synth_params: Any = setting(
+        factory=dict, doc="generator parameters: a JSON object or a weighted list (train.data.synth_mix, as for train)", json=True
+    )
+    corrupt: str = setting("none:1,mild:1,medium:2,strong:1", doc="corruption mix of the inputs (train.data.corruption_mix)")
+    corrupt_soft: float = setting(0.5, doc="share of corrupted inputs kept as probability maps")
+    lr: float = setting(2e-3, doc="AdamW peak learning rate")
+    weight_decay: float = setting(1e-4, doc="AdamW weight decay")
+    warmup: int = setting(150, doc="linear warm-up steps, then cosine to 5 % of lr")
+    seed: int = setting(0, doc="seed of batches, corruption and initial weights")
+    device: str = setting("auto", doc="where the network trains")
+    channels: tuple = setting((16, 32, 64, 64), doc="channels of the restorer's U-Net levels")
+    checkpoint_every: int = setting(50, doc="write OUT/last.safetensors every N steps")
+    val_every: int = setting(250, doc="validate every N steps")
+    val_layouts: int = setting(128, doc="fixed synthetic validation layouts (medium corruption)")
+    progress: bool = setting(True, doc="progress bar (off: one JSON line per validation instead)")
 
     def to_dict(self) -> dict:
         d = asdict(self)
