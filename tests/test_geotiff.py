@@ -435,6 +435,24 @@ def test_osm_raster_geotiff_loop(tmp_path, capsys):
     assert len(d) >= 0.8 * (deg >= 3).sum() and np.median(d) < 1.0
 
 
+def test_region_map_graph_file_in_utm_and_local_frames():
+    from roadgraph import osm
+
+    m = osm.read(SMALL).rasterize()
+    transform, crs, resid = m.utm_frame()
+    a, b, _, d, e, _ = transform  # a rotation (meridian convergence) and UTM's scale factor of the map's pixels
+    assert crs == UTM35 and resid < 0.1 and math.sqrt(abs(a * e - b * d)) == pytest.approx(m.mpp, rel=2e-3)
+    utm, local = m.graph_file(utm=True), m.graph_file()
+    assert utm.crs == UTM35 and utm.transform == transform and utm.extra["utm_fit_residual_m"] == resid
+    assert local.transform == (m.mpp, 0.0, m.x0_m, 0.0, -m.mpp, m.y0_m) and local.extra["utm_fit_residual_m"] == 0.0
+    assert utm.extra["attribution"] == osm.ATTRIBUTION and utm.graph is m.graph
+    # both frames put every node at the same place on the Earth, to well under a pixel
+    a, b = utm.world_nodes("EPSG:4326"), local.world_nodes("EPSG:4326")
+    g = pyproj.Geod(ellps="WGS84")
+    _, _, d = g.inv(a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+    assert np.max(np.abs(d)) < 0.1
+
+
 def test_png_with_transform_and_crs(tif, tmp_path, capsys):
     import cv2
 

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from .graph import Graph
+from .graphio import GraphFile, local_mercator_crs, reproject, utm_crs
 
 __all__ = [
     "ATTRIBUTION",
@@ -193,6 +194,44 @@ class RegionMap:
         lat = np.degrees(2 * np.arctan(np.exp(m[:, 1] / r + m0)) - np.pi / 2)
         lon = self.lon0 + np.degrees(m[:, 0] / r)
         return np.stack([lat, lon], axis=1)
+
+    def utm_frame(self) -> tuple[tuple[float, float, float, float, float, float], str, float]:
+        """``(transform, crs, residual)``: the affine graph pixels -> UTM (six numbers, the
+        :mod:`roadgraph.graphio` order), its CRS ``"EPSG:326zz"`` / ``"EPSG:327zz"`` (the zone of
+        the map's origin; needs pyproj) and the largest distance in metres between it and the
+        exact projection.
+
+        The map is drawn in the local spherical Mercator above; both projections are conformal,
+        so over a town the map is an affine image of UTM to well under a pixel: the affine is
+        fitted by least squares on a 33 x 33 grid of pixels, and the residual is its largest
+        error on that grid."""
+        h, w = self.image.shape
+        gx, gy = np.meshgrid(np.linspace(0, w - 1, 33), np.linspace(0, h - 1, 33))
+        px = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        crs = utm_crs(self.lon0, self.lat0)
+        utm = reproject(self.pixel_to_metres(px), local_mercator_crs(self.lat0, self.lon0), crs)
+        a = np.concatenate([px, np.ones((len(px), 1))], axis=1)
+        cx, *_ = np.linalg.lstsq(a, utm[:, 0], rcond=None)
+        cy, *_ = np.linalg.lstsq(a, utm[:, 1], rcond=None)
+        resid = float(np.hypot(a @ cx - utm[:, 0], a @ cy - utm[:, 1]).max())
+        return (float(cx[0]), float(cx[1]), float(cx[2]), float(cy[0]), float(cy[1]), float(cy[2])), crs, resid
+
+    def graph_file(self, utm: bool = False) -> GraphFile:
+        """The ground-truth graph with its georeferencing, a :class:`roadgraph.graphio.GraphFile`:
+        in the map's own local Mercator (``utm=False``; exact), or in the UTM frame of
+        :meth:`utm_frame` (``utm=True``, what a GeoTIFF of the map is written in). Its extra keys:
+        the OSM ``attribution``, the ``local_projection`` (:attr:`transform`) and
+        ``utm_fit_residual_m`` (0 for the local frame)."""
+        if utm:
+            transform, crs, resid = self.utm_frame()
+        else:
+            transform, crs, resid = (
+                (self.mpp, 0.0, self.x0_m, 0.0, -self.mpp, self.y0_m),
+                local_mercator_crs(self.lat0, self.lon0),
+                0.0,
+            )
+        extra = {"attribution": ATTRIBUTION, "local_projection": self.transform, "utm_fit_residual_m": resid}
+        return GraphFile(self.graph, transform, crs, self.mpp, extra)
 
 
 class _PackedGraphs(Sequence):

@@ -93,35 +93,10 @@ def _atomic_write(path: str, write) -> None:
     atomic_write(path, write)
 
 
-def _utm_frame(m) -> tuple[tuple[float, float, float, float, float, float], str, float]:
-    """``(affine graph pixels -> UTM, "EPSG:326zz", max residual in metres)`` of a region map.
-
-    The map is drawn in the local spherical Mercator of :mod:`roadgraph.osm`; both projections
-    are conformal, so over a town the map is an affine image of UTM to well under a pixel:
-    the affine is fitted by least squares on a 33 x 33 grid of pixels and its largest residual
-    on that grid returned."""
-    import numpy as np
-
-    from ..graphio import local_mercator_crs, reproject, utm_crs
-
-    h, w = m.image.shape
-    gx, gy = np.meshgrid(np.linspace(0, w - 1, 33), np.linspace(0, h - 1, 33))
-    px = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    local = m.pixel_to_metres(px)
-    crs = utm_crs(m.lon0, m.lat0)
-    utm = reproject(local, local_mercator_crs(m.lat0, m.lon0), crs)
-    a = np.concatenate([px, np.ones((len(px), 1))], axis=1)
-    cx, *_ = np.linalg.lstsq(a, utm[:, 0], rcond=None)
-    cy, *_ = np.linalg.lstsq(a, utm[:, 1], rcond=None)
-    resid = float(np.hypot(a @ cx - utm[:, 0], a @ cy - utm[:, 1]).max())
-    return (float(cx[0]), float(cx[1]), float(cx[2]), float(cy[0]), float(cy[1]), float(cy[2])), crs, resid
-
-
 def _cmd_raster(args: argparse.Namespace) -> int:
     """Rasterise every drivable road of an OpenStreetMap extract into one binary map: a PNG, or a GeoTIFF (MAP.tif, 1 bit, in
     the UTM zone of the region), with its ground-truth graph in pixel coordinates and the pixel -> CRS transform (transform,
     crs: see roadgraph.graphio) in the graph JSON."""
-    from ..graphio import GraphFile, local_mercator_crs
     from ..osm import ATTRIBUTION
 
     for p in (args.out, args.graph):
@@ -146,21 +121,17 @@ def _cmd_raster(args: argparse.Namespace) -> int:
         m = net.rasterize(args.mpp, args.width)
     except ValueError as e:
         raise CLIError(str(e)) from None
-    local = (m.mpp, 0.0, m.x0_m, 0.0, -m.mpp, m.y0_m)
-    resid = 0.0
-    if tif:
-        transform, crs, resid = _utm_frame(m)
-        if resid > m.mpp and not args.quiet:
-            print(
-                f"roadgraph osm-raster: warning: the region is large for one affine UTM frame: up to "
-                f"{resid:.2f} m between the map's projection and UTM {crs}",
-                file=sys.stderr,
-            )
-    else:
-        transform, crs = local, local_mercator_crs(m.lat0, m.lon0)
-    gf = GraphFile(
-        m.graph, transform, crs, m.mpp, {"attribution": ATTRIBUTION, "local_projection": m.transform, "utm_fit_residual_m": resid}
-    )
+    try:
+        gf = m.graph_file(utm=tif)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    transform, crs, resid = gf.transform, gf.crs, gf.extra["utm_fit_residual_m"]
+    if resid > m.mpp and not args.quiet:
+        print(
+            f"roadgraph osm-raster: warning: the region is large for one affine UTM frame: up to "
+            f"{resid:.2f} m between the map's projection and UTM {crs}",
+            file=sys.stderr,
+        )
     doc = gf.to_dict()
 
     def write_png(tmp: str) -> None:
