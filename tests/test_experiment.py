@@ -177,3 +177,18 @@ def test_compare_and_summary(tmp_path):
     md = (tmp_path / "results.md").read_text()
     assert "| v | 3 | 91.0 ± 1.0 (+40.0**)" in md
     assert "`v` (triplet F1 synthetic %)" in md
+
+
+def test_data_sets_are_made_in_process_and_errors_name_the_set(tmp_path, capsys):
+    cfg = _write(tmp_path, TINY.replace("count = 6\nseed = 2", "count = 6\nseed = 2\nwidth = -1.0"))
+    out = tmp_path / "out"
+    assert main(["experiment", cfg, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[data.val]" in err[0] and "width" in err[0]
+    assert not (out / "data" / "val").exists()  # nothing half-made
+    from roadgraph.experiment import _make_data
+
+    ex = load_config(_write(tmp_path, TINY, "ok.toml"))
+    _make_data(ex, str(out), lambda _: None)
+    assert (out / "data" / "val" / "labels.csv").is_file()
+    assert len((out / "data" / "val" / "labels.csv").read_text().splitlines()) == 7  # header + 6 patches

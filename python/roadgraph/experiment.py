@@ -55,6 +55,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ._config import default_of
 from .train.config import CalibrateSettings
 
 __all__ = [
@@ -115,14 +116,6 @@ def variant_keys() -> list[str]:
     fields (less ``out_dir``, ``seed``, ``progress``, ``device``, ``init``) and
     :class:`~roadgraph.model.config.ModelConfig` fields."""
     return sorted(set(_train_fields()) | set(_model_fields()))
-
-
-def _default(f: dataclasses.Field) -> Any:
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:
-        return f.default_factory()
-    return None
 
 
 def _check_value(where: str, key: str, value: Any, default: Any) -> Any:
@@ -281,7 +274,7 @@ def load_config(path: str) -> Experiment:
                     f"{where}: unknown key {k!r}{hint}; keys are TrainConfig / ModelConfig fields: {', '.join(sorted(keys))}"
                 )
             f = tf.get(k) or mf[k]
-            v = _check_value(where, k, v, _default(f))
+            v = _check_value(where, k, v, default_of(f))
             if k in _PATH_KEYS and v:
                 v = resolve(v, f"{where} {k}")
                 if not os.path.isdir(v) and not _is_data(v, data, base):
@@ -442,44 +435,23 @@ def _at(p: Any, out: str) -> Any:
 
 # -------------------------------------------------------------------------- running
 def _make_data(ex: Experiment, out: str, log) -> None:
-    """Generate each ``[data.NAME]`` set once (``roadgraph osm-patches``) into OUT/data/NAME,
-    through a temporary folder renamed when complete."""
-    import shutil
-    import subprocess
+    """Generate each ``[data.NAME]`` set once (:func:`roadgraph.data.osm_export.export_patches`,
+    what ``roadgraph osm-patches`` runs) into OUT/data/NAME; the folder appears when complete."""
+    from .data.osm_export import export_patches
+    from .osm import read
 
     for dn, d in ex.data.items():
         dst = os.path.join(out, "data", dn)
         if os.path.isfile(os.path.join(dst, "labels.csv")):
             continue
-        tmp = dst + ".partial"
-        shutil.rmtree(tmp, ignore_errors=True)
-        cmd = [
-            sys.executable,
-            "-m",
-            "roadgraph.cli",
-            "osm-patches",
-            d["osm"],
-            "--count",
-            str(d["count"]),
-            "--seed",
-            str(d.get("seed", 0)),
-            "--out",
-            tmp,
-            "--quiet",
-        ]
-        if "width" in d:
-            cmd += ["--width", str(d["width"])]
-        if "width_jitter" in d:
-            cmd += ["--width-jitter", str(d["width_jitter"])]
-        if d.get("minor_service"):
-            cmd.append("--minor-service")
-        log(f"data {dn}: roadgraph osm-patches ... --count {d['count']} --seed {d.get('seed', 0)}")
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        if r.returncode:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise ExperimentError(f"[data.{dn}]: roadgraph osm-patches failed: {(r.stderr or r.stdout).strip()[-500:]}")
-        os.makedirs(os.path.dirname(dst), exist_ok=True)
-        os.replace(tmp, dst)
+        seed = d.get("seed", 0)
+        log(f"data {dn}: osm patches of {d['osm']}, count {d['count']}, seed {seed}")
+        settings = {k: d[k] for k in ("width", "width_jitter") if k in d}
+        try:
+            net = read(d["osm"], minor_service=bool(d.get("minor_service", False)))
+            export_patches(net, dst, d["count"], seed, overwrite=True, **settings)
+        except (ValueError, OSError) as e:  # a bad extract or setting, a file that cannot be written
+            raise ExperimentError(f"[data.{dn}]: {e}"[:600]) from None
 
 
 def _run_settings(ex: Experiment, run: Run, out: str) -> dict:
