@@ -244,11 +244,9 @@ def clean(mask: Any, params: CleanParams | None = None, *, classic: ClassicParam
     ----------
     mask : array_like, shape (h, w)
         A binary mask or a probability map (as in :func:`clean_batch`).
-    params : CleanParams, optional
-    classic : ClassicParams, optional
-        The classic parser's rules the roads are read with (as in :func:`clean_batch`).
-    **kw
-        Overrides of single :class:`CleanParams` fields.
+    params, classic, **kw
+        As in :func:`clean_batch`: the cleaning's parameters, the classic parser's rules
+        the roads are read with, overrides of single :class:`CleanParams` fields.
 
     Returns
     -------
@@ -366,11 +364,8 @@ def clean_window(
     open : (top, bottom, left, right) of bool
         Which edges of the window are inner edges of the map (cut by the window); ``False``
         for an edge on the map's border.
-    params : CleanParams, optional
-    classic : ClassicParams, optional
-        The classic parser's rules the roads are read with (as in :func:`clean_batch`).
-    **kw
-        Overrides of single :class:`CleanParams` fields.
+    params, classic, **kw
+        As in :func:`clean_batch`.
 
     Returns
     -------

@@ -162,6 +162,32 @@ if list(RANGES) != list(_DEFAULTS):  # pragma: no cover - build mismatch
     raise ImportError(f"roadgraph._native corruption ranges {list(RANGES)} do not match CorruptParams")
 
 
+#: Default mean spacing (px of road centre line) of the ``"map"`` preset's gaps: 1400 px,
+#: about 440 m at 0.3125 m per pixel (the scale of ``roadgraph osm-raster``'s default maps).
+MAP_GAP_SPACING = 1400.0
+
+#: Every preset's parameters, one row per field, one column per preset: ``mild``, ``medium``,
+#: ``strong`` (:data:`PRESETS`: every strength grows together along the row) and ``map``
+#: (:data:`MAP_PRESETS`).
+_PRESET_TABLE: dict[str, tuple[float, float, float, float]] = {
+    "blur": (1.36, 1.67, 2.0, 1.6),
+    "noise": (0.96, 1.27, 1.6, 1.6),
+    "noise_scale": (9.0, 9.0, 9.0, 16.0),
+    "distance": (0.54, 0.62, 0.7, 0.0),
+    "gaps": (0.17, 0.41, 0.65, 100.0 / MAP_GAP_SPACING),
+    "gap_length": (1.06, 1.18, 1.3, 1.0),
+    "bulges": (0.22, 0.46, 0.7, 0.15),
+    "bulge_size": (0.68, 0.84, 1.0, 0.7),
+    "specks": (0.8, 1.78, 2.81, 0.18),
+    "speck_size": (0.58, 0.74, 0.9, 0.6),
+    "missing": (0.12, 0.26, 0.4, 0.0),
+}
+
+
+def _preset(column: int) -> CorruptParams:
+    return CorruptParams(**{k: v[column] for k, v in _PRESET_TABLE.items()})
+
+
 #: The presets, defined by their measured effect: median IoU to the clean mask of about
 #: 0.80 (``mild``), 0.65 (``medium``) and 0.50 (``strong``) on real layouts
 #: (argoverse-dev, 100 layouts, ``ego=True``), never gentler than that. Chosen along one path
@@ -180,47 +206,7 @@ if list(RANGES) != list(_DEFAULTS):  # pragma: no cover - build mismatch
 #: Medians over 3 seeds (0, 1, 2) x the layouts; synthetic: 300 paper-default layouts
 #: (``roadgraph.synth.generate(300, seed=123)``); OSM: 300 ego patches of Helsinki
 #: (``roadgraph osm-patches``, 40 m x 40 m). ``benches/bench_corrupt.py`` measures them again.
-PRESETS: dict[str, CorruptParams] = {
-    "mild": CorruptParams(
-        blur=1.36,
-        noise=0.96,
-        noise_scale=9.0,
-        distance=0.54,
-        gaps=0.17,
-        gap_length=1.06,
-        bulges=0.22,
-        bulge_size=0.68,
-        specks=0.8,
-        speck_size=0.58,
-        missing=0.12,
-    ),
-    "medium": CorruptParams(
-        blur=1.67,
-        noise=1.27,
-        noise_scale=9.0,
-        distance=0.62,
-        gaps=0.41,
-        gap_length=1.18,
-        bulges=0.46,
-        bulge_size=0.84,
-        specks=1.78,
-        speck_size=0.74,
-        missing=0.26,
-    ),
-    "strong": CorruptParams(
-        blur=2.0,
-        noise=1.6,
-        noise_scale=9.0,
-        distance=0.7,
-        gaps=0.65,
-        gap_length=1.3,
-        bulges=0.7,
-        bulge_size=1.0,
-        specks=2.81,
-        speck_size=0.9,
-        missing=0.4,
-    ),
-}
+PRESETS: dict[str, CorruptParams] = {name: _preset(i) for i, name in enumerate(("mild", "medium", "strong"))}
 
 
 #: Map-scale corruption: what a segmentation of a georeferenced map (aerial or BEV mosaic,
@@ -235,24 +221,7 @@ PRESETS: dict[str, CorruptParams] = {
 #: synthetic street lattice (7 px roads) and 0.72 on Helsinki (``roadgraph osm-raster``);
 #: the whole-map classic parser's APLS drops from 0.94 to 0.81 on Helsinki without cleaning
 #: and to 0.93 with it (the default).
-MAP_PRESETS: dict[str, CorruptParams] = {
-    "map": CorruptParams(
-        blur=1.6,
-        noise=1.6,
-        noise_scale=16.0,
-        distance=0.0,
-        gaps=100.0 / 1400.0,
-        gap_length=1.0,
-        bulges=0.15,
-        bulge_size=0.7,
-        specks=0.18,
-        speck_size=0.6,
-        missing=0.0,
-    ),
-}
-#: Default mean spacing (px of road centre line) of the ``"map"`` preset's gaps: 1400 px,
-#: about 440 m at 0.3125 m per pixel (the scale of ``roadgraph osm-raster``'s default maps).
-MAP_GAP_SPACING = 1400.0
+MAP_PRESETS: dict[str, CorruptParams] = {"map": _preset(3)}
 
 
 def gap_spacing_px(metres: float, metres_per_pixel: float) -> float:
