@@ -4,9 +4,7 @@
 use numpy::PyReadonlyArray2;
 use pyo3::prelude::*;
 
-use crate::errors::IntoPyResult;
-use crate::packed::{pack, unpack_graphs, Packed, PackedIn};
-use crate::pool::in_pool;
+use crate::packed::{on_graphs, pack, Packed, PackedIn};
 
 /// The packed batch with each graph's redundant degree-2 nodes removed (Douglas-Peucker of
 /// every chain at `tol` px, the distance to the chord segment).
@@ -17,8 +15,7 @@ fn simplify_graph_batch<'py>(
     sizes: PyReadonlyArray2<'py, i64>,
     tol: f32,
 ) -> PyResult<Packed<'py>> {
-    let graphs = unpack_graphs(&graphs, &sizes)?;
-    let out = py.detach(|| in_pool(|| roadgraph_core::graph::simplify_batch(&graphs, tol))).py()?;
+    let out = on_graphs(py, &graphs, &sizes, |g| roadgraph_core::graph::simplify_batch(g, tol))?;
     pack(py, &out)
 }
 
@@ -29,8 +26,7 @@ fn planarize_graph_batch<'py>(
     graphs: PackedIn<'py>,
     sizes: PyReadonlyArray2<'py, i64>,
 ) -> PyResult<Packed<'py>> {
-    let graphs = unpack_graphs(&graphs, &sizes)?;
-    let out = py.detach(|| in_pool(|| roadgraph_core::graph::planarize_batch(&graphs))).py()?;
+    let out = on_graphs(py, &graphs, &sizes, roadgraph_core::graph::planarize_batch)?;
     pack(py, &out)
 }
 

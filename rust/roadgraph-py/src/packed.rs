@@ -9,6 +9,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use roadgraph_core::Graph;
 
+use crate::errors::IntoPyResult;
+
 pub(crate) type Packed<'py> =
     (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<i64>>);
 
@@ -48,6 +50,18 @@ fn offsets(name: &str, o: &[i64], total: usize, batch: usize) -> PyResult<()> {
         return Err(PyValueError::new_err(format!("{name}: must start at 0, be non-decreasing and end at {total}")));
     }
     Ok(())
+}
+
+/// Unpack a packed batch and run the core's batch operation `f` on its graphs, without the GIL
+/// and in the fork-safe pool (`pool.rs`): what every binding of a batch of graphs does.
+pub(crate) fn on_graphs<R: Send>(
+    py: Python<'_>,
+    packed: &PackedIn<'_>,
+    sizes: &PyReadonlyArray2<'_, i64>,
+    f: impl FnOnce(&[Graph]) -> roadgraph_core::Result<R> + Send,
+) -> PyResult<R> {
+    let graphs = unpack_graphs(packed, sizes)?;
+    py.detach(|| crate::pool::in_pool(|| f(&graphs))).py()
 }
 
 /// Unpack a packed batch (see the module docs) into core graphs.

@@ -10,8 +10,7 @@ use pyo3::types::PyDict;
 use roadgraph_core::topology;
 
 use crate::errors::IntoPyResult;
-use crate::packed::{unpack_graphs, PackedIn};
-use crate::pool::in_pool;
+use crate::packed::{on_graphs, PackedIn};
 
 /// Labels (B,) uint8 and ego node indices (B,) int64.
 type Labelled<'py> = (Bound<'py, PyArray1<u8>>, Bound<'py, PyArray1<i64>>);
@@ -24,8 +23,7 @@ fn topology_batch<'py>(
     sizes: PyReadonlyArray2<'py, i64>,
     band: f32,
 ) -> PyResult<Labelled<'py>> {
-    let graphs = unpack_graphs(&graphs, &sizes)?;
-    let topo = py.detach(|| in_pool(|| topology::topology_batch(&graphs, band))).py()?;
+    let topo = on_graphs(py, &graphs, &sizes, |g| topology::topology_batch(g, band))?;
     let labels: Vec<u8> = topo.iter().map(|t| t.label).collect();
     let ego: Vec<i64> = topo.iter().map(|t| t.ego.map_or(-1, |e| e as i64)).collect();
     Ok((PyArray1::from_vec(py, labels), PyArray1::from_vec(py, ego)))
