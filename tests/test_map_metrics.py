@@ -13,7 +13,7 @@ PLUS = Graph([[100, 100], [0, 100], [200, 100], [100, 0], [100, 200]], [[0, 1], 
 
 
 def test_identical_graphs_score_one():
-    s = mm.evaluate(PLUS, PLUS, control_spacing_m=20)
+    s = mm.evaluate(PLUS, PLUS, control_spacing_m=20, metres_per_pixel=1.0)
     assert s["junction_f1"] == 1.0 and s["junctions_matched"] == 5
     assert s["apls"] == pytest.approx(1.0, abs=1e-6)
     assert s["length_ratio"] == 1.0
@@ -22,7 +22,7 @@ def test_identical_graphs_score_one():
 def test_missing_arm_worked_out():
     # Arm 0-4 missing (node 4 stays, isolated: still a junction, degree 0 != 2).
     pred = Graph(PLUS.nodes, [[0, 1], [0, 2], [0, 3]], 300, 300)
-    s = mm.evaluate(pred, PLUS, control_spacing_m=20)
+    s = mm.evaluate(pred, PLUS, control_spacing_m=20, metres_per_pixel=1.0)
     # GT: 5 nodes + 4 arms x 4 control points = 21 control nodes, 210 pairs. The 5 on the
     # missing arm (its 4 control points and node 4) do not snap: 5 * 16 + 10 = 90 pairs get 1.
     assert s["apls_gt_onto_pred"] == pytest.approx(1 - 90 / 210, abs=1e-6)
@@ -90,9 +90,9 @@ def test_radius_in_metres():
 
 def test_empty_and_bad_inputs():
     empty = Graph(np.zeros((0, 2)), [], 10, 10)
-    s = mm.evaluate(empty, PLUS)
+    s = mm.evaluate(empty, PLUS, metres_per_pixel=1.0)
     assert s["junction_recall"] == 0.0 and s["apls"] == 0.0 and s["length_ratio"] == 0.0
-    assert mm.evaluate(PLUS, empty)["length_ratio"] is None
+    assert mm.evaluate(PLUS, empty, metres_per_pixel=1.0)["length_ratio"] is None
     with pytest.raises(TypeError):
         mm.evaluate({"nodes": []}, PLUS)
     with pytest.raises(ValueError):
@@ -118,8 +118,8 @@ def test_evaluate_against_the_planar_truth():
     # what the mask shows
     bridge = Graph([[0, 50], [100, 50], [50, 0], [50, 100]], [[0, 1], [2, 3]], 128, 128)
     crossing = Graph([[0, 50], [100, 50], [50, 0], [50, 100], [50, 50]], [[0, 4], [1, 4], [2, 4], [3, 4]], 128, 128)
-    plain = mm.evaluate(crossing, bridge)
-    planar = mm.evaluate(crossing, bridge, planar_truth=True)
+    plain = mm.evaluate(crossing, bridge, metres_per_pixel=1.0)
+    planar = mm.evaluate(crossing, bridge, planar_truth=True, metres_per_pixel=1.0)
     assert plain["planar_truth"] is False and "planar_crossings" not in plain
     assert planar["planar_truth"] is True and planar["planar_crossings"] == 1
     assert plain["junctions_gt"] == 4 and planar["junctions_gt"] == 5

@@ -158,7 +158,7 @@ def test_perfect_tiles_merge_back_to_the_map_graph(seed, tile, overlap):
     assert (g.width, g.height) == (gt.width, gt.height)
     assert mm.total_length(g) == pytest.approx(mm.total_length(gt), rel=2e-3)
     assert n_components(g) == n_components(gt)
-    s = mm.evaluate(g, gt, junction_radius_m=1.0, control_spacing_m=20)
+    s = mm.evaluate(g, gt, junction_radius_m=1.0, control_spacing_m=20, metres_per_pixel=1.0)
     assert s["junction_f1"] == 1.0
     assert s["apls"] > 0.99
     # Degree-2 cut nodes on straight edges are gone: no more nodes than the GT has.
