@@ -170,7 +170,8 @@ def test_presets_and_params():
     with pytest.raises(ValueError, match="min_path_m"):
         mm.apls(line(0, 10), line(0, 10), min_path_m=-1)
     # evaluate() passes the preset names on
-    s = mm.evaluate(line(0, 200), line(0, 200), apls_preset="city-scale", topo=True, metres_per_pixel=1.0)
+    with pytest.warns(RuntimeWarning, match="undefined"):  # the line lies within city-scale's 100 m margin
+        s = mm.evaluate(line(0, 200), line(0, 200), apls_preset="city-scale", topo=True, metres_per_pixel=1.0)
     assert s["apls_preset"] == "city-scale" and s["topo_preset"] == "city-scale"
     assert mm.evaluate(line(0, 200), line(0, 200), topo_preset="spacenet", metres_per_pixel=1.0)["topo_preset"] == "spacenet"
     assert "topo_f1" not in mm.evaluate(line(0, 200), line(0, 200), metres_per_pixel=1.0)

@@ -706,7 +706,7 @@ def _undefined_message(names: list[str], p: dict[str, Any], g: Graph, s: float) 
     return (
         f"APLS ({p['preset']}) is undefined (NaN): no control point of {' nor '.join(names)} lies farther than "
         f"border_m = {p['border_m']:g} m from the edge of the {w:.0f} m x {h:.0f} m frame; "
-        "score a larger map, pass border_m=0, or use the spacenet preset"
+        "to score such a map, pass border_m=0 or use the spacenet preset"
     )
 
 
