@@ -143,6 +143,42 @@ def test_networkx_osmnx_convention_and_graphml(tmp_path):
     assert fc2["features"][0]["geometry"]["coordinates"] == pytest.approx([385000.25, 6672000.25])
 
 
+def test_geopandas_in_the_map_crs_and_geoparquet(tif, tmp_path, capsys):
+    gpd = pytest.importorskip("geopandas")
+    pytest.importorskip("pyarrow")
+    from roadgraph.graphio import write_geoparquet
+
+    gf = GraphFile(Graph([[0, 0], [100, 0], [100, 100]], [[0, 1], [1, 2]], 200, 200), T, UTM35)
+    nodes, edges = gf.to_geopandas()
+    assert nodes.crs.to_epsg() == 32635 and edges.crs.to_epsg() == 32635
+    assert nodes.loc[1, "x"] == pytest.approx(385050.25) and nodes.loc[1, "y"] == pytest.approx(6672000.25)
+    assert nodes.geometry[1].x == pytest.approx(385050.25) and list(nodes["degree"]) == [1, 2, 1]
+    assert (nodes.loc[2, "px"], nodes.loc[2, "py"]) == (100.0, 100.0)
+    assert list(edges["u"]) == [0, 1] and list(edges["v"]) == [1, 2]
+    assert edges.geometry[0].length == pytest.approx(50.0) and edges["length"][0] == pytest.approx(50.0, rel=2e-3)
+    ll_nodes, ll_edges = gf.to_geopandas("EPSG:4326")  # reprojected on request, as the networkx export
+    G = gf.to_networkx()
+    assert ll_nodes.crs.to_epsg() == 4326 and ll_nodes.loc[0, "x"] == pytest.approx(G.nodes[0]["x"])
+    assert list(ll_edges.geometry[1].coords)[1] == pytest.approx((G.nodes[2]["x"], G.nodes[2]["y"]))
+    # a graph without georeferencing: pixels, no CRS; reprojecting it is the no-CRS error
+    plain = GraphFile(Graph([[0, 0], [3, 4]], [[0, 1]], 10, 10))
+    n0, e0 = plain.to_geopandas()
+    assert n0.crs is None and e0.geometry[0].length == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="no coordinate reference system"):
+        plain.to_geopandas("EPSG:4326")
+    assert len(GraphFile(Graph(np.zeros((0, 2)), [], 10, 10), T, UTM35).to_geopandas()[1]) == 0
+    # GeoParquet of a parsed GeoTIFF: edges at PATH, nodes beside it, both in the GeoTIFF's CRS
+    out = tmp_path / "g.json"
+    assert main(["parse-map", str(tif), "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    parsed = read_graph(out)
+    paths = write_geoparquet(parsed, tmp_path / "roads.parquet")
+    assert paths == [str(tmp_path / "roads.parquet"), str(tmp_path / "roads.nodes.parquet")]
+    e_back, n_back = gpd.read_parquet(paths[0]), gpd.read_parquet(paths[1])
+    assert e_back.crs.to_epsg() == 32635 and len(e_back) == parsed.graph.num_edges > 0
+    assert len(n_back) == parsed.graph.num_nodes and np.allclose(n_back[["x", "y"]].to_numpy(), parsed.world_nodes())
+
+
 # -------------------------------------------------------------------- GeoTIFF reading
 def test_raster_source_georeferencing_and_windows(tif, monkeypatch):
     src = geo.open_raster(tif)
@@ -397,6 +433,24 @@ def test_osm_raster_geotiff_loop(tmp_path, capsys):
     assert len(d_gt) >= 0.9 * (deg >= 3).sum() and d_gt.max() < 0.2
     d = matched(read_graph(pred))  # the parser's junction placement on top
     assert len(d) >= 0.8 * (deg >= 3).sum() and np.median(d) < 1.0
+
+
+def test_region_map_graph_file_in_utm_and_local_frames():
+    from roadgraph import osm
+
+    m = osm.read(SMALL).rasterize()
+    transform, crs, resid = m.utm_frame()
+    a, b, _, d, e, _ = transform  # a rotation (meridian convergence) and UTM's scale factor of the map's pixels
+    assert crs == UTM35 and resid < 0.1 and math.sqrt(abs(a * e - b * d)) == pytest.approx(m.mpp, rel=2e-3)
+    utm, local = m.graph_file(utm=True), m.graph_file()
+    assert utm.crs == UTM35 and utm.transform == transform and utm.extra["utm_fit_residual_m"] == resid
+    assert local.transform == (m.mpp, 0.0, m.x0_m, 0.0, -m.mpp, m.y0_m) and local.extra["utm_fit_residual_m"] == 0.0
+    assert utm.extra["attribution"] == osm.ATTRIBUTION and utm.graph is m.graph
+    # both frames put every node at the same place on the Earth, to well under a pixel
+    a, b = utm.world_nodes("EPSG:4326"), local.world_nodes("EPSG:4326")
+    g = pyproj.Geod(ellps="WGS84")
+    _, _, d = g.inv(a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+    assert np.max(np.abs(d)) < 0.1
 
 
 def test_png_with_transform_and_crs(tif, tmp_path, capsys):

@@ -13,7 +13,7 @@ PLUS = Graph([[100, 100], [0, 100], [200, 100], [100, 0], [100, 200]], [[0, 1], 
 
 
 def test_identical_graphs_score_one():
-    s = mm.evaluate(PLUS, PLUS, control_spacing_m=20)
+    s = mm.evaluate(PLUS, PLUS, control_spacing_m=20, metres_per_pixel=1.0)
     assert s["junction_f1"] == 1.0 and s["junctions_matched"] == 5
     assert s["apls"] == pytest.approx(1.0, abs=1e-6)
     assert s["length_ratio"] == 1.0
@@ -22,7 +22,7 @@ def test_identical_graphs_score_one():
 def test_missing_arm_worked_out():
     # Arm 0-4 missing (node 4 stays, isolated: still a junction, degree 0 != 2).
     pred = Graph(PLUS.nodes, [[0, 1], [0, 2], [0, 3]], 300, 300)
-    s = mm.evaluate(pred, PLUS, control_spacing_m=20)
+    s = mm.evaluate(pred, PLUS, control_spacing_m=20, metres_per_pixel=1.0)
     # GT: 5 nodes + 4 arms x 4 control points = 21 control nodes, 210 pairs. The 5 on the
     # missing arm (its 4 control points and node 4) do not snap: 5 * 16 + 10 = 90 pairs get 1.
     assert s["apls_gt_onto_pred"] == pytest.approx(1 - 90 / 210, abs=1e-6)
@@ -90,9 +90,9 @@ def test_radius_in_metres():
 
 def test_empty_and_bad_inputs():
     empty = Graph(np.zeros((0, 2)), [], 10, 10)
-    s = mm.evaluate(empty, PLUS)
+    s = mm.evaluate(empty, PLUS, metres_per_pixel=1.0)
     assert s["junction_recall"] == 0.0 and s["apls"] == 0.0 and s["length_ratio"] == 0.0
-    assert mm.evaluate(PLUS, empty)["length_ratio"] is None
+    assert mm.evaluate(PLUS, empty, metres_per_pixel=1.0)["length_ratio"] is None
     with pytest.raises(TypeError):
         mm.evaluate({"nodes": []}, PLUS)
     with pytest.raises(ValueError):
@@ -118,10 +118,36 @@ def test_evaluate_against_the_planar_truth():
     # what the mask shows
     bridge = Graph([[0, 50], [100, 50], [50, 0], [50, 100]], [[0, 1], [2, 3]], 128, 128)
     crossing = Graph([[0, 50], [100, 50], [50, 0], [50, 100], [50, 50]], [[0, 4], [1, 4], [2, 4], [3, 4]], 128, 128)
-    plain = mm.evaluate(crossing, bridge)
-    planar = mm.evaluate(crossing, bridge, planar_truth=True)
+    plain = mm.evaluate(crossing, bridge, metres_per_pixel=1.0)
+    planar = mm.evaluate(crossing, bridge, planar_truth=True, metres_per_pixel=1.0)
     assert plain["planar_truth"] is False and "planar_crossings" not in plain
     assert planar["planar_truth"] is True and planar["planar_crossings"] == 1
     assert plain["junctions_gt"] == 4 and planar["junctions_gt"] == 5
     assert planar["junction_f1"] == 1.0 and planar["apls"] == pytest.approx(1.0)
     assert plain["apls"] < 0.9
+
+
+def test_city_scale_on_a_small_map_is_nan_with_a_warning():
+    # 150 x 150 m at 1 m/px: every point is within the preset's 100 m border margin.
+    g = Graph([[10, 75], [140, 75], [75, 10], [75, 140], [75, 75]], [[0, 4], [4, 1], [2, 4], [4, 3]], 150, 150)
+    with pytest.warns(RuntimeWarning, match=r"border_m = 100 m .*150 m x 150 m"):
+        s = mm.apls(g, g, preset="city-scale")
+    assert np.isnan(s["apls"]) and "undefined" in s["apls_undefined"]
+    assert s["apls_control_gt"] == 0 and s["apls_control_pred"] == 0
+    # The same map scored without the margin is defined, and perfect.
+    s = mm.apls(g, g, preset="city-scale", border_m=0, min_path_m=30)
+    assert s["apls"] == pytest.approx(1.0) and s["apls_undefined"] is None
+    # A prediction with no edges still scores 0 on its half (nothing predicted): no NaN.
+    empty = Graph(np.zeros((0, 2)), [], 150, 150)
+    assert mm.apls(empty, g, preset="city-scale", border_m=0)["apls"] == 0.0
+
+
+def test_evaluate_warns_without_a_scale():
+    with pytest.warns(UserWarning, match="metres_per_pixel not given"):
+        s = mm.evaluate(PLUS, PLUS)
+    assert s["metres_per_pixel"] == 1.0
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mm.evaluate(PLUS, PLUS, metres_per_pixel=1.0)
