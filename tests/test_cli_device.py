@@ -15,7 +15,6 @@ import pytest
 import torch
 
 from helpers import LAYOUTS, draw_polylines
-from roadgraph import parsing
 from roadgraph.cli import build_parser, main
 
 HAS_CUDA = torch.cuda.is_available()
@@ -86,15 +85,17 @@ def test_bad_device_names(data, capsys, monkeypatch):
 
 
 def _spy(monkeypatch):
-    """Record the keywords every parse_batch call gets (the CLI and the map tiles call it)."""
+    """Record the parse stage of every parser run (the CLI's layouts and the map tiles)."""
+    from roadgraph.pipeline import Parser
+
     seen: list[dict] = []
-    real = parsing.parse_batch
+    real = Parser._run
 
-    def spy(images, method="classic", **kw):
-        seen.append({"method": method, **kw})
-        return real(images, method=method, **kw)
+    def spy(self, images, name):
+        seen.append({"method": self.parsing.method, "device": self.parsing.device})
+        return real(self, images, name)
 
-    monkeypatch.setattr(parsing, "parse_batch", spy)
+    monkeypatch.setattr(Parser, "_run", spy)
     return seen
 
 
@@ -128,11 +129,11 @@ def test_device_cpu_is_passed_on_and_gives_the_default_graphs(data, capsys, monk
 def test_classic_ignores_the_device_with_a_note(data, capsys, monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     seen = _spy(monkeypatch)
-    rc, _, err = _run(capsys, ["parse", *_images(data), "--out", str(data / "a")])
+    rc, _, err = _run(capsys, ["parse", *_images(data), "--method", "classic", "--out", str(data / "a")])
     assert rc == 0 and err == ""
-    rc, _, err = _run(capsys, ["parse", *_images(data), "--out", str(data / "b"), "--device", "cuda"])
+    rc, _, err = _run(capsys, ["parse", *_images(data), "--method", "classic", "--out", str(data / "b"), "--device", "cuda"])
     assert rc == 0 and err.strip() == "roadgraph parse: note: --device cuda ignored: the classic parser runs on the CPU"
-    assert all("device" not in s for s in seen)
+    assert seen and all(s["method"] == "classic" and s["device"] is None for s in seen)
     for name in LAYOUTS:
         assert (data / "a" / f"{name}.json").read_text() == (data / "b" / f"{name}.json").read_text()
     for argv, _ in _commands(data, method="classic")[2:]:
