@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from helpers import LAYOUTS, draw_polylines
+import roadgraph as rg
 from roadgraph import Graph, parse
 from roadgraph.cli import main
 
@@ -48,12 +49,18 @@ def test_parse_writes_json_and_overlay(data, capsys):
     assert res["n"] == 2 and [g["label"] for g in res["graphs"]] == [7, 5]
     assert sorted(os.listdir(out)) == ["cross.json", "cross.png", "tee.json", "tee.png"]
     g = Graph.load(out / "cross.json")
-    assert g == parse(cv2.imread(imgs[0], cv2.IMREAD_GRAYSCALE))
+    assert g == parse(cv2.imread(imgs[0], cv2.IMREAD_GRAYSCALE), "classic")
     png = cv2.imread(str(out / "cross.png"))
     assert png.shape == (S * 4, S * 4, 3)
     # human output without --json
-    rc, stdout, _ = run(capsys, "parse", imgs[1], "--out", str(data / "out2"))
+    rc, stdout, _ = run(capsys, "parse", imgs[1], "--method", "classic", "--out", str(data / "out2"))
     assert rc == 0 and "4 nodes" in stdout and "topology 5" in stdout
+    # without --method: the default preset (the same graph as rg.parse's default)
+    rc, stdout, err = run(capsys, "parse", imgs[1], "--out", str(data / "out3"), "--json")
+    assert rc == 0, err
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert res["parser"] == repr(rg.Parser.default())
+    assert Graph.load(data / "out3" / "tee.json") == rg.parse(cv2.imread(imgs[1], cv2.IMREAD_GRAYSCALE))
 
 
 def _one_line_error(rc, err, *words):
@@ -130,7 +137,7 @@ def test_eval_reads_through_the_shared_loader(data, capsys, monkeypatch):
         return out
 
     monkeypatch.setattr(folder_mod.BevFolder, "arrays", spy)
-    rc, stdout, err = run(capsys, "eval", "--labels", labels, images, "--size", "128", "--json")
+    rc, stdout, err = run(capsys, "eval", "--method", "classic", "--labels", labels, images, "--size", "128", "--json")
     assert rc == 0, err
     res = json.loads(stdout.strip().splitlines()[-1])
     assert res["n"] == 4 and res["accuracy"] == 1.0
@@ -140,16 +147,11 @@ def test_eval_reads_through_the_shared_loader(data, capsys, monkeypatch):
     monkeypatch.setattr(folder_mod.BevFolder, "arrays", real_arrays)
     want = BevFolder(images, files=files, labels=None, size=128, width=None).arrays()[0]
     assert np.array_equal(imgs, want)  # exactly what the shared loader gives
-    # --normalize-width goes to the same loader
-    loaded.clear()
-    monkeypatch.setattr(folder_mod.BevFolder, "arrays", spy)
-    rc, stdout, err = run(capsys, "eval", "--labels", labels, images, "--size", "128", "--normalize-width", "5", "--json")
-    assert rc == 0, err
-    ((_, _, width, imgs),) = loaded
-    assert width == 5.0 and 4 <= imgs[0][100].sum() <= 7
-    for bad in (["--size", "4"], ["--size", "128", "--normalize-width", "0"], ["--size", "128", "--normalize-width", "40"]):
-        rc, _, err = run(capsys, "eval", "--labels", labels, images, *bad)
-        _one_line_error(rc, err, bad[-2])
+    # --normalize-width is retired into the domain stage: an error that names its successor
+    rc, _, err = run(capsys, "eval", "--labels", labels, images, "--size", "128", "--normalize-width", "5", "--json")
+    _one_line_error(rc, err, "--normalize-width", "--normalize auto")
+    rc, _, err = run(capsys, "eval", "--labels", labels, images, "--size", "4")
+    _one_line_error(rc, err, "--size")
 
 
 def test_eval_default_keeps_native_size(data, capsys):

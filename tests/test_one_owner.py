@@ -33,6 +33,7 @@ WATCHED = (128, 5.0, 10.0, 0.3125, 0.955)
 #: ``osm.RASTER_DEFAULTS``), never typed in Python.
 OWNERS = {
     ("map_metrics.py", "JUNCTION_RADIUS_M"): "junctions match within 5 m",
+    ("_tiling.py", "SCHEDULER_TIMEOUT"): "seconds to reach a Dask scheduler",
     ("train/config.py", "CalibrateSettings.min_f1"): "the calibration's synthetic F1 floor",
 }
 
@@ -47,15 +48,7 @@ OTHER_QUANTITY = {
 }
 
 #: Sites in modules being rewritten, each with the owner it is to read: tolerated until then.
-PENDING = {
-    ("maps.py", "TILE"): "the tile side is the layout side: _defaults.LAYOUT_SIZE",
-    ("maps.py", "_dask_client.timeout"): "one named scheduler timeout in maps",
-    ("maps.py", "parse_map.scheduler_timeout"): "the same named scheduler timeout",
-    ("_mapparse.py", "parse_map_exact.tiling"): "(LAYOUT_SIZE, maps.OVERLAP)",
-    ("cli/map_cmd.py", "--scheduler-timeout"): "maps' named scheduler timeout",
-    ("cli/parse_cmd.py", "--scale"): "the overlay scale: a named default of the drawing",
-    ("cli/demo.py", "-n"): "a named default of the demo",
-}
+PENDING: dict[tuple[str, str], str] = {}
 
 
 def _numbers(node: ast.AST) -> Iterator[float]:

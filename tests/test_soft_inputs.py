@@ -128,7 +128,7 @@ def test_classic_gets_probabilities_unthresholded(monkeypatch):
     import roadgraph.classic as classic
 
     seen = []
-    monkeypatch.setattr(classic, "parse_batch_classic", lambda images, **kw: seen.append(images) or [])
+    monkeypatch.setattr(classic, "parse_batch_classic", lambda images, *a, **kw: seen.append(images) or [])
     p = soft_of(straight_mask())
     m = straight_mask()[None]
     rg.parse_batch(p[None], method="classic")
@@ -378,15 +378,15 @@ def test_cli_eval_npy_probability_maps(soft_folder, capsys, method):
     if method == "classic":
         assert soft["accuracy"] == 1.0 and soft["avg_nodes"] == masks["avg_nodes"]
     rc, _, err = _run(capsys, "eval", soft_folder, "--labels", soft_folder / "labels.csv", "--normalize-width", "5")
-    assert rc == 2 and "--normalize-width redraws binary masks" in err and "straight.npy" in err
+    assert rc == 2 and "--normalize-width: retired" in err and "--normalize auto" in err
 
 
 def test_eval_folder_passes_soft_values(soft_folder, capsys, monkeypatch):
-    import roadgraph.parsing
+    from roadgraph.pipeline import Parser
 
     seen = []
-    real = roadgraph.parsing.parse_batch
-    monkeypatch.setattr(roadgraph.parsing, "parse_batch", lambda x, **kw: seen.append(x) or real(x, **kw))
+    real = Parser._run
+    monkeypatch.setattr(Parser, "_run", lambda self, x, name: seen.append(x) or real(self, x, name))
     rc, _, err = _run(capsys, "eval", soft_folder, "--labels", soft_folder / "labels.csv", "--method", "ae")
     assert rc == 0, err
     assert seen[-1].dtype == np.float32 and np.isclose(seen[-1].max(), 0.8)

@@ -155,8 +155,10 @@ def test_ae_lattice_is_exact_with_support():
     from _common import synthetic_map
 
     gt, drawn = synthetic_map(512, seed=2)
-    before = parse_map(drawn, method="ae", support=False)
-    after = parse_map(drawn, method="ae")  # on by default for the networks
+    # the network's tiles as drawn (normalize=False: the domain stage, which redraws the 5 px
+    # roads at the network's typical width, lifts the network alone to exact on this lattice)
+    before = parse_map(drawn, method="ae", support=False, normalize=False)
+    after = parse_map(drawn, method="ae", normalize=False)  # on by default for the networks
     assert mm.junction_scores(before, gt, 16.0)["junction_f1"] < 1.0  # the network alone is not
     s = mm.junction_scores(after, gt, 16.0)
     assert s["junction_f1"] == 1.0
@@ -199,7 +201,7 @@ def test_dask_equals_local_with_support(tmp_path):
 def test_dask_without_a_client_starts_one_cluster_for_tiles_and_skeleton(tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
     pytest.importorskip("rasterio")
-    import roadgraph.maps as maps
+    import roadgraph._tiling as _tiling
 
     src = _two_roads_tif(tmp_path)
     local = parse_map(src, method=_Rung(), support=True)
@@ -212,7 +214,7 @@ def test_dask_without_a_client_starts_one_cluster_for_tiles_and_skeleton(tmp_pat
         made.append(cluster)
         return distributed.Client(cluster, set_as_default=False), cluster
 
-    monkeypatch.setattr(maps, "_dask_client", in_process)
+    monkeypatch.setattr(_tiling, "_dask_client", in_process)
     g = parse_map(src, method=_Rung(), support=True, engine="dask", workers=2, rows_per_task=1)
     assert len(made) == 1 and made[0].status.name == "closed"
     assert np.array_equal(g.nodes, local.nodes) and np.array_equal(g.edges, local.edges)

@@ -198,7 +198,7 @@ def parse_classic_exact(
     o = FIRST_OVERLAP
     pieces = batch([(source, y0, y1, o, cp, context, p) for y0, y1 in cores])
     if getattr(source, "soft", False) is None:
-        from .maps import _seen
+        from ._tiling import _seen
 
         seen: tuple[int, bool] = (0, False)
         for pc in pieces:
@@ -235,15 +235,18 @@ def parse_map_exact(
     progress: Callable[[int, int], None] | None,
     dask: tuple[Any, Any, Any, float],
     parse_kwargs: dict,
-    tiling: tuple[int, int] = (128, 16),
+    tiling: tuple[int, int] | None = None,
 ) -> Graph:
     """:func:`roadgraph.maps.parse_map` for ``method="classic"`` (its hook): ``map`` an array,
     a path, or a window source; ``engine="dask"`` runs the strips as Dask tasks (``dask`` =
     ``(scheduler, workers, client, timeout)``). ``parse_kwargs``: ``rows``, ``context``,
     ``clean`` and classic parser fields; ``tiling``: ``(tile, overlap)``, checked against the
     map as the tile-merge path does (a map smaller than one tile is refused by both)."""
-    from . import maps
+    from . import _tiling as maps
     from ._validate import check_float
+
+    if tiling is None:
+        tiling = (maps.TILE, maps.OVERLAP)
 
     kw = dict(parse_kwargs)
     if hasattr(map, "read_rows"):

@@ -34,13 +34,12 @@ widths) were measured being pruned; at 2 the noisy inputs score the same or bett
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import _native
-from ._params import CoreParams, check_fields
+from ._params import ClassicParams
 from .graph import Graph
 
 if TYPE_CHECKING:
@@ -48,44 +47,6 @@ if TYPE_CHECKING:
 
 __all__ = ["ClassicParams", "parse_batch_classic", "parse_classic", "graphs_from_skeletons", "as_mask_batch"]
 
-#: The Rust core's defaults (``roadgraph_core::skeleton::ClassicParams::default()``), the only copy.
-_DEFAULTS: dict[str, float] = _native.classic_defaults()
-
-
-@dataclass(frozen=True)
-class ClassicParams(CoreParams):
-    """Rules of the classic parser; each length is a multiple of the estimated road width.
-
-    spur_factor: dead-end branches off a junction shorter than this are pruned (border
-    exits never are). merge_factor: junctions joined by a shorter branch are merged, unless
-    the centre lines of their roads (fitted as for ``junction_reach``) meet at two points more
-    than half a road width (plus the fit's uncertainty) apart; junctions whose roads meet at
-    one point are merged up to ``junction_reach`` apart (a crossing that thinning splits).
-    bend_factor: Douglas-Peucker tolerance for bend nodes. exit_margin: ends closer to the
-    border (+ 1 px) are border exits. loop_factor: shorter loops (small holes) are removed.
-    min_component: shorter components (specks) are dropped. end_retract: dead ends are moved
-    back along their road by this much (0: the thinning already ends at the centre line's end).
-    junction_reach: junctions move to where their roads' centre lines meet (lines fitted 1-4
-    road widths out along each road), by at most this much (0: off); thinning splits roads
-    that merge at a shallow angle where they stop overlapping, several road widths from there;
-    0 also turns off the merge test above (``merge_factor`` alone decides).
-    The defaults are the Rust core's (``_native.classic_defaults()``; read them as e.g.
-    ``ClassicParams().spur_factor``).
-    """
-
-    spur_factor: float = _DEFAULTS["spur_factor"]
-    merge_factor: float = _DEFAULTS["merge_factor"]
-    bend_factor: float = _DEFAULTS["bend_factor"]
-    exit_margin: float = _DEFAULTS["exit_margin"]
-    loop_factor: float = _DEFAULTS["loop_factor"]
-    min_component: float = _DEFAULTS["min_component"]
-    end_retract: float = _DEFAULTS["end_retract"]
-    junction_reach: float = _DEFAULTS["junction_reach"]
-
-    _WHAT = "classic parser"
-
-
-check_fields(ClassicParams, _DEFAULTS)
 
 
 def as_mask_batch(images: Any, name: str = "images") -> np.ndarray:

@@ -26,16 +26,13 @@ its edges are inner edges of the map), then keeps the window's core.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from . import _native
-from ._params import CoreParams, check_fields
+from ._params import ClassicParams, CoreParams, check_fields
 from ._validate import check_float
-
-if TYPE_CHECKING:
-    from .classic import ClassicParams
 
 __all__ = [
     "CleanParams",
@@ -166,8 +163,6 @@ def _batch(images: Any, name: str, soft: bool | None = None) -> tuple[np.ndarray
 
 def _classic(classic: ClassicParams | None) -> dict[str, float] | None:
     """``classic`` as the binding's dict of overrides (None: the core defaults)."""
-    from .classic import ClassicParams
-
     if classic is None:
         return None
     if not isinstance(classic, ClassicParams):

@@ -123,7 +123,9 @@ class TrainingDomain:
         object.__setattr__(self, "width", float(self.width))
         b = self.widths if self.band is None else tuple(float(v) for v in self.band)
         if not (lo <= b[0] <= float(self.width) <= b[1] <= hi):
-            raise ValueError(f"TrainingDomain: expected widths[0] <= band[0] <= width <= band[1] <= widths[1], got band {self.band}")
+            raise ValueError(
+                f"TrainingDomain: expected widths[0] <= band[0] <= width <= band[1] <= widths[1], got band {self.band}"
+            )
         object.__setattr__(self, "band", b)
 
     @classmethod
@@ -209,7 +211,7 @@ def measure_widths(images: Any) -> np.ndarray:
     --------
     >>> import numpy as np
     >>> m = np.zeros((2, 64, 64), np.uint8); m[0, :, 30:37] = 1
-    >>> measure_widths(m).round(1).tolist()
+    >>> measure_widths(m).round().tolist()
     [7.0, 0.0]
     """
     a, soft = _as_batch(images)

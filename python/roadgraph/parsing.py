@@ -67,7 +67,9 @@ def _resolve(parser: Any, kwargs: dict, stacklevel: int = 3) -> Parser:
     if parser is not None and not isinstance(parser, (str, Parser)):
         raise TypeError(f"parser: expected a Parser, a preset or a method name, got {type(parser).__name__}")
     if isinstance(parser, str) and parser not in METHODS and method is None and parser not in _preset_names():
-        raise ValueError(f"method: expected one of {', '.join(METHODS)} or a preset ({', '.join(_preset_names())}), got {parser!r}")
+        raise ValueError(
+            f"method: expected one of {', '.join(METHODS)} or a preset ({', '.join(_preset_names())}), got {parser!r}"
+        )
     return parser_from(parser, method=method, kwargs=kwargs)
 
 

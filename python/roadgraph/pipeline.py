@@ -445,6 +445,12 @@ class Parser:
         from .restoration import restore, restorer_domain
 
         dom = restorer_domain(self.restore.checkpoint)
+        dev = self.parsing.device
+        if dom is None:
+            _no_domain("restore", self.domain.normalize)
+            return restore(x, self.restore.checkpoint, device=dev, _name=name, _soft=soft) if not isinstance(x, (list, tuple)) else [
+                restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=np.asarray(a).dtype.kind == "f") for k, a in enumerate(x)
+            ]
         items = list(x) if isinstance(x, (list, tuple)) else None
         imgs = items if items is not None else list(x)
         if self.domain.width is not None:
@@ -459,20 +465,23 @@ class Parser:
             # the training widths, not the central band: a rescale is not free (the restored map
             # is resized back), so only an input the restorer did not see is rescaled
             bad = out_of_domain(widths, ones, dom, band=False)
-        dev = self.parsing.device
         if items is None and not bad.any():
             return restore(x, self.restore.checkpoint, device=dev, _name=name, _soft=soft)
         out = []
         for k, a in enumerate(imgs):
             if bad[k]:
                 f = dom.width / float(widths[k])
-                small = rescale(np.asarray(a, np.float32) if np.asarray(a).dtype.kind == "f" else (np.asarray(a) != 0).astype(np.float32), f)
+                small = rescale(
+                    np.asarray(a, np.float32) if np.asarray(a).dtype.kind == "f" else (np.asarray(a) != 0).astype(np.float32), f
+                )
                 r = restore(np.clip(small, 0.0, 1.0), self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=True)
                 import cv2
 
                 out.append(np.clip(cv2.resize(r, (a.shape[1], a.shape[0]), interpolation=cv2.INTER_LINEAR), 0.0, 1.0))
             else:
-                out.append(restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=np.asarray(a).dtype.kind == "f"))
+                out.append(
+                    restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=np.asarray(a).dtype.kind == "f")
+                )
         return out if items is not None else np.stack(out)
 
     def _parse(self, x: Any, soft: bool, name: str) -> list[Graph]:
@@ -489,28 +498,123 @@ class Parser:
         if self.clean.enabled is not None:
             settings["clean_input"] = self.clean.enabled
         dom = model_domain(p.model, p.device)
-        x = to_framed_domain(x, dom, normalize=self.domain.normalize, width=self.domain.width, what=f"parse ({p.method})")
+        if dom is None:
+            _no_domain(f"parse ({p.method})", self.domain.normalize)
+        else:
+            x = to_framed_domain(x, dom, normalize=self.domain.normalize, width=self.domain.width, what=f"parse ({p.method})")
         return parse_batch_ae(x, p.model, batch_size=p.batch_size, device=p.device, _name=name, _soft=soft, **settings)
 
     # -- maps ------------------------------------------------------------------------------------
 
-    def parse_map(self, map: Any, **options: Any) -> Graph:
-        """Parse a map of any size by tiles into one :class:`Graph` in map pixels
-        (:func:`roadgraph.maps.parse_map`: ``tile``, ``overlap``, ``engine``, ``progress``, the
-        merging parameters, ... go there). The domain stage measures the map's road width
-        once, so that every tile is mapped alike; the restorer, when on, restores the whole map
-        (in windows) before the tiles are cut."""
-        from .maps import _parse_map_with
+    def parse_map(self, map: Any, *, tile: int | None = None, overlap: int | None = None, **options: Any) -> Graph:
+        """Parse a map of any size by tiles into one :class:`Graph` in map pixels.
 
-        return _parse_map_with(self, map, **options)
+        ``map``, ``tile``, ``overlap`` and ``options`` (``engine``, ``progress``, ``soft``,
+        ``batch_size``, the merging parameters, ``exact``, ``support``, ...) are those of
+        :func:`roadgraph.maps.parse_map`. The stages on a whole map: the restorer (when on)
+        restores the whole map first (in windows; mapped into its width domain by one rescale
+        for the map); the domain stage measures the map's road width once and hands it to every
+        tile, so that all are mapped alike; the parse stage parses the tiles (the classic parser
+        by its seamless strips); the check stage is on for the networks unless the parser turns
+        it off (``Check(False)``); the simplify stage runs on the merged graph."""
+        from ._mapengine import parse_map_resolved
+        from ._tiling import TILE, _map_input
+
+        p = self
+        opts = dict(options)
+        if opts.get("exact") and p.parsing.network:
+            raise ValueError("exact: only for method 'classic' (the seamless classic map parse)")
+        if p.restore.on:
+            if hasattr(map, "read_rows") or opts.get("engine", "local") != "local":
+                raise ValueError(
+                    "restore: a map read by windows or parsed on Dask is not restored here; restore it first "
+                    "(rg.restore on the array, or `roadgraph restore MAP --out RESTORED.tif`), then parse the result"
+                )
+            m, prob = _map_input(map, opts.get("soft"))
+            src = m if prob is None else prob
+            restored = p._restore(src[None], prob is not None, "map")[0]
+            if p.restore.mode == "auto":
+                from .restoration import AUTO_IOU, agreement
+
+                iou = AUTO_IOU if p.restore.iou is None else p.restore.iou
+                if float(agreement(src, restored, _soft=prob is not None)) >= iou:
+                    restored = src
+            map, opts["soft"] = restored, restored.dtype.kind == "f"
+            p = p.replace(restore=Restore(False))
+        if p.parsing.network and p.domain.normalize == "auto" and p.domain.width is None:
+            w = _map_width(map, opts.get("soft"))
+            if w > 0:  # a map without road in its centre: the tiles are measured one by one
+                p = p.replace(domain=Domain("auto", w, p.domain.metres_per_pixel))
+        support = opts.pop("support", None)
+        if support is None:
+            support = p.check.enabled if p.check.enabled is not None else p.parsing.network
+        t = TILE if tile is None else tile
+        if p.parsing.network:
+            g = parse_map_resolved(map, p.replace(check=Check(False)), t, overlap, support=bool(support), **opts)
+        else:
+            kw: dict[str, Any] = dict(p.parsing.settings)
+            if p.parsing.classic is not None:
+                kw["params"] = p.parsing.classic
+            if p.clean.params is not None or p.clean.enabled is False:
+                kw["clean"] = p.clean.params if p.clean.params is not None else False
+            g = parse_map_resolved(map, p, t, overlap, classic=True, exact_kwargs=kw, support=bool(support), **opts)
+        if p.simplify.tol > 0:
+            from .graph import simplify_batch
+
+            g = simplify_batch([g], p.simplify.tol)[0]
+        return g
 
     def describe(self) -> dict[str, Any]:
         """The stages and their settings, as plain data (what the CLI prints and the benches record)."""
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             stage = getattr(self, f.name)
-            out[f.name] = {k: (v if isinstance(v, (str, int, float, bool, type(None), tuple)) else repr(v)) for k, v in dataclasses.asdict(stage).items()}
+            out[f.name] = {
+                k: (v if isinstance(v, (str, int, float, bool, type(None), tuple)) else repr(v))
+                for k, v in dataclasses.asdict(stage).items()
+            }
         return out
+
+
+def _no_domain(what: str, normalize: Any) -> None:
+    """A :class:`roadgraph.domain.DomainWarning` that a model given as a module records no domain."""
+    if normalize is False:
+        return
+    import warnings
+
+    from .domain import DomainWarning
+
+    warnings.warn(
+        f"{what}: the model was given as a module that records no training domain (load it from its file, "
+        "roadgraph.model.checkpoint.load_model, to map inputs into it); its inputs are parsed as they are",
+        DomainWarning,
+        stacklevel=5,
+    )
+
+
+def _map_width(map: Any, soft: bool | None) -> float:
+    """The road width of a whole map, px (:func:`roadgraph.domain.measure_widths`), measured once
+    on its central window of at most :data:`MAP_WIDTH_WINDOW` px a side (an array's, or the
+    rows a window source reads there), so that every tile is mapped into a network's domain
+    alike."""
+    from ._tiling import _map_input
+    from .domain import measure_widths
+
+    k = MAP_WIDTH_WINDOW
+    if hasattr(map, "read_rows"):
+        h = int(map.height)
+        y0 = max(0, h // 2 - k // 2)
+        win = np.asarray(map.read_rows(y0, min(h, y0 + k)))
+    else:
+        m, prob = _map_input(map, soft)
+        win = m if prob is None else prob
+    h, w = win.shape
+    y0, x0 = max(0, h // 2 - k // 2), max(0, w // 2 - k // 2)
+    return float(measure_widths(np.ascontiguousarray(win[y0 : y0 + k, x0 : x0 + k]))[0])
+
+
+#: Side (px) of the central window a map's road width is measured on (:meth:`Parser.parse_map`).
+MAP_WIDTH_WINDOW = 4096
 
 
 def parser_from(spec: Any = None, *, method: str | None = None, kwargs: Mapping[str, Any] | None = None) -> Parser:

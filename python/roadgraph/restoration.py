@@ -58,9 +58,9 @@ def restorer_domain(checkpoint: Any = None) -> Any:
     from .domain import domain_of
 
     if isinstance(checkpoint, torch.nn.Module):
-        src = getattr(checkpoint, "source_path", None)
+        src = getattr(checkpoint, "source_path", None)  # set by load_restorer
         if src is None:
-            raise ValueError("a restorer given as a module carries no training domain: pass normalize=False, or give its path")
+            return None  # a module built in memory: nothing records its domain
         return domain_of(src, framed=False)
     path = resolve_restorer(checkpoint)
     return _domain_cached(os.path.abspath(path), os.path.getmtime(path))
@@ -99,7 +99,12 @@ def agreement(images: Any, restored: Any, *, _soft: bool | None = None) -> np.nd
     from ._validate import checked
 
     if isinstance(images, (list, tuple)):
-        return np.array([float(agreement(a, r, _soft=None if _soft is None else np.asarray(a).dtype.kind == "f")) for a, r in zip(images, restored)])
+        return np.array(
+            [
+                float(agreement(a, r, _soft=None if _soft is None else np.asarray(a).dtype.kind == "f"))
+                for a, r in zip(images, restored)
+            ]
+        )
     if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:  # an empty batch
         return np.zeros(0)
     arr, soft = checked(images, "images", (2, 3), _soft)
@@ -175,9 +180,9 @@ def restore(
     import torch
     import torch.nn.functional as F
 
+    from ._validate import checked
     from .model.inference import check_given_device, resolve_device
     from .model.restorer import MULTIPLE
-    from ._validate import checked
 
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ValueError(f"batch_size: must be a positive integer, got {batch_size!r}")

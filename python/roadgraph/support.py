@@ -891,7 +891,9 @@ def support_layouts(
         raise ValueError(f"graphs, images: expected one graph per image, got {len(graphs)} graphs for {n} images")
     skeletons: list[Graph] = [graphs[0]] * n
     for idx, batch in batches:
-        for k, sk in zip(idx, parse_batch_classic(batch, _soft=None if _soft is None else batch.dtype.kind == "f", **SKELETON_PARAMS)):
+        for k, sk in zip(
+            idx, parse_batch_classic(batch, _soft=None if _soft is None else batch.dtype.kind == "f", **SKELETON_PARAMS)
+        ):
             skeletons[k] = sk
     out = support_batch(graphs, skeletons, params, **kw)
     return simplify_batch(out, s) if s > 0 else out

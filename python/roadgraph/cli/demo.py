@@ -29,19 +29,25 @@ from .._pictures import tile_grid
 from ._common import CLIError, add_command, print_json
 
 #: The embedded map sample (package data).
-SAMPLE_MAP = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "samples", "helsinki-small.osm.pbf")
-#: Metres per pixel of the demo map (``roadgraph osm-raster``'s default).
-MAP_MPP = 0.3125
+SAMPLE_MAP = os.path.join(
+    os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "samples", "helsinki-small.osm.pbf"
+)
+#: Layouts the demo parses by default.
+LAYOUTS = 16
 
 
 def register(sub: Any) -> None:
     from ..pipeline import DEFAULT_PRESET, PRESETS
 
     p = add_command(
-        sub, "demo", run, "parse synthetic layouts, their network-like predictions and a small map; score and draw them", description=__doc__
+        sub,
+        "demo",
+        run,
+        "parse synthetic layouts, their network-like predictions and a small map; score and draw them",
+        description=__doc__,
     )
     p.add_argument("--out", default="roadgraph-demo", help="output folder (default: ./roadgraph-demo)")
-    p.add_argument("-n", "--count", type=int, default=16, help="number of layouts (default 16)")
+    p.add_argument("-n", "--count", type=int, default=LAYOUTS, help="number of layouts (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
     p.add_argument("--preset", default=None, choices=tuple(PRESETS), help=f"the parser (default: {DEFAULT_PRESET})")
     p.add_argument("--method", default=None, help="a method instead of a preset: classic, ae, supervised")
@@ -165,7 +171,7 @@ def run(args: Any) -> int:
         m = summary["map"]
         rows.append(
             _banner(
-                f"3. a map (OSM sample, {m['size'][0]} x {m['size'][1]} px at {MAP_MPP} m/px) - parsed graph: "
+                f"3. a map (OSM sample, {m['size'][0]} x {m['size'][1]} px at {m['metres_per_pixel']} m/px) - parsed graph: "
                 f"APLS {m['apls']:.3f}, junction F1 {m['junction_f1']:.3f}",
                 8 * 264,
             )
@@ -226,16 +232,19 @@ def _map(parser: Any) -> tuple[dict[str, Any], np.ndarray]:
 
     from .. import map_metrics, osm
 
+    mpp = osm.RASTER_DEFAULTS["mpp"]
+
     if not os.path.isfile(SAMPLE_MAP):
         raise CLIError(f"{SAMPLE_MAP}: the embedded map sample is missing from this installation (pass --no-map)")
-    region = osm.read(SAMPLE_MAP).rasterize(MAP_MPP)
+    region = osm.read(SAMPLE_MAP).rasterize(mpp)
     t0 = time.perf_counter()
     g = parser.parse_map(region.image)
     dt = time.perf_counter() - t0
-    s = map_metrics.evaluate(g, region.graph, metres_per_pixel=MAP_MPP, max_nodes=300, seed=0)
+    s = map_metrics.evaluate(g, region.graph, metres_per_pixel=mpp, max_nodes=300, seed=0)
     h, w = region.image.shape
     out = {
         "size": [w, h],
+        "metres_per_pixel": mpp,
         "apls": float(s["apls"]),
         "junction_f1": float(s["junction_f1"]),
         "length_ratio": float(s["length_ratio"]),

@@ -184,7 +184,7 @@ def register(sub) -> None:
     p.add_argument(
         "--scheduler-timeout",
         type=float,
-        default=10.0,
+        default=maps.SCHEDULER_TIMEOUT,
         metavar="S",
         help="--scheduler: give up connecting after S seconds (default 10)",
     )

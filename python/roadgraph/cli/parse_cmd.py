@@ -59,6 +59,10 @@ from ._common import INPUT_HELP, CLIError, add_command, add_input_args, prepare_
 from ._device import add_device_arg, parser_device
 
 
+#: Overlay pixels per image pixel of ``roadgraph parse`` (:meth:`roadgraph.Graph.save_overlay`'s default).
+OVERLAY_SCALE = 4
+
+
 def _add_method_args(p: argparse.ArgumentParser) -> None:
     from ..pipeline import DEFAULT_PRESET, PRESETS
 
@@ -106,7 +110,7 @@ def register(sub: Any) -> None:
     p.add_argument("images", nargs="+", metavar="IMAGE", help="road masks or probability maps (PNG, TIFF, .npy, ...)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--overwrite", action="store_true", help="allow a non-empty output folder")
-    p.add_argument("--scale", type=int, default=4, help="overlay pixels per image pixel (default 4)")
+    p.add_argument("--scale", type=int, default=OVERLAY_SCALE, help="overlay pixels per image pixel (default %(default)s)")
     add_input_args(p)
     _add_method_args(p)
 
@@ -169,6 +173,13 @@ def _method_kwargs(args: argparse.Namespace) -> dict:
 
     if args.checkpoint not in SHIPPED and not os.path.exists(args.checkpoint):
         raise CLIError(f"{args.checkpoint}: no such checkpoint file (nor a shipped model: {', '.join(SHIPPED)})")
+    if args.checkpoint not in SHIPPED:
+        from ..model.checkpoint import training_domain
+
+        try:
+            training_domain(args.checkpoint)  # reads the metadata only: a file that is no model fails here
+        except (ValueError, OSError) as e:
+            raise CLIError(f"--checkpoint {args.checkpoint}: {e}") from None
     return {**kw, "checkpoint": args.checkpoint}
 
 

@@ -91,13 +91,14 @@ def get_model(checkpoint: Any = None, device: Any = "cpu") -> GraphAutoEncoder:
 
 def model_domain(checkpoint: Any = None, device: Any = None) -> Any:
     """The :class:`roadgraph.domain.TrainingDomain` of a network (a shipped name, a path, or a
-    loaded module: the file it was loaded from), read from its checkpoint."""
+    loaded module: the file it was loaded from), read from its checkpoint; None for a module
+    that was not loaded from a file."""
     from ..domain import domain_of
 
     if isinstance(checkpoint, torch.nn.Module):
-        src = getattr(checkpoint, "source_path", None)
+        src = getattr(checkpoint, "source_path", None)  # set by load_model
         if src is None:
-            raise ValueError("a model given as a module carries no training domain: pass normalize=False, or give its path")
+            return None  # a module built in memory: nothing records its domain
         return domain_of(src, framed=True, size=int(checkpoint.cfg.size))
     path = resolve_checkpoint(checkpoint)
     return _domain_cached(os.path.abspath(path), os.path.getmtime(path))
@@ -130,9 +131,8 @@ def prepare_images(
     """
     x, shapes = _prepare(images, size, name, _soft)
     if clean and len(x):
-        from ..cleaning import clean_batch
-
         from .._validate import is_soft
+        from ..cleaning import clean_batch
 
         xn = x[:, 0].numpy()
         soft = is_soft(xn)
@@ -155,7 +155,10 @@ def _prepare(images: Any, size: int, name: str, given: bool | None = None) -> tu
         return t
 
     if isinstance(images, (list, tuple)):
-        inputs = [checked(a, f"{name}[{k}]", (2,), None if given is None else np.asarray(a).dtype.kind == "f") for k, a in enumerate(images)]
+        inputs = [
+            checked(a, f"{name}[{k}]", (2,), None if given is None else np.asarray(a).dtype.kind == "f")
+            for k, a in enumerate(images)
+        ]
         pairs = [(a, soft) for a, soft in inputs]
     else:
         arr = np.asarray(images)

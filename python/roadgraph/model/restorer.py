@@ -18,6 +18,7 @@ convolutional: any size (padded to a multiple of 16 by :func:`roadgraph.restorat
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -127,4 +128,5 @@ def load_restorer(path: str, device: Any = "cpu") -> MaskRestorer:
         model.load_state_dict(state)
     except RuntimeError as e:
         raise ValueError(f"{path}: weights do not fit the restorer config ({e})") from None
+    model.source_path = os.path.abspath(path)  # the domain stage reads its training domain from there
     return model.to(device).eval()
