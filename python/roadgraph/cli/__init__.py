@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 from ._common import CLIError
 
-_GROUPS = ("demo", "parse_cmd", "train_cmd", "osm_cmd", "map_cmd", "corrupt_cmd", "restore_cmd", "experiment_cmd")
+_GROUPS = ("demo", "parse_cmd", "train_cmd", "osm_cmd", "map_cmd", "corrupt_cmd", "restore_cmd", "experiment_cmd", "drive_cmd")
 
 
 def build_parser() -> argparse.ArgumentParser:
