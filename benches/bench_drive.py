@@ -27,7 +27,9 @@ Scores (:func:`roadgraph.map_metrics.evaluate`, 1 px = 1 m, ``planar_truth=True`
 driven truth made planar, as a mask shows a bridge): APLS (control nodes every 50 m snapped
 within 4 m, paths of at least 10 m), junction F1 within 5 m, and the junction error: the
 median distance from each truth junction seen by 10 or more frames to the nearest predicted
-junction (within 5 m). Frames/s: ``add`` of every frame plus the final ``graph()``, with and
+junction (within 5 m); APLS with a 10 m snap as well (under drift the map is offset from the
+truth by the drift itself, which no registration to the map can remove, and a 4 m snap
+then scores the offset, not the roads). Frames/s: ``add`` of every frame plus the final ``graph()``, with and
 without registration. Peak memory: the builder's grid on the longest drive, and the
 process's peak RSS. Medians over the seeds.
 """
@@ -128,7 +130,21 @@ def score(pred: Any, drive: Any) -> dict[str, Any]:
         seed=0,
         planar_truth=True,
     )
-    return {"apls": s["apls"], "junction_f1": s["junction_f1"], "junction_err_m": junction_error(pred, drive.truth)}
+    s10 = mm.apls(
+        gp, _planar(gt), metres_per_pixel=1.0, control_spacing_m=50.0, snap_radius_m=10.0, min_path_m=10.0, max_nodes=500, seed=0
+    )
+    return {
+        "apls": s["apls"],
+        "apls10": s10["apls"],
+        "junction_f1": s["junction_f1"],
+        "junction_err_m": junction_error(pred, drive.truth),
+    }
+
+
+def _planar(g: Any) -> Any:
+    from roadgraph.graph import planarize_batch
+
+    return planarize_batch([g])[0]
 
 
 def run_method(method: str, drive: Any) -> tuple[Any, float, Any]:
@@ -193,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             {
                 "scenario": sc,
                 "method": m,
-                **{k: med([s.get(k) for s in ss]) for k in ("apls", "junction_f1", "junction_err_m", "fps", "pose_err_m", "given_err_m")},
+                **{k: med([s.get(k) for s in ss]) for k in ("apls", "apls10", "junction_f1", "junction_err_m", "fps", "pose_err_m", "given_err_m")},
             }
         )
     # peak memory: a long drive (10 km at 5 m)
@@ -221,13 +237,13 @@ def main(argv: list[str] | None = None) -> int:
         return "-" if v is None else f"{v:.{p}f}"
 
     lines = [
-        "| scenario | method | APLS | junction F1 | junction error (m) | pose error (m): given -> corrected | frames/s |",
-        "|---|---|---|---|---|---|---|",
+        "| scenario | method | APLS | APLS, 10 m snap | junction F1 | junction error (m) | pose error (m): given -> corrected | frames/s |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in table:
         pe = f"{f(r['given_err_m'], 2)} -> {f(r['pose_err_m'], 2)}" if r["pose_err_m"] is not None else "-"
         lines.append(
-            f"| {r['scenario']} | {r['method']} | {f(r['apls'])} | {f(r['junction_f1'])} | {f(r['junction_err_m'], 2)} | {pe} | {f(r['fps'], 0)} |"
+            f"| {r['scenario']} | {r['method']} | {f(r['apls'])} | {f(r['apls10'])} | {f(r['junction_f1'])} | {f(r['junction_err_m'], 2)} | {pe} | {f(r['fps'], 0)} |"
         )
     cmd = "python benches/bench_drive.py " + " ".join(argv if argv is not None else sys.argv[1:])
     head = [

@@ -93,8 +93,7 @@ def _fuse(args: argparse.Namespace) -> int:
             b = drive.MapBuilder.load_state(state)
         except (OSError, ValueError, EOFError, Exception) as e:  # noqa: BLE001 - any unreadable state: one line
             raise CLIError(f"{state}: not a fuse state file ({type(e).__name__}); pass --restart") from None
-        if not args.quiet:
-            print(f"roadgraph fuse: continuing from {state} ({len(b)} frames done)", file=sys.stderr)
+        print(f"roadgraph fuse: continuing from {state} ({len(b)} frames done)", file=sys.stderr)
     else:
         try:
             b = drive.MapBuilder(
