@@ -15,9 +15,11 @@ Drives (:func:`roadgraph.osm_drive.simulate_drive`): random walks of ``--frames`
 
 Methods, each parsed by the classic parser:
 
-- ``builder``: ``MapBuilder()`` (evidence fusion in log-odds, registration, tiles);
-- ``noreg``: the same without registration;
-- ``graph``: ``MapBuilder(fusion="graph")`` (per-frame graphs voted);
+- ``graph``: ``MapBuilder()``, the default: per-frame graphs voted in a log-odds world grid,
+  registration, world tiles parsed;
+- ``graph-noreg``: the same without registration;
+- ``evidence``: ``MapBuilder(fusion="evidence")`` (the frames' own evidence in log-odds);
+- ``evidence-noreg``: the same without registration;
 - ``or``: OR-paint: every frame painted into one global raster at its pose (a pixel is road
   when any frame said so), then ``parse_map``;
 - ``mean``: mean-paint: every frame's evidence averaged per world pixel, then ``parse_map`` of
@@ -154,7 +156,7 @@ def run_method(method: str, drive: Any) -> tuple[Any, float, Any]:
     if method in ("or", "mean"):
         g = paint(drive, method)
         return g, len(drive.frames) / (time.perf_counter() - t), None
-    b = MapBuilder(register=method != "noreg", fusion="graph" if method == "graph" else "evidence")
+    b = MapBuilder(register=not method.endswith("-noreg"), fusion="evidence" if method.startswith("evidence") else "graph")
     for f, p in zip(drive.frames, drive.poses):
         b.add(f, p)
     g = b.graph()
@@ -174,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
-    ap.add_argument("--methods", nargs="+", default=["builder", "noreg", "graph", "or", "mean"])
+    ap.add_argument("--methods", nargs="+", default=["graph", "graph-noreg", "evidence", "evidence-noreg", "or", "mean"])
     ap.add_argument("--memory-frames", type=int, default=2000, help="frames of the long drive (5 m apart: 10 km) for peak memory")
     ap.add_argument("--out", default=None, help="write the table as markdown here")
     args = ap.parse_args(argv)
@@ -209,7 +211,10 @@ def main(argv: list[str] | None = None) -> int:
             {
                 "scenario": sc,
                 "method": m,
-                **{k: med([s.get(k) for s in ss]) for k in ("apls", "apls10", "junction_f1", "junction_err_m", "fps", "pose_err_m", "given_err_m")},
+                **{
+                    k: med([s.get(k) for s in ss])
+                    for k in ("apls", "apls10", "junction_f1", "junction_err_m", "fps", "pose_err_m", "given_err_m")
+                },
             }
         )
     # peak memory: a long drive (10 km at 5 m)

@@ -248,9 +248,27 @@ def test_cli_osm_drive_fuse_eval_and_resume(tmp_path, capsys):
     from roadgraph.cli import main
 
     out = tmp_path / "drive"
-    assert main(["osm-drive", FIXTURE, "--out", str(out), "--frames", "40", "--seed", "1", "--preset", "mild", "--pose-noise-m", "0.2"]) == 0
+    assert (
+        main(
+            [
+                "osm-drive",
+                FIXTURE,
+                "--out",
+                str(out),
+                "--frames",
+                "40",
+                "--seed",
+                "1",
+                "--preset",
+                "mild",
+                "--pose-noise-m",
+                "0.2",
+            ]
+        )
+        == 0
+    )
     assert (out / "truth.json").exists() and len(os.listdir(out / "frames")) == 40
-    names, poses = read_poses(out / "poses.csv")
+    names, _ = read_poses(out / "poses.csv")
     assert len(names) == 40
     crs = json.loads((out / "drive.json").read_text())["crs"]
     g = tmp_path / "g.json"

@@ -13,7 +13,8 @@ Conventions (``docs/conventions.md``, "Drive frames and poses"):
   (:func:`frame_to_world`, inverse :func:`world_to_frame`).
 
 :class:`MapBuilder` is online: :meth:`MapBuilder.add` fuses one frame, :meth:`MapBuilder.graph`
-reads the current graph at any time. The world is a sparse grid of fixed-size chunks (a dict;
+reads the current graph at any time. Each frame is parsed and its graph drawn back (the
+default, ``fusion="graph"``), or taken as it is (``fusion="evidence"``). The world is a sparse grid of fixed-size chunks (a dict;
 memory grows with the area mapped, not with the frames) in log-odds of road; it is parsed by
 the tile machinery of the seamless map path (:func:`roadgraph.maps.merge_tile_graphs`), tiles
 on a fixed world grid, each tile parsed again only when a frame changed it. Before a frame is
@@ -323,8 +324,12 @@ class _Grid:
             a0, a1 = max(j0, cj * c), min(j0 + h, (cj + 1) * c)
             for ci in range(i0 // c, (i0 + w - 1) // c + 1):
                 b0, b1 = max(i0, ci * c), min(i0 + w, (ci + 1) * c)
-                yield (ci, cj), slice(a0 - cj * c, a1 - cj * c), slice(b0 - ci * c, b1 - ci * c), slice(a0 - j0, a1 - j0), slice(
-                    b0 - i0, b1 - i0
+                yield (
+                    (ci, cj),
+                    slice(a0 - cj * c, a1 - cj * c),
+                    slice(b0 - ci * c, b1 - ci * c),
+                    slice(a0 - j0, a1 - j0),
+                    slice(b0 - i0, b1 - i0),
                 )
 
     def read(self, name: str, i0: int, j0: int, w: int, h: int) -> np.ndarray:
@@ -337,7 +342,9 @@ class _Grid:
                 out[os_, oc] = a[cs, cc]
         return out
 
-    def add(self, i0: int, j0: int, evidence: np.ndarray, covered: np.ndarray, road: np.ndarray, limit: float, index: int) -> None:
+    def add(
+        self, i0: int, j0: int, evidence: np.ndarray, covered: np.ndarray, road: np.ndarray, limit: float, index: int
+    ) -> None:
         h, w = evidence.shape
         c = self.chunk
         for key, cs, cc, os_, oc in self._spans(i0, j0, w, h):
@@ -428,10 +435,12 @@ class MapBuilder:
     method : str or callable
         The parser of the world tiles: any method of :func:`roadgraph.parse_batch`
         (``"classic"``, ``"ae"``, ``"supervised"``) or a callable (tiles -> graphs).
-    fusion : {"evidence", "graph"}
-        ``"evidence"`` (default): the frames' road probabilities summed in log-odds.
-        ``"graph"``: each frame is parsed (``method``) and its graph drawn back at the road
-        width, the vote of the per-frame graphs (docs/experiments.md, "Drive-through mapping").
+    fusion : {"graph", "evidence"}
+        ``"graph"`` (default): each frame is parsed (``method``, in batches of 64) and its
+        graph drawn back at ``road_width``: the world grid is the vote of the per-frame
+        graphs (what later frames contradict is voted down, counts per edge / junction).
+        ``"evidence"``: the frames' road probabilities themselves summed in log-odds. Chosen
+        by measurement (docs/experiments.md, "Drive-through mapping").
     register : bool
         Register every frame to the map before fusing it (pose correction).
     registration : RegistrationParams or dict, optional
@@ -456,7 +465,7 @@ class MapBuilder:
         size: int = FRAME_SIZE,
         *,
         method: Any = "classic",
-        fusion: str = "evidence",
+        fusion: str = "graph",
         register: bool = True,
         registration: RegistrationParams | Mapping[str, Any] | None = None,
         mpp: float | None = None,
@@ -528,7 +537,8 @@ class MapBuilder:
         return len(self._given)
 
     def memory_bytes(self) -> int:
-        """Bytes held by the world grid."""
+        """Bytes held by the world grid (after fusing the frames waiting for their parse)."""
+        self._flush()
         return self._grid.nbytes()
 
     def save_state(self, path: str | os.PathLike) -> None:
@@ -631,7 +641,9 @@ class MapBuilder:
         frames = np.stack([p for p, _ in self._pending])
         graphs = _parse(self.method, frames, self.parse_kwargs)
         for (_, given), g in zip(self._pending, graphs):
-            drawn = draw_graph(g, self.road_width).astype(np.float32) if g.num_edges else np.zeros((self.size, self.size), np.float32)
+            drawn = (
+                draw_graph(g, self.road_width).astype(np.float32) if g.num_edges else np.zeros((self.size, self.size), np.float32)
+            )
             self._fuse(drawn, given)
         self._pending = []
 
@@ -693,8 +705,8 @@ class MapBuilder:
         big = self._grid.read("logodds", (i0 - m) * f, (j0 - m) * f, (w + 2 * m) * f, (h + 2 * m) * f)
         first = self._grid.read("first", (i0 - m) * f, (j0 - m) * f, (w + 2 * m) * f, (h + 2 * m) * f)
         old = first <= len(self._fused) - max(0, int(r.min_age))
-        world = np.where(old, np.tanh(big / 2.0), 0.0).astype(np.float32)
-        seen = old.astype(np.float32)
+        world: np.ndarray = np.where(old, np.tanh(big / 2.0), 0.0).astype(np.float32)
+        seen: np.ndarray = old.astype(np.float32)
         if f > 1:
             world = cv2.resize(world, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
             seen = cv2.resize(seen, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)

@@ -166,7 +166,13 @@ class _Network:
 
 
 def render_frames(
-    nodes: np.ndarray, edges: np.ndarray, poses: np.ndarray, *, frame_m: float = FRAME_M, size: int = FRAME_SIZE, width: float = 7.0
+    nodes: np.ndarray,
+    edges: np.ndarray,
+    poses: np.ndarray,
+    *,
+    frame_m: float = FRAME_M,
+    size: int = FRAME_SIZE,
+    width: float = 7.0,
 ) -> np.ndarray:
     """Masks (N, S, S) uint8 0/1 of the network seen at ``poses`` (the drive conventions)."""
     from . import _native
@@ -326,7 +332,11 @@ def write_drive(drive: Drive, out: str, *, crs: str | None, meta: dict[str, Any]
     digits = max(6, len(str(len(drive.frames) - 1)))
     names = [f"frames/frame_{k:0{digits}d}.png" for k in range(len(drive.frames))]
     for name, img in zip(names, drive.frames):
-        a = np.round(np.asarray(img, np.float32) * 255).astype(np.uint8) if soft else (np.asarray(img) != 0).astype(np.uint8) * 255
+        a = (
+            np.round(np.asarray(img, np.float32) * 255).astype(np.uint8)
+            if soft
+            else (np.asarray(img) != 0).astype(np.uint8) * 255
+        )
         ok, enc = cv2.imencode(".png", a)
         if not ok:  # pragma: no cover - cv2 failure
             raise OSError(f"{name}: could not encode the PNG")
@@ -342,7 +352,9 @@ def write_drive(drive: Drive, out: str, *, crs: str | None, meta: dict[str, Any]
         "distance_m": drive.distance_m,
         "truth_nodes": drive.truth.num_nodes,
         "truth_edges": drive.truth.num_edges,
-        "truth_length_m": float(np.hypot(*(drive.truth.nodes_m[drive.truth.edges[:, 1]] - drive.truth.nodes_m[drive.truth.edges[:, 0]]).T).sum())
+        "truth_length_m": float(
+            np.hypot(*(drive.truth.nodes_m[drive.truth.edges[:, 1]] - drive.truth.nodes_m[drive.truth.edges[:, 0]]).T).sum()
+        )
         if drive.truth.num_edges
         else 0.0,
         "crs": crs,

@@ -13,7 +13,9 @@ from ._common import CLIError, add_command, add_input_args, print_json
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "fuse", _fuse, "fuse ego frames and their poses into one road graph (metres)")
     p.add_argument("frames_dir", metavar="FRAMES_DIR", help="folder the poses file's 'file' column is relative to")
-    p.add_argument("--poses", required=True, metavar="POSES.csv", help="columns file,x,y,yaw (metres in a projected CRS, radians)")
+    p.add_argument(
+        "--poses", required=True, metavar="POSES.csv", help="columns file,x,y,yaw (metres in a projected CRS, radians)"
+    )
     p.add_argument("--out", required=True, metavar="GRAPH.json", help="the graph, in metres of the poses' frame")
     p.add_argument("--frame-m", type=float, default=40.0, help="metres a frame covers (default 40)")
     p.add_argument("--crs", default=None, help="the poses' CRS (EPSG:N, WKT, PROJ): stored in GRAPH.json; needed for --geojson")
@@ -28,7 +30,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--window-deg", type=float, default=2.0, help="registration search window, degrees (default 2)")
     p.add_argument("--state", default=None, help="state file to resume from / save to (default GRAPH.json.state)")
     p.add_argument("--restart", action="store_true", help="ignore an existing state file")
-    p.add_argument("--follow", type=float, default=0.0, metavar="SECONDS", help="keep reading rows appended to POSES.csv until none came for SECONDS")
+    p.add_argument(
+        "--follow",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="keep reading rows appended to POSES.csv until none came for SECONDS",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_input_args(p)
 
@@ -43,7 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--drift-m", type=float, default=0.0, help="drift standard deviation per axis, metres")
     q.add_argument("--drift-deg", type=float, default=0.0, help="drift standard deviation of the heading, degrees")
     q.add_argument("--drift-length-m", type=float, default=150.0, help="metres of driving over which the drift changes")
-    q.add_argument("--preset", default=None, choices=["mild", "medium", "strong"], help="prediction-like corruption (roadgraph.corrupt)")
+    q.add_argument(
+        "--preset", default=None, choices=["mild", "medium", "strong"], help="prediction-like corruption (roadgraph.corrupt)"
+    )
     q.add_argument("--soft", action="store_true", help="corrupted frames as probability maps (8-bit grey)")
     q.add_argument("--frame-m", type=float, default=40.0)
     q.add_argument("--overwrite", action="store_true")
@@ -155,7 +165,9 @@ def _fuse(args: argparse.Namespace) -> int:
         f"{len(b)} frames -> {g.num_nodes} nodes, {g.num_edges} edges ({sum(b.registered)} frames registered) -> {args.out}",
         file=sys.stderr,
     )
-    print_json({"frames": len(b), "nodes": g.num_nodes, "edges": g.num_edges, "registered": int(sum(b.registered)), "out": args.out})
+    print_json(
+        {"frames": len(b), "nodes": g.num_nodes, "edges": g.num_edges, "registered": int(sum(b.registered)), "out": args.out}
+    )
     return 0
 
 
@@ -211,10 +223,15 @@ def _osm_drive(args: argparse.Namespace) -> int:
         )
     except ValueError as e:
         raise CLIError(str(e)) from None
-    settings = {k: getattr(args, k) for k in ("frames", "step_m", "seed", "pose_noise_m", "pose_noise_deg", "drift_m", "drift_deg")}
+    settings = {
+        k: getattr(args, k) for k in ("frames", "step_m", "seed", "pose_noise_m", "pose_noise_deg", "drift_m", "drift_deg")
+    }
     settings.update({"drift_length_m": args.drift_length_m, "preset": args.preset, "soft": args.soft, "frame_m": args.frame_m})
     crs = local_mercator_crs(*net.origin)
     s = write_drive(d, args.out, crs=crs, meta={"source": os.path.basename(args.file), "settings": settings}, soft=args.soft)
-    print(f"{s['frames']} frames over {s['distance_m']:.0f} m, truth {s['truth_length_m']:.0f} m of road -> {args.out}", file=sys.stderr)
+    print(
+        f"{s['frames']} frames over {s['distance_m']:.0f} m, truth {s['truth_length_m']:.0f} m of road -> {args.out}",
+        file=sys.stderr,
+    )
     print_json(s)
     return 0
