@@ -362,7 +362,7 @@ class _Grid:
             self.cover[key][cs, cc] += cov
             self.hits[key][cs, cc] += road[os_, oc]
             fi = self.first[key][cs, cc]
-            np.minimum(fi, np.where(cov > 0, index, _NEVER).astype(np.int32), out=fi)
+            fi[cov & (fi == _NEVER)] = index
 
     def lookup(self, name: str, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Values at world pixels (vectorised; 0 where no chunk)."""
@@ -568,7 +568,7 @@ class MapBuilder:
             mx = int(a.max()) if a.size else 0
             if mx <= 1:
                 return a.astype(np.float32)
-            if len(np.unique(a)) <= 2:
+            if not np.any((a != 0) & (a != mx)):  # 0 and one other value: a mask
                 return (a != 0).astype(np.float32)
             if mx > 255 or a.min() < 0:
                 raise ValueError("frame: integer grey values must lie in 0..255")
@@ -595,13 +595,16 @@ class MapBuilder:
         j1 = int(math.floor(-c[:, 1].min() / res)) + margin + 1
         return i0, j0, i1 - i0, j1 - j0
 
-    def _warp(self, img: np.ndarray, pose: np.ndarray, box: tuple[int, int, int, int], res: float) -> np.ndarray:
+    def _warp(
+        self, img: np.ndarray, pose: np.ndarray, box: tuple[int, int, int, int], res: float, border: float = 0.0
+    ) -> np.ndarray:
+        """``img`` (frame pixels) resampled onto the world box (bilinear; ``border`` outside)."""
         import cv2
 
         i0, j0, w, h = box
         m = self._world_affine(pose, i0, j0, res)
         return cv2.warpAffine(
-            img, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+            img, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=border
         )
 
     def add(self, frame: Any, pose: Any) -> np.ndarray:
@@ -666,17 +669,15 @@ class MapBuilder:
     def _paint(self, p: np.ndarray, pose: np.ndarray) -> None:
         res = self._grid.res
         box = self._bbox(pose, res)
-        stack = np.dstack([p, np.ones_like(p)])
-        w2 = self._warp(stack, pose, box, res)
-        if w2.ndim == 2:  # pragma: no cover - cv2 squeezes 1-channel only
-            w2 = w2[..., None]
-        pw, cov = w2[..., 0], w2[..., 1]
-        covered = cov > 0.5
-        safe = np.where(covered, pw / np.maximum(cov, 1e-6), 0.0)
-        ev = np.where(safe >= 0.5, (safe - 0.5) * 2 * self.hit, (safe - 0.5) * 2 * self.miss).astype(np.float32)
+        # outside the frame -1: a pixel counts as seen when at least half its interpolation
+        # support lies inside (a road pixel) or all of it (background)
+        pw = self._warp(p, pose, box, res, border=-1.0)
+        covered = pw >= 0
+        q = pw - np.float32(0.5)
+        road = covered & (q >= 0)
+        ev = q * np.where(road, np.float32(2 * self.hit), np.float32(2 * self.miss))
         ev[~covered] = 0
-        road = (covered & (safe >= 0.5)).astype(np.uint16)
-        self._grid.add(box[0], box[1], ev, covered.astype(np.uint16), road, self.limit, len(self._fused))
+        self._grid.add(box[0], box[1], ev, covered, road, self.limit, len(self._fused))
         self._mark_dirty(box)
         self._graph = None
 
@@ -710,19 +711,18 @@ class MapBuilder:
         if f > 1:
             world = cv2.resize(world, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
             seen = cv2.resize(seen, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
-        frame_ev = np.dstack([(2.0 * p - 1.0).astype(np.float32), np.ones_like(p)])
+        frame_ev = (2.0 * p - 1.0).astype(np.float32)
         yaws = np.linspace(-1.0, 1.0, max(1, int(r.yaw_steps))) * math.radians(r.window_deg) if r.yaw_steps > 1 else np.zeros(1)
+        mid = len(yaws) // 2
+        t_mid = self._warp(frame_ev, pose + np.array([0.0, 0.0, yaws[mid]]), box, res)
+        foot = t_mid != 0  # inside the footprint (the evidence is +-1 there, 0 outside)
+        overlap = float(seen[m : m + h, m : m + w][foot].mean()) if foot.any() else 0.0
+        if overlap < r.min_overlap:
+            return None  # the map has not seen this place (or only just now): nothing to register to
         best: tuple[float, int, np.ndarray] | None = None
         scores = []
         for k, dyaw in enumerate(yaws):
-            q = pose + np.array([0.0, 0.0, dyaw])
-            t2 = self._warp(frame_ev, q, box, res)
-            templ = np.where(t2[..., 1] > 0.5, t2[..., 0], 0.0).astype(np.float32)
-            if k == len(yaws) // 2:
-                foot = t2[..., 1] > 0.5
-                overlap = float(seen[m : m + h, m : m + w][foot].mean()) if foot.any() else 0.0
-                if overlap < r.min_overlap:
-                    return None
+            templ = t_mid if k == mid else self._warp(frame_ev, pose + np.array([0.0, 0.0, dyaw]), box, res)
             sc = cv2.matchTemplate(world, templ, cv2.TM_CCORR)
             scores.append(sc)
             mx = float(sc.max())
