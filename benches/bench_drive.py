@@ -18,6 +18,8 @@ Methods, each parsed by the classic parser:
 - ``graph``: ``MapBuilder()``, the default: per-frame graphs voted in a log-odds world grid,
   registration, world tiles parsed;
 - ``graph-noreg``: the same without registration;
+- ``graph-w8``: the default with the search window a caller expecting metres of drift sets
+  (8 m, 3 degrees, 7 yaw steps);
 - ``evidence``: ``MapBuilder(fusion="evidence")`` (the frames' own evidence in log-odds);
 - ``evidence-noreg``: the same without registration;
 - ``or``: OR-paint: every frame painted into one global raster at its pose (a pixel is road
@@ -156,11 +158,88 @@ def run_method(method: str, drive: Any) -> tuple[Any, float, Any]:
     if method in ("or", "mean"):
         g = paint(drive, method)
         return g, len(drive.frames) / (time.perf_counter() - t), None
-    b = MapBuilder(register=not method.endswith("-noreg"), fusion="evidence" if method.startswith("evidence") else "graph")
+    reg = {"window_m": 8.0, "window_deg": 3.0, "yaw_steps": 7} if method.endswith("-w8") else None
+    b = MapBuilder(
+        register=not method.endswith("-noreg"), fusion="evidence" if method.startswith("evidence") else "graph", registration=reg
+    )
     for f, p in zip(drive.frames, drive.poses):
         b.add(f, p)
     g = b.graph()
     return g, len(drive.frames) / (time.perf_counter() - t), b
+
+
+def throughput(net: Any, frames: int, restore_frames: int, repeats: int = 3) -> list[dict[str, Any]]:
+    """Frames/s of the builder (``add`` of every frame + the final ``graph()``) on one drive of
+    the ``white`` scenario, best of ``repeats`` (the machine is shared: the best run is the
+    one least disturbed); the restorer path (``restore=True``) once on ``restore_frames``."""
+    from roadgraph.drive import MapBuilder
+    from roadgraph.osm_drive import simulate_drive
+
+    drive = simulate_drive(net, frames, seed=0, **SCENARIOS["white"])
+    out = []
+    configs: list[tuple[str, dict[str, Any], int]] = [
+        ("graph", {}, frames),
+        ("graph-noreg", {"register": False}, frames),
+        ("evidence", {"fusion": "evidence"}, frames),
+        ("evidence-noreg", {"fusion": "evidence", "register": False}, frames),
+    ]
+    if restore_frames > 0:
+        configs += [
+            ("graph + restore", {"restore": True}, restore_frames),
+            ("evidence + restore", {"fusion": "evidence", "restore": True}, restore_frames),
+        ]
+    for name, kw, n in configs:
+        best = math.inf
+        for _ in range(repeats if "restore" not in name else 1):
+            b = MapBuilder(**kw)
+            t = time.perf_counter()
+            for f, p in zip(drive.frames[:n], drive.poses[:n]):
+                b.add(f, p)
+            b.graph()
+            best = min(best, time.perf_counter() - t)
+        out.append({"method": name, "frames": n, "fps": n / best})
+        print("speed", out[-1], flush=True)
+    return out
+
+
+def _hwm_mib() -> float:
+    """Peak resident memory of this process (``VmHWM``; ``ru_maxrss`` where there is no /proc,
+    which Linux carries over from the parent across exec)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _memory_run(pbf: str, frames: int) -> int:
+    """The long drive for peak memory, in this (fresh) process: prints one JSON line."""
+    import roadgraph.osm as osm
+    from roadgraph.drive import MapBuilder
+    from roadgraph.osm_drive import simulate_drive
+
+    drive = simulate_drive(osm.read(pbf), frames, seed=0, **SCENARIOS["white"])
+    rss0 = _hwm_mib()
+    b = MapBuilder()
+    t = time.perf_counter()
+    for f, p in zip(drive.frames, drive.poses):
+        b.add(f, p)
+    g = b.graph()
+    mem = {
+        "frames": frames,
+        "km": drive.distance_m / 1000,
+        "grid_mib": b.memory_bytes() / 2**20,
+        "frames_mib": drive.frames.nbytes / 2**20,
+        "rss_before_mib": rss0,
+        "peak_rss_mib": _hwm_mib(),
+        "fps": frames / (time.perf_counter() - t),
+        "edges": g.num_edges,
+    }
+    print(json.dumps(mem))
+    return 0
 
 
 def _commit() -> str:
@@ -176,10 +255,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
-    ap.add_argument("--methods", nargs="+", default=["graph", "graph-noreg", "evidence", "evidence-noreg", "or", "mean"])
+    ap.add_argument(
+        "--methods", nargs="+", default=["graph", "graph-noreg", "graph-w8", "evidence", "evidence-noreg", "or", "mean"]
+    )
     ap.add_argument("--memory-frames", type=int, default=2000, help="frames of the long drive (5 m apart: 10 km) for peak memory")
+    ap.add_argument("--speed-frames", type=int, default=400, help="frames of the throughput drive (0: skip)")
+    ap.add_argument("--restore-frames", type=int, default=128, help="frames of the restorer-path throughput (0: skip)")
     ap.add_argument("--out", default=None, help="write the table as markdown here")
+    ap.add_argument("--memory-run", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.memory_run:
+        return _memory_run(args.pbf, args.memory_run)
 
     import roadgraph.osm as osm
     from roadgraph.osm_drive import simulate_drive
@@ -217,25 +303,17 @@ def main(argv: list[str] | None = None) -> int:
                 },
             }
         )
-    # peak memory: a long drive (10 km at 5 m)
+    speed = throughput(net, args.speed_frames, args.restore_frames) if args.speed_frames > 0 else []
+    # peak memory: a long drive (10 km at 5 m), in a process of its own
     mem = None
     if args.memory_frames > 0:
-        from roadgraph.drive import MapBuilder
-
-        drive = simulate_drive(net, args.memory_frames, seed=0, **SCENARIOS["white"])
-        b = MapBuilder()
-        t = time.perf_counter()
-        for f, p in zip(drive.frames, drive.poses):
-            b.add(f, p)
-        b.graph()
-        mem = {
-            "frames": args.memory_frames,
-            "km": drive.distance_m / 1000,
-            "grid_mib": b.memory_bytes() / 2**20,
-            "frames_mib": drive.frames.nbytes / 2**20,
-            "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "fps": args.memory_frames / (time.perf_counter() - t),
-        }
+        out = subprocess.run(
+            [sys.executable, __file__, "--pbf", args.pbf, "--memory-run", str(args.memory_frames)],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        mem = json.loads(out.strip().splitlines()[-1])
         print("memory", mem, flush=True)
 
     def f(v: Any, p: int = 3) -> str:
@@ -259,17 +337,25 @@ def main(argv: list[str] | None = None) -> int:
         "",
     ]
     md = "\n".join(head + lines)
+    md += "\n\nFrames/s in the table: one run each on a machine shared with other work (noisy).\n"
+    if speed:
+        md += (
+            "\nThroughput, classic parser, one drive of the white scenario, best of 3 runs "
+            "(`add` of every frame + the final `graph()`):\n\n| method | frames | frames/s |\n|---|---|---|\n"
+        )
+        md += "\n".join(f"| {r['method']} | {r['frames']} | {r['fps']:.0f} |" for r in speed) + "\n"
     if mem is not None:
         md += (
-            f"\n\nPeak memory, a {mem['km']:.1f} km drive ({mem['frames']} frames, white scenario): world grid "
-            f"{mem['grid_mib']:.0f} MiB, process peak RSS {mem['peak_rss_mib']:.0f} MiB (the frames themselves "
-            f"{mem['frames_mib']:.0f} MiB of it); {mem['fps']:.0f} frames/s end to end.\n"
+            f"\nPeak memory, a {mem['km']:.1f} km drive ({mem['frames']} frames, white scenario, default builder, "
+            f"a process of its own): world grid {mem['grid_mib']:.0f} MiB; process peak RSS {mem['peak_rss_mib']:.0f} MiB "
+            f"({mem['rss_before_mib']:.0f} MiB before the builder: interpreter, libraries, the network and the "
+            f"{mem['frames_mib']:.0f} MiB of frames); {mem['fps']:.0f} frames/s end to end.\n"
         )
     print(md)
     if args.out:
         with open(args.out, "w") as fh:
             fh.write(md + "\n")
-    print(json.dumps({"rows": table, "memory": mem}))
+    print(json.dumps({"rows": table, "speed": speed, "memory": mem}))
     return 0
 
 

@@ -9,6 +9,7 @@ torch until a model is used):
 - :func:`clean`, :func:`clean_batch` — cleaning of predicted masks / probability maps (:mod:`roadgraph.cleaning`)
 - :func:`corrupt` — prediction-like corruption of road masks (:mod:`roadgraph.corruption`)
 - :func:`restore` — learned restoration of noisy masks, in front of any parser (:mod:`roadgraph.restoration`)
+- :class:`MapBuilder` — ego frames and poses fused into one road graph, online (:mod:`roadgraph.drive`)
 - :mod:`roadgraph.synth` — synthetic layouts, :mod:`roadgraph.topology`, :mod:`roadgraph.metrics`
 """
 
@@ -34,6 +35,7 @@ _LAZY = {
     "clean": ("roadgraph.cleaning", "clean"),
     "clean_batch": ("roadgraph.cleaning", "clean_batch"),
     "restore": ("roadgraph.restoration", "restore"),
+    "MapBuilder": ("roadgraph.drive", "MapBuilder"),
 }
 _SUBMODULES = {
     "synth",
@@ -51,6 +53,7 @@ _SUBMODULES = {
     "parsing",
     "corruption",
     "restoration",
+    "drive",
 }
 
 __all__ = ["Graph", "__version__", *_LAZY, *sorted(_SUBMODULES)]
