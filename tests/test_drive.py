@@ -272,7 +272,7 @@ def test_cli_osm_drive_fuse_eval_and_resume(tmp_path, capsys):
     assert len(names) == 40
     crs = json.loads((out / "drive.json").read_text())["crs"]
     g = tmp_path / "g.json"
-    args = ["fuse", str(out), "--poses", str(out / "poses.csv"), "--out", str(g), "--quiet"]
+    args = ["fuse", str(out / "frames"), "--poses", str(out / "poses.csv"), "--out", str(g), "--quiet"]
     assert main([*args, "--crs", crs, "--geojson", str(tmp_path / "g.geojson"), "--graphml", str(tmp_path / "g.graphml")]) == 0
     doc = json.loads(g.read_text())
     assert doc["units"] == "metres" and doc["metres_per_pixel"] == 1.0 and len(doc["edge_observations"]) == len(doc["edges"])
@@ -304,3 +304,29 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "file,x,y,yaw" in capsys.readouterr().err
     assert main(["osm-drive", FIXTURE, "--out", str(tmp_path / "d"), "--frames", "0"]) == 2
     assert "--frames" in capsys.readouterr().err
+
+
+def test_cli_fuse_follows_rows_appended_while_it_runs(tmp_path, capsys):
+    import threading
+    import time
+
+    from roadgraph.cli import main
+
+    out = tmp_path / "drive"
+    assert main(["osm-drive", FIXTURE, "--out", str(out), "--frames", "30", "--seed", "2"]) == 0
+    rows = (out / "poses.csv").read_text().splitlines()
+    live = tmp_path / "live.csv"
+    live.write_text("\n".join(rows[:11]) + "\n")  # the header and 10 frames
+
+    def arrive() -> None:
+        time.sleep(0.4)
+        with open(live, "a") as f:
+            f.write("\n".join(rows[11:]) + "\n")
+
+    t = threading.Thread(target=arrive)
+    t.start()
+    capsys.readouterr()
+    rc = main(["fuse", str(out / "frames"), "--poses", str(live), "--out", str(tmp_path / "g.json"), "--quiet", "--follow", "1.5"])
+    t.join()
+    assert rc == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["frames"] == 30

@@ -219,7 +219,7 @@ class MetricGraph:
         from .graphio import GraphFile
 
         if frame is None:
-            frame = metric_frame(np.c_[self.nodes_m, np.zeros(len(self.nodes_m))] if len(self.nodes_m) else [[0, 0, 0]], 0.0)
+            frame = metric_frame(np.c_[self.nodes_m, np.zeros(len(self.nodes_m))] if len(self.nodes_m) else [[0, 0, 0]], 10.0)
         px = frame.to_pixels(self.nodes_m)
         keep = (px[:, 0] >= 0) & (px[:, 1] >= 0) & (px[:, 0] < frame.width) & (px[:, 1] < frame.height)
         e = self.edges
@@ -457,6 +457,16 @@ class MapBuilder:
         Road width (frame pixels) the ``"graph"`` fusion draws frame graphs at.
     **parse_kwargs
         Passed to the parser (e.g. ``restore=True``).
+
+    Attributes
+    ----------
+    poses : ndarray (N, 3)
+        The corrected poses, :attr:`given_poses` the poses as given.
+    registered : list of bool
+        Whether each frame was registered to the map (False: nothing to register to, no clear
+        single match, or ``register=False``).
+    correction : ndarray (3,)
+        The smooth correction state.
     """
 
     def __init__(
@@ -619,7 +629,9 @@ class MapBuilder:
 
         Returns
         -------
-        ndarray (3,) float64: the corrected pose the frame was fused at.
+        ndarray (3,) float64: the corrected pose the frame was fused at (``fusion="graph"``:
+        the pose predicted from the correction so far; frames are parsed, registered and fused
+        64 at a time, and :attr:`poses` has the poses they were fused at).
         """
         p = self._as_prob(frame)
         x, y, yaw = (float(t) for t in _pose(pose))

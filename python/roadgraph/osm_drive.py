@@ -312,10 +312,13 @@ def truth_file(drive: Drive, frame: MetricFrame, crs: str | None) -> Any:
     return drive.truth.to_graphfile(frame, crs)
 
 
-def write_drive(drive: Drive, out: str, *, crs: str | None, meta: dict[str, Any] | None = None, soft: bool = False) -> dict:
+def write_drive(
+    drive: Drive, out: str, *, crs: str | None, meta: dict[str, Any] | None = None, soft: bool = False, frame_m: float = FRAME_M
+) -> dict:
     """Write a drive as ``out/frames/frame_NNNNNN.png`` (0/255 masks, or 8-bit grey
     ``round(255 p)`` probabilities when ``soft``), ``out/poses.csv`` (``file,x,y,yaw``, the
-    noisy poses), ``out/truth.json`` (the driven truth in the metric frame of the poses,
+    noisy poses; ``file`` relative to ``out/frames``, so ``roadgraph fuse out/frames --poses
+    out/poses.csv`` reads them), ``out/truth.json`` (the driven truth in the metric frame of the poses,
     :func:`roadgraph.drive.metric_frame`), ``out/true_poses.csv``, ``out/drive.json`` (the
     settings) and ``out/ATTRIBUTION``. Returns a summary dict."""
     import json
@@ -330,7 +333,7 @@ def write_drive(drive: Drive, out: str, *, crs: str | None, meta: dict[str, Any]
     fdir = os.path.join(out, "frames")
     os.makedirs(fdir, exist_ok=True)
     digits = max(6, len(str(len(drive.frames) - 1)))
-    names = [f"frames/frame_{k:0{digits}d}.png" for k in range(len(drive.frames))]
+    names = [f"frame_{k:0{digits}d}.png" for k in range(len(drive.frames))]
     for name, img in zip(names, drive.frames):
         a = (
             np.round(np.asarray(img, np.float32) * 255).astype(np.uint8)
@@ -340,10 +343,10 @@ def write_drive(drive: Drive, out: str, *, crs: str | None, meta: dict[str, Any]
         ok, enc = cv2.imencode(".png", a)
         if not ok:  # pragma: no cover - cv2 failure
             raise OSError(f"{name}: could not encode the PNG")
-        write_bytes_atomic(os.path.join(out, name), enc.tobytes())
+        write_bytes_atomic(os.path.join(fdir, name), enc.tobytes())
     write_poses(os.path.join(out, "poses.csv"), names, drive.poses)
     write_poses(os.path.join(out, "true_poses.csv"), names, drive.true_poses)
-    frame = metric_frame(drive.poses)
+    frame = metric_frame(drive.poses, frame_m)
     gf = drive.truth.to_graphfile(frame, crs)
     gf.extra["attribution"] = ATTRIBUTION
     gf.save(os.path.join(out, "truth.json"))

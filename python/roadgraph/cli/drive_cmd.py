@@ -70,7 +70,8 @@ def _fuse(args: argparse.Namespace) -> int:
     every frame registered to the map before it is fused (pose correction within --window-m / --window-deg), the world
     parsed by tiles. GRAPH.json is in metres of the poses' frame (1 px = 1 m; its frame is the one osm-drive gives its
     truth.json for the same poses, so eval-map scores it directly); edges carry how many frames saw them. Interrupted,
-    it continues from its state file."""
+    it continues from its state file (with the settings it was started with); --follow keeps fusing rows appended to
+    POSES.csv while frames arrive."""
     import time
 
     from .. import drive
@@ -129,9 +130,13 @@ def _fuse(args: argparse.Namespace) -> int:
             if args.follow <= 0:
                 break
             t0 = time.monotonic()
+            names2, poses2 = names, poses
             while time.monotonic() - t0 < args.follow:
                 time.sleep(min(0.5, args.follow))
-                names2, poses2 = drive.read_poses(args.poses)
+                try:
+                    names2, poses2 = drive.read_poses(args.poses)
+                except ValueError:  # a row being written: read again
+                    continue
                 if len(names2) > len(names):
                     break
             if len(names2) <= len(names):
@@ -175,7 +180,8 @@ def _osm_drive(args: argparse.Namespace) -> int:
     """Simulate a drive on the drivable roads of an OpenStreetMap extract: a random walk that turns at junctions, one
     ego frame every --step-m metres (40 m x 40 m, 128 x 128 px, the ego at the bottom middle looking up), poses with
     white noise and a smooth drift, frames optionally corrupted like a network's prediction. Writes DIR/frames/,
-    DIR/poses.csv (file,x,y,yaw: the noisy poses, metres of the network's local Mercator frame), DIR/true_poses.csv,
+    DIR/poses.csv (file,x,y,yaw: the noisy poses, metres of the network's local Mercator frame; file relative to
+    DIR/frames, so: roadgraph fuse DIR/frames --poses DIR/poses.csv), DIR/true_poses.csv,
     DIR/truth.json (the roads the frames saw, in the metric frame fuse gives its graph) and DIR/drive.json."""
     from .. import osm
     from ..graphio import local_mercator_crs
@@ -228,7 +234,14 @@ def _osm_drive(args: argparse.Namespace) -> int:
     }
     settings.update({"drift_length_m": args.drift_length_m, "preset": args.preset, "soft": args.soft, "frame_m": args.frame_m})
     crs = local_mercator_crs(*net.origin)
-    s = write_drive(d, args.out, crs=crs, meta={"source": os.path.basename(args.file), "settings": settings}, soft=args.soft)
+    s = write_drive(
+        d,
+        args.out,
+        crs=crs,
+        meta={"source": os.path.basename(args.file), "settings": settings},
+        soft=args.soft,
+        frame_m=args.frame_m,
+    )
     print(
         f"{s['frames']} frames over {s['distance_m']:.0f} m, truth {s['truth_length_m']:.0f} m of road -> {args.out}",
         file=sys.stderr,
