@@ -423,6 +423,8 @@ class RegistrationParams:
     ridge: float = 4.0
     min_age: int = 12
     min_gain: float = 0.2
+    deadband_m: float = 0.0
+    deadband_deg: float = 0.0
 
 
 class MapBuilder:
@@ -786,6 +788,10 @@ class MapBuilder:
             if ev[1] > r.ridge * max(ev[0], 1e-3) and ev[1] > 1.0:
                 across = evec[:, 0]
                 t = across * float(across @ t)
+        if math.hypot(t[0], t[1]) < r.deadband_m:
+            t = np.zeros(2)  # sub-metre offsets are the parse's own jitter more often than a pose error
+        if abs(dyaw) < math.radians(r.deadband_deg):
+            dyaw = 0.0
         return np.array([t[0], t[1], dyaw])
 
     # ------------------------------------------------------------ the graph
