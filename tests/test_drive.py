@@ -326,7 +326,9 @@ def test_cli_fuse_follows_rows_appended_while_it_runs(tmp_path, capsys):
     t = threading.Thread(target=arrive)
     t.start()
     capsys.readouterr()
-    rc = main(["fuse", str(out / "frames"), "--poses", str(live), "--out", str(tmp_path / "g.json"), "--quiet", "--follow", "1.5"])
+    rc = main(
+        ["fuse", str(out / "frames"), "--poses", str(live), "--out", str(tmp_path / "g.json"), "--quiet", "--follow", "1.5"]
+    )
     t.join()
     assert rc == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["frames"] == 30

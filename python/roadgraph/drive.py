@@ -408,7 +408,8 @@ class RegistrationParams:
     best offset must beat the predicted pose by this (in fractions of the score's range,
     median to best) to be taken; ``ridge``:
     a peak region this much longer than wide is a straight road, only the offset across it
-    is measured."""
+    is measured; ``deadband_m`` / ``deadband_deg``: smaller corrections are dropped (0: none;
+    measured in docs/experiments.md, not on by default)."""
 
     window_m: float = 4.0
     window_deg: float = 2.0
