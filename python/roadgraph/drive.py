@@ -359,8 +359,9 @@ class _Grid:
             lo = self.logodds[key][cs, cc]
             lo += evidence[os_, oc]
             np.clip(lo, -limit, limit, out=lo)
-            self.cover[key][cs, cc] += cov
-            self.hits[key][cs, cc] += road[os_, oc]
+            cv, ht = self.cover[key][cs, cc], self.hits[key][cs, cc]
+            np.add(cv, cov, out=cv, where=cv < _SATURATED)  # counts saturate instead of wrapping
+            np.add(ht, road[os_, oc], out=ht, where=ht < _SATURATED)
             fi = self.first[key][cs, cc]
             fi[cov & (fi == _NEVER)] = index
 
@@ -384,8 +385,9 @@ class _Grid:
         return out
 
 
-#: "first seen" of a pixel no frame covered yet
+#: "first seen" of a pixel no frame covered yet; the most frames a pixel's counts hold
 _NEVER = np.iinfo(np.int32).max
+_SATURATED = np.iinfo(np.uint16).max
 
 
 # ---------------------------------------------------------------- the builder
