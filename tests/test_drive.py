@@ -304,6 +304,12 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "file,x,y,yaw" in capsys.readouterr().err
     assert main(["osm-drive", FIXTURE, "--out", str(tmp_path / "d"), "--frames", "0"]) == 2
     assert "--frames" in capsys.readouterr().err
+    (tmp_path / "q.csv").write_text("file,x,y,yaw\na.png,1,2,0\n")
+    assert (
+        main(["fuse", str(tmp_path), "--poses", str(tmp_path / "q.csv"), "--out", str(tmp_path / "g.json"), "--method", "nope"])
+        == 2
+    )
+    assert "method" in capsys.readouterr().err
 
 
 def test_cli_fuse_follows_rows_appended_while_it_runs(tmp_path, capsys):

@@ -426,6 +426,7 @@ class RegistrationParams:
     ridge: float = 4.0
     min_age: int = 12
     min_gain: float = 0.2
+    confirm_m: float = 0.0
     deadband_m: float = 0.0
     deadband_deg: float = 0.0
 
@@ -497,6 +498,11 @@ class MapBuilder:
         if fusion not in FUSIONS:
             raise ValueError(f"fusion: expected one of {', '.join(FUSIONS)}, got {fusion!r}")
         self.fusion = fusion
+        if not callable(method):
+            from .parsing import METHODS
+
+            if method not in METHODS:
+                raise ValueError(f"method: expected one of {', '.join(METHODS)} or a callable, got {method!r}")
         self.method = method
         self.parse_kwargs = dict(parse_kwargs)
         self.register = bool(register)
@@ -521,6 +527,7 @@ class MapBuilder:
         self._tiles: dict[tuple[int, int], Graph | None] = {}
         self._dirty: set[tuple[int, int]] = set()
         self._corr = np.zeros(3)
+        self._last_t: np.ndarray | None = None
         self._given: list[tuple[float, float, float]] = []
         self._fused: list[tuple[float, float, float]] = []
         self.registered: list[bool] = []
@@ -672,6 +679,7 @@ class MapBuilder:
         ok = False
         if self.register and len(self._fused) > 0:
             t = self._register(p, pose)
+            t = self._confirmed(t)
             if t is not None:
                 ok = True
                 pose = pose + t
@@ -682,6 +690,20 @@ class MapBuilder:
         self._paint(p, pose)
         self._fused.append((float(pose[0]), float(pose[1]), float(pose[2])))
         return pose
+
+    def _confirmed(self, t: np.ndarray | None) -> np.ndarray | None:
+        """``t``, or None while a jump (an offset over ``confirm_m``) waits for the next frame
+        to measure about the same (within ``confirm_m / 2``): a one-off false match is not taken."""
+        c = float(self.reg.confirm_m)
+        last = getattr(self, "_last_t", None)
+        if c <= 0 or t is None or math.hypot(t[0], t[1]) <= c:
+            self._last_t = None
+            return t
+        if last is not None and math.hypot(t[0] - last[0], t[1] - last[1]) <= c / 2:
+            self._last_t = None
+            return t
+        self._last_t = t
+        return None
 
     def _paint(self, p: np.ndarray, pose: np.ndarray) -> None:
         res = self._grid.res
