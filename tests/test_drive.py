@@ -70,6 +70,12 @@ def test_bad_poses_and_geometry_are_errors():
         frame_to_world(0, 0, (0, 0, 0), frame_m=-1)
     with pytest.raises(ValueError, match="frame"):
         MapBuilder().add(np.zeros((64, 64)), (0, 0, 0))
+    with pytest.raises(ValueError, match="gain"):
+        MapBuilder(registration={"gain": 2.0})
+    with pytest.raises(TypeError, match="registration"):
+        MapBuilder(registration={"no_such": 1})
+    with pytest.raises(ValueError, match="method"):
+        MapBuilder(method="nope")
 
 
 def test_metric_frame_and_graph_file():

@@ -55,6 +55,8 @@ __all__ = [
     "MapBuilder",
     "MetricFrame",
     "MetricGraph",
+    "RegistrationParams",
+    "fuse_files",
     "frame_to_world",
     "world_to_frame",
     "metric_frame",
@@ -403,15 +405,16 @@ class RegistrationParams:
     ``gain``: share of a measured offset taken into the smooth correction state; ``leak``:
     share of the correction given up per frame (back toward the given poses);
     ``min_overlap``: fraction of the frame's footprint the map must already have seen;
-    ``min_road``: fraction of road pixels a frame needs to be registered; ``min_age``: the
-    map a frame is registered to is what frames at least this many frames older saw first (a
-    frame is not registered to the frames just before it, whose pose errors it shares: the
-    corrections would random-walk; it is registered where the drive comes back); ``min_gain``: the
-    best offset must beat the predicted pose by this (in fractions of the score's range,
-    median to best) to be taken; ``ridge``:
-    a peak region this much longer than wide is a straight road, only the offset across it
-    is measured; ``deadband_m`` / ``deadband_deg``: smaller corrections are dropped (0: none;
-    measured in docs/experiments.md, not on by default)."""
+    ``min_road``: fraction of road pixels a frame needs to be registered; ``ridge``: a peak
+    region this much longer than wide is a straight road, only the offset across it is
+    measured; ``min_age``: the map a frame is registered to is what frames at least this many
+    frames older saw first (a frame is not registered to the frames just before it, whose pose
+    errors it shares: the corrections would random-walk; it is registered where the drive
+    comes back); ``min_gain``: the best offset must beat the predicted pose by this (in
+    fractions of the score's range, median to best) to be taken; ``confirm_m``: an offset
+    larger than this is taken only when the next frame measures about the same (0: always);
+    ``deadband_m`` / ``deadband_deg``: smaller corrections are dropped (0: none). The last two
+    were measured and are off by default (docs/experiments.md, "Drive-through mapping")."""
 
     window_m: float = 4.0
     window_deg: float = 2.0
@@ -429,6 +432,32 @@ class RegistrationParams:
     confirm_m: float = 0.0
     deadband_m: float = 0.0
     deadband_deg: float = 0.0
+
+    def validate(self) -> RegistrationParams:
+        """``self``, or a ValueError naming the first setting out of range."""
+        checks = [
+            ("window_m", self.window_m > 0),
+            ("window_deg", self.window_deg >= 0),
+            ("factor", int(self.factor) >= 1),
+            ("yaw_steps", int(self.yaw_steps) >= 1),
+            ("ambiguity", 0 < self.ambiguity <= 1),
+            ("prior", self.prior >= 0),
+            ("gain", 0 <= self.gain <= 1),
+            ("leak", 0 <= self.leak < 1),
+            ("min_overlap", 0 <= self.min_overlap <= 1),
+            ("min_road", 0 <= self.min_road <= 1),
+            ("ridge", self.ridge >= 1),
+            ("min_age", int(self.min_age) >= 0),
+            ("min_gain", self.min_gain >= 0),
+            ("confirm_m", self.confirm_m >= 0),
+            ("deadband_m", self.deadband_m >= 0),
+            ("deadband_deg", self.deadband_deg >= 0),
+        ]
+        for name, ok in checks:
+            v = getattr(self, name)
+            if not ok or not math.isfinite(float(v)):
+                raise ValueError(f"registration: {name} out of range, got {v!r}")
+        return self
 
 
 class MapBuilder:
@@ -515,6 +544,7 @@ class MapBuilder:
                 self.reg = RegistrationParams(**dict(registration))
             except TypeError as e:
                 raise TypeError(f"registration: {e}") from None
+        self.reg.validate()
         res = float(mpp) if mpp is not None else self.frame_m / self.size
         if not (math.isfinite(res) and res > 0):
             raise ValueError(f"mpp: must be > 0, got {mpp!r}")
