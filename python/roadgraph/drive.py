@@ -799,15 +799,22 @@ class MapBuilder:
                 best = (mx, k, sc)
         assert best is not None
         _, kb, sc = best
+        med = float(np.median(sc))
+        top = float(sc.max())
+        if top - med <= 1e-6 * max(1.0, abs(top)):
+            return None
+        if kb != mid and float(scores[kb].max()) - float(scores[mid].max()) < r.min_gain * (top - med):
+            kb, sc = mid, scores[mid]  # another yaw fits hardly better: keep the predicted one
+            med, top = float(np.median(sc)), float(sc.max())
+        elif kb in (0, len(yaws) - 1) and len(yaws) > 1:
+            return None  # the best yaw at the window's edge: the heading error may lie beyond it
         # the yaw: parabola through the best candidate and its neighbours
         dyaw = float(yaws[kb])
         if 0 < kb < len(yaws) - 1:
             a, b, c = (float(scores[kb + d].max()) for d in (-1, 0, 1))
             den = a - 2 * b + c
             if den < 0:
-                dyaw += 0.5 * (a - c) / den * float(yaws[1] - yaws[0])
-        med = float(np.median(sc))
-        top = float(sc.max())
+                dyaw += float(np.clip(0.5 * (a - c) / den, -0.5, 0.5)) * float(yaws[1] - yaws[0])
         if top - med <= 1e-6 * max(1.0, abs(top)):
             return None
         n = (sc - med) / (top - med)
