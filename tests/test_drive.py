@@ -289,6 +289,7 @@ def test_cli_osm_drive_fuse_eval_and_resume(tmp_path, capsys):
 
     G = nx.read_graphml(tmp_path / "g.graphml")
     assert G.number_of_edges() == 2 * len(doc["edges"])
+    assert sorted(int(d["observations"]) for _, _, d in G.edges(data=True))[::2] == sorted(doc["edge_observations"])
     capsys.readouterr()
     assert main(["eval-map", str(g), str(out / "truth.json"), "--planar-truth", "--json"]) == 0
     s = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

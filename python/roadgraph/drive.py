@@ -262,11 +262,38 @@ class MetricGraph:
             pr["observations"] = counts[pr["id"]] if pr["kind"] == "edge" else ncounts[pr["id"]]
         return fc
 
-    def to_graphml(self, crs: str | None = None) -> bytes:
-        """GraphML in the osmnx convention (:meth:`roadgraph.graphio.GraphFile.to_graphml`):
-        longitude / latitude when ``crs`` (or the graph's) is known, else the poses' metres."""
+    def to_networkx(self, crs: str | None = None) -> Any:
+        """A ``networkx.MultiDiGraph`` in the osmnx convention
+        (:meth:`roadgraph.graphio.GraphFile.to_networkx`: longitude / latitude when ``crs`` (or
+        the graph's) is known, else the poses' metres), every node and edge with
+        ``observations`` (frames that saw it)."""
         gf = self.to_graphfile(None, crs)
-        return gf.to_graphml("EPSG:4326" if gf.crs is not None else None)
+        G = gf.to_networkx("EPSG:4326" if gf.crs is not None else None)
+        counts = gf.extra["edge_observations"]
+        for _, _, d in G.edges(data=True):
+            d["observations"] = int(counts[d["osmid"]])
+        for i, c in enumerate(gf.extra["node_observations"]):
+            G.nodes[i]["observations"] = int(c)
+        return G
+
+    def to_graphml(self, crs: str | None = None) -> bytes:
+        """:meth:`to_networkx` as GraphML bytes (attributes as strings, as ``osmnx.save_graphml``
+        writes them; ``geometry`` as WKT)."""
+        import io
+
+        import networkx as nx
+
+        G = self.to_networkx(crs)
+        for _, d in G.nodes(data=True):
+            for k, v in list(d.items()):
+                d[k] = str(v)
+        for _, _, d in G.edges(data=True):
+            for k, v in list(d.items()):
+                d[k] = v.wkt if hasattr(v, "wkt") else str(v)
+        G.graph = {k: str(v) for k, v in G.graph.items()}
+        buf = io.BytesIO()
+        nx.write_graphml(G, buf)
+        return buf.getvalue()
 
 
 # ---------------------------------------------------------------- poses files
