@@ -514,7 +514,8 @@ class MapBuilder:
         Tiling of the world for parsing (pixels): tiles lie on a fixed world grid.
     hit, miss : float
         Log-odds a frame adds for a road / background pixel (probabilities are mapped
-        linearly between them: ``p = 0.5`` adds nothing); ``limit``: the log-odds bound.
+        linearly between them: ``p = 0.5`` adds nothing; 1 / 1 measured best of 1.0, 1.2 and
+        1.4 for road, docs/experiments.md); ``limit``: the log-odds bound.
     road_width : float
         Road width (frame pixels) the ``"graph"`` fusion draws frame graphs at.
     **parse_kwargs
@@ -544,7 +545,7 @@ class MapBuilder:
         chunk: int = 256,
         tile: int = 256,
         overlap: int = 32,
-        hit: float = 1.4,
+        hit: float = 1.0,
         miss: float = 1.0,
         limit: float = 6.0,
         road_width: float = 7.0,
