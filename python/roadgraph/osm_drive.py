@@ -29,10 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from .drive import FRAME_M, FRAME_SIZE, MetricFrame, MetricGraph, world_to_frame
+from .drive import FRAME_M, FRAME_SIZE, MetricGraph, world_to_frame
 from .graph import Graph
 
-__all__ = ["Drive", "simulate_drive", "random_route", "render_frames", "pose_errors", "seen_truth"]
+__all__ = ["Drive", "simulate_drive", "random_route", "render_frames", "pose_errors", "seen_truth", "write_drive"]
 
 
 @dataclass
@@ -305,11 +305,6 @@ def simulate_drive(
         imgs = imgs.astype(np.float32)
     truth = seen_truth(nodes, edges, true, frame_m=frame_m, size=size)
     return Drive(imgs, true, poses, truth, min(total, n * step_m))
-
-
-def truth_file(drive: Drive, frame: MetricFrame, crs: str | None) -> Any:
-    """The truth as a graph file in ``frame`` (see :meth:`MetricGraph.to_graphfile`)."""
-    return drive.truth.to_graphfile(frame, crs)
 
 
 def write_drive(
