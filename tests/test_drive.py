@@ -198,7 +198,7 @@ def test_graph_fusion_and_a_callable_parser():
         from roadgraph import parse_batch
 
         calls.append(len(tiles))
-        return parse_batch(tiles)
+        return parse_batch(tiles, "fast")
 
     b = MapBuilder(fusion="graph", method=parser, register=False)
     for f, p in zip(frames, poses):

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from ._defaults import LAYOUT_SIZE
 from .graph import Graph
 
 __all__ = [
@@ -65,7 +66,7 @@ __all__ = [
 ]
 
 #: Default frame extent (metres) and size (pixels): the paper's layouts.
-FRAME_M, FRAME_SIZE = 40.0, 128
+FRAME_M, FRAME_SIZE = 40.0, LAYOUT_SIZE
 #: How frames enter the world grid: ``"evidence"`` (their road probability, in log-odds) or
 #: ``"graph"`` (each frame parsed first and its graph drawn back as the evidence).
 FUSIONS = ("evidence", "graph")

@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import inspect
 import math
 import os
 import sys
 
+from ..drive import FRAME_M, RegistrationParams
+from ..osm_drive import simulate_drive
 from ._common import CLIError, add_command, add_input_args, print_json
+
+
+#: The library's defaults the options show (one owner: the registration settings and the simulator's signature).
+REG = RegistrationParams()
+_DRIVE = {k: v.default for k, v in inspect.signature(simulate_drive).parameters.items() if v.default is not inspect.Parameter.empty}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--poses", required=True, metavar="POSES.csv", help="columns file,x,y,yaw (metres in a projected CRS, radians)"
     )
     p.add_argument("--out", required=True, metavar="GRAPH.json", help="the graph, in metres of the poses' frame")
-    p.add_argument("--frame-m", type=float, default=40.0, help="metres a frame covers (default 40)")
+    p.add_argument("--frame-m", type=float, default=FRAME_M, help="metres a frame covers (default %(default)s)")
     p.add_argument("--crs", default=None, help="the poses' CRS (EPSG:N, WKT, PROJ): stored in GRAPH.json; needed for --geojson")
     p.add_argument("--geojson", default=None, metavar="F", help="also write GeoJSON in WGS84 (needs --crs)")
     p.add_argument("--graphml", default=None, metavar="F", help="also write GraphML (osmnx convention)")
@@ -26,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fusion", default="evidence", choices=["evidence", "graph"], help="evidence (default) or per-frame graphs")
     p.add_argument("--restore", action="store_true", help="learned restoration of every tile before parsing (the robust path)")
     p.add_argument("--no-register", dest="register", action="store_false", help="fuse at the given poses (no correction)")
-    p.add_argument("--window-m", type=float, default=4.0, help="registration search window, metres (default 4)")
-    p.add_argument("--window-deg", type=float, default=2.0, help="registration search window, degrees (default 2)")
+    p.add_argument("--window-m", type=float, default=REG.window_m, help="registration search window, metres (default %(default)s)")
+    p.add_argument("--window-deg", type=float, default=REG.window_deg, help="registration search window, degrees (default %(default)s)")
     p.add_argument("--state", default=None, help="state file to resume from / save to (default GRAPH.json.state)")
     p.add_argument("--restart", action="store_true", help="ignore an existing state file")
     p.add_argument(
@@ -43,19 +51,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = add_command(sub, "osm-drive", _osm_drive, "simulate a drive on OpenStreetMap: ego frames, noisy poses, driven truth")
     q.add_argument("file", metavar="FILE.osm.pbf")
     q.add_argument("--out", required=True, metavar="DIR")
-    q.add_argument("--frames", type=int, default=200)
-    q.add_argument("--step-m", type=float, default=5.0)
+    q.add_argument("--frames", type=int, default=_DRIVE["frames"])
+    q.add_argument("--step-m", type=float, default=_DRIVE["step_m"])
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--pose-noise-m", type=float, default=0.0, help="white noise per axis, metres")
     q.add_argument("--pose-noise-deg", type=float, default=0.0, help="white noise of the heading, degrees")
     q.add_argument("--drift-m", type=float, default=0.0, help="drift standard deviation per axis, metres")
     q.add_argument("--drift-deg", type=float, default=0.0, help="drift standard deviation of the heading, degrees")
-    q.add_argument("--drift-length-m", type=float, default=150.0, help="metres of driving over which the drift changes")
+    q.add_argument("--drift-length-m", type=float, default=_DRIVE["drift_length_m"], help="metres of driving over which the drift changes")
     q.add_argument(
         "--preset", default=None, choices=["mild", "medium", "strong"], help="prediction-like corruption (roadgraph.corrupt)"
     )
     q.add_argument("--soft", action="store_true", help="corrupted frames as probability maps (8-bit grey)")
-    q.add_argument("--frame-m", type=float, default=40.0)
+    q.add_argument("--frame-m", type=float, default=FRAME_M)
     q.add_argument("--overwrite", action="store_true")
 
 
