@@ -39,16 +39,21 @@ DEFAULT_DEV = os.path.join(HERE, "..", "..", "shared", "data", "argoverse-dev")
 def configurations() -> dict:
     import roadgraph as rg
 
-    return {
+    from roadgraph.pipeline import DEFAULT_PRESET
+
+    robust = "ae + restore auto (robust" + (", the default of rg.parse)" if DEFAULT_PRESET == "robust" else ")")
+    out = {
         "classic (fast)": rg.Parser.preset("fast"),
         "ae": rg.Parser("ae"),
         "ae, normalize=False": rg.Parser("ae", normalize=False),
         "supervised": rg.Parser("supervised"),
         "supervised, normalize=False": rg.Parser("supervised", normalize=False),
-        "ae + restore auto (robust)": rg.Parser.preset("robust"),
+        robust: rg.Parser.preset("robust"),
         "ae + restore auto, normalize=False": rg.Parser("ae", restore="auto", normalize=False),
-        "default rg.parse": rg.Parser.default(),
     }
+    if DEFAULT_PRESET != "robust":
+        out["default rg.parse"] = rg.Parser.default()
+    return out
 
 
 def redraw(images: np.ndarray, width: float, size: int, soft: bool) -> np.ndarray:
@@ -73,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="layouts per labelled folder")
     ap.add_argument("--widths", default="3,5,7,12,20,30")
     ap.add_argument("--sizes", default="128,256,512")
-    ap.add_argument("--configs", default=None, help="comma-separated configuration names (default: all)")
+    ap.add_argument("--configs", default=None, help="';'-separated configuration names or their beginnings (default: all)")
     ap.add_argument("--soft", action="store_true", help="linear resize: probability maps with soft edges")
     ap.add_argument("--table", default=None, metavar="MD")
     ap.add_argument("--plot", default=None, metavar="PNG")
@@ -91,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     confs = configurations()
     if a.configs:
         names = [c.strip() for c in a.configs.split(";")]
-        confs = {k: v for k, v in confs.items() if k in names}
+        confs = {k: v for k, v in confs.items() if any(k.startswith(n) for n in names)}
     warnings.simplefilter("ignore")
     res: dict = {"widths": widths, "sizes": sizes, "soft": a.soft, "sets": {}}
     t0 = time.perf_counter()

@@ -81,6 +81,8 @@ RESTORED = (
     "auto+ae",
     "auto+ae-denoise+support",
 )
+#: Also known to ``--methods``: the presets of :class:`roadgraph.Parser` and the default of ``rg.parse``.
+PRESET_METHODS = ("preset:fast", "preset:robust", "preset:paper", "default")
 LEVELS = ("clean", "mild", "medium", "strong")
 METHOD_NAMES = {
     "classic": "roadgraph classic",
@@ -98,6 +100,10 @@ METHOD_NAMES = {
     "restore+ae+support": "restorer + auto-encoder + skeleton check",
     "restore+ae-denoise+support": "restorer + auto-encoder (denoising) + skeleton check",
     "auto+classic": "restorer where needed + classic",
+    "preset:fast": "preset fast (classic)",
+    "preset:robust": "preset robust (auto-encoder, restorer where needed)",
+    "preset:paper": "preset paper (the auto-encoder as published)",
+    "default": "the default of rg.parse",
     "auto+ae": "restorer where needed + auto-encoder",
     "auto+ae-denoise+support": "restorer where needed + auto-encoder (denoising) + skeleton check",
 }
@@ -150,6 +156,7 @@ def _skimage_parser(images: np.ndarray) -> list:
 
 def default_parsers() -> dict[str, Callable[[np.ndarray], list]]:
     from roadgraph import parse_batch
+    from roadgraph.pipeline import PRESETS, Parser
 
     return {
         "classic": lambda x: parse_batch(x, method="classic"),
@@ -172,6 +179,9 @@ def default_parsers() -> dict[str, Callable[[np.ndarray], list]]:
         "auto+classic": lambda x: parse_batch(x, method="classic", restore="auto"),
         "auto+ae": lambda x: parse_batch(x, method="ae", restore="auto"),
         "auto+ae-denoise+support": lambda x: parse_batch(x, method="ae", checkpoint="ae-denoise", restore="auto", support=True),
+        # the presets of roadgraph.Parser (preset:NAME), and the default of rg.parse
+        **{f"preset:{k}": (lambda x, k=k: Parser.preset(k).parse_batch(x)) for k in PRESETS},
+        "default": lambda x: Parser.default().parse_batch(x),
     }
 
 
@@ -196,7 +206,7 @@ def checkpoint_parsers(specs: Sequence[str]) -> dict[str, Callable[[np.ndarray],
     out: dict[str, Callable[[np.ndarray], list]] = {}
     for spec in specs:
         name, path = parse_checkpoint_spec(spec)
-        if name in out or name in METHODS or name in SUPPORTED or name in RESTORED:
+        if name in out or name in METHODS or name in SUPPORTED or name in RESTORED or name in PRESET_METHODS:
             raise ValueError(f"checkpoint: the name {name!r} is taken (give NAME=MODEL)")
         out[name] = lambda x, path=path: parse_batch(x, method="ae", checkpoint=path)
     return out

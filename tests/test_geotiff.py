@@ -177,6 +177,13 @@ def test_geopandas_in_the_map_crs_and_geoparquet(tif, tmp_path, capsys):
     e_back, n_back = gpd.read_parquet(paths[0]), gpd.read_parquet(paths[1])
     assert e_back.crs.to_epsg() == 32635 and len(e_back) == parsed.graph.num_edges > 0
     assert len(n_back) == parsed.graph.num_nodes and np.allclose(n_back[["x", "y"]].to_numpy(), parsed.world_nodes())
+    # parse-map --geoparquet writes the same files with the graph
+    pq = tmp_path / "cli" / "roads.parquet"
+    pq.parent.mkdir()
+    assert main(["parse-map", str(tif), "--out", str(tmp_path / "cli" / "g.json"), "--geoparquet", str(pq), "--no-progress"]) == 0
+    capsys.readouterr()
+    e_cli, n_cli = gpd.read_parquet(pq), gpd.read_parquet(tmp_path / "cli" / "roads.nodes.parquet")
+    assert e_cli.crs.to_epsg() == 32635 and len(e_cli) == len(e_back) and len(n_cli) == len(n_back)
 
 
 # -------------------------------------------------------------------- GeoTIFF reading

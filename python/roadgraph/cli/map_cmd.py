@@ -147,6 +147,13 @@ def register(sub) -> None:
         help="also write the graph as GraphML (osmnx convention: x/y lon/lat, edge length in metres)",
     )
     p.add_argument(
+        "--geoparquet",
+        metavar="FILE",
+        default=None,
+        help="also write the graph as GeoParquet in the map's CRS: edges at FILE, nodes at FILE's stem + .nodes.parquet "
+        "(needs the geo extra: geopandas, pyarrow)",
+    )
+    p.add_argument(
         "--band",
         type=int,
         default=None,
@@ -306,7 +313,7 @@ def _load_graph(path: str, what: str):
     return gf.graph, gf
 
 
-def _encode(what: str, make) -> bytes:
+def _encode(what: str, make: Any) -> Any:
     try:
         return make()
     except (ValueError, TypeError, ImportError) as e:
@@ -391,7 +398,7 @@ def _parse_map(args: argparse.Namespace) -> int:
     if args.rows_per_task is not None and args.rows_per_task < 1:
         raise CLIError(f"--rows-per-task: must be >= 1, got {args.rows_per_task}")
     seen: set = set()
-    for path, flag in ((args.out, "--out"), (args.geojson, "--geojson"), (args.graphml, "--graphml")):
+    for path, flag in ((args.out, "--out"), (args.geojson, "--geojson"), (args.graphml, "--graphml"), (args.geoparquet, "--geoparquet")):
         if path:
             _check_out(path, flag, seen)
     if not os.path.isfile(args.map):
@@ -465,6 +472,10 @@ def _parse_map(args: argparse.Namespace) -> int:
         outputs.append((args.geojson, _encode(args.geojson, lambda: json.dumps(gf.to_geojson(target)).encode())))
     if args.graphml:
         outputs.append((args.graphml, _encode(args.graphml, gf.to_graphml)))
+    if args.geoparquet:
+        from ..graphio import geoparquet_files
+
+        outputs += _encode(args.geoparquet, lambda: geoparquet_files(gf, args.geoparquet))
     _write_all(outputs)
     total = time.perf_counter() - t0
     deg = g.degrees()
