@@ -26,6 +26,7 @@ nav:
   - Guide: index.md
   - Examples: generated/gallery
   - API reference:
+      - The parser pipeline: api/pipeline.md
       - Parsing: api/parsing.md
       - Graphs and graph files: api/graph.md
       - Large and georeferenced maps: api/maps.md
@@ -33,6 +34,7 @@ nav:
       - Metrics: api/metrics.md
       - Models: api/models.md
       - Training and experiments: api/training.md
+      - Drive-through mapping: api/drive.md
   - Benchmarks: benchmarks.md
   - Experiments: experiments.md
   - Map metrics: map-metrics.md
