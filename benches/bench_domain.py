@@ -38,7 +38,6 @@ DEFAULT_DEV = os.path.join(HERE, "..", "..", "shared", "data", "argoverse-dev")
 
 def configurations() -> dict:
     import roadgraph as rg
-
     from roadgraph.pipeline import DEFAULT_PRESET
 
     robust = "ae + restore auto (robust" + (", the default of rg.parse)" if DEFAULT_PRESET == "robust" else ")")
@@ -78,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="layouts per labelled folder")
     ap.add_argument("--widths", default="3,5,7,12,20,30")
     ap.add_argument("--sizes", default="128,256,512")
-    ap.add_argument("--configs", default=None, help="';'-separated configuration names or their beginnings (default: all)")
+    ap.add_argument("--pairs", default=None, help="width@size pairs instead of the full grid (e.g. 7@128,7@512,20@256)")
+    ap.add_argument("--configs", default=None, help="';'-separated configuration names, without their parenthesis (default: all)")
     ap.add_argument("--soft", action="store_true", help="linear resize: probability maps with soft edges")
     ap.add_argument("--table", default=None, metavar="MD")
     ap.add_argument("--plot", default=None, metavar="PNG")
@@ -86,6 +86,11 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     widths = [float(v) for v in a.widths.split(",")]
     sizes = [int(v) for v in a.sizes.split(",")]
+    pairs = [(w, s) for w in widths for s in sizes]
+    if a.pairs:
+        pairs = [(float(p.split("@")[0]), int(p.split("@")[1])) for p in a.pairs.split(",")]
+        widths = sorted({w for w, _ in pairs})
+        sizes = sorted({s for _, s in pairs})
     sets = []
     if a.dev and os.path.isdir(a.dev):
         sets.append(load_labelled(a.dev, "dev", a.limit))
@@ -96,25 +101,31 @@ def main(argv: list[str] | None = None) -> int:
     confs = configurations()
     if a.configs:
         names = [c.strip() for c in a.configs.split(";")]
-        confs = {k: v for k, v in confs.items() if any(k.startswith(n) for n in names)}
+        confs = {k: v for k, v in confs.items() if k in names or k.split(" (")[0] in names}
     warnings.simplefilter("ignore")
     res: dict = {"widths": widths, "sizes": sizes, "soft": a.soft, "sets": {}}
     t0 = time.perf_counter()
     for ds in sets:
         key = "f1" if ds.graphs is not None else "accuracy"
         per: dict = {}
-        for width in widths:
-            for size in sizes:
-                x = redraw(ds.images, width, size, a.soft)
-                for name, parser in confs.items():
-                    t = time.perf_counter()
-                    graphs = parser.parse_batch(x)
-                    dt = time.perf_counter() - t
-                    if size != 128:  # score in the 128 px frame of the labels / ground truth
-                        graphs = [_rescaled(g, 128 / size) for g in graphs]
-                    s = _score(ds, graphs)
-                    per.setdefault(name, {})[f"{width:g}@{size}"] = {"score": s[key], "nodes": s["avg_nodes"], "ms": 1e3 * dt / len(x)}
-                    print(f"{ds.name:>10} W={width:>4g} S={size:>3} {name:<36} {key} {100 * s[key]:6.2f}  nodes {s['avg_nodes']:.2f}", flush=True)
+        for width, size in pairs:
+            x = redraw(ds.images, width, size, a.soft)
+            for name, parser in confs.items():
+                t = time.perf_counter()
+                graphs = parser.parse_batch(x)
+                dt = time.perf_counter() - t
+                if size != 128:  # score in the 128 px frame of the labels / ground truth
+                    graphs = [_rescaled(g, 128 / size) for g in graphs]
+                s = _score(ds, graphs)
+                per.setdefault(name, {})[f"{width:g}@{size}"] = {
+                    "score": s[key],
+                    "nodes": s["avg_nodes"],
+                    "ms": 1e3 * dt / len(x),
+                }
+                print(
+                    f"{ds.name:>10} W={width:>4g} S={size:>3} {name:<36} {key} {100 * s[key]:6.2f}  nodes {s['avg_nodes']:.2f}",
+                    flush=True,
+                )
         res["sets"][ds.name] = {"metric": key, "configs": per}
     res["seconds"] = time.perf_counter() - t0
     lines = table(res)
@@ -142,7 +153,9 @@ def table(res: dict) -> list[str]:
     out = []
     for name, d in res["sets"].items():
         cols = [f"{w:g}@{s}" for w in res["widths"] for s in res["sizes"]]
-        out.append(f"\n**{name}** ({'triplet F1' if d['metric'] == 'f1' else 'topology accuracy'} % / nodes per layout; W@S = road width at 128 px @ image size)\n")
+        out.append(
+            f"\n**{name}** ({'triplet F1' if d['metric'] == 'f1' else 'topology accuracy'} % / nodes per layout; W@S = road width at 128 px @ image size)\n"
+        )
         out.append("| configuration | " + " | ".join(cols) + " | largest drop (points) | largest node change |")
         out.append("|---|" + "---|" * (len(cols) + 2))
         for conf, cells in d["configs"].items():
@@ -172,7 +185,9 @@ def plot(res: dict, path: str) -> None:
         for conf, cells in d["configs"].items():
             for k, s in enumerate(res["sizes"]):
                 ys = [100 * cells[f"{w:g}@{s}"]["score"] for w in res["widths"] if f"{w:g}@{s}" in cells]
-                ax.plot(res["widths"][: len(ys)], ys, marker="o", ls=("-", "--", ":")[k % 3], label=f"{conf} @{s}" if k == 0 else None)
+                ax.plot(
+                    res["widths"][: len(ys)], ys, marker="o", ls=("-", "--", ":")[k % 3], label=f"{conf} @{s}" if k == 0 else None
+                )
         ax.set_title(f"{name} ({'triplet F1' if d['metric'] == 'f1' else 'accuracy'})")
         ax.set_xlabel("road width at 128 px (px); solid 128, dashed 256, dotted 512 px")
         ax.set_ylabel("%")

@@ -9,15 +9,18 @@ which also gives their exact ground-truth graphs.
 """
 
 # %%
-# Generate 200 synthetic layouts with their exact graphs, and parse them: one by one with
-# `rg.parse`, or all at once with `rg.parse_batch` (the same graphs, faster).
+# Generate 200 synthetic layouts with their exact graphs, and parse them with the classic
+# skeleton parser (`rg.Parser.preset("fast")`): one by one with `.parse`, or all at once with
+# `.parse_batch` (the same graphs, faster). `rg.parse(image)` alone uses the default preset.
 import matplotlib.pyplot as plt
 
 import roadgraph as rg
 
 batch = rg.synth.generate(200, seed=1)  # images (200, 128, 128) uint8 0/1
 truth = batch.graphs()
-graphs = [rg.parse(image) for image in batch.images[:4]]  # the classic skeleton parser
+parser = rg.Parser.preset("fast")  # the classic skeleton parser
+print(parser, "- the default of rg.parse:", rg.Parser.default())
+graphs = [parser.parse(image) for image in batch.images[:4]]
 for g, t in zip(graphs, truth):
     print(
         f"parsed {g.num_nodes} nodes / {g.num_edges} edges (truth {t.num_nodes} / {t.num_edges}), topology label {rg.topology_label(g)}"
@@ -26,7 +29,7 @@ for g, t in zip(graphs, truth):
 # %%
 # Score the parse of all 200 against the truth with the paper's triplet matching (a node,
 # an edge, a node; boxes of 0.1 x the image size around the nodes).
-all_graphs = rg.parse_batch(batch.images)
+all_graphs = parser.parse_batch(batch.images)
 print(rg.metrics.triplet_scores(all_graphs, truth))
 
 # %%

@@ -25,8 +25,8 @@ print(noisy.dtype, noisy.shape, f"median IoU of the map at 0.5 to the clean mask
 # %%
 # The classic parser on its own (hysteresis and the cleaning stage in front), and the shipped
 # auto-encoder behind the restorer where needed.
-plain = rg.parse_batch(noisy, method="classic")
-robust = rg.parse_batch(noisy, method="ae", restore="auto")
+plain = rg.Parser("classic").parse_batch(noisy)
+robust = rg.Parser.preset("robust").parse_batch(noisy)  # rg.Parser("ae", restore="auto")
 for name, graphs in [("classic", plain), ('ae, restore="auto"', robust)]:
     print(f"{name:20s} triplet F1 {rg.metrics.triplet_scores(graphs, truth)['f1']:.3f}")
 

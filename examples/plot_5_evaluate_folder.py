@@ -27,12 +27,12 @@ print(images.shape, "labels:", np.bincount(labels, minlength=9))
 # %%
 # Topology accuracy, average node count and exceeding ratio (the paper's measures).
 for method in ["classic", "ae"]:
-    scores = rg.metrics.evaluate_topology(rg.parse_batch(images, method=method), labels)
+    scores = rg.metrics.evaluate_topology(rg.Parser(method).parse_batch(images), labels)
     print(f"{method:8s}", {k: (round(v, 3) if isinstance(v, float) else v) for k, v in scores.items() if np.isscalar(v)})
 
 # %%
 # The same folder with prediction-like damage (labels unchanged), parsed behind the restorer.
 noisy = rg.corrupt(images, "medium", seed=0)
 for restore in [False, "auto"]:
-    scores = rg.metrics.evaluate_topology(rg.parse_batch(noisy, method="ae", restore=restore), labels)
+    scores = rg.metrics.evaluate_topology(rg.Parser("ae", restore=restore).parse_batch(noisy), labels)
     print(f"ae, medium damage, restore={restore!r}: accuracy {scores['accuracy']:.3f}")

@@ -53,6 +53,11 @@ def test_stages_are_frozen_and_validated() -> None:
         Parser("ae", normalize="sometimes")
     with pytest.raises(ValueError, match="checkpoint"):
         Parser("classic", checkpoint="ae")
+    with pytest.raises(TypeError, match="nodethreshold"):
+        Parser("ae", nodethreshold=0.3)  # a typo is named when the parser is made, not when it runs
+    with pytest.raises(TypeError, match="bendfactor"):
+        Parser("classic", bendfactor=1.0)
+    assert repr(Parser("classic", bend_factor=0.5)) == "Parser(method='classic', bend_factor=0.5)"
     q = p.replace(check=Check(True))
     assert q.check.enabled and not p.check.enabled
     with pytest.raises(TypeError, match="stage"):
@@ -114,6 +119,13 @@ def test_restore_on_a_map_for_every_method() -> None:
     for method in ("classic", "ae"):
         g = parse_map(m, Parser(method, restore=True), tile=128)
         assert g.num_edges >= 1 and (g.width, g.height) == (256, 256)
+
+
+def test_network_settings_are_model_config_fields() -> None:
+    from roadgraph.model.config import ModelConfig
+    from roadgraph.pipeline import NETWORK_SETTINGS
+
+    assert set(NETWORK_SETTINGS) <= {f.name for f in dataclasses.fields(ModelConfig)}
 
 
 def test_domain_and_restore_stage_values() -> None:

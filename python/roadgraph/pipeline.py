@@ -68,6 +68,22 @@ __all__ = [
 #: Parser methods: the classic parser and the shipped networks (a checkpoint path is a network too).
 METHODS = ("classic", "ae", "supervised")
 
+#: The inference settings a network's parse stage takes (fields of
+#: :class:`roadgraph.model.config.ModelConfig`; the shipped checkpoints carry calibrated values).
+NETWORK_SETTINGS = (
+    "node_threshold",
+    "adj_threshold",
+    "nms_box",
+    "max_nodes",
+    "prune_collinear",
+    "merge_straight",
+    "drop_isolated",
+    "same_region",
+    "region_snap_px",
+    "region_close_px",
+    "clean_input",
+)
+
 
 def _frozen_mapping(d: Mapping[str, Any] | None, name: str) -> tuple[tuple[str, Any], ...]:
     if d is None:
@@ -181,6 +197,15 @@ class Parse:
         object.__setattr__(self, "batch_size", check_int(self.batch_size, "batch_size", min=1))
         if self.method == "classic" and self.checkpoint is not None:
             raise ValueError("checkpoint: only for the networks (method 'ae' or 'supervised')")
+        names = {k for k, _ in self.settings}
+        if self.method == "classic":
+            from ._params import ClassicParams
+
+            (self.classic or ClassicParams()).replace(**{k: v for k, v in self.settings if k != "thinning"})  # names and checks them
+        elif names - set(NETWORK_SETTINGS):
+            raise TypeError(
+                f"unknown setting(s) {sorted(names - set(NETWORK_SETTINGS))} for the network parser; it takes {', '.join(NETWORK_SETTINGS)}"
+            )
 
     @property
     def network(self) -> bool:
@@ -350,6 +375,7 @@ class Parser:
         parts = [f"method={self.parsing.method!r}"]
         if self.parsing.checkpoint is not None:
             parts.append(f"checkpoint={self.parsing.checkpoint!r}")
+        parts += [f"{k}={v!r}" for k, v in self.parsing.settings]
         if self.restore.on:
             parts.append(f"restore={self.restore.mode!r}")
         if self.check.enabled:
