@@ -16,6 +16,13 @@ IoU: median IoU to the clean mask for each preset over seeds 0, 1, 2 on argovers
 (``--dev``, real layouts, if present), synthetic layouts and OSM patches (``--osm``, a
 ``roadgraph osm-patches`` folder, if present).
 
+The presets that change the road width (:data:`roadgraph.corruption.WIDTH_PRESETS`: thick,
+eroded, merged; and the map preset ``aerial``) are timed alike (not part of the 100k
+layouts/s target of the prediction presets) and measured by the ratio of their road width to
+the clean one (median over layouts of ``roadgraph.cleaning.estimate_road_width``, seeds 0, 1,
+2) besides their IoU. Also timed: ``corrupt(..., scale=2)`` and ``scale=4`` (256 / 512 px
+outputs of 128 px layouts, soft).
+
     python benches/bench_corrupt.py            # default: 50k layouts per measurement
     python benches/bench_corrupt.py --quick
 """
@@ -33,7 +40,11 @@ import cv2
 import numpy as np
 
 import roadgraph as rg
-from roadgraph.corruption import PRESETS, corrupt
+from roadgraph.cleaning import estimate_road_width
+from roadgraph.corruption import PRESETS, WIDTH_PRESETS, corrupt
+
+#: The presets that change the width, timed and measured besides :data:`PRESETS`.
+WIDTH = (*WIDTH_PRESETS, "aerial")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEV = os.path.join(HERE, "..", "..", "shared", "data", "argoverse-dev")
@@ -71,6 +82,16 @@ def median_iou(masks: np.ndarray, preset: str, seeds=(0, 1, 2)) -> float:
     return float(np.median(np.concatenate([iou(corrupt(masks, preset, seed=s), masks) for s in seeds])))
 
 
+def width_ratio(masks: np.ndarray, preset: str, seeds=(0, 1, 2)) -> float:
+    """Median road width of the corrupted masks over the clean masks' (core estimate)."""
+
+    def med(a: np.ndarray) -> float:
+        return float(np.median([estimate_road_width(m) for m in a if m.any()]))
+
+    w0 = med(masks)
+    return float(np.median([med(corrupt(masks, preset, seed=s)) for s in seeds])) / w0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--total", type=int, default=50_000, help="layouts per measurement of ours")
@@ -87,10 +108,12 @@ def main() -> None:
     layouts = rg.synth.generate(a.total, seed=7).images
     ref_in = layouts[: a.ref_total]
 
-    def ours(preset: str, soft: bool):
+    def ours(preset: str, soft: bool, total: int | None = None, **kw):
+        n = total or a.total
+
         def run() -> None:
-            for s in range(0, a.total, a.chunk):
-                corrupt(layouts[s : s + a.chunk], preset, seed=1, offset=s, soft=soft)
+            for s in range(0, n, a.chunk):
+                corrupt(layouts[s : min(s + a.chunk, n)], preset, seed=1, offset=s, soft=soft, **kw)
 
         return run
 
@@ -102,6 +125,14 @@ def main() -> None:
     for p in PRESETS:
         fns[f"corrupt {p}"] = (ours(p, False), a.total)
         fns[f"corrupt {p} soft"] = (ours(p, True), a.total)
+    # the width presets and the resize are 3-10x slower: a fifth of the layouts
+    wtotal = max(a.total // 5, a.chunk)
+    for p in WIDTH:
+        fns[f"corrupt {p}"] = (ours(p, False, wtotal), wtotal)
+        fns[f"corrupt {p} soft"] = (ours(p, True, wtotal), wtotal)
+    for k in (2, 4):
+        n = max(a.total // (10 * k * k), a.chunk)
+        fns[f"corrupt medium scale={k} soft"] = (ours("medium", True, n, scale=k), n)
     for fn, _ in fns.values():
         fn()  # warm
     ts: dict[str, list[float]] = {k: [] for k in fns}
@@ -126,7 +157,8 @@ def main() -> None:
         m = read_folder(folder, 300) if os.path.isdir(folder) else None
         if m is not None:
             sets[name] = m
-    ious = {name: {p: round(median_iou(m, p), 3) for p in PRESETS} for name, m in sets.items()}
+    ious = {name: {p: round(median_iou(m, p), 3) for p in (*PRESETS, *WIDTH)} for name, m in sets.items()}
+    widths = {name: {p: round(width_ratio(m, p), 2) for p in (*PRESETS, *WIDTH)} for name, m in sets.items()}
 
     print(
         f"roadgraph.corrupt, 128x128 synthetic layouts, chunks of {a.chunk}, {os.cpu_count()} CPUs, "
@@ -136,9 +168,13 @@ def main() -> None:
     for k, r in rate.items():
         print(f"{k:32s} {r:12,.0f} {r / ref:8.1f} {cpu_us[k]:14.1f} {capacity[k]:16,.0f}")
     print()
-    print(f"{'median IoU to clean (3 seeds)':32s} " + " ".join(f"{p:>8s}" for p in PRESETS))
+    allp = (*PRESETS, *WIDTH)
+    print(f"{'median IoU to clean (3 seeds)':32s} " + " ".join(f"{p:>8s}" for p in allp))
     for name, row in ious.items():
-        print(f"{name:32s} " + " ".join(f"{row[p]:8.3f}" for p in PRESETS))
+        print(f"{name:32s} " + " ".join(f"{row[p]:8.3f}" for p in allp))
+    print(f"{'road width / clean (3 seeds)':32s} " + " ".join(f"{p:>8s}" for p in allp))
+    for name, row in widths.items():
+        print(f"{name:32s} " + " ".join(f"{row[p]:8.2f}" for p in allp))
     ours_keys = [f"corrupt {p}{s}" for p in PRESETS for s in ("", " soft")]
     slowest = min(rate[k] for k in ours_keys)
     slowest_capacity = min(capacity[k] for k in ours_keys)
@@ -154,6 +190,7 @@ def main() -> None:
                 "synth_layouts_per_s": round(rate["synth.generate"]),
                 "speedup_vs_cv2": {p: round(rate[f"corrupt {p}"] / ref, 1) for p in PRESETS},
                 "median_iou": ious,
+                "width_ratio": widths,
                 "cpu_us_per_layout": {
                     k.removeprefix("corrupt "): round(v, 2) for k, v in cpu_us.items() if k.startswith("corrupt")
                 },

@@ -4,7 +4,7 @@ Usage::
 
     python benches/bench_robust.py [--dev DIR] [--osm-val DIR ...] [--seeds 3] [--synthetic 500]
                                    [--methods classic,ae,supervised,skimage]
-                                   [--levels clean,mild,medium,strong] [--soft] [--json]
+                                   [--levels clean,mild,medium,strong,thick,eroded,merged] [--soft] [--json]
                                    [--checkpoint [NAME=]MODEL ...]
                                    [--plot docs/robustness.png] [--quick] [--from-json OUTPUT]
 
@@ -19,8 +19,10 @@ behind the learned mask restorer, ``restore=True`` (``restore+ae+support``,
 ``benches/bench_classic.py``; each ``--checkpoint [NAME=]MODEL``: the auto-encoder with that
 model file, e.g. a training run's ``final.safetensors``, a method named ``NAME`` (default: the
 path) scored after ``--methods`` on the same inputs, with the model's own inference settings) and every corruption level (``clean`` = the mask as is;
-``mild`` / ``medium`` / ``strong`` = :func:`roadgraph.corrupt` presets, corruption seeds
-``0 .. --seeds - 1``; clean is scored once):
+``mild`` / ``medium`` / ``strong`` = :func:`roadgraph.corrupt` presets, ``thick`` /
+``eroded`` / ``merged`` = its presets that change the road width
+(:data:`roadgraph.corruption.WIDTH_PRESETS`), corruption seeds ``0 .. --seeds - 1``; clean is
+scored once):
 
 - ``dev``: topology accuracy and nodes per layout on a labelled folder (argoverse-dev by
   default, skipped with a note when missing);
@@ -81,7 +83,9 @@ RESTORED = (
     "auto+ae",
     "auto+ae-denoise+support",
 )
-LEVELS = ("clean", "mild", "medium", "strong")
+#: The corruption levels: clean, the prediction presets, then the presets that change the
+#: road width (``roadgraph.corruption.WIDTH_PRESETS``).
+LEVELS = ("clean", "mild", "medium", "strong", "thick", "eroded", "merged")
 METHOD_NAMES = {
     "classic": "roadgraph classic",
     "ae": "auto-encoder",

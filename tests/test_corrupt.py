@@ -233,3 +233,127 @@ def test_seed_and_offset_change_the_draw():
     # the same layout as images 0..3: four different corruptions
     assert len({o.tobytes() for o in out}) == 4
     np.testing.assert_array_equal(corrupt(m[1:2], "medium", seed=0, offset=1), out[1:2])
+
+
+def _width(masks: np.ndarray) -> float:
+    from roadgraph.cleaning import estimate_road_width
+
+    return float(np.median([estimate_road_width(m) for m in masks if m.any()]))
+
+
+def test_width_presets_change_the_width():
+    from roadgraph.corruption import MAP_PRESETS, WIDTH_PRESETS
+
+    m = rg.synth.generate(48, seed=21).images
+    w0 = _width(m)
+    ratio = {p: _width(corrupt(m, p, seed=3)) / w0 for p in [*WIDTH_PRESETS, "aerial", "mild"]}
+    assert 0.85 < ratio["mild"] < 1.1, ratio  # the prediction stage keeps the width
+    assert 2.0 < ratio["thick"] < 4.0, ratio
+    assert 0.3 < ratio["eroded"] < 0.7, ratio
+    assert 1.15 < ratio["merged"] < 2.0, ratio
+    assert 1.8 < ratio["aerial"] < 3.5, ratio
+    assert MAP_PRESETS["aerial"].reshapes() and not MAP_PRESETS["map"].reshapes()
+    assert not any(p.reshapes() for p in PRESETS.values())
+    # eroded masks are broken: more connected pieces than the clean layouts
+    from scipy.ndimage import label
+
+    pieces = lambda a: np.median([label(x)[1] for x in a])  # noqa: E731
+    assert pieces(corrupt(m, "eroded", seed=3)) > pieces(m)
+
+
+def test_width_stage_alone_and_merge():
+    # two parallel 5 px roads 6 px apart: merged into one blob; 30 px apart: kept apart
+    m = np.zeros((2, 96, 96), np.uint8)
+    m[0, :, 30:35] = m[0, :, 41:46] = 1
+    m[1, :, 20:25] = m[1, :, 55:60] = 1
+    out = corrupt(m, None, merge=3.0)
+    assert out[0, 48, 30:46].all()  # the gap between them is filled
+    assert not out[1, 48, 26:54].any()  # far roads stay apart
+    np.testing.assert_array_equal(out[1], m[1])
+    # the width factor alone: exact dilation / erosion of a straight road by (f - 1) W / 2 each
+    # side, W the stage's estimate 8 A / (pi T) (which reads an axis-aligned road 4 / pi wider)
+    road = np.zeros((1, 64, 64), np.uint8)
+    road[0, :, 27:37] = 1  # 10 px
+    w_est = 8 * 640 / (np.pi * 128)
+    for f in (2.0, 3.0, 0.6):
+        o = corrupt(road, None, width=f)
+        want = 10 + (f - 1) * w_est
+        assert abs(int(o[0, 32].sum()) - want) <= 2, (f, o[0, 32].sum(), want)
+        assert (o == o[:, :1]).all()  # the same in every row
+    # blocks: every row of cells is constant within its cell
+    b = corrupt(road, None, width=1.5, block=8.0)
+    assert b.any() and set(np.unique(b)) <= {0, 1}
+    # validation names the field
+    with pytest.raises(ValueError, match="width"):
+        corrupt(road, None, width=5.0)
+    with pytest.raises(ValueError, match="merge"):
+        corrupt(road, None, merge=-1.0)
+
+
+def test_width_presets_deterministic_and_soft():
+    from roadgraph.corruption import WIDTH_PRESETS
+
+    m = rg.synth.generate(12, seed=2).images
+    for p in [*WIDTH_PRESETS, "aerial"]:
+        a = corrupt(m, p, seed=5)
+        np.testing.assert_array_equal(a, corrupt(m, p, seed=5))
+        assert not np.array_equal(a, corrupt(m, p, seed=6))
+        np.testing.assert_array_equal(corrupt(m[4:9], p, seed=5, offset=4), a[4:9])
+        s = corrupt(m, p, seed=5, soft=True)
+        assert s.dtype == np.float32 and s.min() >= 0.0 and s.max() <= 1.0
+        assert ((s > 0) & (s < 1)).any()
+        np.testing.assert_array_equal((s >= 0.5).astype(np.uint8), a)
+
+
+def test_width_presets_independent_of_thread_count(tmp_path):
+    code = textwrap.dedent(
+        """
+        import sys, numpy as np, roadgraph as rg
+        m = rg.synth.generate(24, seed=3).images
+        out = [rg.corrupt(m, p, seed=2) for p in ("thick", "eroded", "merged", "aerial")]
+        out.append(rg.corrupt(m, "medium", seed=2, scale=2, soft=True))
+        np.savez(sys.argv[1], *out)
+        """
+    )
+    res = []
+    for t in (1, 3):
+        f = tmp_path / f"t{t}.npz"
+        subprocess.run([sys.executable, "-c", code, str(f)], check=True, env={**os.environ, "RAYON_NUM_THREADS": str(t)})
+        res.append(np.load(f))
+    for k in res[0].files:
+        np.testing.assert_array_equal(res[0][k], res[1][k])
+
+
+def test_upsample_and_scale():
+    from roadgraph.corruption import upsample
+
+    m = rg.synth.generate(6, seed=9).images
+    w0 = _width(m)
+    for k in (2, 4):
+        u = upsample(m, k, soft=True)
+        assert u.shape == (6, 128 * k, 128 * k) and u.dtype == np.float32
+        assert u.min() >= 0.0 and u.max() <= 1.0 and ((u > 0.05) & (u < 0.95)).any()
+        b = upsample(m, k)
+        assert b.dtype == np.uint8 and abs(_width(b) / (k * w0) - 1) < 0.15
+        # a downsampled round trip gives back the layout
+        back = b.reshape(6, 128, k, 128, k).mean((2, 4)) >= 0.5
+        assert _iou(back, m).min() > 0.9
+    np.testing.assert_array_equal(upsample(m, 1, blur=0.0), (m > 0).astype(np.uint8))
+    # probabilities in, probabilities out; constant maps stay constant
+    np.testing.assert_allclose(upsample(np.full((8, 8), 0.25, np.float32), 3, soft=True), 0.25, atol=1e-6)
+    # the corruption at scale k: the 128 px prediction resized, binary = soft >= 0.5
+    s = corrupt(m, "medium", seed=1, scale=4, soft=True)
+    b = corrupt(m, "medium", seed=1, scale=4)
+    assert s.shape == (6, 512, 512) and b.shape == s.shape
+    np.testing.assert_array_equal((s >= 0.5).astype(np.uint8), b)
+    np.testing.assert_array_equal(s, upsample(corrupt(m, "medium", seed=1, soft=True), 4, soft=True))
+    one = corrupt(m[2], "thick", seed=1, scale=2, offset=2)
+    assert one.shape == (256, 256)
+    with pytest.raises(ValueError, match="scale"):
+        upsample(m, 9)
+    with pytest.raises(TypeError, match="scale"):
+        upsample(m, 2.0)
+    with pytest.raises(ValueError, match="masks"):
+        upsample(np.full((4, 4), 1.5, np.float32), 2)
+    with pytest.raises(ValueError, match="scale_blur"):
+        corrupt(m, "mild", scale=2, scale_blur=-1.0)

@@ -40,6 +40,7 @@ __all__ = [
     "corrupt_defaults",
     "corrupt_ranges",
     "corrupt_batch",
+    "upsample_batch",
     "label_components_batch",
     "classic_defaults",
     "graph_from_skeleton_batch",
@@ -155,6 +156,11 @@ def corrupt_batch(masks: NDArray[np.uint8], params: _Params, seed: int, offset: 
     """Corrupt a C-contiguous batch (n, h, w) uint8 (nonzero = road) with ``params`` over
     ``corrupt_defaults()``; image ``k`` is image ``offset + k`` of ``seed``; (n, h, w) uint8 0/1,
     or with ``soft`` the probability map, (n, h, w) float32 in [0, 1] (``>= 0.5`` is the binary output)."""
+
+def upsample_batch(probs: NDArray[np.float32], scale: int, blur: float) -> NDArray[np.float32]:
+    """Resize a C-contiguous batch (n, h, w) of float32 probabilities in [0, 1] by an integer
+    ``scale`` (1 to 8): (n, scale h, scale w) float32, bilinear then a Gaussian of ``blur``
+    output px."""
 
 # --- synth.rs ----------------------------------------------------------------------------
 

@@ -21,6 +21,14 @@ thresholded at 0.5 (``soft=False``) or clamped to [0, 1] (``soft=True``): thresh
 output at 0.5 gives the binary output exactly. Sizes are in road widths, estimated from each
 mask, so the same parameters suit 4 px and 12 px roads.
 
+Width: real networks also change the road width -- thickened argmax masks, eroded broken
+masks, merged parallel roads, coarse patch predictions. The *width stage* (fields ``width``,
+``width_jitter``, ``width_noise``, ``width_scale``, ``merge``, ``block``; off by default) does
+that to the full-resolution mask before everything above; :data:`WIDTH_PRESETS` (``thick``,
+``eroded``, ``merged``) and the map preset ``aerial`` use it. It costs 30-80 us per 128 px
+layout (CPU; ``benches/bench_corrupt.py``). :func:`upsample` (and ``corrupt(..., scale=K)``)
+resizes predictions 2-8x with soft, blurred edges: 256 and 512 px maps of 128 px layouts.
+
 Determinism: image ``k`` of ``corrupt(masks, seed=s, offset=o)`` depends only on the
 parameters, ``s``, ``o + k`` and the image itself -- never on the thread count or on how a
 batch is split. So ``corrupt(masks[5:10], seed=s, offset=5)`` equals
@@ -56,9 +64,20 @@ import numpy as np
 
 from . import _native
 from ._params import CoreParams, check_fields
-from ._validate import as_mask, check_float, check_int
+from ._validate import _numeric_array, as_mask, check_float, check_int
 
-__all__ = ["CorruptParams", "MAP_PRESETS", "PRESETS", "RANGES", "corrupt", "gap_spacing_px"]
+__all__ = [
+    "MAP_PRESETS",
+    "PRESETS",
+    "RANGES",
+    "WIDTH_FIELDS",
+    "WIDTH_PRESETS",
+    "CorruptParams",
+    "corrupt",
+    "gap_spacing_px",
+    "preset_names",
+    "upsample",
+]
 
 _MASK64 = (1 << 64) - 1
 
@@ -111,6 +130,26 @@ class CorruptParams(CoreParams):
         Thin side roads partly missing: depth of a coarse random field (32 px cells, times the
         distance factor) subtracted from the probability. Thin roads, whose blurred
         probability peaks lower, and far roads vanish first.
+    width : float, [0.25, 4]
+        Width stage (run first, on the full-resolution mask; off at its defaults): mean ratio
+        of the output road width to the input's (3: roads dilated to 3x their width, 0.5:
+        eroded to half). The edges move by exact Euclidean distances.
+    width_jitter : float, [0, 0.5]
+        Per-image spread of the width factor: each image's is uniform in ``width * (1 +-
+        width_jitter)``.
+    width_noise : float, [0, 1]
+        Amplitude (road widths) of a smooth random field added to the edge offset: blobby,
+        wandering borders when widening; breaks where a thinned road's offset passes its half
+        width.
+    width_scale : float, [0.5, 16]
+        Correlation length of that field (its cell size), in road widths.
+    merge : float, [0, 8]
+        Roads whose edges are closer than ``merge`` road widths merge into one blob (a closing
+        by a disc of radius ``merge / 2`` road widths).
+    block : float, [0, 32]
+        Coarse patch prediction: mean cell size (px) of a block grid on which the mask is
+        re-drawn (each image's cell uniform in ``block * (1 +- 1/3)``, random phase), a cell
+        road where at least half of it is; below 2: off.
     """
 
     blur: float = _DEFAULTS["blur"]
@@ -124,6 +163,12 @@ class CorruptParams(CoreParams):
     specks: float = _DEFAULTS["specks"]
     speck_size: float = _DEFAULTS["speck_size"]
     missing: float = _DEFAULTS["missing"]
+    width: float = _DEFAULTS["width"]
+    width_jitter: float = _DEFAULTS["width_jitter"]
+    width_noise: float = _DEFAULTS["width_noise"]
+    width_scale: float = _DEFAULTS["width_scale"]
+    merge: float = _DEFAULTS["merge"]
+    block: float = _DEFAULTS["block"]
 
     def validate(self) -> CorruptParams:
         """Check every field (a finite real within its range); returns ``self``.
@@ -147,8 +192,16 @@ class CorruptParams(CoreParams):
         return self
 
     def is_identity(self) -> bool:
-        """True when every strength (blur, noise, gaps, bulges, specks, missing) is 0."""
-        return all(getattr(self, k) == 0 for k in ("blur", "noise", "gaps", "bulges", "specks", "missing"))
+        """True when every strength (blur, noise, gaps, bulges, specks, missing) is 0 and the
+        width stage is off (:meth:`reshapes`)."""
+        return (
+            all(getattr(self, k) == 0 for k in ("blur", "noise", "gaps", "bulges", "specks", "missing")) and not self.reshapes()
+        )
+
+    def reshapes(self) -> bool:
+        """True when the width stage changes the mask (``width != 1``, ``width_jitter``,
+        ``width_noise`` or ``merge`` above 0, or ``block >= 2``)."""
+        return self.width != 1 or self.width_jitter > 0 or self.width_noise > 0 or self.merge > 0 or self.block >= 2
 
     def values(self) -> list[float]:
         """The fields as floats, in :data:`RANGES` order (the core's order)."""
@@ -250,6 +303,50 @@ MAP_PRESETS: dict[str, CorruptParams] = {
         missing=0.0,
     ),
 }
+MAP_PRESETS["aerial"] = CorruptParams(
+    blur=2.0,
+    noise=1.6,
+    noise_scale=16.0,
+    distance=0.0,
+    gaps=0.6,
+    gap_length=2.5,
+    bulges=0.3,
+    bulge_size=0.8,
+    specks=0.4,
+    speck_size=0.8,
+    missing=0.35,
+    width=2.5,
+    width_jitter=0.2,
+    width_noise=0.35,
+    width_scale=2.0,
+    block=12.0,
+)
+"""``"aerial"``: a weak aerial network's patch predictions of a map: roads widened to about
+2.5x (2-3x per map) with blobby borders, re-drawn on blocks of 8-16 px (a coarse patch CNN's
+output grid), blurred and ragged, with missing stretches (gaps of about 2.5 road widths and a
+coarse field of missing parts). Uniform (no ego)."""
+
+#: The fields of the width stage (run first, at full resolution; off at their defaults).
+WIDTH_FIELDS: tuple[str, ...] = ("width", "width_jitter", "width_noise", "width_scale", "merge", "block")
+
+#: Corruptions that change the road width as real networks do (ego layouts; ``ego=True`` by
+#: default, like :data:`PRESETS`), each on top of a mild prediction stage:
+#:
+#: - ``"thick"``: roads dilated to 2-4x their width with blobby borders, as an argmax mask of a
+#:   network trained on full-carriageway labels looks;
+#: - ``"eroded"``: thin masks (0.35-0.55x the width) broken where the wandering offset passes
+#:   the half width;
+#: - ``"merged"``: parallel roads closer than 3 road widths merged into one blob, roads 1.3x
+#:   wider.
+#:
+#: ``benches/bench_corrupt.py`` measures their width ratios and speed;
+#: ``benches/bench_robust.py`` covers them.
+WIDTH_PRESETS: dict[str, CorruptParams] = {
+    "thick": PRESETS["mild"].replace(width=3.0, width_jitter=1.0 / 3.0, width_noise=0.3, width_scale=1.5, gaps=0.1, missing=0.0),
+    "eroded": PRESETS["mild"].replace(width=0.45, width_jitter=0.2, width_noise=0.2, width_scale=2.0, blur=0.8, noise=0.6),
+    "merged": PRESETS["mild"].replace(merge=3.0, width=1.3, width_jitter=0.15, width_noise=0.15, width_scale=2.0),
+}
+
 #: Default mean spacing (px of road centre line) of the ``"map"`` preset's gaps: 1400 px,
 #: about 440 m at 0.3125 m per pixel (the scale of ``roadgraph osm-raster``'s default maps).
 MAP_GAP_SPACING = 1400.0
@@ -269,6 +366,11 @@ def gap_spacing_px(metres: float, metres_per_pixel: float) -> float:
     return m / s
 
 
+def preset_names() -> list[str]:
+    """Every preset name: :data:`PRESETS`, :data:`WIDTH_PRESETS`, then :data:`MAP_PRESETS`."""
+    return [*PRESETS, *WIDTH_PRESETS, *MAP_PRESETS]
+
+
 def _params(preset: str | None, overrides: dict[str, Any]) -> CorruptParams:
     if preset is None:
         base = CorruptParams()
@@ -276,10 +378,12 @@ def _params(preset: str | None, overrides: dict[str, Any]) -> CorruptParams:
         raise TypeError(f"preset: expected a preset name or None, got {type(preset).__name__} {preset!r}")
     elif preset in PRESETS:
         base = PRESETS[preset]
+    elif preset in WIDTH_PRESETS:
+        base = WIDTH_PRESETS[preset]
     elif preset in MAP_PRESETS:
         base = MAP_PRESETS[preset]
     else:
-        raise ValueError(f"preset: unknown preset {preset!r} (one of {', '.join([*PRESETS, *MAP_PRESETS])}, or None)")
+        raise ValueError(f"preset: unknown preset {preset!r} (one of {', '.join(preset_names())}, or None)")
     return base.replace(**overrides).validate()
 
 
@@ -292,6 +396,8 @@ def corrupt(
     ego: bool | None = None,
     offset: int = 0,
     gap_spacing: float | None = None,
+    scale: int = 1,
+    scale_blur: float | None = None,
     **params: float,
 ) -> np.ndarray:
     """Corrupt road masks the way a network's prediction of them looks.
@@ -300,9 +406,10 @@ def corrupt(
     ----------
     masks : array_like, (h, w) or (n, h, w)
         Road masks (road = nonzero for integers, ``True``, ``>= 0.5`` for floats).
-    preset : {"mild", "medium", "strong", "map"} or None
-        The starting parameters (:data:`PRESETS` for ego layouts, :data:`MAP_PRESETS` for
-        large georeferenced maps); ``None`` starts from no corruption.
+    preset : {"mild", "medium", "strong", "thick", "eroded", "merged", "map", "aerial"} or None
+        The starting parameters (:data:`PRESETS` for ego layouts, :data:`WIDTH_PRESETS` for
+        ego layouts whose road width changes, :data:`MAP_PRESETS` for large georeferenced
+        maps); ``None`` starts from no corruption.
     seed : int
         Seed of the corruption (any int; taken modulo 2**64).
     soft : bool
@@ -320,14 +427,21 @@ def corrupt(
         (so at least 10 px). On a map of known scale, ``gap_spacing_px(metres,
         metres_per_pixel)`` (``metres / metres_per_pixel``): a gap every 450 m at 0.3125 m/px
         is ``gap_spacing=1440``. Cannot be given with ``gaps``.
+    scale : int
+        Output size factor (1 to 8): the prediction is made at the input's size and resized
+        by :func:`upsample` (soft edges), so a 128 px layout gives the same prediction at
+        256 px (``scale=2``) or 512 px (``scale=4``). The binary output is still exactly the
+        soft one ``>= 0.5``.
+    scale_blur : float, optional
+        Blur of the resize in output px (default ``scale / 2``; see :func:`upsample`).
     **params : float
         Override single fields of the preset (see :class:`CorruptParams`).
 
     Returns
     -------
-    ndarray, the shape of ``masks``
+    ndarray, the shape of ``masks`` (its last two axes times ``scale``)
         uint8 0/1 (``soft=False``) or float32 in [0, 1] (``soft=True``). With every strength
-        zero (``preset=None`` and no params) a 0/1 copy of the masks.
+        zero (``preset=None`` and no params) and ``scale=1`` a 0/1 copy of the masks.
 
     Raises
     ------
@@ -345,6 +459,7 @@ def corrupt(
     p = _params(preset, params)
     if ego is None:
         ego = not (isinstance(preset, str) and preset in MAP_PRESETS)
+    k = check_int(scale, "scale", min=1, max=_MAX_SCALE)
     m = as_mask(masks, "masks", ndim=(2, 3))
     s = check_int(seed, "seed") & _MASK64
     o = check_int(offset, "offset", min=0, max=_MASK64)
@@ -353,5 +468,80 @@ def corrupt(
     if not isinstance(ego, (bool, np.bool_)):
         raise TypeError(f"ego: expected a bool, got {type(ego).__name__} {ego!r}")
     batch = m[None] if m.ndim == 2 else m
-    out = _native.corrupt_batch(batch, p.to_dict(), s, o, bool(ego), soft=bool(soft))
+    if k > 1:
+        blur = _scale_blur(scale_blur, k)
+        prob = _native.corrupt_batch(batch, p.to_dict(), s, o, bool(ego), soft=True)
+        out = _native.upsample_batch(prob, k, blur)
+        if not soft:
+            out = (out >= 0.5).astype(np.uint8)
+    else:
+        if scale_blur is not None:
+            raise TypeError("scale_blur: only with scale > 1")
+        out = _native.corrupt_batch(batch, p.to_dict(), s, o, bool(ego), soft=bool(soft))
     return out[0] if m.ndim == 2 else out
+
+
+_MAX_SCALE = 8
+
+
+def _scale_blur(blur: float | None, scale: int) -> float:
+    if blur is None:
+        return 0.5 * scale
+    return check_float(blur, "scale_blur", min=0.0, max=4.0 * scale)
+
+
+def upsample(masks: Any, scale: int, *, soft: bool = False, blur: float | None = None) -> np.ndarray:
+    """Resize road masks or probability maps by an integer factor with soft, blurred edges:
+    prediction-like maps at 256 or 512 px from 128 px layouts (Rust, threads; deterministic).
+
+    Bilinear interpolation (``align_corners=False``, edges repeated), then a Gaussian of
+    ``blur`` output px, which rounds off the source grid's staircase as a network run at the
+    larger size draws its edges. The road width in px grows by ``scale``.
+
+    Parameters
+    ----------
+    masks : array_like, (h, w) or (n, h, w)
+        Masks (bool or integer: road = nonzero) or float probabilities in [0, 1].
+    scale : int
+        Factor, 1 to 8.
+    soft : bool
+        Return the probability map (float32 in [0, 1]); else the uint8 0/1 mask ``>= 0.5``.
+    blur : float, optional
+        Standard deviation in output px, in [0, 4 scale]; default ``scale / 2``.
+
+    Returns
+    -------
+    ndarray, (h * scale, w * scale) or (n, h * scale, w * scale)
+        float32 in [0, 1] (``soft=True``) or uint8 0/1.
+
+    Raises
+    ------
+    TypeError
+        A non-numeric input, a non-integer scale, a non-bool ``soft``.
+    ValueError
+        A scale outside [1, 8], a blur out of range, a float input outside [0, 1] or NaN, a
+        wrong number of dimensions.
+
+    Examples
+    --------
+    >>> import roadgraph as rg
+    >>> m = rg.synth.generate(2, seed=0).images
+    >>> rg.corruption.upsample(m, 4, soft=True).shape
+    (2, 512, 512)
+    """
+    k = check_int(scale, "scale", min=1, max=_MAX_SCALE)
+    b = _scale_blur(blur, k)
+    if not isinstance(soft, (bool, np.bool_)):
+        raise TypeError(f"soft: expected a bool, got {type(soft).__name__} {soft!r}")
+    a = _numeric_array(masks, "masks", (2, 3), "mask")
+    if a.dtype.kind == "f":
+        p = np.ascontiguousarray(a, dtype=np.float32)
+        if np.isnan(p).any() or (p.size and (p.min() < 0.0 or p.max() > 1.0)):
+            raise ValueError("masks: float probabilities must lie in [0, 1] (no NaN)")
+    else:
+        p = (as_mask(a, "masks", ndim=(2, 3)) != 0).astype(np.float32)
+    batch = p[None] if p.ndim == 2 else p
+    out = _native.upsample_batch(np.ascontiguousarray(batch), k, b)
+    if not soft:
+        out = (out >= 0.5).astype(np.uint8)
+    return out[0] if p.ndim == 2 else out

@@ -2,13 +2,16 @@
 
 ::
 
-    roadgraph corrupt MAP.png --out NOISY.png [--preset map] [--seed 0] [--soft]
+    roadgraph corrupt MAP.png --out NOISY.png [--preset map] [--seed 0] [--soft] [--scale K]
                       [--gap-spacing PX | --gap-spacing-m M [--metres-per-pixel S]] [--overwrite]
 
 MAP is a binary mask (PNG / TIFF / ``.npy``; road = nonzero). The output is a 0/255 PNG (or a
 ``.npy`` of 0/1 uint8), or with ``--soft`` the probability map (an 8-bit grey PNG, ``v / 255``,
 or a float32 ``.npy``). ``--gap-spacing-m`` sets the mean gap spacing in metres of road,
 ``--metres-per-pixel`` the map's scale (default 0.3125, ``roadgraph osm-raster``'s).
+``--scale K`` writes the prediction resized K times (soft edges; e.g. a 128 px layout at 512 px
+with ``--scale 4``). Presets: ``roadgraph.corruption.preset_names()`` (``thick``, ``eroded``,
+``merged`` and ``aerial`` change the road width).
 """
 
 from __future__ import annotations
@@ -22,7 +25,12 @@ def register(sub) -> None:
     p = add_command(sub, "corrupt", _cmd, "write a prediction-like corrupted copy of a road mask or map")
     p.add_argument("file", metavar="MAP")
     p.add_argument("--out", required=True, metavar="NOISY.png|NOISY.npy")
-    p.add_argument("--preset", default="map", help="mild, medium, strong (ego layouts) or map (default)")
+    p.add_argument(
+        "--preset",
+        default="map",
+        help="mild, medium, strong, thick, eroded, merged (ego layouts) or map (default), aerial (maps)",
+    )
+    p.add_argument("--scale", type=int, default=1, metavar="K", help="resize the prediction K times (1-8, default 1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--soft", action="store_true", help="write the probability map instead of the mask")
     p.add_argument("--ego", action="store_true", help="degradation growing from the bottom centre (ego layouts)")
@@ -50,7 +58,7 @@ def _cmd(args: argparse.Namespace) -> int:
         elif args.gap_spacing_m is not None:
             kw["gap_spacing"] = gap_spacing_px(args.gap_spacing_m, args.metres_per_pixel)
         ego = True if args.ego else (False if args.preset in MAP_PRESETS else None)
-        out = corrupt(mask, args.preset, seed=args.seed, soft=args.soft, ego=ego, **kw)
+        out = corrupt(mask, args.preset, seed=args.seed, soft=args.soft, ego=ego, scale=args.scale, **kw)
     except (TypeError, ValueError) as e:
         raise CLIError(str(e)) from None
     write_map(args.out, out, args.soft)

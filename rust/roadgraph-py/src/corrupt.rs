@@ -1,6 +1,7 @@
 //! Corruption binding: `corrupt_defaults` and `corrupt_ranges` (the core's parameter table),
 //! and `corrupt_batch` of a C-contiguous uint8 batch (n, h, w) (road = nonzero;
-//! `roadgraph._validate.as_mask` makes it), binary or soft (probabilities). Parameters cross
+//! `roadgraph._validate.as_mask` makes it), binary or soft (probabilities), and
+//! `upsample_batch` of float32 probabilities (prediction-like maps at 2-8x the size). Parameters cross
 //! as a dict of overrides over `CorruptParams::NONE` (see `params.rs`). All heavy work runs
 //! with the GIL released.
 
@@ -8,7 +9,7 @@ use numpy::{PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use pyo3::IntoPyObjectExt;
-use roadgraph_core::corrupt::{self as core, CorruptParams, RANGES};
+use roadgraph_core::corrupt::{self as core, CorruptParams, N_PARAMS, RANGES};
 use roadgraph_core::raster;
 
 use crate::errors::{contiguous, IntoPyResult};
@@ -21,7 +22,7 @@ fn named(p: &CorruptParams) -> Vec<(&'static str, f32)> {
 }
 
 fn from_named(kv: &[(&'static str, f32)]) -> CorruptParams {
-    let mut v = [0.0f32; 11];
+    let mut v = [0.0f32; N_PARAMS];
     for (d, (_, s)) in v.iter_mut().zip(kv) {
         *d = *s;
     }
@@ -71,6 +72,30 @@ fn corrupt_batch<'py>(
     }
 }
 
+/// Resize a batch (n, h, w) of float32 probabilities in [0, 1] by an integer `scale` into a new
+/// (n, scale h, scale w) float32 batch: bilinear, then a Gaussian of `blur` output px.
+#[pyfunction]
+fn upsample_batch<'py>(
+    py: Python<'py>,
+    probs: PyReadonlyArray3<'py, f32>,
+    scale: usize,
+    blur: f32,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (n, h, w) = (probs.shape()[0], probs.shape()[1], probs.shape()[2]);
+    raster::check_size("masks", w, h).py()?;
+    if !(1..=core::MAX_SCALE).contains(&scale) {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "scale: must be an integer in [1, {}], got {scale}",
+            core::MAX_SCALE
+        )));
+    }
+    raster::check_size("output", w * scale, h * scale).py()?;
+    let s = contiguous(&probs, "masks")?;
+    fill_new(py, [n, h * scale, w * scale], |d: &mut [f32]| core::upsample_batch_into(s, n, w, h, scale, blur, d))?
+        .0
+        .into_bound_py_any(py)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    add_functions!(m; corrupt_defaults, corrupt_ranges, corrupt_batch)
+    add_functions!(m; corrupt_defaults, corrupt_ranges, corrupt_batch, upsample_batch)
 }

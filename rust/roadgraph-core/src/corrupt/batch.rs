@@ -4,6 +4,7 @@ use rayon::prelude::*;
 
 use super::params::CorruptParams;
 use super::pipeline::{corrupt_one, Ctx, Scratch};
+use super::reshape::reshape;
 use super::upsample::Pixel;
 use crate::raster::check_size;
 use crate::{Error, Result};
@@ -51,6 +52,19 @@ pub fn corrupt_batch_into<T: Pixel>(
             // prefetched two images ahead (the first image of a job prefetches images 1 and 2)
             let ahead = if j == 0 { 1 } else { j + 2 };
             let next = s.get(ahead * px..((j + 3) * px).min(s.len())).unwrap_or(&[]);
+            if ctx.p.reshapes() {
+                let mut rs = std::mem::take(&mut sc.reshaped);
+                reshape(&ctx.p, w, h, ctx.seed, index, si, &mut rs, ctx.avx2);
+                if ctx.p.is_pointwise_identity() {
+                    for (o, &m) in di.iter_mut().zip(&rs.out) {
+                        *o = T::from_mask(m);
+                    }
+                } else {
+                    corrupt_one(&ctx, sc, &rs.out, &[], index, di);
+                }
+                sc.reshaped = rs;
+                continue;
+            }
             corrupt_one(&ctx, sc, si, next, index, di);
         }
         crate::raster::bits::fence();

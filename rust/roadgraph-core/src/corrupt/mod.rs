@@ -32,6 +32,13 @@
 //!    `h - 1` (clamped to 1), so degradation grows towards the top of an ego layout; without
 //!    `ego` the factor is 1 everywhere (map tiles).
 //!
+//! Before all this, the **width stage** ([`CorruptParams::width`], `merge`, `block`; see
+//! `reshape.rs`) changes the road width of the full-resolution mask the way real networks do:
+//! roads dilated with blobby borders, eroded and broken, parallel roads merged, coarse patch
+//! predictions. It is off (and the output exactly what it was without it) at its defaults.
+//! [`upsample_batch_into`] resizes a probability map (a corrupted 128 px layout) to 2-8x its
+//! size with soft, blurred edges: prediction-like maps at 256 and 512 px.
+//!
 //! Sizes are in units of the image's road width, estimated from the mask itself as
 //! `8 A / (pi T)` (`A` road cells, `T` road/background transitions, at half resolution).
 //! Densities are per 100 px of road centre line (gaps, bulges; road length = `A / width`) or per
@@ -52,10 +59,13 @@ mod field;
 mod paint;
 mod params;
 mod pipeline;
+mod reshape;
+mod scale;
 mod upsample;
 
 pub use batch::{corrupt, corrupt_batch_into, corrupt_batch_soft_into};
-pub use params::{CorruptParams, RANGES};
+pub use params::{CorruptParams, N_PARAMS, RANGES};
+pub use scale::{upsample_batch_into, MAX_SCALE};
 pub use upsample::Pixel;
 
 #[cfg(test)]

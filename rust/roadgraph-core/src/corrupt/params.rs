@@ -34,10 +34,33 @@ pub struct CorruptParams {
     /// Depth of the coarse field subtracted from the probability (thin and far roads partly
     /// missing), `[0, 1]`.
     pub missing: f32,
+    /// Road width factor of the width stage (run before everything else, at full
+    /// resolution): the mean ratio of the output road width to the input's, `[0.25, 4]`
+    /// (1: unchanged; 3: roads dilated to 3x their width; 0.5: eroded to half).
+    pub width: f32,
+    /// Per-image spread of the width factor, `[0, 0.5]`: each image's factor is uniform in
+    /// `width * (1 +- width_jitter)`.
+    pub width_jitter: f32,
+    /// Amplitude of the smooth random field added to the edge offset, in road widths,
+    /// `[0, 1]`: blobby, wandering borders when widening; breaks where a thinned road's offset
+    /// exceeds its half width.
+    pub width_noise: f32,
+    /// Correlation length of that field (its cell size), in road widths, `[0.5, 16]`.
+    pub width_scale: f32,
+    /// Merge roads whose edges are closer than `merge` road widths into one blob (a closing
+    /// by a disc of radius `merge / 2` road widths), `[0, 8]`.
+    pub merge: f32,
+    /// Coarse patch prediction: mean cell size in px of the block grid on which the mask is
+    /// re-drawn (each image's cell uniform in `block * (1 +- 1/3)`, random phase), a cell road
+    /// where at least half of it is road, `[0, 32]` (below 2: off).
+    pub block: f32,
 }
 
+/// Number of fields of [`CorruptParams`].
+pub const N_PARAMS: usize = 17;
+
 /// `(name, min, max)` of every field of [`CorruptParams`], in declaration order.
-pub const RANGES: [(&str, f32, f32); 11] = [
+pub const RANGES: [(&str, f32, f32); N_PARAMS] = [
     ("blur", 0.0, 4.0),
     ("noise", 0.0, 2.0),
     ("noise_scale", 2.0, 32.0),
@@ -49,6 +72,12 @@ pub const RANGES: [(&str, f32, f32); 11] = [
     ("specks", 0.0, 32.0),
     ("speck_size", 0.25, 4.0),
     ("missing", 0.0, 1.0),
+    ("width", 0.25, 4.0),
+    ("width_jitter", 0.0, 0.5),
+    ("width_noise", 0.0, 1.0),
+    ("width_scale", 0.5, 16.0),
+    ("merge", 0.0, 8.0),
+    ("block", 0.0, 32.0),
 ];
 
 impl CorruptParams {
@@ -65,10 +94,16 @@ impl CorruptParams {
         specks: 0.0,
         speck_size: 1.0,
         missing: 0.0,
+        width: 1.0,
+        width_jitter: 0.0,
+        width_noise: 0.0,
+        width_scale: 2.0,
+        merge: 0.0,
+        block: 0.0,
     };
 
     /// The fields in [`RANGES`] order.
-    pub fn values(&self) -> [f32; 11] {
+    pub fn values(&self) -> [f32; N_PARAMS] {
         [
             self.blur,
             self.noise,
@@ -81,11 +116,17 @@ impl CorruptParams {
             self.specks,
             self.speck_size,
             self.missing,
+            self.width,
+            self.width_jitter,
+            self.width_noise,
+            self.width_scale,
+            self.merge,
+            self.block,
         ]
     }
 
     /// Build from values in [`RANGES`] order (not validated).
-    pub fn from_values(v: [f32; 11]) -> Self {
+    pub fn from_values(v: [f32; N_PARAMS]) -> Self {
         CorruptParams {
             blur: v[0],
             noise: v[1],
@@ -98,6 +139,12 @@ impl CorruptParams {
             specks: v[8],
             speck_size: v[9],
             missing: v[10],
+            width: v[11],
+            width_jitter: v[12],
+            width_noise: v[13],
+            width_scale: v[14],
+            merge: v[15],
+            block: v[16],
         }
     }
 
@@ -116,6 +163,18 @@ impl CorruptParams {
 
     /// True when every strength is zero: the corruption is the identity.
     pub fn is_identity(&self) -> bool {
+        self.is_pointwise_identity() && !self.reshapes()
+    }
+
+    /// True when the width stage changes the mask (a width factor other than 1, its jitter or
+    /// noise, merging or blocks).
+    pub fn reshapes(&self) -> bool {
+        self.width != 1.0 || self.width_jitter > 0.0 || self.width_noise > 0.0 || self.merge > 0.0 || self.block >= 2.0
+    }
+
+    /// True when the strengths of the prediction stage (everything after the width stage)
+    /// are all zero.
+    pub fn is_pointwise_identity(&self) -> bool {
         self.blur == 0.0
             && self.noise == 0.0
             && self.gaps == 0.0

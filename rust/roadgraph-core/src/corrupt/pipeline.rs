@@ -7,6 +7,7 @@ use super::downsample::downsample;
 use super::field::Field;
 use super::paint::{area_clear, blob, centre, direction, paint_cut, pick_road_cell, poisson, Soft};
 use super::params::CorruptParams;
+use super::reshape::Reshaped;
 use super::upsample::{upsample, Pixel, ONE};
 use crate::rng::SplitMix64;
 
@@ -82,6 +83,8 @@ pub(super) struct Scratch {
     /// The three random fields (fine noise, coarse noise, missing).
     pub(super) fields: [Field; 3],
     pub(super) zeros: Vec<f32>,
+    /// The width stage's buffers.
+    pub(super) reshaped: Reshaped,
 }
 
 /// Corrupt `src` (image `index`) into `dst`; `next` (the next image's input, or empty) is

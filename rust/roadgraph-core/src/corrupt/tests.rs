@@ -34,6 +34,7 @@ fn medium() -> CorruptParams {
         specks: 2.0,
         speck_size: 0.8,
         missing: 0.2,
+        ..CorruptParams::NONE
     }
 }
 
@@ -446,10 +447,10 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
     #[test]
     fn any_size_any_params(w in 1usize..70, h in 1usize..70, seed in any::<u64>(), density in 0.0f64..1.0,
-                           v in proptest::array::uniform11(0.0f32..1.0), ego in any::<bool>()) {
+                           v in proptest::array::uniform17(0.0f32..1.0), ego in any::<bool>()) {
         let mut s = seed | 1;
         let img: Vec<u8> = (0..w * h).map(|_| { s ^= s << 13; s ^= s >> 7; s ^= s << 17; ((s % 1000) as f64 / 1000.0 < density) as u8 * 200 }).collect();
-        let mut vals = [0f32; 11];
+        let mut vals = [0f32; N_PARAMS];
         for (k, &(_, lo, hi)) in RANGES.iter().enumerate() {
             vals[k] = lo + v[k] * (hi - lo);
         }
