@@ -15,7 +15,15 @@ stage at map scale (by strips == whole), and what the classic parser makes of th
    when absent): ``roadgraph osm-raster``, ``roadgraph corrupt --preset map`` (3 seeds), the
    whole-map classic parse and ``roadgraph parse-map --method classic`` (tiled), and
    ``parse-map --method ae`` (the auto-encoder's tiles, seams healed, skeleton check), scored by
-   ``roadgraph eval-map``. Target: classic APLS >= 0.75 on the noisy raster.
+   ``roadgraph eval-map``. Target: classic APLS >= 0.75 on the noisy raster. Also the map
+   corrupted with ``aerial`` (soft) and parsed by ``parse-map --method classic``, cleaning on
+   and off, and skimage + sknw on the same map (:data:`WIDE_CONFIGS`).
+
+Wide, coarse predictions (1b): the synthetic map corrupted with ``aerial`` and ``thick``
+(``soft=True``: probability maps), parsed by the whole-map classic parser with cleaning, with
+cleaning but no evidence floor for its bridges (``CleanParams(bridge_evidence=0)``), without
+cleaning, and by skimage + sknw; APLS, junction F1 and the fraction of the parsed length lying
+where p < 0.3 (chords across background).
 
 Prints a table and a final JSON line. ``nice python benches/bench_noisy_map.py [--quick]``.
 """
@@ -84,6 +92,47 @@ def two_width_gaps(m: np.ndarray, gt, width: float, count: int, seed: int) -> tu
     out = rg.clean(cut)
     bridged = sum(int(out[int(round(c[1])), int(round(c[0]))] != 0) for c in pts)
     return bridged, len(pts)
+
+
+def off_evidence(g, prob: np.ndarray, floor: float = 0.3) -> float:
+    """Fraction of the graph's length (edges as straight segments, sampled every px) lying
+    where the probability map is below ``floor``: chords drawn across background."""
+    h, w = prob.shape
+    tot = low = 0.0
+    for a, b in g.edges:
+        p, q = g.nodes[a], g.nodes[b]
+        n = max(int(np.ceil(np.hypot(*(q - p)))), 1)
+        t = (np.arange(n) + 0.5) / n
+        xy = p[None] + t[:, None] * (q - p)[None]
+        x = np.clip(np.round(xy[:, 0]).astype(int), 0, w - 1)
+        y = np.clip(np.round(xy[:, 1]).astype(int), 0, h - 1)
+        seg = np.hypot(*(q - p))
+        tot += seg
+        low += seg * float((prob[y, x] < floor).mean())
+    return low / tot if tot else 0.0
+
+
+#: The configurations of the wide, coarse map check: cleaning with its defaults, cleaning with
+#: the bridges' evidence floor off (``bridge_evidence=0``), no cleaning, and skimage + sknw.
+WIDE_CONFIGS = ("clean", "clean, no evidence floor", "no clean", "skimage+sknw")
+
+
+def wide_coarse(prob: np.ndarray, gt) -> dict:
+    """APLS, junction F1 and the length fraction where p < 0.3 of every :data:`WIDE_CONFIGS`
+    entry on one probability map ``prob`` (float32) with truth ``gt``."""
+    import roadgraph as rg
+    from roadgraph.cleaning import CleanParams
+
+    sys.path.insert(0, HERE)
+    from bench_classic import reference_graph
+
+    graphs = {
+        "clean": rg.parse(prob, method="classic"),
+        "clean, no evidence floor": rg.parse(prob, method="classic", clean=CleanParams(bridge_evidence=0.0)),
+        "no clean": rg.parse(prob, method="classic", clean=False),
+        "skimage+sknw": reference_graph((prob >= 0.5).astype(np.uint8)),
+    }
+    return {k: {**score(g, gt), "off_evidence": off_evidence(g, prob)} for k, g in graphs.items()}
 
 
 def peak_memory(size: int) -> dict:
@@ -161,6 +210,22 @@ def main(argv=None) -> int:
             "",
         )
     )
+
+    # 1b. wide, coarse predictions: the aerial and thick presets, soft (probability maps)
+    wide: dict = {}
+    for preset in ("aerial", "thick"):
+        runs_ = [wide_coarse(rg.corrupt(m, preset, seed=s, ego=False, soft=True), gt) for s in seeds]
+        wide[preset] = {c: {k: float(np.median([r[c][k] for r in runs_])) for k in runs_[0][c]} for c in WIDE_CONFIGS}
+        for c in WIDE_CONFIGS:
+            v = wide[preset][c]
+            rows.append(
+                (
+                    f"synthetic {preset} (soft), {c}: APLS / jF1 / length at p<0.3",
+                    f"{v['apls']:.3f} / {v['junction_f1']:.3f} / {v['off_evidence']:.3f}",
+                    "",
+                )
+            )
+    res["wide_coarse"] = wide
 
     # 2. gaps of two road widths between facing ends
     br, n = two_width_gaps(m, gt, 7.0, 60, seed=5)
@@ -296,6 +361,33 @@ def main(argv=None) -> int:
                 ("Helsinki noisy, parse-map --method ae: APLS / jF1", f"{hm_['apls_ae']:.3f} / {hm_['junction_f1_ae']:.3f}", "")
             )
             rows.append(("  per seed whole APLS", " ".join(f"{p['apls']:.3f}" for p in hel), ""))
+            # wide, coarse predictions of the map: aerial (soft), parse-map and the whole parse
+            aer = []
+            for s in seeds:
+                ap_ = os.path.join(work, f"aerial{s}.png")
+                run([PY, "-m", "roadgraph.cli", "corrupt", hm, "--preset", "aerial", "--soft", "--seed", str(s), "--out", ap_])
+                pa = os.path.join(work, f"preda_aerial{s}.json")
+                run([PY, "-m", "roadgraph.cli", "parse-map", ap_, "--method", "classic", "--out", pa, "--no-progress"])
+                _, so = run([PY, "-m", "roadgraph.cli", "eval-map", pa, hg, "--json"])
+                tl = json.loads(so.strip().splitlines()[-1])
+                prob = cv2.imread(ap_, cv2.IMREAD_GRAYSCALE).astype(np.float32) / 255.0
+                r = wide_coarse(prob, hgt)
+                r["parse-map classic"] = {
+                    "apls": float(tl["apls"]),
+                    "junction_f1": float(tl["junction_f1"]),
+                    "off_evidence": off_evidence(Graph.load(pa), prob),
+                }
+                aer.append(r)
+            res["helsinki_aerial"] = aer
+            for c in ("parse-map classic", *WIDE_CONFIGS):
+                v = {k: float(np.median([r[c][k] for r in aer])) for k in aer[0][c]}
+                rows.append(
+                    (
+                        f"Helsinki aerial (soft), {c}: APLS / jF1 / length at p<0.3",
+                        f"{v['apls']:.3f} / {v['junction_f1']:.3f} / {v['off_evidence']:.3f}",
+                        "",
+                    )
+                )
         except (RuntimeError, subprocess.TimeoutExpired) as e:
             res["helsinki_error"] = str(e)[-500:]
             rows.append(("Helsinki", "not run: " + str(e).splitlines()[0][:80], ""))

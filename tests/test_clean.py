@@ -296,3 +296,24 @@ def test_corrupted_layouts_clean_consistently(seed, preset, soft):
     assert out.dtype == np.uint8 and set(np.unique(out)) <= {0, 1}
     np.testing.assert_array_equal(out[1], clean(x[1]))
     assert parse_batch_classic(x) == parse_batch_classic(out, clean=False)
+
+
+def test_bridge_evidence_on_probability_maps():
+    import numpy as np
+    import pytest
+
+    from roadgraph.cleaning import CleanParams, clean
+
+    # two collinear road pieces 8 road widths apart; the gap at p = 0 or faint (p = 0.25)
+    m = np.zeros((64, 64), np.float32)
+    m[:11, 30:35] = 0.9
+    m[53:, 30:35] = 0.9
+    faint = m.copy()
+    faint[11:53, 30:35] = 0.25
+    floor = CleanParams(bridge_evidence=0.2)
+    assert clean(faint, floor)[30, 32] == 1  # bridged over the faint road
+    assert clean(m, floor)[30, 32] == 0  # no evidence: no bridge
+    assert clean(m, CleanParams(bridge_evidence=0.0))[30, 32] == 1
+    assert clean((m > 0).astype(np.uint8), floor)[30, 32] == 1  # a binary mask is not weighed
+    with pytest.raises(ValueError, match="bridge_evidence"):
+        CleanParams(bridge_evidence=1.5).validate()

@@ -91,6 +91,10 @@ class CleanParams(CoreParams):
         then join like the parser's road ends (0: off).
     debris_length : float >= 0
         See ``debris_ratio``.
+    bridge_evidence : float in [0, 1]
+        On a probability map a bridge must run over some evidence: the mean probability along
+        its chord at least ``bridge_evidence`` (0: off). A binary mask has no evidence to weigh
+        and is not checked. Chosen on synthetic wide, coarse predictions (``benches/bench_noisy_map.py``).
     """
 
     high: float = _DEFAULTS["high"]
@@ -106,6 +110,7 @@ class CleanParams(CoreParams):
     direction_length: float = _DEFAULTS["direction_length"]
     debris_ratio: float = _DEFAULTS["debris_ratio"]
     debris_length: float = _DEFAULTS["debris_length"]
+    bridge_evidence: float = _DEFAULTS["bridge_evidence"]
 
     def validate(self) -> CleanParams:
         """Check every field (a ``ValueError`` / ``TypeError`` naming it); returns self."""
@@ -134,8 +139,9 @@ _LENGTHS = (
     "direction_length",
     "debris_ratio",
     "debris_length",
+    "bridge_evidence",
 )
-_MAX = {"smooth": 8.0, "bridge_angle": 90.0}
+_MAX = {"smooth": 8.0, "bridge_angle": 90.0, "bridge_evidence": 1.0}
 check_fields(CleanParams, _DEFAULTS)
 
 

@@ -308,13 +308,13 @@ MAP_PRESETS["aerial"] = CorruptParams(
     noise=1.6,
     noise_scale=16.0,
     distance=0.0,
-    gaps=0.6,
-    gap_length=2.5,
+    gaps=0.25,
+    gap_length=1.5,
     bulges=0.3,
     bulge_size=0.8,
     specks=0.4,
     speck_size=0.8,
-    missing=0.35,
+    missing=0.2,
     width=2.5,
     width_jitter=0.2,
     width_noise=0.35,
@@ -323,8 +323,10 @@ MAP_PRESETS["aerial"] = CorruptParams(
 )
 """``"aerial"``: a weak aerial network's patch predictions of a map: roads widened to about
 2.5x (2-3x per map) with blobby borders, re-drawn on blocks of 8-16 px (a coarse patch CNN's
-output grid), blurred and ragged, with missing stretches (gaps of about 2.5 road widths and a
-coarse field of missing parts). Uniform (no ego)."""
+output grid), blurred and ragged, with missing stretches (gaps of about 1.5 road widths, one
+per 400 px of road, and a coarse field of missing parts). Uniform (no ego). Chosen so that
+skimage + sknw scores on it as on a real patch CNN's predictions (synthetic 2048 px lattice,
+``benches/bench_noisy_map.py``: APLS 0.44, junction F1 0.28)."""
 
 #: The fields of the width stage (run first, at full resolution; off at their defaults).
 WIDTH_FIELDS: tuple[str, ...] = ("width", "width_jitter", "width_noise", "width_scale", "merge", "block")

@@ -25,6 +25,7 @@
 //!
 //! Bridges are drawn as thick segments of width `w` (round caps, [`crate::raster`]).
 
+use super::hysteresis::Prob;
 use super::runs::{BitImg, Runs};
 use super::CleanParams;
 use crate::skeleton::DeadEnd;
@@ -56,6 +57,33 @@ pub(crate) fn road_components(roads: &[[f32; 2]], img: &BitImg, runs: &Runs) -> 
 }
 
 const STEP: f32 = 0.5;
+
+/// Mean probability of `src` (a `w` x `h` image) along the chord `a` -> `b`, sampled every
+/// [`STEP`] px at the nearest pixel (both ends included); `None` for a binary mask, which has
+/// no evidence to weigh.
+pub(crate) fn evidence(src: &Prob<'_>, w: usize, h: usize, a: [f32; 2], b: [f32; 2]) -> Option<f32> {
+    let at = |q: [f32; 2]| -> f32 {
+        let x = (q[0].round().max(0.0) as usize).min(w - 1);
+        let y = (q[1].round().max(0.0) as usize).min(h - 1);
+        match src {
+            Prob::F32(v) => v[y * w + x],
+            Prob::Grey(v) => v[y * w + x] as f32 / 255.0,
+            Prob::Mask(_) => 0.0,
+        }
+    };
+    if matches!(src, Prob::Mask(_)) {
+        return None;
+    }
+    let d = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    let n = (d / STEP).ceil().max(1.0) as usize;
+    let sum: f32 = (0..=n)
+        .map(|k| {
+            let t = k as f32 / n as f32;
+            at([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])])
+        })
+        .sum();
+    Some(sum / (n + 1) as f32)
+}
 
 /// Road ends of the debris: each component not marked in `road`, at least `min_len` px long
 /// (from its second moments, as a uniform bar) and `ratio` times as long as wide, gets two
@@ -145,8 +173,8 @@ pub(crate) fn debris_ends(road: &[bool], img: &BitImg, runs: &Runs, min_len: f32
 }
 
 /// Rule 1: bridges between facing ends on the road image `img` (components `runs`,
-/// 8-connected, `road` marking those that hold a road), roads `w` px wide; also which ends
-/// they use.
+/// 8-connected, `road` marking those that hold a road), roads `w` px wide, each one that
+/// `ok` accepts (the evidence along it); also which ends they use.
 pub(crate) fn pairs(
     ends: &[DeadEnd],
     road: &[bool],
@@ -154,6 +182,7 @@ pub(crate) fn pairs(
     runs: &Runs,
     w: f32,
     p: &CleanParams,
+    ok: &dyn Fn([f32; 2], [f32; 2]) -> bool,
 ) -> (Vec<Bridge>, Vec<bool>) {
     let mut out = Vec::new();
     let mut used = vec![false; ends.len()];
@@ -188,7 +217,7 @@ pub(crate) fn pairs(
                         None => false,
                     }
                 });
-                if blocked {
+                if blocked || !ok(a.pos, b.pos) {
                     continue;
                 }
             }
@@ -268,9 +297,20 @@ fn walk(
     debris.then_some(Found::Debris(front))
 }
 
+/// How far a bridge to what a ray found goes (into a road by `w / 2`).
+fn reach_of(f: Found, w: f32) -> f32 {
+    match f {
+        Found::Road(t) => t + 0.5 * w,
+        Found::Border(t) => t,
+        Found::Debris(t) => t,
+    }
+}
+
 /// Rule 2: for each end not `used`, rays straight ahead and `+- bridge_angle / 2` through
 /// debris (the components not marked in `road`) to the nearest road, the border, or the
-/// farthest debris; see the module documentation.
+/// farthest debris; see the module documentation. A ray whose bridge `ok` refuses (the
+/// evidence along it) is not taken.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn rays(
     ends: &[DeadEnd],
     used: &[bool],
@@ -279,6 +319,7 @@ pub(crate) fn rays(
     runs: &Runs,
     w: f32,
     p: &CleanParams,
+    ok: &dyn Fn([f32; 2], [f32; 2]) -> bool,
 ) -> Vec<Bridge> {
     let mut out = Vec::new();
     let (gap, reach) = (p.side_length * w, p.chain_length.max(p.side_length) * w);
@@ -298,17 +339,17 @@ pub(crate) fn rays(
             // the slanted rays search near the end only: at most w off the road's line
             let r = if k == 0 || s.abs() < 1e-6 { reach } else { reach.min(w / s.abs()) };
             if let Some(f) = walk(e.pos, dir, own, road, img, runs, gap, r) {
+                let to = reach_of(f, w);
+                if !ok(e.pos, [e.pos[0] + to * dir[0], e.pos[1] + to * dir[1]]) {
+                    continue;
+                }
                 if best.is_none_or(|(b, _)| f.key().partial_cmp(&b.key()) == Some(std::cmp::Ordering::Less)) {
                     best = Some((f, dir));
                 }
             }
         }
         let Some((f, dir)) = best else { continue };
-        let d = match f {
-            Found::Road(t) => t + 0.5 * w,
-            Found::Border(t) => t,
-            Found::Debris(t) => t,
-        };
+        let d = reach_of(f, w);
         out.push(Bridge { a: e.pos, b: [e.pos[0] + d * dir[0], e.pos[1] + d * dir[1]] });
     }
     out
@@ -321,8 +362,8 @@ mod tests {
 
     fn find(ends: &[DeadEnd], roads: &[[f32; 2]], img: &BitImg, runs: &Runs, w: f32, p: &CleanParams) -> Vec<Bridge> {
         let road = road_components(roads, img, runs);
-        let (mut b, used) = pairs(ends, &road, img, runs, w, p);
-        b.extend(rays(ends, &used, &road, img, runs, w, p));
+        let (mut b, used) = pairs(ends, &road, img, runs, w, p, &|_, _| true);
+        b.extend(rays(ends, &used, &road, img, runs, w, p, &|_, _| true));
         b
     }
 

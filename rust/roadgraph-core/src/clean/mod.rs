@@ -21,7 +21,9 @@
 //!    segment `w` wide; then rays from the other road ends cross background stretches of at
 //!    most `side_length * w` and the debris of their road (pieces too small to be roads of the
 //!    parser's graph), up to `chain_length * w`, and the road is extended to the first road
-//!    they meet, or to the border, or over the debris.
+//!    they meet, or to the border, or over the debris. On a probability map every bridge must
+//!    run over some evidence: the mean probability along its chord at least
+//!    `bridge_evidence` (a chord across plain background is no gap of a road).
 //! 4. **Specks and holes.** Road components not touching the image border smaller than
 //!    `speck_area * w^2`, and those touching it smaller than `border_area * w^2` (a road cut
 //!    by the view is real unless tiny), are dropped; holes (background components not
@@ -89,6 +91,10 @@ pub struct CleanParams {
     pub debris_ratio: f32,
     /// See `debris_ratio`.
     pub debris_length: f32,
+    /// On a probability map, a bridge must run over some evidence: the mean probability
+    /// along its chord (sampled every half pixel) at least `bridge_evidence`, in [0, 1]
+    /// (0: off; a binary mask has no evidence to weigh, so it is not checked there).
+    pub bridge_evidence: f32,
 }
 
 impl Default for CleanParams {
@@ -107,6 +113,7 @@ impl Default for CleanParams {
             direction_length: 2.0,
             debris_ratio: 2.0,
             debris_length: 0.5,
+            bridge_evidence: 0.05,
         }
     }
 }
@@ -140,6 +147,9 @@ impl CleanParams {
         crate::error::check_non_negative(self.fields().into_iter().skip(2))?;
         if self.bridge_angle > 90.0 {
             return Err(Error::arg("bridge_angle", format!("must lie in [0, 90] degrees, got {}", self.bridge_angle)));
+        }
+        if self.bridge_evidence > 1.0 {
+            return Err(Error::arg("bridge_evidence", format!("must lie in [0, 1], got {}", self.bridge_evidence)));
         }
         if self.smooth > 8.0 {
             return Err(Error::arg("smooth", format!("must lie in [0, 8] road widths, got {}", self.smooth)));
@@ -176,7 +186,8 @@ impl CleanParams {
         chain_length,
         direction_length,
         debris_ratio,
-        debris_length
+        debris_length,
+        bridge_evidence
     );
 }
 
@@ -324,12 +335,13 @@ fn clean_one_in(
     let road = bridge::road_components(&roads, &sc.bits, &sc.runs);
     ends.extend(bridge::debris_ends(&road, &sc.bits, &sc.runs, p.debris_length * rw, p.debris_ratio, p.bridge_length * rw));
     if !ends.is_empty() {
-        let (pairs, used) = bridge::pairs(&ends, &road, &sc.bits, &sc.runs, rw, p);
+        let evidence = |a: [f32; 2], b: [f32; 2]| bridge::evidence(&src, w, h, a, b).is_none_or(|m| m >= p.bridge_evidence);
+        let (pairs, used) = bridge::pairs(&ends, &road, &sc.bits, &sc.runs, rw, p, &evidence);
         if !pairs.is_empty() {
             rep.bridges += draw_bridges(&pairs, rw, out, w, h, sc)?;
         }
         let road = if pairs.is_empty() { road } else { bridge::road_components(&roads, &sc.bits, &sc.runs) };
-        let rays = bridge::rays(&ends, &used, &road, &sc.bits, &sc.runs, rw, p);
+        let rays = bridge::rays(&ends, &used, &road, &sc.bits, &sc.runs, rw, p, &evidence);
         if !rays.is_empty() {
             rep.bridges += draw_bridges(&rays, rw, out, w, h, sc)?;
         }

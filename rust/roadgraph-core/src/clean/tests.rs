@@ -296,3 +296,36 @@ proptest! {
         prop_assert_eq!(&of, &out);
     }
 }
+
+#[test]
+fn bridges_on_a_probability_map_need_evidence() {
+    // two collinear roads whose ends are 8 road widths apart, as a probability map: the gap at
+    // p = 0 (no evidence) or at p = 0.25 (below the hysteresis, but a faint road)
+    let m = draw(&[([32.0, 0.0], [32.0, 10.0]), ([32.0, 53.0], [32.0, 63.0])], 5.0);
+    let gap = draw(&[([32.0, 10.0], [32.0, 53.0])], 5.0);
+    let run = |faint: f32, p: &CleanParams| {
+        let prob: Vec<f32> = m
+            .iter()
+            .zip(&gap)
+            .map(|(&r, &g)| {
+                if r != 0 {
+                    0.9
+                } else if g != 0 {
+                    faint
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut out = vec![0u8; prob.len()];
+        clean_into(Prob::F32(&prob), W, W, p, &ClassicParams::default(), &mut out).unwrap().bridges
+    };
+    let floor = CleanParams { bridge_evidence: 0.2, ..CleanParams::default() };
+    // the chord runs from skeleton tip to skeleton tip, mostly over the gap: its mean is
+    // a little above 0.25 over the faint road
+    assert_eq!(run(0.25, &floor), 1);
+    assert_eq!(run(0.0, &floor), 0);
+    assert_eq!(run(0.0, &CleanParams { bridge_evidence: 0.0, ..floor }), 1);
+    // a binary mask has no evidence to weigh: bridged whatever the floor
+    assert_eq!(clean(&m, &floor).1.bridges, 1);
+}
