@@ -109,7 +109,7 @@ def off_evidence(g, prob: np.ndarray, floor: float = 0.3) -> float:
         seg = np.hypot(*(q - p))
         tot += seg
         low += seg * float((prob[y, x] < floor).mean())
-    return low / tot if tot else 0.0
+    return float(low / tot) if tot else 0.0
 
 
 #: The configurations of the wide, coarse map check: cleaning with its defaults, cleaning with
