@@ -1,7 +1,7 @@
 //! Cleaning binding (`roadgraph_core::clean`): `clean_defaults`, `hysteresis_batch`,
-//! `clean_batch` (and the input/parameter helpers `parse.rs` uses for the classic parser on
-//! cleaned images). The cleaning reads road ends and roads from the classic parser's clean-up
-//! (spurs, junction merges, border exits, specks); `classic` (a dict of overrides over the
+//! `clean_batch` (its input views are `input.rs`'s, its parameter dicts `params.rs`'s). The
+//! cleaning reads road ends and roads from the classic parser's clean-up (spurs, junction
+//! merges, border exits, specks); `classic` (a dict of overrides over the
 //! core's `ClassicParams::default()`, as `parse_classic_batch` takes) sets its rules, so that
 //! `clean_batch(x, classic=c)` then parsed with `c` is what `parse_classic_batch(x, c, clean)`
 //! gives.
@@ -9,65 +9,19 @@
 //! (grey levels read as `v / 255`, or masks with road = nonzero); outputs are new uint8 0/1
 //! arrays. All heavy work runs with the GIL released.
 
-use numpy::{PyArray3, PyReadonlyArray3, PyUntypedArrayMethods};
-use pyo3::exceptions::PyTypeError;
+use numpy::PyArray3;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use roadgraph_core::clean::{self as core, CleanParams, Prob};
+use roadgraph_core::clean::{self as core, CleanParams};
 
-use crate::errors::{contiguous, IntoPyResult};
 use crate::fresh::fill_new;
+use crate::input::Input;
 use crate::params;
-use crate::parse::classic_from;
 
 /// The core's default cleaning parameters (`CleanParams::default()`), by field name.
 #[pyfunction]
 fn clean_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     params::to_dict(py, params::pairs(&mut CleanParams::default().fields()))
-}
-
-/// Cleaning parameters: the core defaults overridden by the entries of `params`
-/// (field name -> number); an unknown name or a bad value is an error naming it.
-pub(crate) fn params_from(params: Option<&Bound<'_, PyDict>>) -> PyResult<CleanParams> {
-    let mut kv = CleanParams::default().fields();
-    params::apply(params, "cleaning", params::pairs(&mut kv))?;
-    let p = CleanParams::from_fields(&kv).py()?;
-    p.validate().py()?;
-    Ok(p)
-}
-
-/// Read-only views of the two accepted input dtypes.
-pub(crate) enum Input<'py> {
-    F32(PyReadonlyArray3<'py, f32>),
-    U8(PyReadonlyArray3<'py, u8>),
-}
-
-impl<'py> Input<'py> {
-    pub(crate) fn extract(images: &Bound<'py, PyAny>) -> PyResult<Self> {
-        if let Ok(a) = images.extract::<PyReadonlyArray3<'py, f32>>() {
-            return Ok(Input::F32(a));
-        }
-        if let Ok(a) = images.extract::<PyReadonlyArray3<'py, u8>>() {
-            return Ok(Input::U8(a));
-        }
-        Err(PyTypeError::new_err("images: expected a 3-D float32 or uint8 numpy array"))
-    }
-
-    pub(crate) fn shape(&self) -> (usize, usize, usize) {
-        let s = match self {
-            Input::F32(a) => a.shape(),
-            Input::U8(a) => a.shape(),
-        };
-        (s[0], s[1], s[2])
-    }
-
-    pub(crate) fn prob(&self, grey: bool) -> PyResult<Prob<'_>> {
-        Ok(match self {
-            Input::F32(a) => Prob::F32(contiguous(a, "images")?),
-            Input::U8(a) if grey => Prob::Grey(contiguous(a, "images")?),
-            Input::U8(a) => Prob::Mask(contiguous(a, "images")?),
-        })
-    }
 }
 
 /// Hysteresis thresholding of a batch (n, h, w): float32 probabilities, or uint8 grey levels
@@ -100,8 +54,8 @@ fn clean_batch<'py>(
     params: Option<&Bound<'py, PyDict>>,
     classic: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-    let p = params_from(params)?;
-    let cp = classic_from(classic)?;
+    let p = params::clean_from(params)?;
+    let cp = params::classic_from(classic)?;
     let input = Input::extract(images)?;
     let (n, h, w) = input.shape();
     let src = input.prob(grey)?;
@@ -124,8 +78,8 @@ fn clean_window<'py>(
     params: Option<&Bound<'py, PyDict>>,
     classic: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<(Bound<'py, PyArray3<u8>>, usize)> {
-    let p = params_from(params)?;
-    let cp = classic_from(classic)?;
+    let p = params::clean_from(params)?;
+    let cp = params::classic_from(classic)?;
     let input = Input::extract(images)?;
     let (n, h, w) = input.shape();
     if n != 1 {
@@ -143,7 +97,7 @@ fn clean_window<'py>(
 #[pyfunction]
 #[pyo3(signature = (road_width, params = None))]
 fn clean_window_overlap(road_width: f32, params: Option<&Bound<'_, PyDict>>) -> PyResult<usize> {
-    let p = params_from(params)?;
+    let p = params::clean_from(params)?;
     if !(road_width.is_finite() && road_width > 0.0) {
         return Err(pyo3::exceptions::PyValueError::new_err(format!("road_width: must be finite and > 0, got {road_width}")));
     }

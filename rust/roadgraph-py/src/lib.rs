@@ -34,6 +34,7 @@ mod corrupt;
 mod errors;
 mod fresh;
 mod graph;
+mod input;
 mod mapparse;
 mod osm;
 mod packed;

@@ -16,7 +16,7 @@ use roadgraph_core::skeleton::{self, PieceSkeleton};
 
 use crate::errors::{contiguous, IntoPyResult};
 use crate::packed::{pack, Packed};
-use crate::parse::classic_from;
+use crate::params::classic_from;
 use crate::pool::in_pool;
 
 type Rect = (usize, usize, usize, usize);

@@ -8,6 +8,10 @@
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use roadgraph_core::clean::CleanParams;
+use roadgraph_core::skeleton::ClassicParams;
+
+use crate::errors::IntoPyResult;
 
 /// One field of a parameter struct, by reference.
 pub(crate) enum Slot<'a> {
@@ -75,4 +79,28 @@ pub(crate) fn apply(params: Option<&Bound<'_, PyDict>>, what: &str, mut slots: V
 /// Slots over `(name, value)` pairs (the core's own field tables, e.g. `CleanParams::fields`).
 pub(crate) fn pairs<'a>(kv: &'a mut [(&'static str, f32)]) -> Vec<(&'static str, Slot<'a>)> {
     kv.iter_mut().map(|(k, v)| (*k, Slot::F32(v))).collect()
+}
+
+/// The binding's one table of the classic parser's fields.
+pub(crate) fn classic_slots(p: &mut ClassicParams) -> Vec<(&'static str, Slot<'_>)> {
+    slots!(p; F32 spur_factor, F32 merge_factor, F32 bend_factor, F32 exit_margin, F32 loop_factor,
+        F32 min_component, F32 end_retract, F32 junction_reach)
+}
+
+/// Classic parser parameters: the core defaults overridden by the entries of `params`.
+pub(crate) fn classic_from(params: Option<&Bound<'_, PyDict>>) -> PyResult<ClassicParams> {
+    let mut p = ClassicParams::default();
+    apply(params, "classic parser", classic_slots(&mut p))?;
+    p.validate().py()?;
+    Ok(p)
+}
+
+/// Cleaning parameters: the core defaults overridden by the entries of `params`
+/// (field name -> number); an unknown name or a bad value is an error naming it.
+pub(crate) fn clean_from(params: Option<&Bound<'_, PyDict>>) -> PyResult<CleanParams> {
+    let mut kv = CleanParams::default().fields();
+    apply(params, "cleaning", pairs(&mut kv))?;
+    let p = CleanParams::from_fields(&kv).py()?;
+    p.validate().py()?;
+    Ok(p)
 }

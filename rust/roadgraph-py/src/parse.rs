@@ -13,30 +13,16 @@ use pyo3::types::PyDict;
 use roadgraph_core::clean::Prob;
 use roadgraph_core::skeleton::{self, ClassicParams};
 
-use crate::clean::{params_from, Input};
 use crate::errors::{contiguous, IntoPyResult};
+use crate::input::Input;
 use crate::packed::{pack, Packed};
-use crate::params::{self, Slot};
+use crate::params;
 use crate::pool::in_pool;
-
-/// The binding's one table of the classic parser's fields.
-fn slots(p: &mut ClassicParams) -> Vec<(&'static str, Slot<'_>)> {
-    slots!(p; F32 spur_factor, F32 merge_factor, F32 bend_factor, F32 exit_margin, F32 loop_factor,
-        F32 min_component, F32 end_retract, F32 junction_reach)
-}
-
-/// Classic parser parameters: the core defaults overridden by the entries of `params`.
-pub(crate) fn classic_from(params: Option<&Bound<'_, PyDict>>) -> PyResult<ClassicParams> {
-    let mut p = ClassicParams::default();
-    params::apply(params, "classic parser", slots(&mut p))?;
-    p.validate().py()?;
-    Ok(p)
-}
 
 /// The core's default classic parser parameters (`ClassicParams::default()`), by field name.
 #[pyfunction]
 fn classic_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    params::to_dict(py, slots(&mut ClassicParams::default()))
+    params::to_dict(py, params::classic_slots(&mut ClassicParams::default()))
 }
 
 /// Road-joint graphs of already-thinned skeletons (B, H, W) uint8 with road widths (B,).
@@ -53,7 +39,7 @@ fn graph_from_skeleton_batch<'py>(
     let (n, h, w) = (shape[0], shape[1], shape[2]);
     let s = contiguous(&skeletons, "skeletons")?;
     let rw = road_widths.as_array().to_vec();
-    let p = classic_from(params)?;
+    let p = params::classic_from(params)?;
     let m = match &masks {
         Some(m) => Some(contiguous(m, "masks")?),
         None => None,
@@ -92,14 +78,14 @@ fn parse_classic_batch<'py>(
     clean: Option<&Bound<'py, PyDict>>,
     grey: bool,
 ) -> PyResult<Packed<'py>> {
-    let p = classic_from(params)?;
+    let p = params::classic_from(params)?;
     let input = Input::extract(masks)?;
     let (n, h, w) = input.shape();
     let src = input.prob(grey)?;
     let graphs = match (src, clean) {
         (Prob::Mask(m), None) => py.detach(|| in_pool(|| skeleton::parse_batch(m, n, w, h, &p))).py()?,
         _ => {
-            let cp = if clean.is_some() { params_from(clean)? } else { params_from(None)?.threshold_only() };
+            let cp = if clean.is_some() { params::clean_from(clean)? } else { params::clean_from(None)?.threshold_only() };
             py.detach(|| in_pool(|| roadgraph_core::clean::parse_batch(src, n, w, h, &cp, &p))).py()?
         }
     };

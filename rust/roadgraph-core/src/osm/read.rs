@@ -6,9 +6,6 @@
 use crate::geom::FastMap;
 use crate::{Error, Result};
 use std::io::{Read, Seek};
-use std::path::Path;
-
-use super::network::RoadNetwork;
 
 /// A drivable road class (OSM `highway=*`), ordered from most to least important.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -173,7 +170,7 @@ fn pbf_err(what: &str, e: osmpbf::Error) -> Error {
     }
 }
 
-fn read_raw<R: Read + Seek + Send>(reader: R, what: &str, minor_service: bool) -> Result<RawRoads> {
+pub(super) fn read_raw<R: Read + Seek + Send>(reader: R, what: &str, minor_service: bool) -> Result<RawRoads> {
     let mut ir = osmpbf::IndexedReader::new(reader).map_err(|e| pbf_err(what, e))?;
     let mut ways = Vec::new();
     let mut nodes = FastMap::default();
@@ -207,27 +204,6 @@ fn read_raw<R: Read + Seek + Send>(reader: R, what: &str, minor_service: bool) -
         Err(_) => return Err(Error::InvalidData(format!("{what}: not a valid OSM PBF file (decoder failure)"))),
     }
     Ok(RawRoads { ways, nodes })
-}
-
-/// Read the drivable road network of an `.osm.pbf` file, projected to local metres.
-///
-/// Errors: [`Error::Io`] when the file cannot be read, [`Error::InvalidData`] when it is not a
-/// valid PBF (truncated, another format) or holds no drivable road.
-pub fn read_pbf(path: impl AsRef<Path>, minor_service: bool) -> Result<RoadNetwork> {
-    let path = path.as_ref();
-    let what = path.display().to_string();
-    let f = std::fs::File::open(path).map_err(|e| Error::Io(std::io::Error::new(e.kind(), format!("{what}: {e}"))))?;
-    if f.metadata().map(|m| m.is_dir()).unwrap_or(false) {
-        return Err(Error::InvalidData(format!("{what}: is a folder, not an .osm.pbf file")));
-    }
-    let raw = read_raw(std::io::BufReader::new(f), &what, minor_service)?;
-    RoadNetwork::from_raw(raw, &what)
-}
-
-/// [`read_pbf`] on the bytes of a PBF file held in memory.
-pub fn read_pbf_bytes(bytes: &[u8], minor_service: bool) -> Result<RoadNetwork> {
-    let raw = read_raw(std::io::Cursor::new(bytes), "<bytes>", minor_service)?;
-    RoadNetwork::from_raw(raw, "<bytes>")
 }
 
 #[cfg(test)]
@@ -285,40 +261,5 @@ mod tests {
         let b = t(&[("highway", "primary"), ("bridge", "yes")]).unwrap();
         assert!(b.elevated && b.layer == 1);
         assert_eq!(t(&[("highway", "primary"), ("tunnel", "yes"), ("layer", "-2")]).unwrap().layer, -2);
-    }
-
-    fn fixture(name: &str) -> std::path::PathBuf {
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures").join(name)
-    }
-
-    #[test]
-    fn reads_the_fixture_and_rejects_its_truncations() {
-        let net = read_pbf(fixture("helsinki-small.osm.pbf"), false).unwrap();
-        assert!(net.edges.len() > 200, "{}", net.edges.len());
-        assert!((net.projection.lat0 - 60.1717).abs() < 0.01);
-        let all = read_pbf(fixture("helsinki-small.osm.pbf"), true).unwrap();
-        assert!(all.edges.len() >= net.edges.len());
-        let bytes = std::fs::read(fixture("helsinki-small.osm.pbf")).unwrap();
-        assert_eq!(read_pbf_bytes(&bytes, false).unwrap().edges.len(), net.edges.len());
-        for cut in [10, 100, 1000, bytes.len() / 3, bytes.len() - 1] {
-            assert!(read_pbf_bytes(&bytes[..cut], false).is_err(), "cut at {cut}");
-        }
-        let mut flipped = bytes.clone();
-        for i in (200..flipped.len()).step_by(97) {
-            flipped[i] ^= 0x5a;
-        }
-        let _ = read_pbf_bytes(&flipped, false); // error or not, never a panic
-        match read_pbf(fixture("helsinki-footways.osm.pbf"), false) {
-            Err(Error::InvalidData(m)) => assert!(m.contains("no drivable roads"), "{m}"),
-            other => panic!("{other:?}"),
-        }
-    }
-
-    #[test]
-    fn bad_bytes_are_errors_not_panics() {
-        for bytes in [&b""[..], b"hello world, this is not a pbf", &[0u8, 0, 0, 9, 1, 2, 3][..], &[0xff; 64][..]] {
-            assert!(read_pbf_bytes(bytes, false).is_err());
-        }
-        assert!(matches!(read_pbf("/nonexistent/x.osm.pbf", false), Err(Error::Io(_))));
     }
 }
