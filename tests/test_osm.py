@@ -338,3 +338,21 @@ def test_another_region():
     assert b.rejected["crossing"] > 0  # the motorway bridges are never drawn as junctions
     assert len(np.unique(b.labels)) >= 4
     assert _classic_agreement(b.images, b.labels) >= 0.92
+
+
+def test_region_raster_widths_by_class(net, tmp_path):
+    from roadgraph.cleaning import estimate_road_width
+
+    a = net.rasterize(0.3125, 7.0)
+    b = net.rasterize(0.3125, by_class=True)
+    c = net.rasterize(0.15, by_class=True)
+    np.testing.assert_array_equal(a.graph.edges, b.graph.edges)  # the same graph, wider roads
+    assert (b.image >= a.image).mean() > 0.99
+    wa, wb, wc = (estimate_road_width(m.image) for m in (a, b, c))
+    assert 6.0 < wa < 8.5 and 12.0 < wb < 22.0  # Helsinki's streets: 4-7 m at 0.3125 m/px
+    assert 1.8 < wc / wb < 2.3  # the width in px follows the scale
+    png, gj = tmp_path / "map.png", tmp_path / "gt.json"
+    assert main(["osm-raster", SMALL, "--out", str(png), "--graph", str(gj), "--width-by-class", "--quiet"]) == 0
+    import cv2
+
+    np.testing.assert_array_equal(cv2.imread(str(png), cv2.IMREAD_UNCHANGED) > 0, b.image > 0)

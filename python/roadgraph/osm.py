@@ -309,8 +309,11 @@ class RoadNetwork:
         self, mpp: float = RASTER_DEFAULTS["mpp"], width: float = RASTER_DEFAULTS["width"], **settings: Any
     ) -> RegionMap:
         """The whole region as one map at ``mpp`` metres per pixel (roads ``width`` px);
-        ``settings`` override the rest of :data:`RASTER_DEFAULTS` (``margin_px``,
-        ``simplify_px``, ``merge_px``, ``max_pixels``)."""
+        ``settings`` override the rest of :data:`RASTER_DEFAULTS` (``by_class``, ``margin_px``,
+        ``simplify_px``, ``merge_px``, ``max_pixels``). ``by_class=True`` draws each road at its
+        carriageway width instead (its ``width`` tag in metres, else its ``lanes`` tag times
+        3.25 m, else its class default, e.g. residential 6 m, one-way 4 m; ``/ mpp`` px), so
+        ``mpp`` alone sets the widths in pixels; the graph is the same either way."""
         d = self._n.rasterize(_settings(RASTER_DEFAULTS, "raster", {"mpp": mpp, "width": width, **settings}))
         h, w = d["image"].shape
         g = Graph(d["nodes"], d["edges"], w, h)

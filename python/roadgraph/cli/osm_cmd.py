@@ -143,7 +143,7 @@ def _cmd_raster(args: argparse.Namespace) -> int:
             raise CLIError("--out .tif: writing GeoTIFF needs rasterio and pyproj (pip install 'roadgraph[geo]')") from None
     net = _read(args.file, args.minor_service)
     try:
-        m = net.rasterize(args.mpp, args.width)
+        m = net.rasterize(args.mpp, args.width, by_class=args.width_by_class)
     except ValueError as e:
         raise CLIError(str(e)) from None
     local = (m.mpp, 0.0, m.x0_m, 0.0, -m.mpp, m.y0_m)
@@ -251,7 +251,15 @@ def register(sub) -> None:
     r.add_argument(
         "--mpp", type=float, default=RASTER_DEFAULTS["mpp"], help=f"metres per pixel (default {RASTER_DEFAULTS['mpp']:g})"
     )
-    r.add_argument("--width", type=float, default=RASTER_DEFAULTS["width"], metavar="PX")
+    r.add_argument(
+        "--width", type=float, default=RASTER_DEFAULTS["width"], metavar="PX", help="road width in pixels (default %(default)s)"
+    )
+    r.add_argument(
+        "--width-by-class",
+        action="store_true",
+        help="draw each road at its carriageway width instead: its width tag (m), else lanes x 3.25 m, else its class "
+        "default (residential 6 m, primary 10 m, one-way roads narrower), divided by --mpp",
+    )
     r.add_argument("--minor-service", action="store_true")
     r.add_argument("--overwrite", action="store_true")
     r.add_argument("--quiet", action="store_true")

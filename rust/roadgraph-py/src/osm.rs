@@ -41,7 +41,7 @@ fn patch_slots(c: &mut PatchConfig) -> Vec<(&'static str, Slot<'_>)> {
 
 /// The binding's one table of the region raster settings.
 fn raster_slots(c: &mut RegionConfig) -> Vec<(&'static str, Slot<'_>)> {
-    slots!(c; F64 mpp, F32 width_px as width, U32 margin_px, F64 simplify_px, F64 merge_px, U64 max_pixels)
+    slots!(c; F64 mpp, F32 width_px as width, Bool by_class, U32 margin_px, F64 simplify_px, F64 merge_px, U64 max_pixels)
 }
 
 /// The patch settings of `patches` and `export_chunk`: `params` over the core's defaults,

@@ -287,7 +287,7 @@ pub(crate) mod tests {
     use crate::osm::read::{RoadClass, WayInfo};
 
     pub fn info(class: RoadClass) -> WayInfo {
-        WayInfo { class, link: false, oneway: 0, layer: 0, elevated: false }
+        WayInfo { class, link: false, oneway: 0, layer: 0, elevated: false, lanes: 0, width_dm: 0 }
     }
 
     /// A plus-shaped crossing of two 200 m roads at the origin, plus a way with a repeat.

@@ -83,7 +83,7 @@ impl RoadClass {
     /// emergency_access).
     pub fn from_tags<'a>(tags: impl IntoIterator<Item = (&'a str, &'a str)>, minor_service: bool) -> Option<WayInfo> {
         // the last value of each tag the filter reads, in the order of `TAGS`
-        const TAGS: [&str; 12] = [
+        const TAGS: [&str; 14] = [
             "highway",
             "area",
             "service",
@@ -96,14 +96,17 @@ impl RoadClass {
             "layer",
             "bridge",
             "tunnel",
+            "lanes",
+            "width",
         ];
-        let mut vals: [Option<&str>; 12] = [None; 12];
+        let mut vals: [Option<&str>; 14] = [None; 14];
         for (k, v) in tags {
             if let Some(i) = TAGS.iter().position(|&t| t == k) {
                 vals[i] = Some(v);
             }
         }
-        let [highway, area, service, oneway, junction, motorcar, motor_vehicle, vehicle, access, layer, bridge, tunnel] = vals;
+        let [highway, area, service, oneway, junction, motorcar, motor_vehicle, vehicle, access, layer, bridge, tunnel, lanes, width] =
+            vals;
         let class = RoadClass::from_highway(highway?)?;
         if area == Some("yes") {
             return None;
@@ -133,7 +136,63 @@ impl RoadClass {
             None if yes(tunnel) => -1,
             None => 0,
         };
-        Some(WayInfo { class, link, oneway, layer, elevated })
+        let lanes = lanes.and_then(leading_number).filter(|&n| (1.0..=20.0).contains(&n)).map_or(0, |n| n as u8);
+        // `width` in metres ("7", "7.5", "7 m"); other units are ignored
+        let width_dm = width
+            .filter(|w| w.trim_start().chars().all(|c| c.is_ascii_digit() || c == '.' || c == ' ' || c == 'm'))
+            .and_then(leading_number)
+            .filter(|&m| (1.0..=60.0).contains(&m))
+            .map_or(0, |m| (m * 10.0).round() as u16);
+        Some(WayInfo { class, link, oneway, layer, elevated, lanes, width_dm })
+    }
+}
+
+/// The number a tag value starts with ("2", "2;3", "7.5 m"), if any.
+fn leading_number(v: &str) -> Option<f32> {
+    let t = v.trim();
+    let end = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+    t[..end].parse::<f32>().ok().filter(|x| x.is_finite())
+}
+
+/// Lane width (m) of the carriageway estimate from a `lanes` tag.
+pub const LANE_M: f64 = 3.25;
+
+impl WayInfo {
+    /// The carriageway width of the way in metres: its `width` tag where present, else its
+    /// `lanes` tag times [`LANE_M`], else its class default ([`RoadClass::default_width_m`]).
+    pub fn carriageway_m(&self) -> f64 {
+        if self.width_dm > 0 {
+            return self.width_dm as f64 / 10.0;
+        }
+        if self.lanes > 0 {
+            return self.lanes as f64 * LANE_M;
+        }
+        self.class.default_width_m(self.oneway != 0, self.link)
+    }
+}
+
+impl RoadClass {
+    /// A carriageway's usual width in metres for the class: two-way, or one-way (one
+    /// carriageway of a dual road, or a one-way street); ramps (`*_link`) are narrower.
+    pub fn default_width_m(self, oneway: bool, link: bool) -> f64 {
+        if link {
+            return if oneway { 4.5 } else { 6.0 };
+        }
+        let (two, one) = match self {
+            RoadClass::Motorway => (15.0, 7.5),
+            RoadClass::Trunk => (14.0, 7.0),
+            RoadClass::Primary => (10.0, 6.5),
+            RoadClass::Secondary => (8.5, 5.5),
+            RoadClass::Tertiary => (7.0, 4.5),
+            RoadClass::Unclassified | RoadClass::Residential | RoadClass::Road => (6.0, 4.0),
+            RoadClass::LivingStreet => (5.0, 3.5),
+            RoadClass::Service => (4.0, 3.0),
+        };
+        if oneway {
+            one
+        } else {
+            two
+        }
     }
 }
 
@@ -149,6 +208,10 @@ pub struct WayInfo {
     pub layer: i8,
     /// A bridge or a tunnel.
     pub elevated: bool,
+    /// OSM `lanes` (0: not tagged).
+    pub lanes: u8,
+    /// OSM `width` in decimetres (0: not tagged, or not in metres).
+    pub width_dm: u16,
 }
 
 /// Drivable ways and their node coordinates as read from the file, before projection.
@@ -261,5 +324,20 @@ mod tests {
         let b = t(&[("highway", "primary"), ("bridge", "yes")]).unwrap();
         assert!(b.elevated && b.layer == 1);
         assert_eq!(t(&[("highway", "primary"), ("tunnel", "yes"), ("layer", "-2")]).unwrap().layer, -2);
+    }
+
+    #[test]
+    fn carriageway_widths_from_tags_and_classes() {
+        let w = |kv: &[(&str, &str)]| t(kv).unwrap().carriageway_m();
+        assert_eq!(w(&[("highway", "residential")]), 6.0);
+        assert_eq!(w(&[("highway", "residential"), ("oneway", "yes")]), 4.0);
+        assert_eq!(w(&[("highway", "primary"), ("lanes", "4")]), 4.0 * LANE_M);
+        assert_eq!(w(&[("highway", "primary"), ("lanes", "2;3")]), 2.0 * LANE_M);
+        assert_eq!(w(&[("highway", "primary"), ("lanes", "4"), ("width", "11.5")]), 11.5);
+        assert_eq!(w(&[("highway", "primary"), ("width", "9 m")]), 9.0);
+        assert_eq!(w(&[("highway", "primary"), ("width", "30'")]), 10.0); // feet: ignored
+        assert_eq!(w(&[("highway", "motorway")]), 7.5); // one-way by default
+        assert_eq!(w(&[("highway", "motorway_link")]), 6.0);
+        assert_eq!(w(&[("highway", "service"), ("lanes", "banana")]), 4.0);
     }
 }

@@ -15,8 +15,11 @@ use crate::{Error, Graph, Result};
 pub struct RegionConfig {
     /// Metres per pixel (projected metres, true at the region's centre latitude).
     pub mpp: f64,
-    /// Drawn road width, pixels.
+    /// Drawn road width, pixels (unless `by_class`).
     pub width_px: f32,
+    /// Draw each road at its carriageway width instead, `WayInfo::carriageway_m() / mpp` px
+    /// (its `width` or `lanes` tag where present, its class default otherwise).
+    pub by_class: bool,
     /// Empty border around the roads, pixels.
     pub margin_px: u32,
     /// Douglas-Peucker tolerance for bend nodes, pixels.
@@ -29,7 +32,15 @@ pub struct RegionConfig {
 
 impl Default for RegionConfig {
     fn default() -> Self {
-        RegionConfig { mpp: 0.3125, width_px: 7.0, margin_px: 16, simplify_px: 1.5, merge_px: 2.0, max_pixels: 1 << 32 }
+        RegionConfig {
+            mpp: 0.3125,
+            width_px: 7.0,
+            by_class: false,
+            margin_px: 16,
+            simplify_px: 1.5,
+            merge_px: 2.0,
+            max_pixels: 1 << 32,
+        }
     }
 }
 
@@ -84,16 +95,25 @@ pub fn rasterize_region(net: &RoadNetwork, cfg: &RegionConfig) -> Result<RegionR
     let mut l = Local::default();
     l.pts = net.nodes.iter().map(|&p| to_px(p)).collect();
     l.border = vec![false; l.pts.len()];
-    let mut edges: Vec<[u32; 2]> = net.edges.iter().map(|e| if e.a < e.b { [e.a, e.b] } else { [e.b, e.a] }).collect();
-    edges.sort_unstable();
-    edges.dedup();
+    // each edge once, at the widest of its ways' widths (px)
+    let px_of = |e: &super::RoadEdge| -> f64 {
+        if cfg.by_class {
+            (e.info.carriageway_m() / cfg.mpp).clamp(1.0, 1000.0)
+        } else {
+            cfg.width_px as f64
+        }
+    };
+    let mut drawn: Vec<([u32; 2], f64)> =
+        net.edges.iter().map(|e| (if e.a < e.b { [e.a, e.b] } else { [e.b, e.a] }, px_of(e))).collect();
+    drawn.sort_unstable_by(|x, y| x.0.cmp(&y.0).then(y.1.total_cmp(&x.1)));
+    drawn.dedup_by_key(|d| d.0);
     {
         let mut canvas = Canvas::new(&mut image, w, h)?;
-        let r = cfg.width_px as f64 / 2.0;
-        for e in &edges {
-            canvas.capsule(&Capsule::new_f64(l.pts[e[0] as usize], l.pts[e[1] as usize], r), 1);
+        for (e, wpx) in &drawn {
+            canvas.capsule(&Capsule::new_f64(l.pts[e[0] as usize], l.pts[e[1] as usize], wpx / 2.0), 1);
         }
     }
+    let edges: Vec<[u32; 2]> = drawn.into_iter().map(|d| d.0).collect();
     l.edges = edges;
     let graph = simplify(&l, w as u32, h as u32, cfg.simplify_px, cfg.merge_px);
     Ok(RegionRaster { image, width: w as u32, height: h as u32, graph, mpp: cfg.mpp, x0_m, y0_m, projection: net.projection })
@@ -120,5 +140,24 @@ mod tests {
         assert!(x.abs() < 1e-6 && y.abs() < 1e-6);
         assert!(rasterize_region(&net, &RegionConfig { mpp: 0.0, ..RegionConfig::default() }).is_err());
         assert!(rasterize_region(&net, &RegionConfig { mpp: 1e-4, ..RegionConfig::default() }).is_err());
+    }
+
+    #[test]
+    fn widths_by_class() {
+        // the cross: a primary road north-south (10 m two-way), a residential one east-west (6 m)
+        let net = cross();
+        let cfg = RegionConfig { mpp: 0.5, by_class: true, ..RegionConfig::default() };
+        let r = rasterize_region(&net, &cfg).unwrap();
+        let (w, h) = (r.width as usize, r.height as usize);
+        let (cx, cy) = (w / 2, h / 2);
+        let across_primary: usize = (0..w).map(|x| r.image[(cy - 100) * w + x] as usize).sum();
+        let across_residential: usize = (0..h).map(|y| r.image[y * w + cx + 100] as usize).sum();
+        assert!((across_primary as f64 - 20.0).abs() <= 1.0, "{across_primary}");
+        assert!((across_residential as f64 - 12.0).abs() <= 1.0, "{across_residential}");
+        // the graph does not depend on the widths
+        let plain = rasterize_region(&net, &RegionConfig { by_class: false, ..cfg }).unwrap();
+        assert_eq!(plain.graph.edges, r.graph.edges);
+        let thin: usize = (0..w).map(|x| plain.image[(cy - 100) * w + x] as usize).sum();
+        assert!((thin as f64 - 7.0).abs() <= 1.0, "{thin}");
     }
 }
