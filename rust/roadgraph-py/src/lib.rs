@@ -35,6 +35,7 @@ mod domain;
 mod errors;
 mod fresh;
 mod graph;
+mod input;
 mod mapparse;
 mod osm;
 mod packed;
