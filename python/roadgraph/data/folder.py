@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from .._defaults import LAYOUT_SIZE, ROAD_WIDTH
+from ..imaging import normalize_width
 from .io import IMAGE_EXTENSIONS, DataError, read_input, read_labels, read_mask
 from .transforms import FITS, Augment, binarize, resize_mask, resize_probability
 
@@ -66,8 +67,6 @@ def list_images(root: str | os.PathLike, extensions: Sequence[str] = IMAGE_EXTEN
 def _normalize_batch(masks: np.ndarray, width: float) -> np.ndarray:
     """Rust width normalisation of (n, h, w) 0/1 masks. Roads are first continued past the
     border (edge replication), so their thinned ends do not retract from the image edge."""
-    from ..imaging import normalize_width
-
     pad = int(np.ceil(width)) + 4
     padded = np.pad(masks, ((0, 0), (pad, pad), (pad, pad)), mode="edge")
     out = normalize_width(padded, width)
@@ -247,7 +246,7 @@ class BevFolder(_Base):
         return m, label, exits
 
     def __getitem__(self, i: int) -> dict[str, Any]:
-        import torch
+        import torch  # deferred: torch
 
         m, label, exits = self.sample(i)
         return {

@@ -23,9 +23,12 @@ import os
 from collections.abc import Sequence
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 
+from .._validate import _two_valued, as_mask, as_probability
 from ..topology import NUM_CLASSES, OTHER, label_exits, label_from_exits
+from .transforms import binarize
 
 __all__ = [
     "DataError",
@@ -86,8 +89,6 @@ def read_mask(path: str | os.PathLike, size: Sequence[int] | None = None, *, thr
     DataError
         A folder, an empty or undecodable file, or the wrong size.
     """
-    from .transforms import binarize
-
     p = os.fspath(path)
     img = _decode(p, size)
     try:
@@ -113,8 +114,6 @@ def _check_size(p: str, shape: tuple, size: Sequence[int] | None) -> None:
 
 def _decode(p: str, size: Sequence[int] | None) -> np.ndarray:
     """An image file as OpenCV decodes it (any depth, channels as stored)."""
-    import cv2
-
     _check_path(p)
     try:
         data = np.fromfile(p, dtype=np.uint8)
@@ -164,8 +163,6 @@ def _probability_of(p: str, a: np.ndarray, npy: bool) -> np.ndarray:
     Image files: unsigned integers divided by the dtype's maximum (8 bit: 255, 16 bit: 65535),
     floats as they are. ``.npy`` arrays: the rules of :func:`roadgraph._validate.as_probability`
     (the same as an array passed to :func:`roadgraph.parse`)."""
-    from .._validate import as_probability
-
     try:
         if npy or a.dtype.kind in "bf":
             return as_probability(a, p)
@@ -214,8 +211,6 @@ def read_probability(path: str | os.PathLike, size: Sequence[int] | None = None)
 def _is_mask(a: np.ndarray) -> bool:
     """A file's values are a binary mask: bool; integers that are 0 and at most one other
     value; floats that are 0/1 or 0/255 (the rule of :func:`roadgraph.parsing.as_input`)."""
-    from .._validate import _two_valued
-
     if a.dtype.kind == "b":
         return True
     if a.dtype.kind in "iu":
@@ -261,8 +256,6 @@ def almost_binary(a: np.ndarray) -> bool:
     >>> len(np.unique(m)) > 2, almost_binary(m), almost_binary(cv2.GaussianBlur(m, (0, 0), 2))
     (True, True, False)
     """
-    import cv2
-
     if a.ndim != 2 or a.dtype.kind != "u" or a.dtype.itemsize > 2 or a.size == 0:
         return False
     top = float(a.max())
@@ -319,8 +312,6 @@ def read_input(
     FileNotFoundError, DataError
         As :func:`read_mask` / :func:`read_probability`; the message starts with the path.
     """
-    from .transforms import binarize
-
     p = os.fspath(path)
     npy = p.lower().endswith(".npy")
     if soft is True:
@@ -334,8 +325,6 @@ def read_input(
         if threshold <= 0:
             return (a.astype(np.float64) * 2 >= int(a.max())).astype(np.uint8)
     if npy:
-        from .._validate import as_mask
-
         try:
             m = as_mask(a, p)
         except (ValueError, TypeError) as e:

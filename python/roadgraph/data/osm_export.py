@@ -14,11 +14,14 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+import cv2
 import numpy as np
 
+from .._pictures import tile_grid
 from ..osm import ATTRIBUTION, RoadNetwork, label_exits, read
 
 __all__ = ["ExportSummary", "export_patches", "atomic_folder", "LABEL_NAMES"]
@@ -119,8 +122,6 @@ def export_patches(
     ``out_dir`` without ``overwrite``), OSError (cannot write). On any error ``out_dir`` is
     left as it was.
     """
-    import time
-
     if int(count) != count or count < 1:
         raise ValueError(f"count: must be a positive integer, got {count!r}")
     if not 0 <= seed < 2**63:
@@ -174,10 +175,6 @@ def patch_sheet(images: Any, graphs: Any = None, labels: Any = None, cols: int =
     """A contact sheet of masks (BGR uint8) for looking at data: roads white, the ground-truth
     graph (when given) drawn over them in green with red nodes, the label (when given) in the
     corner of each tile."""
-    import cv2
-
-    from .._pictures import tile_grid
-
     imgs = np.asarray(images)
     n = len(imgs)
     h, w = imgs.shape[1:3]

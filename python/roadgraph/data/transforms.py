@@ -17,9 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
 
 from .._defaults import LAYOUT_SIZE
+from ..topology import NUM_CLASSES, label_exits, label_from_exits
 
 __all__ = ["binarize", "resize_mask", "resize_probability", "hflip", "swap_left_right", "rotate_about_ego", "Augment", "FITS"]
 
@@ -82,8 +84,6 @@ def resize_mask(mask: np.ndarray, size: int = LAYOUT_SIZE, fit: str = "stretch")
     ``min(h, w)`` at the bottom centre. Shrinking averages areas and keeps pixels >= 0.5; so
     thin roads do not vanish, a shrunk road is dilated back to at least one pixel.
     """
-    import cv2
-
     m = _fit_square(np.asarray(mask, dtype=np.uint8), fit)
     if m.shape == (size, size):
         return (m > 0).astype(np.uint8)
@@ -107,8 +107,6 @@ def resize_probability(prob: np.ndarray, size: int = LAYOUT_SIZE, fit: str = "st
     ``fit`` as in :func:`resize_mask`. Shrinking averages areas (the mean probability of
     each output pixel's footprint), enlarging interpolates linearly; no threshold.
     """
-    import cv2
-
     m = _fit_square(np.asarray(prob, dtype=np.float32), fit)
     if m.shape == (size, size):
         return np.ascontiguousarray(m)
@@ -119,8 +117,6 @@ def resize_probability(prob: np.ndarray, size: int = LAYOUT_SIZE, fit: str = "st
 
 def swap_left_right(label: int) -> int:
     """The label of the mirrored layout: left and right bits swapped (8 stays 8, -1 stays -1)."""
-    from ..topology import NUM_CLASSES, label_exits, label_from_exits
-
     label = int(label)
     exits = label_exits(label) if 0 <= label < NUM_CLASSES else None
     if exits is None:
@@ -139,8 +135,6 @@ def rotate_about_ego(mask: np.ndarray, degrees: float) -> np.ndarray:
     """Rotate a 0/1 mask (or a float32 probability map) by ``degrees`` (counter-clockwise on
     screen) about the ego point, the middle of the bottom edge ``((w - 1) / 2, h - 0.5)``;
     nearest-neighbour, zeros outside."""
-    import cv2
-
     m = np.asarray(mask)
     m = m.astype(np.float32) if m.dtype.kind == "f" else m.astype(np.uint8, copy=False)
     h, w = m.shape
