@@ -19,19 +19,19 @@ __all__ = ["ModelConfig", "GraphAutoEncoder", "parse_batch_ae", "load_model", "s
 
 def __getattr__(name):  # lazy: importing the package does not build torch modules
     if name == "GraphAutoEncoder":
-        from .autoencoder import GraphAutoEncoder
+        from .autoencoder import GraphAutoEncoder  # deferred: torch
 
         return GraphAutoEncoder
     if name == "parse_batch_ae":
-        from .inference import parse_batch_ae
+        from .inference import parse_batch_ae  # deferred: torch
 
         return parse_batch_ae
     if name == "MaskRestorer":
-        from .restorer import MaskRestorer
+        from .restorer import MaskRestorer  # deferred: torch
 
         return MaskRestorer
     if name in ("load_model", "save_model"):
-        from . import checkpoint
+        from . import checkpoint  # deferred: torch
 
         return getattr(checkpoint, name)
     raise AttributeError(f"module 'roadgraph.model' has no attribute {name!r}")

@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..imaging import label_components
 from .config import ModelConfig
 from .decoder import Decoder
 from .encoder import RelationClassifier, StudentHead, TeacherHead, Trunk, detect_peaks, pair_index
@@ -248,8 +249,6 @@ def node_regions(x: torch.Tensor, nodes: torch.Tensor, snap_px: int = 3, close_p
     normalised -> (B, M) int64, 0 where no road pixel lies within ``snap_px`` (Chebyshev) of the
     node; otherwise the region of the nearest one (Euclidean; ties to the earlier offset in
     row-major order)."""
-    from ..imaging import label_components
-
     bsz, _, h, w = x.shape
     if bsz == 0 or nodes.shape[1] == 0:
         return torch.zeros(nodes.shape[:2], dtype=torch.long, device=nodes.device)

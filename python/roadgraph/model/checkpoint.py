@@ -3,13 +3,18 @@ models, a JSON config next to them). Loading never unpickles anything."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import os
 from typing import TYPE_CHECKING, Any
 
 import torch
+from safetensors import safe_open
+from safetensors.torch import save_file
 
 from .._fs import atomic_write, write_bytes_atomic
+from .autoencoder import GraphAutoEncoder
 from .config import ModelConfig
 
 if TYPE_CHECKING:
@@ -61,8 +66,6 @@ DOMAIN_KEYS = ("input_size", "train_width", "train_widths")
 
 
 def _read_metadata(path: str) -> dict[str, str]:
-    from safetensors import safe_open
-
     try:
         with safe_open(path, framework="pt", device="cpu") as f:
             return dict(f.metadata() or {})
@@ -141,8 +144,6 @@ def training_domain(name_or_path: Any, *, required: bool = False) -> dict[str, A
 
 
 def _check_domain(dom: Any, path: str) -> None:
-    import math
-
     if not isinstance(dom, dict) or any(k not in dom for k in DOMAIN_KEYS):
         raise ValueError(f"{path}: the recorded training domain lacks {', '.join(DOMAIN_KEYS)}")
     size, w, ws = dom["input_size"], dom["train_width"], dom["train_widths"]
@@ -156,8 +157,6 @@ def _check_domain(dom: Any, path: str) -> None:
 
 def write_checkpoint_atomic(path: str, tensors: dict[str, torch.Tensor], metadata: dict[str, str]) -> None:
     """safetensors file written to a temporary name, fsync'ed, then renamed over ``path``."""
-    from safetensors.torch import save_file
-
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
 
     def write(tmp: str) -> None:
@@ -170,8 +169,6 @@ def write_checkpoint_atomic(path: str, tensors: dict[str, torch.Tensor], metadat
 
 
 def read_checkpoint(path: str) -> tuple[dict[str, torch.Tensor], dict[str, str]]:
-    from safetensors import safe_open
-
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{path}: no such checkpoint")
     tensors = {}
@@ -209,8 +206,6 @@ def load_model(path: str, device: str | torch.device = "cpu") -> GraphAutoEncode
     (naming the file) when it is not a roadgraph model: not safetensors, no or a malformed
     config (wrong types, sizes beyond :data:`_MAX_INT`), weights that do not fit the config.
     """
-    from .autoencoder import GraphAutoEncoder
-
     if path.endswith((".pt", ".pth")):
         if not os.path.isfile(path):
             raise FileNotFoundError(f"{path}: no such checkpoint")
@@ -297,9 +292,6 @@ def _config_from_dict(d: dict, path: str) -> ModelConfig:
 def _check_config(cfg: ModelConfig, path: str) -> None:
     """The field types of :class:`ModelConfig` (ints, floats, bools; ``channels`` a tuple of
     ints) and sane sizes; ValueError naming the file and the field otherwise."""
-    import dataclasses
-    import math
-
     for f in dataclasses.fields(cfg):
         v = getattr(cfg, f.name)
         default = f.default if f.default is not dataclasses.MISSING else None

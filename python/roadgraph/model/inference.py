@@ -11,7 +11,11 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from .._validate import checked, is_soft
+from ..cleaning import clean_batch
+from ..domain import domain_of
 from ..graph import Graph
+from .checkpoint import load_model, resolve_named
 
 if TYPE_CHECKING:
     from .autoencoder import GraphAutoEncoder
@@ -40,15 +44,11 @@ def resolve_checkpoint(checkpoint: str | None) -> str:
     """``None`` / ``"ae"`` -> the shipped model; ``"ae-denoise"`` -> the auto-encoder fine-tuned
     to denoise (for network predictions; see the README); ``"supervised"`` -> the shipped
     baseline; anything else is a path."""
-    from .checkpoint import resolve_named
-
     return resolve_named(checkpoint, "ae", _NAMED, "model", "roadgraph train")
 
 
 @lru_cache(maxsize=4)
 def _cached(path: str, mtime: float, device: str) -> GraphAutoEncoder:
-    from .checkpoint import load_model
-
     return load_model(path, device)
 
 
@@ -93,8 +93,6 @@ def model_domain(checkpoint: Any = None, device: Any = None) -> Any:
     """The :class:`roadgraph.domain.TrainingDomain` of a network (a shipped name, a path, or a
     loaded module: the file it was loaded from), read from its checkpoint; None for a module
     that was not loaded from a file."""
-    from ..domain import domain_of
-
     if isinstance(checkpoint, torch.nn.Module):
         src = getattr(checkpoint, "source_path", None)  # set by load_model
         if src is None:
@@ -106,8 +104,6 @@ def model_domain(checkpoint: Any = None, device: Any = None) -> Any:
 
 @lru_cache(maxsize=8)
 def _domain_cached(path: str, mtime: float) -> Any:
-    from ..domain import domain_of
-
     return domain_of(path, framed=True)
 
 
@@ -131,9 +127,6 @@ def prepare_images(
     """
     x, shapes = _prepare(images, size, name, _soft)
     if clean and len(x):
-        from .._validate import is_soft
-        from ..cleaning import clean_batch
-
         xn = x[:, 0].numpy()
         soft = is_soft(xn)
         arr = xn if soft else (xn != 0).astype(np.uint8)
@@ -142,8 +135,6 @@ def prepare_images(
 
 
 def _prepare(images: Any, size: int, name: str, given: bool | None = None) -> tuple[torch.Tensor, list[tuple[int, int]]]:
-    from .._validate import checked, is_soft
-
     def one(a: np.ndarray, soft: bool) -> torch.Tensor:
         soft = soft and is_soft(a)
         t = torch.tensor(a, dtype=torch.float32) if soft else torch.from_numpy(a != 0).to(torch.float32)
