@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 
@@ -14,8 +15,6 @@ _GROUPS = ("demo", "parse_cmd", "train_cmd", "osm_cmd", "map_cmd", "corrupt_cmd"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    import importlib
-
     p = argparse.ArgumentParser(prog="roadgraph", description="Road layout images -> road graphs.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name in _GROUPS:

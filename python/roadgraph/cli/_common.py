@@ -4,11 +4,18 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import io
 import json
 import os
 import sys
 from collections.abc import Callable
 from typing import Any
+
+import cv2
+import numpy as np
+
+from .._fs import write_bytes_atomic
+from ..data.io import DataError, read_input as _read
 
 #: How ``roadgraph parse / eval / parse-map`` tell masks from probability maps (``--help``).
 INPUT_HELP = (
@@ -97,8 +104,6 @@ def add_input_args(p: argparse.ArgumentParser) -> None:
 def read_input(path: str, soft: bool | None, size: tuple[int, int] | None = None) -> Any:
     """:func:`roadgraph.data.io.read_input` with its errors as :class:`CLIError` (naming the file);
     ``size`` is ``(width, height)``, a mask comes back 0/1."""
-    from ..data.io import DataError, read_input as _read
-
     try:
         return _read(path, size=size, soft=soft)
     except (FileNotFoundError, DataError) as e:
@@ -116,13 +121,6 @@ def check_out(path: str, overwrite: bool) -> None:
 def write_map(path: str, out, soft: bool) -> None:
     """Write a (h, w) float32 map atomically: ``.npy`` as it is, ``.png`` as 0/255 (a mask) or,
     with ``soft``, as 8-bit grey ``round(255 p)``."""
-    import io
-
-    import cv2
-    import numpy as np
-
-    from .._fs import write_bytes_atomic
-
     if os.path.splitext(path)[1].lower() == ".npy":
         buf = io.BytesIO()
         np.save(buf, out)

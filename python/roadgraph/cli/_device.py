@@ -32,7 +32,7 @@ def check_device(name: str, cuda: bool = True) -> str:
     if not _DEVICE.match(name):
         raise CLIError(f"--device: expected {DEVICES}, got {name!r}")
     if cuda and name.startswith("cuda"):
-        import torch
+        import torch  # deferred: torch
 
         if not torch.cuda.is_available():
             raise CLIError(

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..corruption import MAP_PRESETS, corrupt, gap_spacing_px
 from ..osm import RASTER_DEFAULTS
 from ._common import CLIError, add_command, check_out, print_json, read_input, write_map
 
@@ -44,8 +45,6 @@ def register(sub) -> None:
 def _cmd(args: argparse.Namespace) -> int:
     """Corrupt a binary road mask or map the way a segmentation network's prediction of it looks (roadgraph.corrupt: ragged
     correlated edges, specks, bulges, small gaps across roads), seeded, and write it as a PNG or .npy."""
-    from ..corruption import MAP_PRESETS, corrupt, gap_spacing_px
-
     check_out(args.out, args.overwrite)
     mask = read_input(args.file, soft=False)
     kw = {}

@@ -22,10 +22,16 @@ import os
 import time
 from typing import Any
 
+import cv2
 import numpy as np
 
+from .. import map_metrics, metrics, osm, synth, topology
 from .._fs import write_bytes_atomic
 from .._pictures import tile_grid
+from ..corruption import corrupt
+from ..graph import Graph
+from ..imaging import normalize_width
+from ..pipeline import DEFAULT_PRESET, METHODS, PRESETS, Parser
 from ._common import CLIError, add_command, print_json
 
 #: The embedded map sample (package data).
@@ -37,8 +43,6 @@ LAYOUTS = 16
 
 
 def register(sub: Any) -> None:
-    from ..pipeline import DEFAULT_PRESET, PRESETS
-
     p = add_command(
         sub,
         "demo",
@@ -57,8 +61,6 @@ def register(sub: Any) -> None:
 
 
 def _parser(args: Any) -> Any:
-    from ..pipeline import METHODS, Parser
-
     if args.preset is not None and args.method is not None:
         raise CLIError("--preset and --method: give one")
     if args.method is not None and args.method not in METHODS:
@@ -77,19 +79,12 @@ def predictions_like(images: np.ndarray, seed: int, size: int = 256, width: floa
     """Layouts (n, 128, 128) as a segmentation network draws them: roads ``width`` px wide at
     128 px (a carriageway), upsampled to ``size`` px with soft edges, then corrupted
     (:func:`roadgraph.corrupt`, preset ``"medium"``, probability maps)."""
-    import cv2
-
-    from ..corruption import corrupt
-    from ..imaging import normalize_width
-
     wide = normalize_width(images, width)
     noisy = corrupt(wide, "medium", seed=seed, soft=True)
     return np.stack([cv2.resize(m, (size, size), interpolation=cv2.INTER_LINEAR) for m in noisy]).clip(0.0, 1.0)
 
 
 def _layout_scores(pred: list, truth: list) -> dict[str, float]:
-    from .. import metrics, topology
-
     tri = metrics.triplet_scores(pred, truth)
     return {
         "triplet_precision": tri["precision"],
@@ -102,8 +97,6 @@ def _layout_scores(pred: list, truth: list) -> dict[str, float]:
 
 
 def _banner(text: str, width: int) -> np.ndarray:
-    import cv2
-
     b = np.full((34, width, 3), 255, np.uint8)
     cv2.putText(b, text, (8, 23), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1, cv2.LINE_AA)
     return b
@@ -119,11 +112,6 @@ def _stack(parts: list[np.ndarray]) -> np.ndarray:
 
 
 def run(args: Any) -> int:
-    import cv2
-
-    from .. import synth
-    from ..graph import Graph
-
     if args.count <= 0:
         raise CLIError(f"--count: must be positive, got {args.count}")
     parser = _parser(args)
@@ -210,8 +198,6 @@ def run(args: Any) -> int:
 
 def _draw(g: Any, image: np.ndarray, with_graph: bool) -> np.ndarray:
     """A 256 px tile: the input's grey levels, and the graph over them."""
-    import cv2
-
     base = np.repeat((np.asarray(image, np.float32) * 200).astype(np.uint8)[..., None], 3, axis=2)
     if base.shape[0] != 256:
         base = cv2.resize(base, (256, 256), interpolation=cv2.INTER_NEAREST)
@@ -228,10 +214,6 @@ def _draw(g: Any, image: np.ndarray, with_graph: bool) -> np.ndarray:
 
 def _map(parser: Any) -> tuple[dict[str, Any], np.ndarray]:
     """The map part: the embedded OSM sample drawn at :data:`MAP_MPP`, parsed, scored and drawn."""
-    import cv2
-
-    from .. import map_metrics, osm
-
     mpp = osm.RASTER_DEFAULTS["mpp"]
 
     if not os.path.isfile(SAMPLE_MAP):

@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
+import time
 
-from ._common import CLIError, add_command, add_input_args, print_json
+from tqdm import tqdm
+
+from .. import drive, osm
+from .._fs import write_bytes_atomic
+from ..graphio import _check_crs, local_mercator_crs
+from ..osm_drive import simulate_drive, write_drive
+from ._common import CLIError, add_command, add_input_args, prepare_out_dir, print_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -72,11 +80,6 @@ def _fuse(args: argparse.Namespace) -> int:
     truth.json for the same poses, so eval-map scores it directly); edges carry how many frames saw them. Interrupted,
     it continues from its state file (with the settings it was started with); --follow keeps fusing rows appended to
     POSES.csv while frames arrive."""
-    import time
-
-    from .. import drive
-    from ..graphio import _check_crs
-
     _positive(args.frame_m, "--frame-m")
     _positive(args.window_m, "--window-m")
     _positive(args.window_deg, "--window-deg")
@@ -117,7 +120,6 @@ def _fuse(args: argparse.Namespace) -> int:
             )
         except (ValueError, TypeError) as e:
             raise CLIError(str(e)) from None
-    from tqdm import tqdm
 
     bar = tqdm(total=len(names), initial=len(b), unit="frame", disable=args.quiet, file=sys.stderr)
 
@@ -155,14 +157,8 @@ def _fuse(args: argparse.Namespace) -> int:
     gf = g.to_graphfile(frame, args.crs)
     gf.save(args.out)
     if args.geojson:
-        import json
-
-        from .._fs import write_bytes_atomic
-
         write_bytes_atomic(args.geojson, json.dumps(g.to_geojson(args.crs)).encode())
     if args.graphml:
-        from .._fs import write_bytes_atomic
-
         write_bytes_atomic(args.graphml, g.to_graphml(args.crs))
     if args.poses_out:
         drive.write_poses(args.poses_out, names, b.poses)
@@ -183,11 +179,6 @@ def _osm_drive(args: argparse.Namespace) -> int:
     DIR/poses.csv (file,x,y,yaw: the noisy poses, metres of the network's local Mercator frame; file relative to
     DIR/frames, so: roadgraph fuse DIR/frames --poses DIR/poses.csv), DIR/true_poses.csv,
     DIR/truth.json (the roads the frames saw, in the metric frame fuse gives its graph) and DIR/drive.json."""
-    from .. import osm
-    from ..graphio import local_mercator_crs
-    from ..osm_drive import simulate_drive, write_drive
-    from ._common import prepare_out_dir
-
     if args.frames < 1:
         raise CLIError(f"--frames: must be >= 1, got {args.frames}")
     _positive(args.step_m, "--step-m")

@@ -6,7 +6,9 @@ from __future__ import annotations
 import argparse
 import os
 
-from ._common import add_command
+from ..experiment import ExperimentError, load_config, run_experiment
+from ._common import CLIError, add_command
+from ._device import check_device
 
 
 def register(sub) -> None:
@@ -25,9 +27,6 @@ def run(args: argparse.Namespace) -> int:
     Finished runs (their result.json exists) are skipped, killed ones resume. Writes OUT/results.csv, OUT/results.md (mean +-
     std over seeds per variant, and which differ from the baseline beyond the seed spread) and OUT/results.png."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    from ..experiment import ExperimentError, load_config, run_experiment
-    from ._common import CLIError
-    from ._device import check_device
 
     if args.jobs is not None and args.jobs < 1:
         raise CLIError("--jobs must be >= 1")

@@ -50,7 +50,13 @@ import time
 import warnings
 from typing import Any
 
+import numpy as np
+
+from .. import geo, map_metrics, maps
 from .._fs import write_bytes_atomic
+from ..geo import GEOTIFF_EXTENSIONS
+from ..graphio import GraphFile, _check_crs, read_graph
+from ..parsing import METHODS
 from ._common import INPUT_HELP, CLIError, add_command, add_input_args, print_json, read_input
 from ._device import add_device_arg, parser_device
 
@@ -75,7 +81,6 @@ def register(sub) -> None:
     p.add_argument("map", metavar="MAP", help="road map: PNG / TIFF / .npy mask or probability map")
     p.add_argument("--method", default="classic", help="classic | ae | supervised (default classic)")
     p.add_argument("--out", required=True, metavar="GRAPH.json", help="output graph JSON")
-    from .. import maps
 
     p.add_argument("--tile", type=int, default=maps.TILE, help="tile size in pixels (default %(default)s)")
     p.add_argument(
@@ -208,7 +213,6 @@ def register(sub) -> None:
     e = add_command(sub, "eval-map", _eval_map, "score a map graph against ground truth (junction F1, APLS, length ratio)")
     e.add_argument("pred", metavar="PRED.json")
     e.add_argument("gt", metavar="GT.json")
-    from .. import map_metrics
 
     e.add_argument(
         "--radius-m",
@@ -283,8 +287,6 @@ def _parse_transform(text: str) -> list[float]:
 
 def _scale_of(doc: Any) -> float | None:
     """Metres per pixel of a graph file (a :class:`~roadgraph.graphio.GraphFile`, or its JSON object)."""
-    from ..graphio import GraphFile
-
     if not isinstance(doc, GraphFile):
         try:
             doc = GraphFile.from_dict(doc)
@@ -295,8 +297,6 @@ def _scale_of(doc: Any) -> float | None:
 
 def _load_graph(path: str, what: str):
     """``(Graph, GraphFile)`` of a graph JSON file, errors as one-line :class:`CLIError`."""
-    from ..graphio import read_graph
-
     try:
         gf = read_graph(path)
     except FileNotFoundError:
@@ -342,8 +342,6 @@ def _check_out(path: str, flag: str, seen: set) -> None:
 
 def _open_source(args: argparse.Namespace, geotiff: bool) -> Any:
     """A window source of MAP (GeoTIFF, or any file with --engine dask)."""
-    from .. import geo
-
     try:
         if args.map.lower().endswith(".npy"):
             return geo.open_raster(args.map, soft=args.soft)
@@ -358,13 +356,6 @@ def _open_source(args: argparse.Namespace, geotiff: bool) -> Any:
 def _parse_map(args: argparse.Namespace) -> int:
     """Parse a large road map (PNG / TIFF / .npy mask) by tiles with any method, merge the tile graphs into one graph in map
     pixel coordinates, write it as JSON."""
-    import numpy as np
-
-    from .. import maps
-    from ..geo import GEOTIFF_EXTENSIONS
-    from ..graphio import GraphFile
-    from ..parsing import METHODS
-
     if args.method not in METHODS:
         raise CLIError(f"--method: expected one of {', '.join(METHODS)}, got {args.method!r}")
     device = parser_device(args, args.method)
@@ -372,8 +363,6 @@ def _parse_map(args: argparse.Namespace) -> int:
     if args.crs is not None and transform is None:
         raise CLIError("--crs: needs --transform (a GeoTIFF brings its own CRS)")
     if args.crs is not None:
-        from ..graphio import _check_crs
-
         try:
             _check_crs(args.crs)
         except ValueError as e:
@@ -496,8 +485,6 @@ def _eval_map(args: argparse.Namespace) -> int:
     """Map-level scores of PRED.json against GT.json (same pixel frame): junction precision / recall / F1 (degree != 2 nodes
     matched one-to-one within a radius), APLS (both directions; --apls-preset spacenet or city-scale, docs/map-metrics.md),
     total road length ratio, optionally TOPO."""
-    from .. import map_metrics
-
     pred, pdoc = _load_graph(args.pred, "predicted")
     gt, gdoc = _load_graph(args.gt, "ground-truth")
     if (pred.width, pred.height) != (gt.width, gt.height):

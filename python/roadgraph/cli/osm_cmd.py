@@ -7,7 +7,13 @@ import json
 import os
 import sys
 
+import cv2
+
+from .. import osm
 from .._fs import atomic_write
+from ..data.osm_export import export_patches
+from ..geo import write_geotiff
+from ..osm import ATTRIBUTION, PATCH_DEFAULTS, RASTER_DEFAULTS
 from ._common import CLIError, add_command, print_json
 
 
@@ -20,8 +26,6 @@ def _positive_int(s: str) -> int:
 
 
 def _read(path: str, minor_service: bool):
-    from .. import osm
-
     try:
         return osm.read(path, minor_service=minor_service)
     except FileNotFoundError:
@@ -42,8 +46,6 @@ def _cmd_patches(args: argparse.Namespace) -> int:
     """Cut N ego-centric 40 m x 40 m BEV road patches (128 x 128 px) from an OpenStreetMap extract: DIR/NAME.png,
     DIR/NAME.json (ground-truth graph), DIR/labels.csv (file,label,left,front,right), DIR/meta.csv, DIR/ATTRIBUTION.
     Deterministic by --seed."""
-    from ..data.osm_export import export_patches
-
     if args.count < 1:
         raise CLIError(f"--count: must be >= 1, got {args.count}")
     if not 0 <= args.seed < 2**63:
@@ -97,8 +99,6 @@ def _cmd_raster(args: argparse.Namespace) -> int:
     """Rasterise every drivable road of an OpenStreetMap extract into one binary map: a PNG, or a GeoTIFF (MAP.tif, 1 bit, in
     the UTM zone of the region), with its ground-truth graph in pixel coordinates and the pixel -> CRS transform (transform,
     crs: see roadgraph.graphio) in the graph JSON."""
-    from ..osm import ATTRIBUTION
-
     for p in (args.out, args.graph):
         if os.path.isdir(p):
             raise CLIError(f"{p}: is a folder")
@@ -112,7 +112,10 @@ def _cmd_raster(args: argparse.Namespace) -> int:
         raise CLIError("--out and --graph must be different files")
     if tif:
         try:
+            # optional: pyproj
             import pyproj  # noqa: F401
+
+            # optional: rasterio
             import rasterio  # noqa: F401
         except ImportError:
             raise CLIError("--out .tif: writing GeoTIFF needs rasterio and pyproj (pip install 'roadgraph[geo]')") from None
@@ -135,8 +138,6 @@ def _cmd_raster(args: argparse.Namespace) -> int:
     doc = gf.to_dict()
 
     def write_png(tmp: str) -> None:
-        import cv2
-
         ok, buf = cv2.imencode(".png", m.image, [cv2.IMWRITE_PNG_BILEVEL, 1])
         if not ok:
             raise OSError(f"{args.out}: could not encode PNG")
@@ -144,8 +145,6 @@ def _cmd_raster(args: argparse.Namespace) -> int:
             f.write(buf.tobytes())
 
     def write_tif(tmp: str) -> None:
-        from ..geo import write_geotiff
-
         write_geotiff(tmp, m.image, transform, crs, nbits=1, tags={"attribution": ATTRIBUTION})
 
     def write_json(tmp: str) -> None:
@@ -191,8 +190,6 @@ def _cmd_raster(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    from ..osm import PATCH_DEFAULTS, RASTER_DEFAULTS
-
     p = add_command(
         sub, "osm-patches", _cmd_patches, "ego-centric BEV patches with ground-truth graphs and labels from an .osm.pbf"
     )

@@ -53,19 +53,19 @@ from typing import Any
 
 import numpy as np
 
+from ..data.io import DataError, read_labels
+from ..metrics import evaluate_topology
 from ..parsing import METHODS
-from ..topology import BAND
+from ..pipeline import DEFAULT_PRESET, PRESETS, Parser
+from ..topology import BAND, LABEL_NAMES, minimal_nodes, topology_labels
 from ._common import INPUT_HELP, CLIError, add_command, add_input_args, prepare_out_dir, print_json, read_input, remove_files
 from ._device import add_device_arg, parser_device
-
 
 #: Overlay pixels per image pixel of ``roadgraph parse`` (:meth:`roadgraph.Graph.save_overlay`'s default).
 OVERLAY_SCALE = 4
 
 
 def _add_method_args(p: argparse.ArgumentParser) -> None:
-    from ..pipeline import DEFAULT_PRESET, PRESETS
-
     p.add_argument(
         "--preset",
         default=None,
@@ -135,8 +135,6 @@ def register(sub: Any) -> None:
 # ------------------------------------------------------------------ helpers
 def _parser(args: argparse.Namespace) -> Any:
     """The :class:`roadgraph.Parser` the options name."""
-    from ..pipeline import DEFAULT_PRESET, PRESETS, Parser
-
     if getattr(args, "normalize_width", None) is not None:
         raise CLIError(
             "--normalize-width: retired in 0.2; the domain stage (--normalize auto, the default) redraws inputs outside a "
@@ -169,12 +167,12 @@ def _method_kwargs(args: argparse.Namespace) -> dict:
         return kw
     if args.method == "classic":
         raise CLIError("--checkpoint: only for --method ae or supervised (classic has no model)")
-    from ..model.inference import SHIPPED
+    from ..model.inference import SHIPPED  # deferred: torch
 
     if args.checkpoint not in SHIPPED and not os.path.exists(args.checkpoint):
         raise CLIError(f"{args.checkpoint}: no such checkpoint file (nor a shipped model: {', '.join(SHIPPED)})")
     if args.checkpoint not in SHIPPED:
-        from ..model.checkpoint import training_domain
+        from ..model.checkpoint import training_domain  # deferred: torch
 
         try:
             training_domain(args.checkpoint)  # reads the metadata only: a file that is no model fails here
@@ -205,8 +203,6 @@ def _timed_parse(images: np.ndarray, parser: Any) -> tuple[list, float]:
 # --------------------------------------------------------------------- parse
 def run_parse(args: argparse.Namespace) -> int:
     """Parse road layout masks into road graphs: DIR/NAME.json and DIR/NAME.png per image."""
-    from ..topology import LABEL_NAMES, topology_labels
-
     parser = _parser(args)
     if not 1 <= args.scale <= 32:
         raise CLIError(f"--scale: must be 1..32, got {args.scale}")
@@ -288,8 +284,7 @@ def run_parse(args: argparse.Namespace) -> int:
 def _load_eval_images(args: argparse.Namespace, files: list[str]) -> np.ndarray:
     """The eval images through the shared loader (:class:`~roadgraph.data.BevFolder`):
     (n, h, w) uint8 0/1, or float32 in [0, 1] when any file is a probability map."""
-    from ..data.folder import BevFolder
-    from ..data.io import DataError
+    from ..data.folder import BevFolder  # deferred: torch
 
     size, width = args.size, None
     if size is not None and not 8 <= size <= 4096:
@@ -309,10 +304,6 @@ def _load_eval_images(args: argparse.Namespace, files: list[str]) -> np.ndarray:
 
 def run_eval(args: argparse.Namespace) -> int:
     """Evaluate a parser on labelled layouts (LABELS.csv: file,label,left,front,right)."""
-    from ..data.io import DataError, read_labels
-    from ..metrics import evaluate_topology
-    from ..topology import LABEL_NAMES, minimal_nodes
-
     parser = _parser(args)
     if not 0.0 < args.band < 0.5:
         raise CLIError(f"--band: must be in (0, 0.5), got {args.band}")

@@ -15,6 +15,9 @@ from __future__ import annotations
 import argparse
 import os
 
+import numpy as np
+
+from ..restoration import restore
 from ._common import CLIError, add_command, check_out, print_json, read_input, write_map
 from ._device import add_device_arg, check_device
 
@@ -32,10 +35,6 @@ def register(sub) -> None:
 
 def _cmd(args: argparse.Namespace) -> int:
     """Restore a noisy road mask or probability map (roadgraph.restore) and write it as a PNG or .npy."""
-    import numpy as np
-
-    from ..restoration import restore
-
     check_out(args.out, args.overwrite)
     check_device(args.device)
     if args.checkpoint is not None and not os.path.isfile(args.checkpoint):

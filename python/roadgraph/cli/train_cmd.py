@@ -9,8 +9,11 @@ import os
 
 from .._config import doc_of
 from ..model.config import ModelConfig
+from ..synth import generate
 from ..train.config import CalibrateSettings, TrainConfig
-from ._common import add_command, json_option
+from ..train.data import corruption_mix, synth_mix
+from ..train.restorer import RestorerTrainConfig, train_restorer
+from ._common import CLIError, add_command, json_option, print_json
 from ._config_args import add_config_args, config_kwargs
 from ._device import add_device_arg, check_device
 
@@ -72,11 +75,10 @@ def run(args: argparse.Namespace) -> int:
     --standalone --nproc_per_node N $(which roadgraph) train ... (gloo on CPU, NCCL on CUDA; --batch-size stays the global
     batch; rank 0 writes every file)."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # shared CPUs: do not spin
-    from ._common import CLIError, print_json
 
     if args.iterations < 1 or args.batch_size < 1 or args.log_every < 1:
         raise CLIError("--iterations, --batch-size and --log-every must be >= 1")
-    from ..train.loop import World, local_batch
+    from ..train.loop import World, local_batch  # deferred: torch
 
     try:
         world = World.from_env()
@@ -99,13 +101,11 @@ def run(args: argparse.Namespace) -> int:
 
     settings = config_kwargs(TrainConfig, args, _TRAIN_FIELDS)
     synth_params = settings["synth_params"]
-    from ..train.data import synth_mix
 
     try:
         mix = synth_mix(synth_params if isinstance(synth_params, (dict, list)) else [synth_params])
     except ValueError as e:
         raise CLIError(f"--synth-params: {e} (expected a JSON object or a list of objects)") from None
-    from ..synth import generate
 
     for k, (_, kw) in enumerate(mix):  # fail now, not at the first batch
         try:
@@ -114,7 +114,6 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"--synth-params: set {k}: {e}") from None
     if args.supervised and isinstance(synth_params, list) and len(synth_params) > 1:
         raise CLIError("--supervised takes one --synth-params set, not a mix")
-    from ..train.data import corruption_mix
 
     try:
         corruption_mix(args.corrupt)
@@ -124,11 +123,11 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--corrupt-soft must lie in [0, 1]")
     if args.init and not os.path.isfile(args.init):
         raise CLIError(f"{args.init}: no such model file")
-    import torch
+    import torch  # deferred: torch
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    from ..train.loop import train
+    from ..train.loop import train  # deferred: torch
 
     settings.update(device=args.device, corrupt=args.corrupt or None)
     if args.supervised:
@@ -200,8 +199,6 @@ def run_calibrate(args: argparse.Namespace) -> int:
     (triplet F1) and labelled folders (topology accuracy, node count), pick one by the rule of roadgraph.train.calibrate
     (highest labelled accuracy with synthetic F1 >= --min-f1 and no more nodes than --max-nodes), and write MODEL with those
     settings to OUT (weights untouched). Use validation data, never your evaluation set."""
-    from ._common import CLIError, print_json
-
     if args.synthetic < 0:
         raise CLIError("--synthetic must be >= 0")
     if not args.synthetic and not args.labelled:
@@ -216,8 +213,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
         grid = json_option(args.grid, "--grid")
         if not isinstance(grid, dict) or not grid:
             raise CLIError("--grid: expected a non-empty JSON object of setting -> list of values")
-    from ..model.inference import get_model
-    from ..train.calibrate import calibrate, write_calibrated
+    from ..model.inference import get_model  # deferred: torch
+    from ..train.calibrate import calibrate, write_calibrated  # deferred: torch
 
     try:
         model = get_model(args.model)
@@ -294,8 +291,6 @@ _RESTORER_FIELDS = (
 
 
 def register_restorer(sub) -> None:
-    from ..train.restorer import RestorerTrainConfig
-
     p = add_command(
         sub,
         "train-restorer",
@@ -312,13 +307,11 @@ def run_restorer(args: argparse.Namespace) -> int:
     """Train the mask restorer; writes OUT/last.safetensors (resumable, every 50 steps and on
     interruption), OUT/metrics.jsonl and OUT/final.safetensors (for roadgraph.restore / --restore)."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    from ..train.restorer import RestorerTrainConfig, train_restorer
-    from ._common import CLIError, print_json
 
     check_device(args.device)
     cfg = RestorerTrainConfig(device=args.device, **config_kwargs(RestorerTrainConfig, args, _RESTORER_FIELDS))
     if args.threads:
-        import torch
+        import torch  # deferred: torch
 
         torch.set_num_threads(args.threads)
     try:
