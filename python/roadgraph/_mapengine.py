@@ -37,7 +37,10 @@ from ._tiling import (
     tile_origins,
 )
 from ._validate import check_float, check_int
+from .cleaning import hysteresis
+from .geo import open_raster
 from .graph import Graph
+from .support import SKELETON_PARAMS, support as _check
 
 __all__ = ["parse_map_resolved"]
 
@@ -90,8 +93,6 @@ def parse_map_resolved(
     if rows_per_task is not None:
         rows_per_task = check_int(rows_per_task, "rows_per_task", min=1)
     if engine == "dask" and isinstance(map, (str, os.PathLike)):
-        from .geo import open_raster
-
         map = open_raster(map, soft=soft, require_crs=False)
     dask_args = (scheduler, workers, client, scheduler_timeout)
     if classic and exact is not False:  # hook: the seamless classic map parse (_mapparse.py)
@@ -113,8 +114,6 @@ def parse_map_resolved(
 
     m, prob = _map_input(map, soft)
     if prob is not None and classic:
-        from .cleaning import hysteresis
-
         m, prob = hysteresis(prob), None
     h, w = (prob if m is None else m).shape  # type: ignore[union-attr]  # one of the two is set
     total = len(tile_origins(w, h, t, o))
@@ -154,6 +153,5 @@ def _supported(g: Graph, map: Any, soft: bool | None, support: bool, engine: str
     (same engine) where ``support`` asks for it."""
     if not support:
         return g
-    from .support import SKELETON_PARAMS, support as _check
 
     return _check(g, parse_map_exact(map, soft, engine, None, dask, dict(SKELETON_PARAMS), tiling))

@@ -44,7 +44,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import _native
+from . import _native, _tiling
+from ._tiling import _seen
+from ._validate import check_float, check_int
+from .classic import _clean_params, _params
+from .cleaning import clean_batch, hysteresis
 from .graph import Graph
 
 __all__ = ["CONTEXT", "FIRST_OVERLAP", "ROWS", "parse_classic_exact", "parse_map_exact", "piece"]
@@ -76,8 +80,6 @@ def piece(source: Any, y0: int, y1: int, overlap: int, clean: Any, context: int,
     ``clean``: a :class:`~roadgraph.cleaning.CleanParams` or None (threshold only);
     ``classic``: the :class:`~roadgraph.classic.ClassicParams` the cleaning reads the roads
     with (the parse's own; None: the defaults)."""
-    from .cleaning import clean_batch, hysteresis
-
     h, w = int(source.height), int(source.width)
     soft = bool(getattr(source, "soft", False))
     a, b = max(0, y0 - overlap), min(h, y1 + overlap)
@@ -121,8 +123,6 @@ class _Locked:
 
 
 def _check_rows(rows: Any, name: str, lo: int) -> int:
-    from ._validate import check_int
-
     return check_int(rows, name, min=lo)
 
 
@@ -159,8 +159,6 @@ def parse_classic_exact(
     -------
     Graph in map pixel coordinates.
     """
-    from .classic import _clean_params, _params
-
     p = _params(params, kw)
     cp = _clean_params(clean)
     rows = _check_rows(rows, "rows", 1)
@@ -198,8 +196,6 @@ def parse_classic_exact(
     o = FIRST_OVERLAP
     pieces = batch([(source, y0, y1, o, cp, context, p) for y0, y1 in cores])
     if getattr(source, "soft", False) is None:
-        from ._tiling import _seen
-
         seen: tuple[int, bool] = (0, False)
         for pc in pieces:
             seen = _seen(seen, tuple(pc["values_seen"]))
@@ -242,11 +238,8 @@ def parse_map_exact(
     ``(scheduler, workers, client, timeout)``). ``parse_kwargs``: ``rows``, ``context``,
     ``clean`` and classic parser fields; ``tiling``: ``(tile, overlap)``, checked against the
     map as the tile-merge path does (a map smaller than one tile is refused by both)."""
-    from . import _tiling as maps
-    from ._validate import check_float
-
     if tiling is None:
-        tiling = (maps.TILE, maps.OVERLAP)
+        tiling = (_tiling.TILE, _tiling.OVERLAP)
 
     kw = dict(parse_kwargs)
     if hasattr(map, "read_rows"):
@@ -257,10 +250,10 @@ def parse_map_exact(
             "window source the workers can open, not an in-memory array"
         )
     else:
-        m, prob = maps._map_input(map, soft)
+        m, prob = _tiling._map_input(map, soft)
         src = prob if m is None else m
     # the tile-merge path's size checks, so that both paths refuse the same maps
-    maps.tile_origins(
+    _tiling.tile_origins(
         int(src.shape[1] if isinstance(src, np.ndarray) else src.width),
         int(src.shape[0] if isinstance(src, np.ndarray) else src.height),
         *tiling,
@@ -270,7 +263,7 @@ def parse_map_exact(
     if not hasattr(src, "spec"):
         raise TypeError("engine='dask': the map must be a file (GeoTIFF / raster, .npy) the workers can open")
     scheduler, workers, client, timeout = dask
-    cl, cluster = maps._dask_client(scheduler, workers, client, check_float(timeout, "scheduler_timeout", min=0.1))
+    cl, cluster = _tiling._dask_client(scheduler, workers, client, check_float(timeout, "scheduler_timeout", min=0.1))
 
     def run(fn: Callable[..., dict], jobs: Sequence[tuple]) -> list[dict]:
         futures = [cl.submit(fn, *j, pure=False) for j in jobs]

@@ -9,11 +9,14 @@ import os
 from collections.abc import Iterator, Sequence
 from typing import Any, Callable, Union
 
+import cv2
 import numpy as np
 
-from . import _native as _native_module
-from ._validate import as_mask, check_float, check_int
+from . import _native as _native_module, _native as n
 from ._defaults import LAYOUT_SIZE
+from ._validate import as_input, as_mask, as_probability, check_float, check_int
+from .cleaning import hysteresis as hyst
+from .data.io import read_probability
 from .graph import Graph, pack_graphs
 
 #: Engines of :func:`parse_map`: ``"local"`` (this process) and ``"dask"`` (a Dask cluster).
@@ -55,8 +58,6 @@ MapLike = Union[str, "os.PathLike[str]", np.ndarray]
 
 
 def _native():
-    from . import _native as n
-
     return n
 
 
@@ -75,7 +76,6 @@ def load_map(src: Any) -> np.ndarray:
         if not os.path.isfile(path):
             raise FileNotFoundError(f"{path}: no such map file")
         os.environ.setdefault("OPENCV_IO_MAX_IMAGE_PIXELS", str(1 << 34))
-        import cv2
 
         img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
         if img is None:
@@ -89,13 +89,9 @@ def load_map(src: Any) -> np.ndarray:
 
 def _map_input(src: Any, soft: bool | None) -> tuple[np.ndarray | None, np.ndarray | None]:
     """``(mask, None)`` or ``(None, float32 probabilities)`` of a map argument."""
-    from ._validate import as_input, as_probability
-
     if soft not in (None, True, False):
         raise ValueError(f"soft: expected True, False or None, got {soft!r}")
     if isinstance(src, (str, os.PathLike)) and soft is True:
-        from .data.io import read_probability
-
         return None, read_probability(src)
     if isinstance(src, (str, os.PathLike)) or soft is False:
         return load_map(src), None
@@ -294,8 +290,6 @@ def _strip_rows(
 
     The result of a row depends only on that row (its window, plus ``t`` rows of context for
     the hysteresis), not on which rows it is read with: the local and Dask engines agree."""
-    from .cleaning import hysteresis as hyst
-
     ctx = t if hysteresis else 0
     top, bottom = max(0, ys[0] - ctx), min(source.height, ys[-1] + t + ctx)
     if getattr(source, "soft", False) is None:
@@ -338,13 +332,13 @@ def _default_rows_per_read(width: int, t: int, itemsize: int) -> int:
 def _dask_client(scheduler: str | None, workers: int | None, client: Any, timeout: float = SCHEDULER_TIMEOUT) -> tuple[Any, Any]:
     """``(client, cluster or None)``; a cluster made here is closed by the caller."""
     try:
-        import distributed
+        import distributed  # optional: distributed
     except ImportError:
         raise ImportError("engine='dask' needs dask.distributed: pip install 'roadgraph[dask]'") from None
     if client is not None:
         return client, None
     if scheduler is not None:
-        from distributed.comm.addressing import parse_address, parse_host_port
+        from distributed.comm.addressing import parse_address, parse_host_port  # optional: distributed
 
         try:
             scheme, loc = parse_address(str(scheduler))

@@ -40,6 +40,8 @@ import numpy as np
 
 from . import _native
 from ._params import ClassicParams
+from ._validate import as_mask
+from .cleaning import CleanParams, _batch, clean_batch, hysteresis
 from .graph import Graph
 
 if TYPE_CHECKING:
@@ -48,13 +50,10 @@ if TYPE_CHECKING:
 __all__ = ["ClassicParams", "parse_batch_classic", "parse_classic", "graphs_from_skeletons", "as_mask_batch"]
 
 
-
 def as_mask_batch(images: Any, name: str = "images") -> np.ndarray:
     """Masks (n, h, w) as C-contiguous uint8, road = nonzero (see :mod:`roadgraph._validate`);
     a sequence of equally shaped 2-D masks is stacked. A C-contiguous uint8 batch is used as
     is (no copy)."""
-    from ._validate import as_mask
-
     if isinstance(images, (list, tuple)):
         if not images:
             return np.zeros((0, 1, 1), np.uint8)
@@ -80,8 +79,6 @@ def _params(params: ClassicParams | None, kw: dict) -> ClassicParams:
 
 
 def _clean_params(clean: Any) -> CleanParams | None:
-    from .cleaning import CleanParams
-
     if clean is True:
         return CleanParams()
     if clean is False or clean is None:
@@ -160,8 +157,6 @@ def parse_batch_classic(
     parser alone on clean layouts (an image cleaning leaves unchanged is parsed once), 1.7x
     on mild and 2.0x on medium corruptions (Argoverse dev layouts, 2 cores).
     """
-    from .cleaning import _batch
-
     p = _params(params, kw)
     cp = _clean_params(clean)
     arr, soft = _batch(images, "images", _soft)
@@ -174,9 +169,7 @@ def parse_batch_classic(
         return _unpack(packed, h, w)
     if thinning != "skimage":
         raise ValueError(f"thinning: expected 'rust' or 'skimage', got {thinning!r}")
-    from skimage.morphology import skeletonize
-
-    from .cleaning import clean_batch, hysteresis
+    from skimage.morphology import skeletonize  # optional: skimage
 
     if cp is not None:
         masks = clean_batch(arr, cp, classic=p)

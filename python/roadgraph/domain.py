@@ -57,6 +57,10 @@ import cv2
 import numpy as np
 
 from . import _native
+from ._validate import is_soft
+from .classic import parse_batch_classic
+from .cleaning import CleanParams
+from .imaging import draw_graph
 
 __all__ = [
     "TrainingDomain",
@@ -148,7 +152,7 @@ class TrainingDomain:
 def domain_of(checkpoint: Any, *, framed: bool, size: int | None = None) -> TrainingDomain:
     """The training domain of a model (a shipped name or a path), read from its file. A file
     that records none (a checkpoint older than 0.2) is a ``ValueError`` naming the fix."""
-    from .model.checkpoint import training_domain
+    from .model.checkpoint import training_domain  # deferred: torch
 
     rec = training_domain(checkpoint)
     if rec is None:
@@ -172,8 +176,6 @@ def check_normalize(value: Any, name: str = "normalize") -> Any:
 
 
 def _as_batch(images: Any) -> tuple[np.ndarray, bool]:
-    from ._validate import is_soft
-
     a = np.asarray(images)
     if a.ndim == 2:
         a = a[None]
@@ -248,8 +250,6 @@ def redraw(images: Any, width: float | Sequence[float]) -> np.ndarray:
     ndarray, the shape of ``images``
         ``uint8`` 0/1 for masks, ``float32`` in [0, 1] for probability maps.
     """
-    from .cleaning import CleanParams
-
     a, soft = _as_batch(images)
     n = len(a)
     widths = np.broadcast_to(np.asarray(width, np.float64), (n,))
@@ -293,9 +293,6 @@ def redraw_graph(images: Any, width: float | Sequence[float]) -> np.ndarray:
 
     Parameters, returns: as :func:`redraw`.
     """
-    from .classic import parse_batch_classic
-    from .imaging import draw_graph
-
     a, soft = _as_batch(images)
     n = len(a)
     widths = np.broadcast_to(np.asarray(width, np.float64), (n,))

@@ -37,6 +37,8 @@ Examples
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 import os
 import pickle
@@ -44,9 +46,17 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
+import networkx as nx
 import numpy as np
 
+from ._fs import write_bytes_atomic
+from .data.io import read_input
 from .graph import Graph
+from .graphio import GraphFile
+from .imaging import draw_graph
+from .maps import merge_tile_graphs
+from .parsing import METHODS, parse_batch
 
 __all__ = [
     "FRAME_M",
@@ -218,8 +228,6 @@ class MetricGraph:
         """A :class:`roadgraph.graphio.GraphFile` in ``frame`` (default: the nodes' bounding
         box on a 100 m grid): 1 px = 1 m, transform to the poses' metres, ``crs`` if given,
         observation counts as ``edge_observations`` / ``node_observations``."""
-        from .graphio import GraphFile
-
         if frame is None:
             frame = metric_frame(np.c_[self.nodes_m, np.zeros(len(self.nodes_m))] if len(self.nodes_m) else [[0, 0, 0]], 10.0)
         px = frame.to_pixels(self.nodes_m)
@@ -279,10 +287,6 @@ class MetricGraph:
     def to_graphml(self, crs: str | None = None) -> bytes:
         """:meth:`to_networkx` as GraphML bytes (attributes as strings, as ``osmnx.save_graphml``
         writes them; ``geometry`` as WKT)."""
-        import io
-
-        import networkx as nx
-
         G = self.to_networkx(crs)
         for _, d in G.nodes(data=True):
             for k, v in list(d.items()):
@@ -300,8 +304,6 @@ class MetricGraph:
 def read_poses(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
     """``file,x,y,yaw`` rows of a poses CSV: the file names and an (N, 3) float64 array.
     Raises ValueError naming the file and the row of a bad line."""
-    import csv
-
     p = os.fspath(path)
     names: list[str] = []
     rows: list[tuple[float, float, float]] = []
@@ -324,8 +326,6 @@ def read_poses(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
 
 def write_poses(path: str | os.PathLike, names: Sequence[str], poses: Any) -> None:
     """Write a ``file,x,y,yaw`` CSV atomically."""
-    from ._fs import write_bytes_atomic
-
     p = np.asarray(poses, np.float64).reshape(-1, 3)
     lines = ["file,x,y,yaw"] + [f"{n},{x:.4f},{y:.4f},{a:.6f}" for n, (x, y, a) in zip(names, p.tolist())]
     write_bytes_atomic(path, ("\n".join(lines) + "\n").encode())
@@ -555,11 +555,8 @@ class MapBuilder:
         if fusion not in FUSIONS:
             raise ValueError(f"fusion: expected one of {', '.join(FUSIONS)}, got {fusion!r}")
         self.fusion = fusion
-        if not callable(method):
-            from .parsing import METHODS
-
-            if method not in METHODS:
-                raise ValueError(f"method: expected one of {', '.join(METHODS)} or a callable, got {method!r}")
+        if not callable(method) and method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)} or a callable, got {method!r}")
         self.method = method
         self.parse_kwargs = dict(parse_kwargs)
         self.register = bool(register)
@@ -623,8 +620,6 @@ class MapBuilder:
 
     def save_state(self, path: str | os.PathLike) -> None:
         """Pickle the builder (grid, tile graphs, correction, poses) to ``path`` atomically."""
-        from ._fs import write_bytes_atomic
-
         self._flush()
         write_bytes_atomic(path, pickle.dumps(self, protocol=pickle.HIGHEST_PROTOCOL))
 
@@ -679,8 +674,6 @@ class MapBuilder:
         self, img: np.ndarray, pose: np.ndarray, box: tuple[int, int, int, int], res: float, border: float = 0.0
     ) -> np.ndarray:
         """``img`` (frame pixels) resampled onto the world box (bilinear; ``border`` outside)."""
-        import cv2
-
         i0, j0, w, h = box
         m = self._world_affine(pose, i0, j0, res)
         return cv2.warpAffine(
@@ -721,7 +714,6 @@ class MapBuilder:
     def _flush(self) -> None:
         if not self._pending:
             return
-        from .imaging import draw_graph
 
         frames = np.stack([p for p, _ in self._pending])
         graphs = _parse(self.method, frames, self.parse_kwargs)
@@ -789,8 +781,6 @@ class MapBuilder:
     def _register(self, p: np.ndarray, pose: np.ndarray) -> np.ndarray | None:
         """Offset ``(dx, dy, dyaw)`` that aligns the frame to the map, or None (no overlap,
         no road, no clear single peak, peak at the window's edge)."""
-        import cv2
-
         r = self.reg
         if float((p >= 0.5).mean()) < r.min_road:
             return None
@@ -917,8 +907,6 @@ class MapBuilder:
         return self._graph
 
     def _merge(self) -> MetricGraph:
-        from .maps import merge_tile_graphs
-
         keys = [k for k, g in self._tiles.items() if g is not None]
         res = self._grid.res
         if not keys:
@@ -964,7 +952,6 @@ def _parse(method: Any, frames: np.ndarray, kwargs: Mapping[str, Any]) -> list[G
         if len(out) != len(frames) or not all(isinstance(g, Graph) for g in out):
             raise TypeError("method: a parser must return one roadgraph.Graph per image")
         return out
-    from .parsing import parse_batch
 
     return parse_batch(frames, method, **dict(kwargs))
 
@@ -984,8 +971,6 @@ def fuse_files(
     first ``len(builder)`` (a builder loaded from ``state`` continues where it stopped);
     the builder is written to ``state`` every ``every`` frames and at the end. ``progress``:
     called with the number of frames done after each frame. Returns the builder."""
-    from .data.io import read_input
-
     p = np.asarray(poses, np.float64).reshape(-1, 3)
     if len(p) != len(names):
         raise ValueError(f"poses: {len(p)} poses for {len(names)} files")

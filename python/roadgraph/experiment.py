@@ -47,16 +47,33 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
 import math
+import multiprocessing as mp
 import os
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
+import numpy as np
+
 from ._config import default_of
-from .train.config import CalibrateSettings
+from ._fs import write_bytes_atomic
+from .data.osm_export import export_patches
+from .model.config import ModelConfig
+from .osm import read
+from .synth import generate
+from .train.config import CalibrateSettings, TrainConfig
+from .train.data import corruption_mix, synth_mix
+from .train.validate import evaluate_folder, evaluate_synthetic
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python < 3.11
+    import tomli as tomllib
 
 __all__ = [
     "ExperimentError",
@@ -100,14 +117,10 @@ class ExperimentError(ValueError):
 
 
 def _train_fields() -> dict:
-    from .train.config import TrainConfig
-
     return {f.name: f for f in dataclasses.fields(TrainConfig) if f.name not in _RESERVED}
 
 
 def _model_fields() -> dict:
-    from .model.config import ModelConfig
-
     return {f.name: f for f in dataclasses.fields(ModelConfig)}
 
 
@@ -187,10 +200,6 @@ class Experiment:
 
 
 def _load_toml(path: str) -> dict:
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover - Python < 3.11
-        import tomli as tomllib
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -297,9 +306,6 @@ def load_config(path: str) -> Experiment:
     if baseline not in variants:
         raise ExperimentError(f"[experiment] baseline {baseline!r} is not a variant ({', '.join(variants)})")
     # every variant's settings must make a valid TrainConfig / ModelConfig
-    from .model.config import ModelConfig
-    from .train.data import corruption_mix, synth_mix
-
     for vn, over in variants.items():
         merged = {**train, **over}
         try:
@@ -382,12 +388,6 @@ _DATA_PREFIX = "@data/"
 def _check_generator(params: Any, where: str) -> None:
     """Every parameter set of a synthetic mix must be accepted by the generator (fail now,
     not at the first batch of some run)."""
-    from .train.data import synth_mix
-
-    try:
-        from .synth import generate
-    except ImportError:  # pragma: no cover - native module not built
-        return
     for k, (_, kw) in enumerate(synth_mix(params)):
         try:
             generate(1, seed=0, **kw)
@@ -437,9 +437,6 @@ def _at(p: Any, out: str) -> Any:
 def _make_data(ex: Experiment, out: str, log) -> None:
     """Generate each ``[data.NAME]`` set once (:func:`roadgraph.data.osm_export.export_patches`,
     what ``roadgraph osm-patches`` runs) into OUT/data/NAME; the folder appears when complete."""
-    from .data.osm_export import export_patches
-    from .osm import read
-
     for dn, d in ex.data.items():
         dst = os.path.join(out, "data", dn)
         if os.path.isfile(os.path.join(dst, "labels.csv")):
@@ -471,14 +468,11 @@ def _execute(args: tuple) -> dict:
     ``result.json`` last (atomically)."""
     settings, run_dir, threads, device = args
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    import torch
+    import torch  # deferred: torch
 
     torch.set_num_threads(threads)
-    from ._fs import write_bytes_atomic
-    from .model.config import ModelConfig
-    from .train.calibrate import calibrate, write_calibrated
-    from .train.loop import TrainConfig, World, train
-    from .train.validate import evaluate_folder, evaluate_synthetic
+    from .train.calibrate import calibrate, write_calibrated  # deferred: torch
+    from .train.loop import World, train  # deferred: torch
 
     t0 = time.time()
     tdir = os.path.join(run_dir, "train")
@@ -526,8 +520,6 @@ def _execute(args: tuple) -> dict:
 def run_experiment(ex: Experiment, out: str, *, jobs: int | None = None, log=print) -> list[dict]:
     """Run every unfinished run of ``ex`` under ``out`` (``jobs`` processes at once), then
     write the summaries (:func:`summarise`). Returns the result rows."""
-    from ._fs import write_bytes_atomic
-
     runs = ex.runs()
     # check recorded settings before anything runs (and before anything is written)
     plan = []
@@ -590,9 +582,6 @@ def run_experiment(ex: Experiment, out: str, *, jobs: int | None = None, log=pri
                 res = _execute(a)
                 log(f"done {r.name} in {res['total_s']:.0f} s ({time.time() - t0:.0f} s elapsed)")
         else:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
             with ProcessPoolExecutor(n_jobs, mp_context=mp.get_context("spawn")) as pool:
                 futs = {pool.submit(_execute, a): r for (r, _, _), a in zip(todo, args)}
                 for fut in as_completed(futs):
@@ -626,8 +615,6 @@ def _metric_columns(rows: Sequence[Mapping]) -> list[str]:
 
 
 def _mean_std(v: Sequence[float]) -> tuple[float, float]:
-    import numpy as np
-
     a = np.asarray(v, dtype=np.float64)
     return float(a.mean()), float(a.std(ddof=1)) if len(a) > 1 else float("nan")
 
@@ -636,8 +623,6 @@ def compare(values: Sequence[float], baseline: Sequence[float]) -> dict:
     """Difference of means and whether it lies beyond the seed spread: Welch's t-test
     (unequal variances) at p < 0.05, when both sides have >= 2 seeds; identical constant
     samples never differ."""
-    import numpy as np
-
     a, b = np.asarray(values, np.float64), np.asarray(baseline, np.float64)
     out = {"diff": float(a.mean() - b.mean()), "p": float("nan"), "differs": False}
     if len(a) < 2 or len(b) < 2:
@@ -646,7 +631,8 @@ def compare(values: Sequence[float], baseline: Sequence[float]) -> dict:
         out["p"] = 1.0 if a.mean() == b.mean() else 0.0
         out["differs"] = a.mean() != b.mean()
         return out
-    from scipy.stats import ttest_ind
+
+    from scipy.stats import ttest_ind  # deferred: import time (about 1 s, on `roadgraph --help` too)
 
     p = float(ttest_ind(a, b, equal_var=False).pvalue)
     out.update(p=p, differs=bool(p < 0.05))
@@ -659,8 +645,6 @@ def summarise(
     """Write ``results.csv`` (one row per run), ``results.md`` (per variant: mean +- std over
     seeds of each metric, its difference from the baseline and whether that lies beyond the
     seed spread) and ``results.png`` (when matplotlib is installed). Returns the summary."""
-    from ._fs import write_bytes_atomic
-
     rows = sorted(
         rows,
         key=lambda r: ((list(order).index(r["variant"]) if order and r["variant"] in order else 1e9), r["variant"], r["seed"]),
@@ -678,7 +662,6 @@ def summarise(
         "calibrate_s",
         "total_s",
     ]
-    import io
 
     buf = io.StringIO()
     w = csv.DictWriter(buf, fields, extrasaction="ignore")
@@ -746,10 +729,10 @@ def summarise(
 
 def _plot(summary: dict, variants: list, cols: list, head: dict, baseline: str, path: str, title: str) -> str | None:
     try:
-        import matplotlib
+        import matplotlib  # optional: matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # optional: matplotlib
     except ImportError:
         return None
     fig, axes = plt.subplots(1, len(cols), figsize=(3.2 * len(cols) + 1, 0.45 * len(variants) + 1.6), squeeze=False)

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ._fs import atomic_write
 from .graphio import graph_transform_of_raster, raster_transform_of_graph
 
 __all__ = ["GeoError", "RasterSource", "NpySource", "open_raster", "write_geotiff", "GEOTIFF_EXTENSIONS"]
@@ -53,7 +54,7 @@ class GeoError(ValueError):
 
 def _rasterio() -> Any:
     try:
-        import rasterio
+        import rasterio  # optional: rasterio
     except ImportError:  # pragma: no cover - depends on the environment
         raise ImportError("reading GeoTIFF needs rasterio: pip install 'roadgraph[geo]'") from None
     return rasterio
@@ -231,7 +232,7 @@ class RasterSource(_WindowSource):
             raise
 
     def _raw_rows(self, y0: int, y1: int) -> np.ndarray:
-        from rasterio.windows import Window
+        from rasterio.windows import Window  # optional: rasterio
 
         try:
             return self._ds.read(self.band, window=Window(0, y0, self.width, y1 - y0))
@@ -343,10 +344,8 @@ def write_geotiff(
     ``transform`` is in the graph convention (:mod:`roadgraph.graphio`; the file gets the
     pixel-corner geotransform); ``nbits=1`` stores a 0/1 (or 0/255, stored as 0/1) mask in one
     bit per pixel."""
-    from ._fs import atomic_write
-
     rio = _rasterio()
-    from affine import Affine
+    from affine import Affine  # optional: affine
 
     img = np.asarray(image)
     if img.ndim != 2 or img.size == 0:
@@ -376,7 +375,7 @@ def write_geotiff(
         os.environ.setdefault("GDAL_CACHEMAX", str(GDAL_CACHE_BYTES >> 20))
         with rio.open(tmp, "w", **profile) as dst:
             rows = max(256, (64 << 20) // max(1, w * img.dtype.itemsize))
-            from rasterio.windows import Window
+            from rasterio.windows import Window  # optional: rasterio
 
             for y in range(0, h, rows):
                 y1 = min(h, y + rows)

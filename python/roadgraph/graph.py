@@ -21,8 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from . import _native
 from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
+from ._validate import as_input, check_float
 
 __all__ = ["Graph", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch"]
 
@@ -184,7 +186,7 @@ class Graph:
     # ---------------------------------------------------------------- networkx
     def to_networkx(self) -> Any:
         """A ``networkx.Graph``; node ``i`` has attributes ``x`` and ``y`` (pixels)."""
-        import networkx as nx
+        import networkx as nx  # deferred: import time (networkx takes longer to import than ``import roadgraph``)
 
         g = nx.Graph(width=self.width, height=self.height)
         for i, (x, y) in enumerate(self.nodes.tolist()):
@@ -295,7 +297,7 @@ class Graph:
         -------
         np.ndarray, shape (height * scale, width * scale, 3), uint8, **RGB**.
         """
-        import cv2
+        import cv2  # deferred: import time (OpenCV doubles the time of ``import roadgraph``)
 
         scale = int(scale)
         if not 1 <= scale <= 32:
@@ -309,7 +311,6 @@ class Graph:
                 img = img[..., :3].max(axis=2)
             if img.shape != (h, w):
                 raise ValueError(f"image: expected shape ({h}, {w}), got {img.shape}")
-            from ._validate import as_input
 
             arr, soft = as_input(img, "image", ndim=(2,))
             if soft:
@@ -332,7 +333,7 @@ class Graph:
 
     def save_overlay(self, path: str | os.PathLike, image: Any = None, *, scale: int = 4, **kw: Any) -> None:
         """Write :meth:`draw` as a PNG, atomically."""
-        import cv2
+        import cv2  # deferred: import time (see draw)
 
         rgb = self.draw(image, scale=scale, **kw)
         ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]))
@@ -454,9 +455,6 @@ def simplify_batch(graphs: Sequence[Graph], tol: float = 3.0) -> list[Graph]:
     >>> simplify_batch([g], tol=1.0)[0].nodes.tolist()
     [[0.0, 0.0], [20.0, 0.0]]
     """
-    from . import _native
-    from ._validate import check_float
-
     t = check_float(tol, "tol", min=0.0)
     graphs = list(graphs)
     if not all(isinstance(g, Graph) for g in graphs):
@@ -508,8 +506,6 @@ def planarize_batch(graphs: Sequence[Graph]) -> list[Graph]:
     >>> h.nodes[4].tolist(), h.edges.tolist()
     ([10.0, 5.0], [[0, 4], [1, 4], [2, 4], [3, 4]])
     """
-    from . import _native
-
     graphs = list(graphs)
     if not all(isinstance(g, Graph) for g in graphs):
         raise TypeError("graphs: expected a sequence of roadgraph.Graph")

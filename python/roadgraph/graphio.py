@@ -49,6 +49,7 @@ Examples
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -56,6 +57,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import networkx as nx
 import numpy as np
 
 from ._fs import write_all_atomic, write_bytes_atomic
@@ -316,15 +318,13 @@ class GraphFile:
         ``oneway=False``, ``reversed``, ``osmid`` (the edge index) and, when shapely is
         installed, ``geometry`` (a ``LineString`` in the node coordinates). A graph without
         georeferencing keeps pixel coordinates (``crs`` attribute ``None``)."""
-        import networkx as nx
-
         g = self.graph
         geo = self.transform is not None and self.crs is not None
         xy = self.world_nodes(self.crs if crs is None else crs) if geo else self._apply(g.nodes)
         out_crs = (_crs_string(self.crs if crs is None else crs)) if geo else None
         lengths = self.edge_lengths_m()
         try:
-            from shapely.geometry import LineString
+            from shapely.geometry import LineString  # optional: shapely
         except ImportError:  # geometry is optional in osmnx too (straight edges need none)
             LineString = None
         G = nx.MultiDiGraph(crs=out_crs, width=g.width, height=g.height, metres_per_pixel=self.scale(), created_with="roadgraph")
@@ -342,10 +342,6 @@ class GraphFile:
     def to_graphml(self, crs: str | None = "EPSG:4326") -> bytes:
         """:meth:`to_networkx` as GraphML bytes (attributes as strings, as ``osmnx.save_graphml``
         writes them; ``geometry`` as WKT)."""
-        import io
-
-        import networkx as nx
-
         G = self.to_networkx(crs)
         for _, d in G.nodes(data=True):
             for k, v in list(d.items()):
@@ -377,8 +373,8 @@ class GraphFile:
         ``"EPSG:4326"``). A graph without georeferencing keeps its pixel coordinates (or its
         transform's units) and has no CRS (``crs`` must then be ``None``)."""
         try:  # deferred: geopandas (and shapely, which it needs) is the optional ``geo`` extra
-            import geopandas as gpd
-            import shapely
+            import geopandas as gpd  # optional: geopandas
+            import shapely  # optional: shapely
         except ImportError:  # pragma: no cover - depends on the environment
             raise ImportError("GeoDataFrames need geopandas: pip install 'roadgraph[geo]'") from None
         g = self.graph
@@ -458,9 +454,8 @@ def geoparquet_files(graph_file: GraphFile, path: str | os.PathLike, crs: str | 
     (one row per road, ``LineString``) at ``path``, the nodes beside it (``roads.parquet`` ->
     ``roads.nodes.parquet``). ``crs``: as :meth:`GraphFile.to_geopandas` (``None``: the map's
     own). Nothing is written; :func:`write_geoparquet` writes them."""
-    import io
-
     try:  # deferred: pyarrow is the optional ``geo`` extra
+        # optional: pyarrow
         import pyarrow  # noqa: F401 - geopandas writes Parquet with it
     except ImportError:  # pragma: no cover - depends on the environment
         raise ImportError("GeoParquet needs pyarrow: pip install 'roadgraph[geo]'") from None
@@ -486,7 +481,7 @@ def write_geoparquet(graph_file: GraphFile, path: str | os.PathLike, crs: str | 
 # ------------------------------------------------------------------ CRS helpers
 def _pyproj() -> Any:
     try:
-        import pyproj
+        import pyproj  # optional: pyproj
     except ImportError:  # pragma: no cover - depends on the environment
         raise ImportError("coordinate reference systems need pyproj: pip install 'roadgraph[geo]'") from None
     return pyproj
@@ -495,7 +490,7 @@ def _pyproj() -> Any:
 def _check_crs(crs: str) -> str:
     """``crs`` if pyproj knows it (unchecked when pyproj is not installed); ValueError if not."""
     try:
-        import pyproj
+        import pyproj  # optional: pyproj
     except ImportError:  # pragma: no cover - depends on the environment
         return crs
     try:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _native as n
 from ._defaults import ROAD_WIDTH
 from ._validate import as_mask, check_float
 from .graph import Graph
@@ -25,8 +26,6 @@ __all__ = ["draw_graph", "thin", "thin_batch", "normalize_width", "label_compone
 
 
 def _native():
-    from . import _native as n
-
     return n
 
 

@@ -37,8 +37,11 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra, maximum_bipartite_matching
+from scipy.spatial import cKDTree
 
-from .graph import Graph
+from .graph import Graph, planarize_batch
 
 __all__ = [
     "APLS_PRESETS",
@@ -86,11 +89,6 @@ def match_points(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarra
     Maximum cardinality, then minimum total distance (see the module docstring).
     Returns index arrays ``(ia, ib)`` of the matched pairs.
     """
-    from scipy.optimize import linear_sum_assignment
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
     a = np.asarray(a, np.float64).reshape(-1, 2)
     b = np.asarray(b, np.float64).reshape(-1, 2)
     if len(a) == 0 or len(b) == 0:
@@ -128,6 +126,8 @@ def match_points(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarra
             cost[ra, rb] = cd - big
             cand = np.zeros((len(ua), len(ub)), bool)
             cand[ra, rb] = True
+            from scipy.optimize import linear_sum_assignment  # deferred: import time (about 1 s, on `roadgraph --help` too)
+
             ga, gb = linear_sum_assignment(cost)
             keep = cand[ga, gb]
             ga, gb = ga[keep], gb[keep]
@@ -137,8 +137,6 @@ def match_points(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarra
 
 
 def _zero_pairs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from scipy.spatial import cKDTree
-
     pairs = cKDTree(a).query_ball_tree(cKDTree(b), 0.0)
     i = [k for k, js in enumerate(pairs) for _ in js]
     j = [x for js in pairs for x in js]
@@ -339,8 +337,6 @@ def _chains(nodes: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarra
     nodes are left out). Returns, per edge, its chain id (-1 on a loop) and the positions
     along its chain of its two ends (``pu``, ``pv``, from the chain's first end), and the
     length of each chain."""
-    from scipy.sparse.csgraph import connected_components, dijkstra
-
     N, E = len(nodes), len(edges)
     deg = np.bincount(edges.ravel(), minlength=N)
     u, v = edges[:, 0], edges[:, 1]
@@ -412,8 +408,6 @@ def _insert(nodes: np.ndarray, edges: np.ndarray, w: np.ndarray, eid: np.ndarray
 
 def _csgraph(n: int, edges: np.ndarray, w: np.ndarray):
     """Symmetric (both directions stored) sparse weights: search it with ``directed=True``."""
-    from scipy.sparse import csr_matrix
-
     w = np.maximum(w, 1e-9)  # zero-length edges stay edges
     return csr_matrix((np.r_[w, w], (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])), shape=(n, n))
 
@@ -436,8 +430,6 @@ def _snap(
 
     With ``dirs`` (P, 2) only edges whose direction is within the angle whose squared sine is
     ``max_sin2`` count. Returns (edge id or -1, t on it, distance; inf where none)."""
-    from scipy.spatial import cKDTree
-
     P = len(points)
     eid_out = np.full(P, -1, np.int64)
     t_out = np.zeros(P)
@@ -482,8 +474,6 @@ def _snap_one_to_one(
     """City-Scale snapping: the other graph is sampled every ``step``; control points, nearest
     first, take the nearest free sample within ``radius`` (of their 10 nearest) and make every
     sample within ``block`` of it taken."""
-    from scipy.spatial import cKDTree
-
     P = len(points)
     eid = np.full(P, -1, np.int64)
     t = np.zeros(P)
@@ -569,8 +559,6 @@ def _filter(pos: np.ndarray, g: Graph, p: dict[str, Any], s: float) -> np.ndarra
 
 def _apls_half(ga: Graph, gb: Graph, p: dict[str, Any], s: float, max_nodes: int | None, seed: int) -> dict[str, Any]:
     """C(A -> B): control points of A snapped into B, path lengths compared."""
-    from scipy.sparse.csgraph import dijkstra
-
     an, ae, aw, cp = _control(ga, p, s)
     out = {"c": 0.0, "pairs": 0, "control": 0, "used": 0, "snapped": 0, "undefined": False}
     if len(ae) == 0 or len(cp) == 0:
@@ -834,9 +822,6 @@ def _topo_seeds(gn: np.ndarray, ge: np.ndarray, spacing: float, twice: bool = Fa
 
 
 def _max_matching(rows: np.ndarray, cols: np.ndarray, n_rows: int, n_cols: int) -> int:
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import maximum_bipartite_matching
-
     if len(rows) == 0:
         return 0
     m = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_rows, n_cols))
@@ -865,9 +850,6 @@ def topo(pred: Graph, gt: Graph, *, metres_per_pixel: float = 1.0, preset: str |
     Returns ``{"topo_precision", "topo_recall", "topo_f1", "topo_seeds", "topo_seeds_kept",
     "topo_preset"}``.
     """
-    from scipy.sparse.csgraph import dijkstra
-    from scipy.spatial import cKDTree
-
     _check_graph(pred, "pred")
     _check_graph(gt, "gt")
     s = _positive(metres_per_pixel, "metres_per_pixel")
@@ -1009,8 +991,6 @@ def evaluate(
     s = _positive(metres_per_pixel, "metres_per_pixel")
     out: dict[str, Any] = {"planar_truth": bool(planar_truth)}
     if planar_truth:
-        from .graph import planarize_batch
-
         try:
             planar = planarize_batch([gt])[0]
         except ValueError as e:

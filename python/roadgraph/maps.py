@@ -79,7 +79,9 @@ from ._tiling import (
     merge_tile_graphs,
     tile_origins,
 )
+from .geo import open_raster
 from .graph import Graph
+from .graphio import GraphFile
 from .pipeline import METHODS, Parser as Pipeline
 
 __all__ = [
@@ -270,9 +272,6 @@ def parse_geotiff(
     (``engine="dask"``, merging parameters, ...). Raises :class:`roadgraph.geo.GeoError` for
     a file without a CRS (unless ``require_crs=False``), or with several bands and no ``band``.
     """
-    from .geo import open_raster
-    from .graphio import GraphFile
-
     src = open_raster(path, band=band, soft=soft, require_crs=require_crs)
     try:
         g = parse_map(src, method, tile, overlap, **kwargs)

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from .graph import Graph
-from .topology import BAND, NUM_CLASSES
+from .topology import BAND, NUM_CLASSES, minimal_nodes, topology_labels
 
 __all__ = [
     "TripletCounts",
@@ -238,8 +238,6 @@ def average_nodes(graphs_or_counts: Iterable[Any]) -> float:
 
 def exceeding_ratio(graphs_or_counts: Iterable[Any], true: Iterable[int]) -> float:
     """``sum(predicted nodes) / sum(minimal ideal nodes of the true labels) - 1``."""
-    from .topology import minimal_nodes
-
     n = _node_counts(graphs_or_counts)
     t = _labels(true, "true")
     if len(n) != len(t):
@@ -256,8 +254,6 @@ def evaluate_topology(graphs: Sequence[Graph], true: Iterable[int], band: float 
     Returns ``{"n", "accuracy", "avg_nodes", "exceeding_ratio", "confusion", "pred"}``
     (``confusion`` and ``pred`` as plain lists, JSON-ready).
     """
-    from .topology import topology_labels
-
     graphs = list(graphs)
     t = _labels(true, "true")
     if len(graphs) != len(t):

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _native as n
 from .graph import Graph
 from .graphio import GraphFile, local_mercator_crs, reproject, utm_crs
 
@@ -65,8 +66,6 @@ ATTRIBUTION = (
 
 
 def _native() -> Any:
-    from . import _native as n
-
     return n
 
 

@@ -23,14 +23,25 @@ Data (c) OpenStreetMap contributors, ODbL 1.0 (:data:`roadgraph.osm.ATTRIBUTION`
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
+import scipy.sparse as sp
+from scipy.ndimage import gaussian_filter1d
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
-from .drive import FRAME_M, FRAME_SIZE, MetricGraph, world_to_frame
-from .graph import Graph
+from . import _native
+from ._fs import write_bytes_atomic
+from .corruption import corrupt
+from .drive import FRAME_M, FRAME_SIZE, MetricGraph, metric_frame, world_to_frame, write_poses
+from .graph import Graph, simplify_batch
+from .osm import ATTRIBUTION
 
 __all__ = ["Drive", "simulate_drive", "random_route", "render_frames", "pose_errors", "seen_truth", "write_drive"]
 
@@ -70,9 +81,6 @@ def _adjacency(edges: np.ndarray, n: int) -> list[list[int]]:
 def random_route(nodes: np.ndarray, edges: np.ndarray, length_m: float, rng: np.random.Generator) -> np.ndarray:
     """A random walk of about ``length_m`` metres: (K, 2) float64 polyline of node positions.
     Starts on a random edge of the largest connected part; turns at junctions at random."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-
     n = len(nodes)
     m = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     _, lab = connected_components(m, directed=False)
@@ -128,8 +136,6 @@ def pose_errors(
     drift_length_m: float = 150.0,
 ) -> np.ndarray:
     """Pose errors (n, 3): white noise plus a smooth drift (see the module docstring)."""
-    from scipy.ndimage import gaussian_filter1d
-
     err = np.zeros((n, 3))
     err[:, :2] += rng.normal(0.0, noise_m, (n, 2))
     err[:, 2] += rng.normal(0.0, math.radians(noise_deg), n)
@@ -147,8 +153,6 @@ class _Network:
     """Edges of a network with a grid index of their densified points (for frame rendering)."""
 
     def __init__(self, nodes: np.ndarray, edges: np.ndarray, spacing: float = 10.0) -> None:
-        from scipy.spatial import cKDTree
-
         self.nodes, self.edges = nodes, edges
         a, b = nodes[edges[:, 0]], nodes[edges[:, 1]]
         ln = np.hypot(*(b - a).T)
@@ -175,8 +179,6 @@ def render_frames(
     width: float = 7.0,
 ) -> np.ndarray:
     """Masks (N, S, S) uint8 0/1 of the network seen at ``poses`` (the drive conventions)."""
-    from . import _native
-
     net = _Network(nodes, edges)
     out = np.zeros((len(poses), size, size), np.uint8)
     reach = frame_m * math.sqrt(1.25)
@@ -197,8 +199,6 @@ def seen_truth(
 ) -> MetricGraph:
     """The part of the network seen by frames at ``poses``: pieces of road (1 m) whose midpoint
     lies inside a frame, simplified; counts are the frames that saw each piece."""
-    from .graph import simplify_batch
-
     a, b = nodes[edges[:, 0]], nodes[edges[:, 1]]
     ln = np.hypot(*(b - a).T)
     k = np.maximum(1, np.ceil(ln / 1.0)).astype(np.int64)
@@ -206,7 +206,6 @@ def seen_truth(
     t0 = np.concatenate([np.arange(kk) / kk for kk in k.tolist()])
     t1 = np.concatenate([np.arange(1, kk + 1) / kk for kk in k.tolist()])
     mid = a[eid] + (b - a)[eid] * ((t0 + t1) / 2)[:, None]
-    from scipy.spatial import cKDTree
 
     tree = cKDTree(mid)
     seen = np.zeros(len(mid), np.int64)
@@ -267,8 +266,6 @@ def simulate_drive(
     """A drive of ``frames`` frames on ``net`` (a :class:`roadgraph.osm.RoadNetwork`, or a
     ``(nodes (N, 2) metres, edges (E, 2))`` pair); see the module docstring. Deterministic by
     ``seed``. ``preset``: a corruption preset of :func:`roadgraph.corrupt` (None: clean)."""
-    from .corruption import corrupt
-
     if int(frames) < 1:
         raise ValueError(f"frames: must be >= 1, got {frames}")
     if not (math.isfinite(step_m) and step_m > 0):
@@ -316,15 +313,6 @@ def write_drive(
     out/poses.csv`` reads them), ``out/truth.json`` (the driven truth in the metric frame of the poses,
     :func:`roadgraph.drive.metric_frame`), ``out/true_poses.csv``, ``out/drive.json`` (the
     settings) and ``out/ATTRIBUTION``. Returns a summary dict."""
-    import json
-    import os
-
-    import cv2
-
-    from ._fs import write_bytes_atomic
-    from .drive import metric_frame, write_poses
-    from .osm import ATTRIBUTION
-
     fdir = os.path.join(out, "frames")
     os.makedirs(fdir, exist_ok=True)
     digits = max(6, len(str(len(drive.frames) - 1)))

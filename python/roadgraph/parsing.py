@@ -39,7 +39,7 @@ import numpy as np
 
 from ._validate import as_input
 from .graph import Graph
-from .pipeline import METHODS, Parser, parser_from
+from .pipeline import METHODS, PRESETS, Parser, parser_from
 
 __all__ = ["parse", "parse_batch", "as_input", "METHODS"]
 
@@ -74,8 +74,6 @@ def _resolve(parser: Any, kwargs: dict, stacklevel: int = 3) -> Parser:
 
 
 def _preset_names() -> tuple[str, ...]:
-    from .pipeline import PRESETS
-
     return tuple(PRESETS)
 
 

@@ -42,15 +42,23 @@ Graph(num_nodes=2, num_edges=1, size=128x128)
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Callable
 
+import cv2
 import numpy as np
 
+from ._mapengine import parse_map_resolved
+from ._tiling import TILE, _map_input
 from ._validate import as_input, check_float, check_int
-from .domain import check_normalize
-from .graph import Graph
+from .classic import parse_batch_classic
+from .cleaning import CleanParams
+from .domain import DomainWarning, check_normalize, measure_widths, out_of_domain, rescale, to_framed_domain, warn_outside
+from .graph import Graph, simplify_batch
+from .restoration import AUTO_IOU, agreement, restore, restorer_domain
+from .support import support_layouts
 
 __all__ = [
     "Parser",
@@ -120,8 +128,6 @@ class Clean:
         if self.enabled is not None and not isinstance(self.enabled, bool):
             raise TypeError(f"clean: expected True, False or None, got {self.enabled!r}")
         if self.params is not None:
-            from .cleaning import CleanParams
-
             if not isinstance(self.params, CleanParams):
                 raise TypeError(f"clean params: expected a CleanParams, got {type(self.params).__name__}")
             object.__setattr__(self, "params", self.params.validate())
@@ -412,18 +418,12 @@ class Parser:
     def _finish(self, x: Any, soft: bool, name: str) -> list[Graph]:
         graphs = self._parse(x, soft, name)
         if self.check.enabled:
-            from .support import support_layouts
-
             graphs = support_layouts(graphs, x, self.check.params, _soft=soft)
         if self.simplify.tol > 0:
-            from .graph import simplify_batch
-
             graphs = simplify_batch(graphs, self.simplify.tol)
         return graphs
 
     def _auto(self, src: Any, src_soft: bool, restored: Any, name: str) -> list[Graph]:
-        from .restoration import AUTO_IOU, agreement
-
         iou = AUTO_IOU if self.restore.iou is None else self.restore.iou
         keep = agreement(src, restored, _soft=src_soft) >= iou
         seq = isinstance(src, (list, tuple))
@@ -441,16 +441,18 @@ class Parser:
 
     def _restore(self, x: Any, soft: bool, name: str) -> Any:
         """The restorer on ``x``, each image mapped into its width domain and back."""
-        from .domain import measure_widths, out_of_domain, rescale, warn_outside
-        from .restoration import restore, restorer_domain
-
         dom = restorer_domain(self.restore.checkpoint)
         dev = self.parsing.device
         if dom is None:
             _no_domain("restore", self.domain.normalize)
-            return restore(x, self.restore.checkpoint, device=dev, _name=name, _soft=soft) if not isinstance(x, (list, tuple)) else [
-                restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=np.asarray(a).dtype.kind == "f") for k, a in enumerate(x)
-            ]
+            return (
+                restore(x, self.restore.checkpoint, device=dev, _name=name, _soft=soft)
+                if not isinstance(x, (list, tuple))
+                else [
+                    restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=np.asarray(a).dtype.kind == "f")
+                    for k, a in enumerate(x)
+                ]
+            )
         items = list(x) if isinstance(x, (list, tuple)) else None
         imgs = items if items is not None else list(x)
         if self.domain.width is not None:
@@ -475,7 +477,6 @@ class Parser:
                     np.asarray(a, np.float32) if np.asarray(a).dtype.kind == "f" else (np.asarray(a) != 0).astype(np.float32), f
                 )
                 r = restore(np.clip(small, 0.0, 1.0), self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=True)
-                import cv2
 
                 out.append(np.clip(cv2.resize(r, (a.shape[1], a.shape[0]), interpolation=cv2.INTER_LINEAR), 0.0, 1.0))
             else:
@@ -488,12 +489,9 @@ class Parser:
         p = self.parsing
         settings = dict(p.settings)
         if not p.network:
-            from .classic import parse_batch_classic
-
             clean: Any = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
             return parse_batch_classic(x, p.classic, clean=clean, _soft=soft, **settings)
-        from .domain import to_framed_domain
-        from .model.inference import model_domain, parse_batch_ae
+        from .model.inference import model_domain, parse_batch_ae  # deferred: torch
 
         if self.clean.enabled is not None:
             settings["clean_input"] = self.clean.enabled
@@ -517,9 +515,6 @@ class Parser:
         tile, so that all are mapped alike; the parse stage parses the tiles (the classic parser
         by its seamless strips); the check stage is on for the networks unless the parser turns
         it off (``Check(False)``); the simplify stage runs on the merged graph."""
-        from ._mapengine import parse_map_resolved
-        from ._tiling import TILE, _map_input
-
         p = self
         opts = dict(options)
         if opts.get("exact") and p.parsing.network:
@@ -534,8 +529,6 @@ class Parser:
             src = m if prob is None else prob
             restored = p._restore(src[None], prob is not None, "map")[0]
             if p.restore.mode == "auto":
-                from .restoration import AUTO_IOU, agreement
-
                 iou = AUTO_IOU if p.restore.iou is None else p.restore.iou
                 if float(agreement(src, restored, _soft=prob is not None)) >= iou:
                     restored = src
@@ -559,8 +552,6 @@ class Parser:
                 kw["clean"] = p.clean.params if p.clean.params is not None else False
             g = parse_map_resolved(map, p, t, overlap, classic=True, exact_kwargs=kw, support=bool(support), **opts)
         if p.simplify.tol > 0:
-            from .graph import simplify_batch
-
             g = simplify_batch([g], p.simplify.tol)[0]
         return g
 
@@ -580,9 +571,6 @@ def _no_domain(what: str, normalize: Any) -> None:
     """A :class:`roadgraph.domain.DomainWarning` that a model given as a module records no domain."""
     if normalize is False:
         return
-    import warnings
-
-    from .domain import DomainWarning
 
     warnings.warn(
         f"{what}: the model was given as a module that records no training domain (load it from its file, "
@@ -597,9 +585,6 @@ def _map_width(map: Any, soft: bool | None) -> float:
     on its central window of at most :data:`MAP_WIDTH_WINDOW` px a side (an array's, or the
     rows a window source reads there), so that every tile is mapped into a network's domain
     alike."""
-    from ._tiling import _map_input
-    from .domain import measure_widths
-
     k = MAP_WIDTH_WINDOW
     if hasattr(map, "read_rows"):
         h = int(map.height)

@@ -25,6 +25,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._validate import checked
+from .domain import domain_of
+
 if TYPE_CHECKING:
     from .model.restorer import MaskRestorer
 
@@ -44,7 +47,7 @@ AUTO_IOU = 0.95
 
 def resolve_restorer(checkpoint: str | None) -> str:
     """``None`` / ``"restorer"`` -> the shipped model file; anything else is a path."""
-    from .model.checkpoint import resolve_named
+    from .model.checkpoint import resolve_named  # deferred: torch
 
     named = {SHIPPED_RESTORER: "restorer.safetensors"}
     return resolve_named(checkpoint, SHIPPED_RESTORER, named, "restorer", "roadgraph train-restorer", kind="restorer ")
@@ -53,9 +56,7 @@ def resolve_restorer(checkpoint: str | None) -> str:
 def restorer_domain(checkpoint: Any = None) -> Any:
     """The :class:`roadgraph.domain.TrainingDomain` of a restorer (frameless: any image size;
     the road widths it was trained on), read from its file."""
-    import torch
-
-    from .domain import domain_of
+    import torch  # deferred: torch
 
     if isinstance(checkpoint, torch.nn.Module):
         src = getattr(checkpoint, "source_path", None)  # set by load_restorer
@@ -68,14 +69,12 @@ def restorer_domain(checkpoint: Any = None) -> Any:
 
 @lru_cache(maxsize=8)
 def _domain_cached(path: str, mtime: float) -> Any:
-    from .domain import domain_of
-
     return domain_of(path, framed=False)
 
 
 @lru_cache(maxsize=4)
 def _cached(path: str, mtime: float, device: str) -> MaskRestorer:
-    from .model.restorer import load_restorer
+    from .model.restorer import load_restorer  # deferred: torch
 
     return load_restorer(path, device)
 
@@ -96,8 +95,6 @@ def agreement(images: Any, restored: Any, *, _soft: bool | None = None) -> np.nd
     -------
     ndarray of float64, shape (n,) (a 0-d array for one 2-D image); 1.0 where both are empty.
     """
-    from ._validate import checked
-
     if isinstance(images, (list, tuple)):
         return np.array(
             [
@@ -118,9 +115,9 @@ def agreement(images: Any, restored: Any, *, _soft: bool | None = None) -> np.nd
 
 def get_restorer(checkpoint: Any = None, device: Any = "cpu") -> MaskRestorer:
     """A loaded restorer (cached per path and device); a ``MaskRestorer`` is passed through."""
-    import torch
+    import torch  # deferred: torch
 
-    from .model.inference import resolve_device
+    from .model.inference import resolve_device  # deferred: torch
 
     if isinstance(checkpoint, torch.nn.Module):
         return checkpoint  # type: ignore[return-value]
@@ -177,12 +174,11 @@ def restore(
         a CUDA ``device`` without CUDA; a given ``MaskRestorer`` with a ``device`` it does not
         live on.
     """
-    import torch
-    import torch.nn.functional as F
+    import torch  # deferred: torch
+    import torch.nn.functional as F  # deferred: torch
 
-    from ._validate import checked
-    from .model.inference import check_given_device, resolve_device
-    from .model.restorer import MULTIPLE
+    from .model.inference import check_given_device, resolve_device  # deferred: torch
+    from .model.restorer import MULTIPLE  # deferred: torch
 
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ValueError(f"batch_size: must be a positive integer, got {batch_size!r}")

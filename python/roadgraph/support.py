@@ -91,13 +91,17 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
 
 from ._validate import check_float
-from .graph import Graph
+from .classic import parse_batch_classic
+from .graph import Graph, simplify_batch
 
 __all__ = ["SKELETON_PARAMS", "SupportParams", "support", "support_batch", "support_layouts"]
 
@@ -171,8 +175,6 @@ class SupportParams:
 def _samples(sk: Graph, step: float) -> tuple[np.ndarray, Any, np.ndarray]:
     """The skeleton resampled: points (S, 2) float64, their chain graph (csr, symmetric,
     weights = lengths) and, for each skeleton node, its sample index."""
-    from scipy.sparse import coo_matrix
-
     P = sk.nodes.astype(np.float64)
     n = len(P)
     pts = [P]
@@ -209,8 +211,6 @@ def _samples(sk: Graph, step: float) -> tuple[np.ndarray, Any, np.ndarray]:
 
 def _owners(X: np.ndarray, N: np.ndarray, near: np.ndarray, tol: float) -> np.ndarray:
     """For each skeleton sample the nearest graph node within ``tol`` among ``near`` ones, -1 if none."""
-    from scipy.spatial import cKDTree
-
     owner = np.full(len(X), -1)
     alive = np.flatnonzero(near)
     if len(alive):
@@ -229,8 +229,6 @@ class _Reach:
     ``starts x samples``). Distances equal those on the whole sample graph."""
 
     def __init__(self, G: Any, X: np.ndarray, tree: Any, starts: np.ndarray, limit: float, cell: float = 256.0) -> None:
-        from scipy.sparse.csgraph import dijkstra
-
         self.starts = np.asarray(starts, np.int64)
         self.row = np.zeros(len(self.starts), np.int64)
         self.part = np.zeros(len(self.starts), np.int64)
@@ -294,9 +292,6 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
     no edge of ``(N, E)`` comes within ``tol`` of, at least ``missing`` long, added as
     polylines; each end joins the graph at the skeleton junction (the graph's node within
     ``snap``, else a node inserted into the graph's edge within ``tol``, else a new node)."""
-    from scipy.sparse.csgraph import connected_components, dijkstra
-    from scipy.spatial import cKDTree
-
     ns = len(sdeg)
     if len(E):
         pts, eid = _densify(N, E, p.step)
@@ -310,7 +305,6 @@ def _add_missing(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, sdeg: np.n
     inner[:ns] = sdeg == 2  # skeleton nodes of degree != 2 end the chains
     Gc = G.tocoo()
     m = inner[Gc.row] & inner[Gc.col]
-    from scipy.sparse import coo_matrix
 
     sub = coo_matrix((Gc.data[m], (Gc.row[m], Gc.col[m])), shape=G.shape).tocsr()
     _, lab = connected_components(sub, directed=False)
@@ -411,8 +405,6 @@ def _longest_run(x: np.ndarray) -> int:
 def _part(N: np.ndarray, E: np.ndarray, X: np.ndarray, G: Any, tree: Any, sj: np.ndarray, p: SupportParams):
     """Step 5 of :func:`support` (see there): ``(nodes, edges)`` with the shared starts of a
     false junction's edges made one edge, up to where their skeleton paths part."""
-    from scipy.spatial import cKDTree
-
     deg = np.bincount(E.ravel(), minlength=len(N))
     off, at = tree.query(N)
     dj, _ = cKDTree(sj).query(N)
@@ -556,14 +548,11 @@ def support(graph: Graph, skeleton: Graph, params: SupportParams | None = None, 
         has no edges. A graph without edges (or with none supported) gets the skeleton's
         roads at least ``missing`` long (step 4).
     """
-    from scipy.spatial import cKDTree
-
     if not isinstance(graph, Graph) or not isinstance(skeleton, Graph):
         raise TypeError("graph, skeleton: expected roadgraph.Graph objects")
     p = params if params is not None else SupportParams()
     if not isinstance(p, SupportParams):
         raise TypeError(f"params: expected a SupportParams, got {type(params).__name__}")
-    from dataclasses import replace
 
     p = replace(p, **kw).validate()
     w, h = graph.width, graph.height
@@ -787,8 +776,6 @@ def support_batch(
     -------
     list of Graph, equal to ``[support(g, s, params, **kw) for g, s in zip(graphs, skeletons)]``.
     """
-    from dataclasses import replace
-
     graphs, skeletons = list(graphs), list(skeletons)
     if len(graphs) != len(skeletons):
         raise ValueError(f"graphs, skeletons: expected equal lengths, got {len(graphs)} and {len(skeletons)}")
@@ -871,9 +858,6 @@ def support_layouts(
     -------
     list of Graph.
     """
-    from .classic import parse_batch_classic
-    from .graph import simplify_batch
-
     s = check_float(simplify, "simplify", min=0.0)
     graphs = list(graphs)
     if not graphs and len(images) == 0:

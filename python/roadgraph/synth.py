@@ -210,8 +210,8 @@ class _SyntheticStream:
         return generate(self.batch_size, seed=self.seed, offset=g * self.batch_size, out=out, **self.params)
 
     def __iter__(self) -> Iterator[dict]:
-        import torch
-        from torch.utils.data import get_worker_info
+        import torch  # deferred: torch
+        from torch.utils.data import get_worker_info  # deferred: torch
 
         info = get_worker_info()
         wid, nw = (0, 1) if info is None else (info.id, info.num_workers)
@@ -238,7 +238,7 @@ def __getattr__(name: str) -> Any:
     global _STREAM_CLASS
     if name == "SyntheticStream":
         if _STREAM_CLASS is None:
-            from torch.utils.data import IterableDataset
+            from torch.utils.data import IterableDataset  # deferred: torch
 
             _STREAM_CLASS = type(
                 "SyntheticStream",
