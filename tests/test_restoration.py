@@ -102,11 +102,11 @@ def test_restore_bad_input(tmp_path, layouts):
 
 
 def test_cli_restore_hands_its_device_on(tmp_path, monkeypatch, layouts):
-    import roadgraph.restoration as restoration
+    import roadgraph.cli.restore_cmd as restore_cmd
 
     seen = []
-    real = restoration.restore
-    monkeypatch.setattr(restoration, "restore", lambda x, ckpt, device=None: seen.append(device) or real(x, ckpt))
+    real = restore_cmd.restore
+    monkeypatch.setattr(restore_cmd, "restore", lambda x, ckpt, device=None: seen.append(device) or real(x, ckpt))
     np.save(tmp_path / "x.npy", layouts[0][0])
     for i, dev in enumerate(("auto", "cpu")):
         assert main(["restore", str(tmp_path / "x.npy"), "--out", str(tmp_path / f"p{i}.npy"), "--device", dev]) == 0

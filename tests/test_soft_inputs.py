@@ -125,10 +125,10 @@ def test_soft_map_parses_to_the_graph_of_its_mask(method):
 def test_classic_gets_probabilities_unthresholded(monkeypatch):
     """parse_batch routes a probability map to the classic parser as float32 in [0, 1] and
     a mask exactly as given: the classic parser owns its threshold."""
-    import roadgraph.classic as classic
+    import roadgraph.pipeline as pipeline
 
     seen = []
-    monkeypatch.setattr(classic, "parse_batch_classic", lambda images, *a, **kw: seen.append(images) or [])
+    monkeypatch.setattr(pipeline, "parse_batch_classic", lambda images, *a, **kw: seen.append(images) or [])
     p = soft_of(straight_mask())
     m = straight_mask()[None]
     rg.parse_batch(p[None], method="classic")
