@@ -3,7 +3,7 @@
 1. No import circle: the graph of every import (module level and function local, relative
    and absolute) between the package's modules has no cycle.
 2. A function-local import is there for a reason, and says so in a comment on its line (or
-   the line above): ``# deferred: torch`` (the import pulls torch, which ``import roadgraph``
+   the line above it or above the run of imports it belongs to): ``# deferred: torch`` (the import pulls torch, which ``import roadgraph``
    must not), ``# deferred: import time`` (a slow import that ``import roadgraph`` or
    ``roadgraph --help`` would otherwise pay) or ``# optional: PKG`` (a package of an optional
    extra). Every other import is at module level.
@@ -31,7 +31,7 @@ OPTIONAL = frozenset(
 )
 
 #: Why a function-local import may stay local.
-REASON = re.compile(r"#\s*(deferred:\s*torch|deferred:\s*import time|optional:\s*([A-Za-z_][A-Za-z0-9_]*))")
+REASON = re.compile(r"#\s*(deferred:\s*torch|deferred:\s*import time|optional:\s*([A-Za-z_]\w*(?:\s*,\s*[A-Za-z_]\w*)*))")
 
 #: Modules (relative to python/roadgraph) whose function-local imports are not yet labelled
 #: or moved; the circle test covers them all the same. Remove an entry once its module follows
@@ -173,13 +173,17 @@ def _local_import_problems() -> list[str]:
         if rel in UNLABELLED:
             continue
         lines = path.read_text(encoding="utf-8").splitlines()
-        for node, in_function in _walk_imports(tree):
-            if not in_function:
-                continue
+        local = [node for node, in_function in _walk_imports(tree) if in_function]
+        ends = {node.end_lineno: node for node in local}
+        for node in local:
             stmt = "\n".join(lines[node.lineno - 1 : node.end_lineno])
             where = f"{rel}:{node.lineno}: {' '.join(stmt.split())}"
             span = lines[node.lineno - 1 : node.end_lineno]
-            above = lines[node.lineno - 2].strip() if node.lineno > 1 else ""
+            first = node
+            while first.lineno - 1 in ends and not any(REASON.search(x) for x in span):
+                first = ends[first.lineno - 1]  # an import right above: the label may head the run
+                span = lines[first.lineno - 1 : first.end_lineno] + span
+            above = lines[first.lineno - 2].strip() if first.lineno > 1 else ""
             found = [REASON.search(x) for x in span]
             if above.startswith("#"):
                 found.append(REASON.search(above))
@@ -192,11 +196,12 @@ def _local_import_problems() -> list[str]:
             r = reasons[0]
             tops = {t.split(".")[0] for t in _targets(node, m)}
             if r.group(2) is not None:
-                if r.group(2) not in OPTIONAL:
+                named = {x.strip() for x in r.group(2).split(",")}
+                if named - OPTIONAL:
                     problems.append(
-                        f"{where}: {r.group(2)} is not a package of an optional extra ({', '.join(sorted(OPTIONAL))})"
+                        f"{where}: {', '.join(sorted(named - OPTIONAL))} not a package of an optional extra ({', '.join(sorted(OPTIONAL))})"
                     )
-                elif r.group(2) not in tops:
+                elif not tops & named:
                     problems.append(f"{where}: labelled optional {r.group(2)} but imports {', '.join(sorted(tops))}")
             elif "torch" in r.group(1):
                 targets = set(_targets(node, m))
@@ -215,6 +220,7 @@ def test_reason_pattern():
     assert REASON.search("    import torch  # deferred: torch")
     assert REASON.search("    import cv2  # deferred: import time (OpenCV)")
     assert REASON.search("    import rasterio  # optional: rasterio").group(2) == "rasterio"
+    assert REASON.search("    # optional: pyproj, rasterio (the geo extra)").group(2) == "pyproj, rasterio"
     assert not REASON.search("    from .graph import Graph  # avoid a circle")
     assert not REASON.search("    from .graph import Graph")
 

@@ -454,8 +454,8 @@ def geoparquet_files(graph_file: GraphFile, path: str | os.PathLike, crs: str | 
     (one row per road, ``LineString``) at ``path``, the nodes beside it (``roads.parquet`` ->
     ``roads.nodes.parquet``). ``crs``: as :meth:`GraphFile.to_geopandas` (``None``: the map's
     own). Nothing is written; :func:`write_geoparquet` writes them."""
-    try:  # deferred: pyarrow is the optional ``geo`` extra
-        # optional: pyarrow
+    try:
+        # optional: pyarrow (the geo extra)
         import pyarrow  # noqa: F401 - geopandas writes Parquet with it
     except ImportError:  # pragma: no cover - depends on the environment
         raise ImportError("GeoParquet needs pyarrow: pip install 'roadgraph[geo]'") from None

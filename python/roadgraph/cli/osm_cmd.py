@@ -112,10 +112,8 @@ def _cmd_raster(args: argparse.Namespace) -> int:
         raise CLIError("--out and --graph must be different files")
     if tif:
         try:
-            # optional: pyproj
+            # optional: pyproj, rasterio (the geo extra)
             import pyproj  # noqa: F401
-
-            # optional: rasterio
             import rasterio  # noqa: F401
         except ImportError:
             raise CLIError("--out .tif: writing GeoTIFF needs rasterio and pyproj (pip install 'roadgraph[geo]')") from None
