@@ -15,6 +15,7 @@ def parse(m, method: str = "classic", **kw):
     """The classic parser's parse of one layout (``rg.parse``'s default preset is a network)."""
     return _parse(m, method, **kw)
 
+
 S = 128
 C = (64, 64)
 BOTTOM, TOP, LEFT, RIGHT = (64, 127), (64, 0), (0, 64), (127, 64)

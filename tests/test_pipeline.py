@@ -23,7 +23,8 @@ def _same(a: list, b: list) -> bool:
     """The same graphs, node positions to 1e-3 px (a network's batch of one and of many differ
     in float rounding)."""
     return len(a) == len(b) and all(
-        g.num_nodes == h.num_nodes and np.array_equal(g.edges, h.edges) and np.allclose(g.nodes, h.nodes, atol=1e-3) for g, h in zip(a, b)
+        g.num_nodes == h.num_nodes and np.array_equal(g.edges, h.edges) and np.allclose(g.nodes, h.nodes, atol=1e-3)
+        for g, h in zip(a, b)
     )
 
 

@@ -4,18 +4,26 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import json
 import math
 import os
 import sys
+import time
 
+from tqdm import tqdm
+
+from .. import drive, osm
+from .._fs import write_bytes_atomic
 from ..drive import FRAME_M, RegistrationParams
-from ..osm_drive import simulate_drive
-from ._common import CLIError, add_command, add_input_args, print_json
-
+from ..graphio import _check_crs, local_mercator_crs
+from ..osm_drive import simulate_drive, write_drive
+from ._common import CLIError, add_command, add_input_args, prepare_out_dir, print_json
 
 #: The library's defaults the options show (one owner: the registration settings and the simulator's signature).
 REG = RegistrationParams()
-_DRIVE = {k: v.default for k, v in inspect.signature(simulate_drive).parameters.items() if v.default is not inspect.Parameter.empty}
+_DRIVE = {
+    k: v.default for k, v in inspect.signature(simulate_drive).parameters.items() if v.default is not inspect.Parameter.empty
+}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,8 +42,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fusion", default="evidence", choices=["evidence", "graph"], help="evidence (default) or per-frame graphs")
     p.add_argument("--restore", action="store_true", help="learned restoration of every tile before parsing (the robust path)")
     p.add_argument("--no-register", dest="register", action="store_false", help="fuse at the given poses (no correction)")
-    p.add_argument("--window-m", type=float, default=REG.window_m, help="registration search window, metres (default %(default)s)")
-    p.add_argument("--window-deg", type=float, default=REG.window_deg, help="registration search window, degrees (default %(default)s)")
+    p.add_argument(
+        "--window-m", type=float, default=REG.window_m, help="registration search window, metres (default %(default)s)"
+    )
+    p.add_argument(
+        "--window-deg", type=float, default=REG.window_deg, help="registration search window, degrees (default %(default)s)"
+    )
     p.add_argument("--state", default=None, help="state file to resume from / save to (default GRAPH.json.state)")
     p.add_argument("--restart", action="store_true", help="ignore an existing state file")
     p.add_argument(
@@ -58,7 +70,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--pose-noise-deg", type=float, default=0.0, help="white noise of the heading, degrees")
     q.add_argument("--drift-m", type=float, default=0.0, help="drift standard deviation per axis, metres")
     q.add_argument("--drift-deg", type=float, default=0.0, help="drift standard deviation of the heading, degrees")
-    q.add_argument("--drift-length-m", type=float, default=_DRIVE["drift_length_m"], help="metres of driving over which the drift changes")
+    q.add_argument(
+        "--drift-length-m", type=float, default=_DRIVE["drift_length_m"], help="metres of driving over which the drift changes"
+    )
     q.add_argument(
         "--preset", default=None, choices=["mild", "medium", "strong"], help="prediction-like corruption (roadgraph.corrupt)"
     )
@@ -80,11 +94,6 @@ def _fuse(args: argparse.Namespace) -> int:
     truth.json for the same poses, so eval-map scores it directly); edges carry how many frames saw them. Interrupted,
     it continues from its state file (with the settings it was started with); --follow keeps fusing rows appended to
     POSES.csv while frames arrive."""
-    import time
-
-    from .. import drive
-    from ..graphio import _check_crs
-
     _positive(args.frame_m, "--frame-m")
     _positive(args.window_m, "--window-m")
     _positive(args.window_deg, "--window-deg")
@@ -125,7 +134,6 @@ def _fuse(args: argparse.Namespace) -> int:
             )
         except (ValueError, TypeError) as e:
             raise CLIError(str(e)) from None
-    from tqdm import tqdm
 
     bar = tqdm(total=len(names), initial=len(b), unit="frame", disable=args.quiet, file=sys.stderr)
 
@@ -163,14 +171,8 @@ def _fuse(args: argparse.Namespace) -> int:
     gf = g.to_graphfile(frame, args.crs)
     gf.save(args.out)
     if args.geojson:
-        import json
-
-        from .._fs import write_bytes_atomic
-
         write_bytes_atomic(args.geojson, json.dumps(g.to_geojson(args.crs)).encode())
     if args.graphml:
-        from .._fs import write_bytes_atomic
-
         write_bytes_atomic(args.graphml, g.to_graphml(args.crs))
     if args.poses_out:
         drive.write_poses(args.poses_out, names, b.poses)
@@ -191,11 +193,6 @@ def _osm_drive(args: argparse.Namespace) -> int:
     DIR/poses.csv (file,x,y,yaw: the noisy poses, metres of the network's local Mercator frame; file relative to
     DIR/frames, so: roadgraph fuse DIR/frames --poses DIR/poses.csv), DIR/true_poses.csv,
     DIR/truth.json (the roads the frames saw, in the metric frame fuse gives its graph) and DIR/drive.json."""
-    from .. import osm
-    from ..graphio import local_mercator_crs
-    from ..osm_drive import simulate_drive, write_drive
-    from ._common import prepare_out_dir
-
     if args.frames < 1:
         raise CLIError(f"--frames: must be >= 1, got {args.frames}")
     _positive(args.step_m, "--step-m")
