@@ -6,8 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from roadgraph import Graph, parse_batch, topology_label
-from roadgraph import parse as _parse
+from roadgraph import Graph, parse as _parse, parse_batch, topology_label
 from roadgraph.classic import ClassicParams, graphs_from_skeletons, parse_batch_classic
 
 

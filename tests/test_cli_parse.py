@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from helpers import LAYOUTS, draw_polylines
 import roadgraph as rg
+from helpers import LAYOUTS, draw_polylines
 from roadgraph import Graph, parse
 from roadgraph.cli import main
 

@@ -51,6 +51,7 @@ import cv2
 import numpy as np
 
 from ._mapengine import parse_map_resolved
+from ._params import ClassicParams
 from ._tiling import TILE, _map_input
 from ._validate import as_input, check_float, check_int
 from .classic import parse_batch_classic
@@ -205,8 +206,6 @@ class Parse:
             raise ValueError("checkpoint: only for the networks (method 'ae' or 'supervised')")
         names = {k for k, _ in self.settings}
         if self.method == "classic":
-            from ._params import ClassicParams
-
             (self.classic or ClassicParams()).replace(
                 **{k: v for k, v in self.settings if k != "thinning"}
             )  # names and checks them

@@ -9,22 +9,44 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from ._common import CLIError
+from ._commands import COMMANDS, CLIError
 
-_GROUPS = ("demo", "parse_cmd", "train_cmd", "osm_cmd", "map_cmd", "corrupt_cmd", "restore_cmd", "experiment_cmd", "drive_cmd")
+#: Every module that registers commands, in the order of ``roadgraph --help``.
+_GROUPS = tuple(dict.fromkeys(mod for mod, _ in COMMANDS.values()))
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = "*") -> argparse.ArgumentParser:
+    """The ``roadgraph`` argument parser. ``command="*"``: every command with its options;
+    a command's name: that command's module registers its options, every other command is listed
+    with its line of help only; ``None``: only the list (``roadgraph --help`` imports no command
+    module, and so none of the library behind them)."""
     p = argparse.ArgumentParser(prog="roadgraph", description="Road layout images -> road graphs.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for name in _GROUPS:
-        mod = importlib.import_module(f"{__name__}.{name}")
-        mod.register(sub)
+    full = _GROUPS if command == "*" else (COMMANDS[command][0],) if command in COMMANDS else ()
+    registered: set[str] = set()
+    for name in full:
+        before = set(sub.choices)
+        importlib.import_module(f"{__name__}.{name}").register(sub)
+        registered |= set(sub.choices) - before
+    for name, (_, line) in COMMANDS.items():
+        if name not in registered:
+            sub.add_parser(name, help=line, add_help=False)
     return p
 
 
+def _command(argv: Sequence[str]) -> str | None:
+    """The command ``argv`` names: its first word that is one (options come after it)."""
+    for a in argv:
+        if a in COMMANDS:
+            return a
+        if not a.startswith("-"):
+            return None
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_command(argv))
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

@@ -16,6 +16,7 @@ import numpy as np
 
 from .._fs import write_bytes_atomic
 from ..data.io import DataError, read_input as _read
+from ._commands import COMMANDS, CLIError
 
 #: How ``roadgraph parse / eval / parse-map`` tell masks from probability maps (``--help``).
 INPUT_HELP = (
@@ -30,18 +31,14 @@ INPUT_HELP = (
 )
 
 
-class CLIError(Exception):
-    """A problem the user can fix; printed as one line, exit code 2."""
-
-
 def add_command(
-    sub: Any, name: str, func: Callable[[argparse.Namespace], int], help: str, *, description: str | None = None, more: str = ""
+    sub: Any, name: str, func: Callable[[argparse.Namespace], int], *, description: str | None = None, more: str = ""
 ) -> argparse.ArgumentParser:
-    """Register ``roadgraph NAME``, run as ``func(args)``: ``help`` is its line in ``roadgraph --help``;
-    ``description`` (default: ``func``'s docstring) and then ``more`` the text of ``roadgraph NAME --help``
-    (argparse folds the white space)."""
+    """Register ``roadgraph NAME``, run as ``func(args)``: its line in ``roadgraph --help`` is
+    :data:`roadgraph.cli._commands.COMMANDS`'s; ``description`` (default: ``func``'s docstring)
+    and then ``more`` the text of ``roadgraph NAME --help`` (argparse folds the white space)."""
     text = description if description is not None else inspect.getdoc(func) or ""
-    p = sub.add_parser(name, help=help, description=f"{text} {more}" if more else text)
+    p = sub.add_parser(name, help=COMMANDS[name][1], description=f"{text} {more}" if more else text)
     p.set_defaults(func=func)
     return p
 

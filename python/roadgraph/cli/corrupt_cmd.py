@@ -17,6 +17,7 @@ with ``--scale 4``). Presets: ``roadgraph.corruption.preset_names()`` (``thick``
 from __future__ import annotations
 
 import argparse
+import inspect
 
 from ..corruption import MAP_PRESETS, corrupt, gap_spacing_px
 from ..osm import RASTER_DEFAULTS
@@ -24,7 +25,7 @@ from ._common import CLIError, add_command, check_out, print_json, read_input, w
 
 
 def register(sub) -> None:
-    p = add_command(sub, "corrupt", _cmd, "write a prediction-like corrupted copy of a road mask or map")
+    p = add_command(sub, "corrupt", _cmd)
     p.add_argument("file", metavar="MAP")
     p.add_argument("--out", required=True, metavar="NOISY.png|NOISY.npy")
     p.add_argument(
@@ -32,7 +33,13 @@ def register(sub) -> None:
         default="map",
         help="mild, medium, strong, thick, eroded, merged (ego layouts) or map (default), aerial (maps)",
     )
-    p.add_argument("--scale", type=int, default=1, metavar="K", help="resize the prediction K times (1-8, default 1)")
+    p.add_argument(
+        "--scale",
+        type=int,
+        default=inspect.signature(corrupt).parameters["scale"].default,
+        metavar="K",
+        help="resize the prediction K times (1-8, default %(default)s)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--soft", action="store_true", help="write the probability map instead of the mask")
     p.add_argument("--ego", action="store_true", help="degradation growing from the bottom centre (ego layouts)")

@@ -47,7 +47,6 @@ def register(sub: Any) -> None:
         sub,
         "demo",
         run,
-        "parse synthetic layouts, their network-like predictions and a small map; score and draw them",
         description=__doc__,
     )
     p.add_argument("--out", default="roadgraph-demo", help="output folder (default: ./roadgraph-demo)")

@@ -27,7 +27,7 @@ _DRIVE = {
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = add_command(sub, "fuse", _fuse, "fuse ego frames and their poses into one road graph (metres)")
+    p = add_command(sub, "fuse", _fuse)
     p.add_argument("frames_dir", metavar="FRAMES_DIR", help="folder the poses file's 'file' column is relative to")
     p.add_argument(
         "--poses", required=True, metavar="POSES.csv", help="columns file,x,y,yaw (metres in a projected CRS, radians)"
@@ -60,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_input_args(p)
 
-    q = add_command(sub, "osm-drive", _osm_drive, "simulate a drive on OpenStreetMap: ego frames, noisy poses, driven truth")
+    q = add_command(sub, "osm-drive", _osm_drive)
     q.add_argument("file", metavar="FILE.osm.pbf")
     q.add_argument("--out", required=True, metavar="DIR")
     q.add_argument("--frames", type=int, default=_DRIVE["frames"])

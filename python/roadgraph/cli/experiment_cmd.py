@@ -12,9 +12,7 @@ from ._device import check_device
 
 
 def register(sub) -> None:
-    p = add_command(
-        sub, "experiment", run, "run a grid of training variants x seeds (train, calibrate, evaluate) and summarise it"
-    )
+    p = add_command(sub, "experiment", run)
     p.add_argument("config", metavar="CONFIG.toml")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/experiments/NAME)")
     p.add_argument("--jobs", type=int, help="runs at once (default: the config's jobs, else CPU count / threads)")

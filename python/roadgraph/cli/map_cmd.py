@@ -55,7 +55,7 @@ import numpy as np
 from .. import geo, map_metrics, maps
 from .._fs import write_bytes_atomic
 from ..geo import GEOTIFF_EXTENSIONS
-from ..graphio import GraphFile, _check_crs, read_graph
+from ..graphio import GraphFile, _check_crs, geoparquet_files, read_graph
 from ..parsing import METHODS
 from ._common import INPUT_HELP, CLIError, add_command, add_input_args, print_json, read_input
 from ._device import add_device_arg, parser_device
@@ -77,7 +77,7 @@ _ENGINE_ARGS = ("engine", "scheduler", "workers", "rows_per_task", "scheduler_ti
 
 
 def register(sub) -> None:
-    p = add_command(sub, "parse-map", _parse_map, "parse a large road map by tiles into one graph", more=INPUT_HELP)
+    p = add_command(sub, "parse-map", _parse_map, more=INPUT_HELP)
     p.add_argument("map", metavar="MAP", help="road map: PNG / TIFF / .npy mask or probability map")
     p.add_argument("--method", default="classic", help="classic | ae | supervised (default classic)")
     p.add_argument("--out", required=True, metavar="GRAPH.json", help="output graph JSON")
@@ -217,7 +217,7 @@ def register(sub) -> None:
     add_input_args(p)
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
 
-    e = add_command(sub, "eval-map", _eval_map, "score a map graph against ground truth (junction F1, APLS, length ratio)")
+    e = add_command(sub, "eval-map", _eval_map)
     e.add_argument("pred", metavar="PRED.json")
     e.add_argument("gt", metavar="GT.json")
 
@@ -467,8 +467,6 @@ def _parse_map(args: argparse.Namespace) -> int:
     if args.graphml:
         outputs.append((args.graphml, _encode(args.graphml, gf.to_graphml)))
     if args.geoparquet:
-        from ..graphio import geoparquet_files
-
         outputs += _encode(args.geoparquet, lambda: geoparquet_files(gf, args.geoparquet))
     _write_all(outputs)
     total = time.perf_counter() - t0

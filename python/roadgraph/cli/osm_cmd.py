@@ -188,9 +188,7 @@ def _cmd_raster(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    p = add_command(
-        sub, "osm-patches", _cmd_patches, "ego-centric BEV patches with ground-truth graphs and labels from an .osm.pbf"
-    )
+    p = add_command(sub, "osm-patches", _cmd_patches)
     p.add_argument("file", metavar="FILE.osm.pbf")
     p.add_argument("--count", type=_positive_int, required=True, help="number of patches")
     p.add_argument("--seed", type=_positive_int, default=0)
@@ -210,7 +208,7 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
 
-    r = add_command(sub, "osm-raster", _cmd_raster, "the whole region of an .osm.pbf as one binary map + ground-truth graph")
+    r = add_command(sub, "osm-raster", _cmd_raster)
     r.add_argument("file", metavar="FILE.osm.pbf")
     r.add_argument("--out", required=True, metavar="MAP.png|MAP.tif", help="the map: PNG, or GeoTIFF in UTM (.tif)")
     r.add_argument("--graph", required=True, metavar="GT.json")

@@ -106,7 +106,7 @@ def _add_method_args(p: argparse.ArgumentParser) -> None:
 
 
 def register(sub: Any) -> None:
-    p = add_command(sub, "parse", run_parse, "parse road layout images into graphs (JSON + overlay PNG)", more=INPUT_HELP)
+    p = add_command(sub, "parse", run_parse, more=INPUT_HELP)
     p.add_argument("images", nargs="+", metavar="IMAGE", help="road masks or probability maps (PNG, TIFF, .npy, ...)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--overwrite", action="store_true", help="allow a non-empty output folder")
@@ -114,9 +114,7 @@ def register(sub: Any) -> None:
     add_input_args(p)
     _add_method_args(p)
 
-    e = add_command(
-        sub, "eval", run_eval, "topology accuracy, node count and speed of a parser on labelled layouts", more=INPUT_HELP
-    )
+    e = add_command(sub, "eval", run_eval, more=INPUT_HELP)
     e.add_argument("image_dir", metavar="IMAGE_DIR", help="folder with the images LABELS.csv lists")
     e.add_argument("--labels", required=True, metavar="LABELS.csv")
     e.add_argument("--band", type=float, default=BAND, help="border band of the topology rule (default %(default)s)")

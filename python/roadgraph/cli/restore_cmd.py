@@ -23,7 +23,7 @@ from ._device import add_device_arg, check_device
 
 
 def register(sub) -> None:
-    p = add_command(sub, "restore", _cmd, "restore a noisy road mask or probability map with the learned restorer")
+    p = add_command(sub, "restore", _cmd)
     p.add_argument("file", metavar="NOISY")
     p.add_argument("--out", required=True, metavar="RESTORED.png|RESTORED.npy")
     p.add_argument("--checkpoint", default=None, metavar="MODEL", help="a restorer file (default: the shipped one)")

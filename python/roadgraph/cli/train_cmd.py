@@ -55,7 +55,7 @@ _MODEL_FIELDS = ("num_teacher_nodes", "student", "relation_features")
 
 
 def register(sub) -> None:
-    p = add_command(sub, "train", run, "train the self-supervised graph auto-encoder (or the supervised baseline)")
+    p = add_command(sub, "train", run)
     add_config_args(p, TrainConfig, _TRAIN_FIELDS)
     add_config_args(p, ModelConfig, _MODEL_FIELDS)
     add_device_arg(p, doc_of(_field(TrainConfig, "device")), default=TrainConfig.device)
@@ -148,9 +148,7 @@ CALIBRATE_TOP = 10
 
 
 def register_calibrate(sub) -> None:
-    p = add_command(
-        sub, "calibrate", run_calibrate, "choose a model's inference thresholds on validation data and write them into a copy"
-    )
+    p = add_command(sub, "calibrate", run_calibrate)
     p.add_argument("model", metavar="MODEL", help='model file, or "ae" / "supervised" for a shipped one')
     p.add_argument("--out", required=True, metavar="OUT.safetensors", help="calibrated copy (plus OUT.json)")
     add_config_args(p, CalibrateSettings, ("synthetic", "seed"))
@@ -295,7 +293,6 @@ def register_restorer(sub) -> None:
         sub,
         "train-restorer",
         run_restorer,
-        "train the mask restorer (noisy mask -> clean road probability; roadgraph.restore)",
     )
     add_config_args(p, RestorerTrainConfig, _RESTORER_FIELDS)
     add_device_arg(p, doc_of(_field(RestorerTrainConfig, "device")), default=RestorerTrainConfig.device)
