@@ -100,12 +100,14 @@ class TrainingDomain:
         The road widths it was trained on (5th to 95th percentile): an input outside them, not
         mapped in (``normalize=False``), gets a :class:`DomainWarning`.
     band : (float, float) or None
-        The widths an input is left as it is within: the central half of the training widths
-        (their quartiles) where the checkpoint records them, else ``widths``. Chosen on the
-        validation sets (``benches/bench_domain.py``): the auto-encoder is as accurate on a
-        redrawn input as on one drawn at its typical width, and less accurate at the edges of
-        what it saw (synthetic layouts at 4 px: triplet F1 94.8 % left as they are, 96.0 %
-        redrawn; at 7 px 90.8 % and 95.5 %).
+        The widths an input is left as it is within: from the first quartile of the training
+        widths (where the checkpoint records it, else ``widths[0]``) up to ``widths[1]``.
+        Chosen on the validation sets (``benches/bench_domain.py``, the auto-encoder): roads
+        thinner than the central half of what it saw parse better redrawn at its typical width
+        (4 px: OSM patches 85.5 -> 89.0 % accuracy, synthetic layouts 94.8 -> 96.0 % triplet
+        F1), while real roads up to the 95th percentile parse better as they are (7 px OSM
+        patches: 93.0 % as they are, 88.0 % redrawn; synthetic layouts, drawn by the generator
+        the redraw imitates, the other way: 90.8 and 95.5 %).
     size : int or None
         The input size of a framed model (an image is one layout, resized to ``size``); None for
         a frameless (fully convolutional) model such as the restorer.
@@ -140,7 +142,7 @@ class TrainingDomain:
         size = int(record["input_size"]) if framed else None
         mpp = record.get("metres_per_pixel")
         q = record.get("train_widths_quartiles")
-        band = None if q is None else (float(q[0]), float(q[1]))
+        band = None if q is None else (float(q[0]), float(hi))
         return cls(float(record["train_width"]), (float(lo), float(hi)), size, None if mpp is None else float(mpp), band)
 
     def describe(self) -> str:

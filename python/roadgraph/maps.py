@@ -110,6 +110,11 @@ __all__ = [
     "MapLike",
 ]
 
+#: Options of the classic parser's seamless strips (:func:`roadgraph._mapparse.parse_classic_exact`:
+#: ``rows`` per strip, ``context`` rows of a probability map's hysteresis), accepted by
+#: :func:`parse_map` and :meth:`roadgraph.Parser.parse_map` beside the parser's own keywords.
+STRIP_OPTIONS = ("rows", "context")
+
 #: The old name of :data:`TileParser` (a callable on tiles; not :class:`roadgraph.Parser`).
 Parser = TileParser
 
@@ -239,7 +244,8 @@ def parse_map(
     if isinstance(method, str):
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
-        return _map_parser(method, parse_kwargs).parse_map(map, tile=tile, overlap=overlap, **opts)
+        strips = {k: parse_kwargs.pop(k) for k in STRIP_OPTIONS if k in parse_kwargs}
+        return _map_parser(method, parse_kwargs).parse_map(map, tile=tile, overlap=overlap, **opts, **strips)
     if callable(method):
         if opts["support"] is None:
             opts["support"] = False  # a user's parser: not checked unless asked

@@ -544,6 +544,9 @@ class Parser:
         it off (``Check(False)``); the simplify stage runs on the merged graph."""
         p = self
         opts = dict(options)
+        strips = {k: opts.pop(k) for k in ("rows", "context") if k in opts}  # the classic strips' options
+        if strips and p.parsing.network:
+            raise ValueError(f"{', '.join(sorted(strips))}: options of the classic parser's map strips, not of a network")
         if opts.get("exact") and p.parsing.network:
             raise ValueError("exact: only for method 'classic' (the seamless classic map parse)")
         if p.restore.on:
@@ -577,6 +580,7 @@ class Parser:
                 kw["params"] = p.parsing.classic
             if p.clean.params is not None or p.clean.enabled is False:
                 kw["clean"] = p.clean.params if p.clean.params is not None else False
+            kw.update(strips)
             g = parse_map_resolved(map, p, t, overlap, classic=True, exact_kwargs=kw, support=bool(support), **opts)
         if p.simplify.tol > 0:
             g = simplify_batch([g], p.simplify.tol)[0]
