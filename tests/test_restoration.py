@@ -166,6 +166,50 @@ def test_model_file_round_trip(tmp_path):
     assert back(x).shape == (2, 1, 64, 48)
 
 
+def test_subpixel_restorer_round_trip_and_fusion(tmp_path):
+    torch.manual_seed(0)
+    cfg = RestorerConfig(channels=(4, 4, 8, 8), subpixel=True, head_channels=4)
+    net = MaskRestorer(cfg)
+    with torch.no_grad():  # batch-norm statistics that are not the identity, so that folding them matters
+        for m in net.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.5, 0.5)
+                m.running_var.uniform_(0.5, 2.0)
+    net.eval()
+    path = str(tmp_path / "s.safetensors")
+    save_restorer(net, path)
+    x = torch.rand(2, 1, 64, 48)
+    fused, plain = load_restorer(path), load_restorer(path, fuse=False)
+    assert fused.cfg == cfg and fused.fused and not plain.fused
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
+    with torch.inference_mode():
+        torch.testing.assert_close(plain(x), net(x), rtol=0, atol=0)
+        torch.testing.assert_close(fused(x), net(x), rtol=1e-4, atol=1e-5)
+        assert fused(x).shape == (2, 1, 64, 48)
+    with pytest.raises(ValueError, match="fused"):
+        save_restorer(fused, str(tmp_path / "f.safetensors"))
+    with pytest.raises(ValueError, match="eval mode"):
+        MaskRestorer(cfg).train().fuse()
+    # the first file format is unchanged: its config has the channels only
+    assert json.loads(RestorerConfig().to_json()) == {"channels": [16, 32, 64, 64]}
+    with pytest.raises(ValueError, match="subpixel"):
+        RestorerConfig.from_json('{"channels": [4, 4, 8, 8], "subpixel": 1}')
+
+
+def test_training_records_the_domain_and_takes_the_augmentation(tmp_path):
+    from roadgraph.model.checkpoint import training_domain
+
+    torch.set_num_threads(1)
+    plain = train_restorer(_cfg(tmp_path / "p", iterations=2, subpixel=True), log=None)
+    wide = train_restorer(_cfg(tmp_path / "w", iterations=2, aug_widths=(14, 22), aug_scale=(0.5, 2)), log=None)
+    dp, dw = training_domain(plain), training_domain(wide)
+    assert dp["input_size"] == dw["input_size"] == 128
+    assert 4.5 < dp["train_width"] < 6.5 and dw["train_widths"][0] > dp["train_widths"][1]
+    assert load_restorer(plain).cfg.subpixel and not load_restorer(wide).cfg.subpixel
+    with pytest.raises(ValueError, match="augmentation widths"):
+        train_restorer(_cfg(tmp_path / "x", aug_widths=(3,)), log=None)
+
+
 def test_loss_is_small_for_the_target_and_large_for_its_inverse():
     y = torch.zeros(2, 1, 32, 32)
     y[:, :, 10:16, :] = 1
@@ -255,6 +299,13 @@ def test_cli_parse_restore_and_train_restorer(tmp_path, capsys):
     capsys.readouterr()
     rc = main(["train-restorer", "--out", str(tmp_path / "t"), "--iterations", "2", "--batch-size", "2", "--no-progress"])
     assert rc == 2 and "holds a run already" in capsys.readouterr().err
+    small = ["--channels", "4,4,8,8", "--subpixel", "--aug-widths", "3,24", "--aug-scale", "0.5,2"]
+    rc = main(["train-restorer", "--out", str(tmp_path / "s"), "--iterations", "2", "--batch-size", "2", "--no-progress", *small])
+    assert rc == 0 and load_restorer(str(tmp_path / "s" / "final.safetensors")).cfg.channels == (4, 4, 8, 8)
+    assert json.loads((tmp_path / "s" / "train_config.json").read_text())["aug_widths"] == [3.0, 24.0]
+    for bad, msg in ((["--channels", "4,4"], "--channels"), (["--aug-widths", "24,3"], "--aug-")):
+        rc = main(["train-restorer", "--out", str(tmp_path / "b"), "--iterations", "2", "--no-progress", *bad])
+        assert rc == 2 and msg in capsys.readouterr().err
 
 
 def test_cli_restore_writes_the_restored_map(tmp_path, capsys, layouts):

@@ -302,3 +302,82 @@ def test_corrupt_inputs_clean_runs_the_cleaning_stage():
     cleaned = CorruptInputs("medium", 4, soft=0.5, corrupt=_fake_corrupt, clean=True)(clean, 3)
     assert np.array_equal(cleaned, clean_batch(raw).astype(np.float32))
     assert np.isin(cleaned, (0.0, 1.0)).all()
+
+
+def test_width_augmentation_spans_the_range_and_is_deterministic():
+    from roadgraph.cleaning import estimate_road_width
+    from roadgraph.train.data import Augment
+
+    aug = Augment(widths=(3, 24))
+    mb = MixedBatches(32, 1.0, 7, synth_params={"width_jitter": 0.5}, augment=aug)
+    a = mb.images(0)
+    assert a.shape == (32, 128, 128) and a.dtype == np.uint8
+    assert np.array_equal(a, MixedBatches(32, 1.0, 7, synth_params={"width_jitter": 0.5}, augment=aug).images(0))
+    assert not np.array_equal(a, mb.images(1))
+    w = np.array([estimate_road_width(m) for m in np.concatenate([a, mb.images(1)]) if m.any()])
+    # log-uniform in [3, 24]: thin and wide roads in every batch pair, the median near sqrt(3 * 24)
+    assert w.min() < 5 and w.max() > 16 and 5.5 < np.median(w) < 13
+    # off: the batches of the recipe without augmentation, bit for bit
+    plain = MixedBatches(32, 1.0, 7, synth_params={"width_jitter": 0.5})
+    assert np.array_equal(
+        plain.images(0), MixedBatches(32, 1.0, 7, synth_params={"width_jitter": 0.5}, augment=Augment()).images(0)
+    )
+    wp = np.array([estimate_road_width(m) for m in plain.images(0)])
+    assert wp.max() - wp.min() < 2.5
+
+
+def test_width_augmentation_keeps_graphs_and_splits_over_ranks():
+    from roadgraph.train.data import Augment
+
+    aug = Augment(widths=(3, 24), scale=(0.5, 2.0), scale_share=1.0)
+    mb = MixedBatches(8, 1.0, 2, augment=aug)
+    b = mb.synthetic(8, 11)
+    assert b.images.shape == (8, 128, 128) and b.nodes.shape[0] == 8 and b.size == 128
+    for i in range(8):  # every graph node lies on the drawn road (normalised coordinates survive the resize)
+        g = b.graph(i)
+        xy = np.clip(np.round(g.nodes).astype(int), 0, 127)
+        near = [b.images[i, max(y - 3, 0) : y + 4, max(x - 3, 0) : x + 4].any() for x, y in xy]
+        assert all(near)
+    # data-parallel: the ranks' synthetic layouts together are the single-process batch
+    one = MixedBatches(8, 1.0, 5, augment=aug).images(3)
+    parts = [MixedBatches(4, 1.0, 5, augment=aug, rank=r, world_size=2).images(3) for r in range(2)]
+    assert np.array_equal(one, np.concatenate(parts))
+
+
+def test_real_masks_are_redrawn_and_resampled():
+    from roadgraph.cleaning import estimate_road_width
+    from roadgraph.train.data import Augment
+
+    real = np.asarray(fake_synth(6, seed=4).images)
+    aug = Augment(widths=(12, 20), real_redraw=1.0)
+    mb = MixedBatches(16, 0.0, 1, real=real, augment=aug, synth=fake_synth)
+    r = mb.images(0)
+    assert np.array_equal(r, MixedBatches(16, 0.0, 1, real=real, augment=aug, synth=fake_synth).images(0))
+    assert min(estimate_road_width(m) for m in r) > 9.0  # every mask redrawn wide (the fakes are 5 px)
+    coarse = MixedBatches(16, 0.0, 1, real=real, augment=Augment(scale=(0.25, 0.25), scale_share=1.0), synth=fake_synth)
+    c = coarse.images(0)
+    # drawn at 32 px and back: blocky edges, the roads where they were
+    plain = MixedBatches(16, 0.0, 1, real=real, synth=fake_synth).images(0)
+    inter = (c & plain).sum((1, 2)) / np.maximum((c | plain).sum((1, 2)), 1)
+    assert not np.array_equal(c, plain) and inter.min() > 0.5
+
+
+def test_augment_settings_are_checked():
+    from roadgraph.train.data import Augment
+
+    for bad in (dict(widths=(24, 3)), dict(widths=(0.5, 3)), dict(scale=(0.5,)), dict(scale_share=1.5), dict(real_redraw=-1)):
+        with pytest.raises(ValueError, match="augmentation"):
+            Augment(**bad)
+    assert not Augment() and Augment(widths=(3, 24))
+
+
+def test_runs_record_their_training_domain(tmp_path):
+    from roadgraph.model.checkpoint import training_domain
+
+    train(_cfg(tmp_path, val_every=0), synth=fake_synth)
+    d = training_domain(str(tmp_path / "run" / "final.safetensors"))
+    assert d["input_size"] == 128 and 3.5 < d["train_width"] < 7.5  # the fakes' 5 px lines
+    wide = train(_cfg(tmp_path / "w", val_every=0, iterations=2, aug_widths=(12, 20)))  # the Rust generator
+    assert wide["step"] == 2
+    dw = training_domain(str(tmp_path / "w" / "run" / "final.safetensors"))
+    assert dw["train_widths"][0] > d["train_widths"][1]

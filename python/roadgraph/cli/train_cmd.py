@@ -125,6 +125,7 @@ def register(sub) -> None:
         action="store_true",
         help="ablation: the relation classifier reads the ROI CNN features only (no segment length)",
     )
+    add_augment_args(p, _T)
     p.add_argument("--no-amp", action="store_true", help="CUDA: float32 forward instead of bf16 autocast")
     p.add_argument("--log-every", type=int, default=_T.log_every, help="metrics.csv row every N steps (default %(default)s)")
     p.add_argument("--init", metavar="MODEL", help="start from this model file's weights and config (fine-tuning)")
@@ -226,6 +227,7 @@ def run(args: argparse.Namespace) -> int:
         rec_loss=args.rec_loss,
         amp=not args.no_amp,
         log_every=args.log_every,
+        **augment_fields(args),
     )
     mcfg = ModelConfig(
         num_teacher_nodes=args.teacher_nodes, student=not args.no_student, relation_features=not args.no_relation_features
@@ -364,6 +366,59 @@ def run_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_augment_args(p, d) -> None:
+    """``--aug-widths``, ``--aug-scale``, ``--aug-scale-share``, ``--aug-real-redraw``
+    (:class:`roadgraph.train.data.Augment`; ``d``: the config whose defaults they show)."""
+    p.add_argument(
+        "--aug-widths",
+        metavar="LO,HI",
+        help="width augmentation: each synthetic layout's road width log-uniform in [LO, HI] px, e.g. 3,24; "
+        "real masks redrawn at such widths (share --aug-real-redraw); default off",
+    )
+    p.add_argument(
+        "--aug-scale",
+        metavar="LO,HI",
+        help="scale augmentation: a share of the layouts drawn at s x the size (s log-uniform in [LO, HI], "
+        "e.g. 0.5,2) and resized back; default off",
+    )
+    p.add_argument(
+        "--aug-scale-share", type=float, default=d.aug_scale_share, help="share resampled with --aug-scale (default %(default)s)"
+    )
+    p.add_argument(
+        "--aug-real-redraw",
+        type=float,
+        default=d.aug_real_redraw,
+        help="share of real masks redrawn with --aug-widths (default %(default)s)",
+    )
+
+
+def augment_fields(args: argparse.Namespace) -> dict:
+    """The ``aug_*`` config fields of the ``--aug-*`` options; ``CLIError`` names a bad one."""
+    from ..train.data import Augment
+    from ._common import CLIError
+
+    out: dict = {"aug_scale_share": args.aug_scale_share, "aug_real_redraw": args.aug_real_redraw}
+    for opt in ("widths", "scale"):
+        text = getattr(args, f"aug_{opt}")
+        v = None
+        if text:
+            try:
+                v = tuple(float(x) for x in text.split(","))
+            except ValueError:
+                raise CLIError(f"--aug-{opt}: expected LO,HI, got {text!r}") from None
+        out[f"aug_{opt}"] = v
+    try:
+        Augment(
+            widths=out["aug_widths"],
+            scale=out["aug_scale"],
+            scale_share=out["aug_scale_share"],
+            real_redraw=out["aug_real_redraw"],
+        )
+    except ValueError as e:
+        raise CLIError(f"--aug-*: {e}") from None
+    return out
+
+
 def register_restorer(sub) -> None:
     from ..train.restorer import RestorerTrainConfig
 
@@ -391,10 +446,35 @@ def register_restorer(sub) -> None:
     p.add_argument(
         "--seed", type=int, default=d.seed, help="seed of batches, corruption and initial weights (default %(default)s)"
     )
+    p.add_argument(
+        "--channels",
+        default=",".join(str(c) for c in d.channels),
+        help="channels of the four U-Net levels, comma-separated (default %(default)s)",
+    )
+    p.add_argument(
+        "--subpixel",
+        action=argparse.BooleanOptionalAction,
+        default=d.subpixel,
+        help="the cheaper layout: 2 x 2 pixel blocks in, sub-pixel head at half resolution (default %(default)s)",
+    )
+    p.add_argument("--head-channels", type=int, default=d.head_channels, help="channels of the head (default %(default)s)")
+    add_augment_args(p, d)
     add_device_arg(p, "where the network trains", default=d.device)
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--resume", action="store_true", help="go on from OUT/last.safetensors")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (one JSON line per validation instead)")
+
+
+def _channels(text: str) -> tuple[int, ...]:
+    from ._common import CLIError
+
+    try:
+        ch = tuple(int(c) for c in text.split(","))
+    except ValueError:
+        raise CLIError(f"--channels: expected 4 comma-separated integers, got {text!r}") from None
+    if len(ch) != 4 or min(ch) < 1:
+        raise CLIError(f"--channels: expected 4 positive integers, got {text!r}")
+    return ch
 
 
 def run_restorer(args: argparse.Namespace) -> int:
@@ -419,7 +499,11 @@ def run_restorer(args: argparse.Namespace) -> int:
         warmup=args.warmup,
         seed=args.seed,
         device=args.device,
+        channels=_channels(args.channels),
+        subpixel=args.subpixel,
+        head_channels=args.head_channels,
         progress=not args.no_progress,
+        **augment_fields(args),
     )
     if args.threads:
         import torch

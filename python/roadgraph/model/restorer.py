@@ -35,20 +35,40 @@ MULTIPLE = 16
 
 @dataclass(frozen=True)
 class RestorerConfig:
-    """Channels of the four U-Net levels (half resolution, 1/4, 1/8, bottleneck at 1/16)."""
+    """Architecture of a :class:`MaskRestorer`.
+
+    ``channels``: the four U-Net levels (half resolution, 1/4, 1/8, bottleneck at 1/16).
+    ``subpixel``: ``False`` (the first shipped restorer) = the input averaged to half
+    resolution, the decoder upsampled to full resolution and a 3 x 3 head there on
+    (``head_channels`` features + the input); ``True`` = the cheaper layout: the input's 2 x 2
+    pixel blocks as 4 channels at half resolution (nothing averaged away), and the head at half
+    resolution on the decoder's features and those 4 channels, predicting the 2 x 2 full
+    resolution logits of each half-resolution pixel (sub-pixel convolution, ``pixel_shuffle``).
+    """
 
     channels: tuple[int, int, int, int] = (16, 32, 64, 64)
+    subpixel: bool = False
+    head_channels: int = 8
 
     def to_json(self) -> str:
-        return json.dumps({"channels": list(self.channels)})
+        d: dict[str, Any] = {"channels": list(self.channels)}
+        if self.subpixel or self.head_channels != 8:  # the first format stays byte-identical
+            d.update(subpixel=self.subpixel, head_channels=self.head_channels)
+        return json.dumps(d)
 
     @classmethod
     def from_json(cls, s: str) -> RestorerConfig:
         d = json.loads(s)
         ch = tuple(int(c) for c in d.get("channels", cls.channels))
-        if len(ch) != 4 or min(ch) < 1:
-            raise ValueError(f"restorer config: channels must be 4 positive numbers, got {d.get('channels')!r}")
-        return cls(channels=ch)
+        if len(ch) != 4 or min(ch) < 1 or max(ch) > 4096:
+            raise ValueError(f"restorer config: channels must be 4 numbers in 1..4096, got {d.get('channels')!r}")
+        sub = d.get("subpixel", False)
+        head = d.get("head_channels", 8)
+        if not isinstance(sub, bool):
+            raise ValueError(f"restorer config: subpixel must be true or false, got {sub!r}")
+        if isinstance(head, bool) or not isinstance(head, int) or not 1 <= head <= 4096:
+            raise ValueError(f"restorer config: head_channels must be an integer in 1..4096, got {head!r}")
+        return cls(channels=ch, subpixel=sub, head_channels=head)
 
 
 def _block(ci: int, co: int, dilation: int = 1) -> nn.Sequential:
@@ -68,8 +88,10 @@ class MaskRestorer(nn.Module):
     def __init__(self, cfg: RestorerConfig | None = None) -> None:
         super().__init__()
         self.cfg = cfg or RestorerConfig()
+        self.fused = False  # batch norms folded into the convolutions (fuse)
         c1, c2, c3, c4 = self.cfg.channels
-        self.stem = _block(1, c1)
+        sub, hc = self.cfg.subpixel, self.cfg.head_channels
+        self.stem = _block(4 if sub else 1, c1)
         self.e1 = nn.Sequential(_block(c1, c1), _block(c1, c1))
         self.e2 = nn.Sequential(_block(c1, c2), _block(c2, c2))
         self.e3 = nn.Sequential(_block(c2, c3), _block(c3, c3))
@@ -77,17 +99,41 @@ class MaskRestorer(nn.Module):
         self.d3 = nn.Sequential(_block(2 * c3, c3), _block(c3, c2))
         self.d2 = nn.Sequential(_block(2 * c2, c2), _block(c2, c1))
         self.d1 = nn.Sequential(_block(2 * c1, c1), _block(c1, c1))
-        self.head = nn.Sequential(nn.Conv2d(c1 + 1, 8, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(8, 1, 1))
+        if sub:
+            self.head = nn.Sequential(nn.Conv2d(c1 + 4, hc, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(hc, 4, 1))
+        else:
+            self.head = nn.Sequential(nn.Conv2d(c1 + 1, hc, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(hc, 1, 1))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        e1 = self.e1(self.stem(F.avg_pool2d(x, 2)))
+        if self.cfg.subpixel:
+            x2 = F.pixel_unshuffle(x, 2)  # (n, 4, h/2, w/2): each 2 x 2 block of the input
+            e1 = self.e1(self.stem(x2))
+        else:
+            e1 = self.e1(self.stem(F.avg_pool2d(x, 2)))
         e2 = self.e2(F.max_pool2d(e1, 2))
         e3 = self.e3(F.max_pool2d(e2, 2))
         b = self.bottleneck(F.max_pool2d(e3, 2))
         d3 = self.d3(torch.cat([_up(b, e3), e3], 1))
         d2 = self.d2(torch.cat([_up(d3, e2), e2], 1))
         d1 = self.d1(torch.cat([_up(d2, e1), e1], 1))
+        if self.cfg.subpixel:
+            return F.pixel_shuffle(self.head(torch.cat([d1, x2], 1)), 2)
         return self.head(torch.cat([_up(d1, x), x], 1))
+
+    def fuse(self) -> MaskRestorer:
+        """Fold every batch norm into the convolution before it (inference only: the model must
+        be in eval mode; the result equals the unfused one to float rounding and runs faster).
+        In place; returns ``self``. A fused model cannot be saved or trained further."""
+        if self.training:
+            raise ValueError("fuse: the restorer must be in eval mode (its batch-norm statistics are folded in)")
+        from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+        for m in self.modules():
+            if isinstance(m, nn.Sequential) and len(m) == 3 and isinstance(m[0], nn.Conv2d) and isinstance(m[1], nn.BatchNorm2d):
+                m[0] = fuse_conv_bn_eval(m[0], m[1])
+                m[1] = nn.Identity()
+        self.fused = True
+        return self
 
 
 def restorer_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -106,16 +152,20 @@ def save_restorer(model: MaskRestorer, path: str, extra: dict[str, Any] | None =
     safetensors metadata, written atomically; ``extra`` (JSON) is stored too."""
     from .checkpoint import write_checkpoint_atomic
 
+    if getattr(model, "fused", False):
+        raise ValueError("save_restorer: a fused restorer (MaskRestorer.fuse) holds no batch norms to save")
     meta = {"format": FORMAT, "config": model.cfg.to_json()}
     if extra:
         meta["extra"] = json.dumps(extra, sort_keys=True)
     write_checkpoint_atomic(path, {f"model.{k}": v for k, v in model.state_dict().items()}, meta)
 
 
-def load_restorer(path: str, device: Any = "cpu") -> MaskRestorer:
+def load_restorer(path: str, device: Any = "cpu", fuse: bool = True) -> MaskRestorer:
     """A :class:`MaskRestorer` from a file of :func:`save_restorer` (or a training checkpoint of
-    :func:`roadgraph.train.restorer.train_restorer`), in eval mode. A file of another kind (an
-    auto-encoder, say) is a ``ValueError`` that says so."""
+    :func:`roadgraph.train.restorer.train_restorer`), in eval mode; ``fuse`` (default): batch
+    norms folded into the convolutions (:meth:`MaskRestorer.fuse`, the same output to float
+    rounding, faster). A file of another kind (an auto-encoder, say) is a ``ValueError`` that
+    says so."""
     from .checkpoint import read_checkpoint
 
     tensors, meta = read_checkpoint(path)
@@ -127,4 +177,5 @@ def load_restorer(path: str, device: Any = "cpu") -> MaskRestorer:
         model.load_state_dict(state)
     except RuntimeError as e:
         raise ValueError(f"{path}: weights do not fit the restorer config ({e})") from None
-    return model.to(device).eval()
+    model = model.to(device).eval()
+    return model.fuse() if fuse else model

@@ -28,6 +28,11 @@ class TrainConfig:
     corrupt_clean: bool = (
         False  # inputs go through roadgraph.cleaning.clean_batch after corruption (as with clean_input at inference)
     )
+    # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipes):
+    aug_widths: Any = None  # (lo, hi) px: per-sample synthetic road width, log-uniform; e.g. (3, 24)
+    aug_scale: Any = None  # (lo, hi): a share of layouts drawn at s x size and resized; e.g. (0.5, 2)
+    aug_scale_share: float = 0.5  # share of layouts resampled (with aug_scale)
+    aug_real_redraw: float = 0.5  # share of real masks redrawn at a random width (with aug_widths)
     val_corrupt: str = "medium"  # preset of the corrupted validation copies (when corrupt is set)
     lr: float = 5e-4
     betas: tuple = (0.6, 0.9)

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import Callable
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -20,6 +21,7 @@ __all__ = [
     "corruption_mix",
     "CorruptInputs",
     "measure_domain",
+    "Augment",
     "merge_domains",
     "DOMAIN_QUANTILES",
 ]
@@ -27,6 +29,10 @@ __all__ = [
 #: Quantiles of the per-sample road width that :func:`measure_domain` records as the
 #: ``train_widths`` range of a checkpoint (the central 90 % of its training layouts).
 DOMAIN_QUANTILES = (0.05, 0.95)
+#: Training steps whose clean layouts a run measures for its recorded domain (at batch 32:
+#: 256 layouts), and the ``source`` note it stores.
+DOMAIN_STEPS = 8
+DOMAIN_NOTE = "the clean layouts of the run's first 8 training steps"
 
 
 def step_seed(seed: int, step: int, stream: int = 0, rank: int = 0) -> int:
@@ -100,6 +106,136 @@ def load_mask_folder(path: str, size: int = 128, limit: int | None = None) -> np
     return ds.arrays()[0]
 
 
+def _loguniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(np.exp(rng.uniform(np.log(lo), np.log(hi)))) if hi > lo else float(lo)
+
+
+def _resample(img: np.ndarray, size: int) -> np.ndarray:
+    """A 0/1 mask resized to ``size`` x ``size`` (area averaging down, bilinear up), road where
+    the resized value is >= 0.5: the edges a resize of a mask leaves."""
+    import cv2
+
+    f = img.astype(np.float32)
+    interp = cv2.INTER_AREA if img.shape[0] > size else cv2.INTER_LINEAR
+    return (cv2.resize(f, (size, size), interpolation=interp) >= 0.5).astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class Augment:
+    """Width and scale augmentation of training layouts (:class:`MixedBatches`); everything off
+    by default (the recorded recipes of the shipped weights). Every draw is a function of the
+    run's seed and the sample's index, so batches stay pure functions of (seed, step).
+
+    Attributes
+    ----------
+    widths : (lo, hi) px or None
+        Synthetic layouts: each sample gets its own road width, log-uniform in [lo, hi] (as many
+        samples per octave; ``(3, 24)`` covers the thin masks of segmentation networks up to a
+        full carriageway at 128 px / 40 m). The parameter set's ``width_jitter`` scales with it
+        (the same relative spread between the roads of a sample). Real masks: a share
+        ``real_redraw`` of them is redrawn at a width drawn the same way
+        (:func:`roadgraph.imaging.normalize_width`: skeleton, then a disc per skeleton pixel).
+    scale : (lo, hi) or None
+        Resampling: a share ``scale_share`` of the layouts is drawn at ``s`` times the training
+        size (``s`` log-uniform in [lo, hi]; road width scaled by ``s`` too, so the width
+        distribution stays that of ``widths``) and resized to the training size (area averaging
+        down, bilinear up, road at >= 0.5): the edges of a mask that was resized, as the domain
+        stage resizes every input to the size a network was trained at. Real masks are resized
+        to ``s`` times their size and back.
+    scale_share : float in [0, 1]
+    real_redraw : float in [0, 1]
+        Share of real masks redrawn at a random width (with ``widths`` only).
+    """
+
+    widths: tuple[float, float] | None = None
+    scale: tuple[float, float] | None = None
+    scale_share: float = 0.5
+    real_redraw: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name, lo_min in (("widths", 1.0), ("scale", 0.125)):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            ok = isinstance(v, (tuple, list)) and len(v) == 2
+            ok = ok and all(isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in v)
+            if not ok or not lo_min <= v[0] <= v[1] <= (64.0 if name == "widths" else 8.0):
+                raise ValueError(f"augmentation {name}: expected (lo, hi) with {lo_min} <= lo <= hi, got {v!r}")
+            object.__setattr__(self, name, (float(v[0]), float(v[1])))
+        for name in ("scale_share", "real_redraw"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+                raise ValueError(f"augmentation {name}: must lie in [0, 1], got {v!r}")
+
+    def __bool__(self) -> bool:
+        return self.widths is not None or (self.scale is not None and self.scale_share > 0)
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> Augment:
+        """The ``aug_*`` fields of a training config (:class:`~roadgraph.train.config.TrainConfig`,
+        :class:`~roadgraph.train.restorer.RestorerTrainConfig`)."""
+        return cls(
+            widths=tuple(cfg.aug_widths) if cfg.aug_widths is not None else None,
+            scale=tuple(cfg.aug_scale) if cfg.aug_scale is not None else None,
+            scale_share=cfg.aug_scale_share,
+            real_redraw=cfg.aug_real_redraw,
+        )
+
+    def _rng(self, seed: int, index: int, stream: int) -> np.random.Generator:
+        return np.random.default_rng([int(seed) & 0xFFFFFFFF, int(index) & ((1 << 63) - 1), 0xA06, stream])
+
+    def synthetic(self, gen: Callable, n: int, seed: int, size: int, params: dict, offset: int = 0) -> Any:
+        """``n`` synthetic layouts (samples ``offset ..`` of ``seed``), each at its own width and
+        scale; a :class:`roadgraph.synth.SyntheticBatch` (graphs in normalised coordinates,
+        which a resize keeps)."""
+        from ..synth import DEFAULTS, SyntheticBatch
+
+        base_w = float(params.get("width", DEFAULTS["width"]))
+        base_j = float(params.get("width_jitter", DEFAULTS["width_jitter"]))
+        parts = []
+        for i in range(n):
+            idx = int(offset) + i
+            rng = self._rng(seed, idx, 0)
+            w = _loguniform(rng, *self.widths) if self.widths is not None else base_w
+            s = 1.0
+            if self.scale is not None and rng.random() < self.scale_share:
+                s = _loguniform(rng, *self.scale)
+            big = max(16, int(round(size * s)))
+            k = big / size
+            p = dict(params, width=w * k, width_jitter=base_j * (w / base_w if base_w > 0 else 1.0) * k)
+            b = gen(1, seed=seed, size=big, offset=idx, **p)
+            img = np.asarray(b.images[0], np.uint8)
+            parts.append((img if big == size else _resample(img, size), b))
+        images = np.stack([im for im, _ in parts])
+        bs = [b for _, b in parts]
+        return SyntheticBatch(
+            images=images,
+            nodes=np.concatenate([np.asarray(b.nodes) for b in bs]),
+            adjacency=np.concatenate([np.asarray(b.adjacency) for b in bs]),
+            num_nodes=np.concatenate([np.asarray(b.num_nodes) for b in bs]),
+            size=size,
+        )
+
+    def real(self, masks: np.ndarray, seed: int) -> np.ndarray:
+        """Real masks (n, s, s) 0/1, a share redrawn at a random width and a share resampled;
+        draws from ``seed`` (the batch's own stream)."""
+        if not self:
+            return masks
+        from ..imaging import normalize_width
+
+        out = np.array(masks, np.uint8, copy=True)
+        size = out.shape[-1]
+        for j in range(len(out)):
+            rng = self._rng(seed, j, 1)
+            if self.widths is not None and rng.random() < self.real_redraw and out[j].any():
+                out[j] = normalize_width(out[j], _loguniform(rng, *self.widths))
+            if self.scale is not None and rng.random() < self.scale_share:
+                small = max(16, int(round(size * _loguniform(rng, *self.scale))))
+                if small != size:
+                    out[j] = _resample(_resample(out[j], small), size)
+        return out
+
+
 class MixedBatches:
     """Batch ``step`` = ``n_syn`` synthetic layouts (seeded by (seed, step)) followed by
     ``batch - n_syn`` real masks drawn with replacement from ``real`` (and flipped left-right
@@ -114,7 +250,10 @@ class MixedBatches:
     ``offset``; ``n`` = this process's synthetic count), so the processes' synthetic layouts
     together are exactly the single-process ones; it samples real masks from its own shard
     ``real[rank::world_size]`` with its own random stream (:func:`step_seed` with the rank).
-    Rank 0 of a world of one is the single-process run."""
+    Rank 0 of a world of one is the single-process run.
+
+    ``augment`` (:class:`Augment`): width and scale augmentation of the training layouts
+    (synthetic and real; validation layouts, ``train=False``, never)."""
 
     def __init__(
         self,
@@ -128,6 +267,7 @@ class MixedBatches:
         synth_params: dict | Sequence[dict] | None = None,
         rank: int = 0,
         world_size: int = 1,
+        augment: Augment | None = None,
     ) -> None:
         if batch < 1:
             raise ValueError("batch size must be >= 1")
@@ -147,6 +287,7 @@ class MixedBatches:
             raise ValueError("real data folder holds no masks")
         self.synth = synth
         self.mix = synth_mix(synth_params)
+        self.augment = augment if augment else None
 
     def step_seed(self, step: int, stream: int = 0) -> int:
         """:func:`step_seed` of this process's stream."""
@@ -162,6 +303,8 @@ class MixedBatches:
         batches, the generator's defaults (the paper's samples) for validation (``train=False``);
         ``offset``: the generator's index of the first (passed on only when nonzero)."""
         kw = dict(self.mix[0][1]) if train else {}
+        if train and self.augment is not None:
+            return self.augment.synthetic(self._gen(), n, seed, self.size, kw, offset)
         if offset:
             kw["offset"] = int(offset)
         return self._gen()(n, seed=seed, size=self.size, **kw)
@@ -180,8 +323,12 @@ class MixedBatches:
             a, b = max(lo, s0), min(hi, s0 + cnt)
             if b > a:
                 seed = step_seed(self.seed, step, 2 + k)
-                kw = dict(kw, offset=a - s0) if a > s0 else kw
-                parts.append(np.asarray(self._gen()(b - a, seed=seed, size=self.size, **kw).images, np.uint8))
+                if self.augment is not None:
+                    made = self.augment.synthetic(self._gen(), b - a, seed, self.size, kw, a - s0)
+                else:
+                    kw = dict(kw, offset=a - s0) if a > s0 else kw
+                    made = self._gen()(b - a, seed=seed, size=self.size, **kw)
+                parts.append(np.asarray(made.images, np.uint8))
             s0 += cnt
         return np.concatenate(parts, axis=0)
 
@@ -199,6 +346,8 @@ class MixedBatches:
             if self.flip:
                 f = rng.random(n_real) < 0.5
                 r = np.where(f[:, None, None], r[:, :, ::-1], r)
+            if self.augment is not None:
+                r = self.augment.real(r, self.step_seed(step, 5))
             parts.append(r)
         return np.concatenate(parts, axis=0)
 

@@ -40,7 +40,17 @@ from ..model.checkpoint import read_checkpoint, save_model, write_checkpoint_ato
 from ..model.config import ModelConfig
 from ..model.inference import parse_batch_ae, resolve_device
 from .config import TrainConfig
-from .data import CorruptInputs, MixedBatches, load_mask_folder, step_seed
+from .data import (
+    DOMAIN_NOTE,
+    DOMAIN_STEPS,
+    Augment,
+    CorruptInputs,
+    MixedBatches,
+    load_mask_folder,
+    measure_domain,
+    merge_domains,
+    step_seed,
+)
 from .validate import topology_accuracy, triplet_f1
 
 __all__ = ["TrainConfig", "train", "make_optimizer", "World", "local_batch"]
@@ -381,6 +391,29 @@ def train(
             dist.destroy_process_group()
 
 
+def _run_domain(cfg: TrainConfig, batches: MixedBatches, per_rank: int, world: World) -> dict:
+    """The training domain a run records in its model files (``extra["domain"]``): the clean
+    layouts of its first :data:`~.data.DOMAIN_STEPS` steps measured by
+    :func:`~.data.measure_domain`, merged with the ``init`` model's recorded domain."""
+    imgs = []
+    for step in range(DOMAIN_STEPS):
+        if cfg.supervised:
+            imgs.append(
+                np.asarray(batches.synthetic(per_rank, step_seed(cfg.seed, step, 0), offset=world.rank * per_rank).images)
+            )
+        else:
+            imgs.append(batches.images(step))
+    dom = measure_domain(np.concatenate(imgs), note=DOMAIN_NOTE)
+    if cfg.init and os.path.isfile(cfg.init):
+        from ..model.checkpoint import training_domain
+
+        try:
+            dom = merge_domains(training_domain(cfg.init), dom)
+        except ValueError:  # an init file with an unreadable record: this run's own domain
+            pass
+    return dom
+
+
 def _train(
     cfg: TrainConfig,
     model_cfg: ModelConfig | None,
@@ -441,6 +474,7 @@ def _train(
         synth_params=cfg.synth_params,
         rank=world.rank,
         world_size=world.size,
+        augment=Augment.from_config(cfg),
     )
     corrupter = CorruptInputs(cfg.corrupt, cfg.seed, cfg.corrupt_soft, clean=cfg.corrupt_clean, rank=world.rank)
     if cfg.corrupt_clean and corrupter:
@@ -472,6 +506,7 @@ def _train(
         clean = batches.images(step)
         return clean, (corrupter(clean, step) if corrupter else None)
 
+    domain = _run_domain(cfg, batches, per_rank, world) if main else None
     end = cfg.iterations if stop_after is None else min(cfg.iterations, start + stop_after)
     prefetch = _Prefetch(host_batch, enabled=device.type == "cuda")
     bar = None
@@ -555,8 +590,14 @@ def _train(
                     bar.write(f"step {done}: " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
                 if _val_score(val) > _val_score(best):
                     best = {"step": done, **val}
-                    save_model(model, os.path.join(cfg.out_dir, "best.safetensors"), extra={"step": done, **val})
-                save_model(model, os.path.join(cfg.out_dir, f"model_{done:06d}.safetensors"), extra={"step": done, **val})
+                    save_model(
+                        model, os.path.join(cfg.out_dir, "best.safetensors"), extra={"step": done, **val, "domain": domain}
+                    )
+                save_model(
+                    model,
+                    os.path.join(cfg.out_dir, f"model_{done:06d}.safetensors"),
+                    extra={"step": done, **val, "domain": domain},
+                )
             if log is not None and row is not None:
                 log.write(row)
             if main and (done % cfg.checkpoint_every == 0 or done == end):
@@ -567,7 +608,7 @@ def _train(
             bar.close()
     final = os.path.join(cfg.out_dir, "final.safetensors")
     if main and end == cfg.iterations:
-        save_model(model, final, extra={"step": end, **val})
+        save_model(model, final, extra={"step": end, **val, "domain": domain})
     if world.size > 1:
         import torch.distributed as dist
 

@@ -46,6 +46,13 @@ class RestorerTrainConfig:
     seed: int = 0
     device: str = "auto"
     channels: tuple = (16, 32, 64, 64)
+    subpixel: bool = False  # RestorerConfig.subpixel: the cheaper layout (2 x 2 blocks in, sub-pixel head)
+    head_channels: int = 8
+    # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipe)
+    aug_widths: Any = None  # (lo, hi) px: per-sample synthetic road width, log-uniform; e.g. (3, 24)
+    aug_scale: Any = None  # (lo, hi): a share of layouts drawn at s x size and resized; e.g. (0.5, 2)
+    aug_scale_share: float = 0.5
+    aug_real_redraw: float = 0.5
     checkpoint_every: int = 50
     val_every: int = 250
     val_layouts: int = 128
@@ -68,8 +75,9 @@ def lr_at(cfg: RestorerTrainConfig, step: int) -> float:
 
 
 def _validate_cfg(cfg: RestorerTrainConfig) -> None:
-    from .data import corruption_mix
+    from .data import Augment, corruption_mix
 
+    Augment.from_config(cfg)  # ValueError naming a bad aug_* setting
     for name in ("iterations", "batch_size", "checkpoint_every", "val_every"):
         v = getattr(cfg, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -114,14 +122,19 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
 
     from ..model.checkpoint import read_checkpoint
     from ..model.restorer import MaskRestorer, RestorerConfig, restorer_loss, save_restorer
-    from .data import CorruptInputs, MixedBatches, load_mask_folder
+    from .data import DOMAIN_NOTE, DOMAIN_STEPS, Augment, CorruptInputs, MixedBatches, load_mask_folder, measure_domain
     from .loop import _resolve_device, load_optimizer_state, write_training_checkpoint
 
     _validate_cfg(cfg)
     os.makedirs(cfg.out_dir, exist_ok=True)
     device = _resolve_device(cfg.device)
     torch.manual_seed(cfg.seed)
-    net = MaskRestorer(RestorerConfig(channels=tuple(int(c) for c in cfg.channels))).to(device)  # type: ignore[arg-type]
+    arch = RestorerConfig(
+        channels=tuple(int(c) for c in cfg.channels),  # type: ignore[arg-type]
+        subpixel=bool(cfg.subpixel),
+        head_channels=int(cfg.head_channels),
+    )
+    net = MaskRestorer(arch).to(device)
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     last = os.path.join(cfg.out_dir, "last.safetensors")
     start = 0
@@ -134,8 +147,11 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         if meta.get("format") != TRAIN_FORMAT:
             raise ValueError(f"{last}: not a restorer training checkpoint")
         saved = json.loads(meta["train"])
-        if saved.get("seed") != cfg.seed or list(saved.get("channels", [])) != list(cfg.channels):
-            raise ValueError(f"{last}: a run with another seed or channels; use a new out_dir")
+        same = list(saved.get("channels", [])) == list(cfg.channels) and saved.get("seed") == cfg.seed
+        same = same and bool(saved.get("subpixel", False)) == bool(cfg.subpixel)
+        same = same and int(saved.get("head_channels", 8)) == int(cfg.head_channels)
+        if not same:
+            raise ValueError(f"{last}: a run with another seed or architecture; use a new out_dir")
         net.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
         load_optimizer_state(opt, tensors, meta)
         start = int(meta["step"])
@@ -145,8 +161,11 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         json.dump(cfg.to_dict(), f, indent=1, sort_keys=True)
 
     real = load_mask_folder(cfg.real_dir) if cfg.real_dir else None
-    batches = MixedBatches(cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real=real, synth_params=cfg.synth_params)
+    batches = MixedBatches(
+        cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real=real, synth_params=cfg.synth_params, augment=Augment.from_config(cfg)
+    )
     corrupt = CorruptInputs(cfg.corrupt, cfg.seed, soft=cfg.corrupt_soft)
+    domain = measure_domain(np.concatenate([batches.images(s) for s in range(DOMAIN_STEPS)]), note=DOMAIN_NOTE)
     from ..corruption import corrupt as corrupt_fn
     from ..synth import generate
 
@@ -200,5 +219,5 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         if bar is not None:
             bar.close()
     final = os.path.join(cfg.out_dir, "final.safetensors")
-    save_restorer(net.eval(), final, extra={"train": cfg.to_dict()})
+    save_restorer(net.eval(), final, extra={"train": cfg.to_dict(), "domain": domain})
     return final
