@@ -179,7 +179,7 @@ def test_subpixel_restorer_round_trip_and_fusion(tmp_path):
     path = str(tmp_path / "s.safetensors")
     save_restorer(net, path)
     x = torch.rand(2, 1, 64, 48)
-    fused, plain = load_restorer(path), load_restorer(path, fuse=False)
+    fused, plain = load_restorer(path, fuse=True), load_restorer(path)
     assert fused.cfg == cfg and fused.fused and not plain.fused
     assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
     with torch.inference_mode():
@@ -208,6 +208,13 @@ def test_training_records_the_domain_and_takes_the_augmentation(tmp_path):
     assert load_restorer(plain).cfg.subpixel and not load_restorer(wide).cfg.subpixel
     with pytest.raises(ValueError, match="augmentation widths"):
         train_restorer(_cfg(tmp_path / "x", aug_widths=(3,)), log=None)
+    # fine-tuning: the init file's weights start the run, its domain is merged in
+    tuned = train_restorer(_cfg(tmp_path / "f", iterations=1, init=wide), log=None)
+    assert training_domain(tuned)["train_widths"][1] == dw["train_widths"][1]
+    with pytest.raises(ValueError, match="another architecture"):
+        train_restorer(_cfg(tmp_path / "g", iterations=1, init=plain), log=None)
+    with pytest.raises(FileNotFoundError, match="init"):
+        train_restorer(_cfg(tmp_path / "h", init=str(tmp_path / "none.safetensors")), log=None)
 
 
 def test_loss_is_small_for_the_target_and_large_for_its_inverse():

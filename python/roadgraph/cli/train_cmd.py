@@ -458,6 +458,7 @@ def register_restorer(sub) -> None:
         help="the cheaper layout: 2 x 2 pixel blocks in, sub-pixel head at half resolution (default %(default)s)",
     )
     p.add_argument("--head-channels", type=int, default=d.head_channels, help="channels of the head (default %(default)s)")
+    p.add_argument("--init", metavar="RESTORER", help="start from this restorer file's weights (fine-tuning; same architecture)")
     add_augment_args(p, d)
     add_device_arg(p, "where the network trains", default=d.device)
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
@@ -502,6 +503,7 @@ def run_restorer(args: argparse.Namespace) -> int:
         channels=_channels(args.channels),
         subpixel=args.subpixel,
         head_channels=args.head_channels,
+        init=args.init,
         progress=not args.no_progress,
         **augment_fields(args),
     )

@@ -7,12 +7,17 @@ It is trained on the fly by :func:`roadgraph.train.restorer.train_restorer`: cle
 layouts and OSM patches, corrupted by :func:`roadgraph.corrupt` (binary and soft), targets the
 clean masks; loss = binary cross-entropy + soft Dice (:func:`restorer_loss`).
 
-Architecture (:class:`MaskRestorer`): the input is averaged to half resolution (where the
+Architecture (:class:`MaskRestorer`): the input is brought to half resolution (where the
 corruption model and most network predictions live), a U-Net of three 2x poolings (levels at 1/2,
 1/4, 1/8 and 1/16 of the input), with a dilated bottleneck at 1/16 (its dilated convolutions span more than
-100 px, so a gap of a few road widths is bridged from the roads on both sides), decoded back to half resolution and
-upsampled bilinearly, then one full-resolution head that also sees the input itself. Fully
-convolutional: any size (padded to a multiple of 16 by :func:`roadgraph.restoration.restore`).
+100 px, so a gap of a few road widths is bridged from the roads on both sides), decoded back to half
+resolution, then a head that also sees the input itself. Two layouts (:class:`RestorerConfig`):
+the first (``subpixel=False``) averages the input to half resolution and runs its head at full
+resolution on the upsampled decoder; the cheaper one (``subpixel=True``) takes the input's 2 x 2
+pixel blocks as 4 channels and predicts each block's 4 logits at half resolution
+(``pixel_shuffle``), so nothing runs at full resolution. Fully convolutional: any size (padded to a
+multiple of 16 by :func:`roadgraph.restoration.restore`); the receptive field is 206 px each side in
+both layouts (:data:`roadgraph.restoration.HALO` is 224).
 """
 
 from __future__ import annotations
@@ -160,11 +165,11 @@ def save_restorer(model: MaskRestorer, path: str, extra: dict[str, Any] | None =
     write_checkpoint_atomic(path, {f"model.{k}": v for k, v in model.state_dict().items()}, meta)
 
 
-def load_restorer(path: str, device: Any = "cpu", fuse: bool = True) -> MaskRestorer:
+def load_restorer(path: str, device: Any = "cpu", fuse: bool = False) -> MaskRestorer:
     """A :class:`MaskRestorer` from a file of :func:`save_restorer` (or a training checkpoint of
-    :func:`roadgraph.train.restorer.train_restorer`), in eval mode; ``fuse`` (default): batch
-    norms folded into the convolutions (:meth:`MaskRestorer.fuse`, the same output to float
-    rounding, faster). A file of another kind (an auto-encoder, say) is a ``ValueError`` that
+    :func:`roadgraph.train.restorer.train_restorer`), in eval mode; ``fuse``: batch norms folded
+    into the convolutions (:meth:`MaskRestorer.fuse`, the same output to float rounding; measured
+    no faster on this CPU, so off by default). A file of another kind (an auto-encoder, say) is a ``ValueError`` that
     says so."""
     from .checkpoint import read_checkpoint
 

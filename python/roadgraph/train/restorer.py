@@ -46,6 +46,7 @@ class RestorerTrainConfig:
     seed: int = 0
     device: str = "auto"
     channels: tuple = (16, 32, 64, 64)
+    init: str | None = None  # restorer file whose weights (and architecture) start a new run (fine-tuning)
     subpixel: bool = False  # RestorerConfig.subpixel: the cheaper layout (2 x 2 blocks in, sub-pixel head)
     head_channels: int = 8
     # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipe)
@@ -90,6 +91,8 @@ def _validate_cfg(cfg: RestorerTrainConfig) -> None:
         raise ValueError(f"lr: must be positive, got {cfg.lr}")
     if not any(p is not None for _, p in corruption_mix(cfg.corrupt)):
         raise ValueError(f"corrupt: the mix {cfg.corrupt!r} corrupts nothing (a restorer learns from corrupted inputs)")
+    if cfg.init is not None and not os.path.isfile(cfg.init):
+        raise FileNotFoundError(f"init: {cfg.init}: no such restorer file")
     if cfg.real_dir is not None and not os.path.isdir(cfg.real_dir):
         raise FileNotFoundError(f"real_dir: {cfg.real_dir}: no such folder")
 
@@ -122,7 +125,7 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
 
     from ..model.checkpoint import read_checkpoint
     from ..model.restorer import MaskRestorer, RestorerConfig, restorer_loss, save_restorer
-    from .data import DOMAIN_NOTE, DOMAIN_STEPS, Augment, CorruptInputs, MixedBatches, load_mask_folder, measure_domain
+    from .data import DOMAIN_NOTE, DOMAIN_STEPS, Augment, CorruptInputs, MixedBatches, load_mask_folder, measure_domain, merge_domains
     from .loop import _resolve_device, load_optimizer_state, write_training_checkpoint
 
     _validate_cfg(cfg)
@@ -134,7 +137,18 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         subpixel=bool(cfg.subpixel),
         head_channels=int(cfg.head_channels),
     )
+    init_domain = None
+    if cfg.init and not resume:
+        from ..model.checkpoint import training_domain
+        from ..model.restorer import load_restorer
+
+        start_net = load_restorer(cfg.init, fuse=False)
+        if start_net.cfg != arch:
+            raise ValueError(f"init: {cfg.init} is a restorer of another architecture ({start_net.cfg}); give its channels")
+        init_domain = training_domain(cfg.init)
     net = MaskRestorer(arch).to(device)
+    if cfg.init and not resume:
+        net.load_state_dict(start_net.state_dict())
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     last = os.path.join(cfg.out_dir, "last.safetensors")
     start = 0
@@ -166,6 +180,7 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
     )
     corrupt = CorruptInputs(cfg.corrupt, cfg.seed, soft=cfg.corrupt_soft)
     domain = measure_domain(np.concatenate([batches.images(s) for s in range(DOMAIN_STEPS)]), note=DOMAIN_NOTE)
+    domain = merge_domains(init_domain, domain)
     from ..corruption import corrupt as corrupt_fn
     from ..synth import generate
 
