@@ -125,7 +125,16 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
 
     from ..model.checkpoint import read_checkpoint
     from ..model.restorer import MaskRestorer, RestorerConfig, restorer_loss, save_restorer
-    from .data import DOMAIN_NOTE, DOMAIN_STEPS, Augment, CorruptInputs, MixedBatches, load_mask_folder, measure_domain, merge_domains
+    from .data import (
+        DOMAIN_NOTE,
+        DOMAIN_STEPS,
+        Augment,
+        CorruptInputs,
+        MixedBatches,
+        load_mask_folder,
+        measure_domain,
+        merge_domains,
+    )
     from .loop import _resolve_device, load_optimizer_state, write_training_checkpoint
 
     _validate_cfg(cfg)
