@@ -285,6 +285,14 @@ _RESTORER_FIELDS = (
     "val_every",
     "val_layouts",
     "progress",
+    "channels",
+    "subpixel",
+    "head_channels",
+    "init",
+    "aug_widths",
+    "aug_scale",
+    "aug_scale_share",
+    "aug_real_redraw",
 )
 
 

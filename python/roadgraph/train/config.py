@@ -47,6 +47,15 @@ class TrainConfig:
     corrupt_clean: bool = setting(
         False, doc="clean the corrupted inputs with roadgraph.clean before the network (train for clean_input)"
     )
+    # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipes)
+    aug_widths: Any = setting(
+        None, doc="per-sample synthetic road widths, px, log-uniform in [lo, hi], e.g. '[3, 24]'", metavar="JSON", json=True
+    )
+    aug_scale: Any = setting(
+        None, doc="a share of layouts drawn at s x size and resized, s in [lo, hi], e.g. '[0.5, 2]'", metavar="JSON", json=True
+    )
+    aug_scale_share: float = setting(0.5, doc="share of layouts resampled (with aug_scale)")
+    aug_real_redraw: float = setting(0.5, doc="share of real masks redrawn at a random width (with aug_widths)")
     val_corrupt: str = setting(
         "medium",
         doc="preset of the corrupted validation copies when corrupt is set",

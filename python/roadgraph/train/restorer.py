@@ -56,6 +56,18 @@ class RestorerTrainConfig:
     val_every: int = setting(250, doc="validate every N steps")
     val_layouts: int = setting(128, doc="fixed synthetic validation layouts (medium corruption)")
     progress: bool = setting(True, doc="progress bar (off: one JSON line per validation instead)")
+    init: str | None = setting(None, doc="start from this restorer file's weights and architecture (fine-tuning)", metavar="RESTORER")
+    subpixel: bool = setting(False, doc="the cheaper layout (RestorerConfig.subpixel: 2 x 2 blocks in, a sub-pixel head)")
+    head_channels: int = setting(8, doc="channels of the sub-pixel head (with subpixel)")
+    # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipe)
+    aug_widths: Any = setting(
+        None, doc="per-sample synthetic road widths, px, log-uniform in [lo, hi], e.g. '[3, 24]'", metavar="JSON", json=True
+    )
+    aug_scale: Any = setting(
+        None, doc="a share of layouts drawn at s x size and resized, s in [lo, hi], e.g. '[0.5, 2]'", metavar="JSON", json=True
+    )
+    aug_scale_share: float = setting(0.5, doc="share of layouts resampled (with aug_scale)")
+    aug_real_redraw: float = setting(0.5, doc="share of real masks redrawn at a random width (with aug_widths)")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -74,8 +86,9 @@ def lr_at(cfg: RestorerTrainConfig, step: int) -> float:
 
 
 def _validate_cfg(cfg: RestorerTrainConfig) -> None:
-    from .data import corruption_mix
+    from .data import Augment, corruption_mix
 
+    Augment.from_config(cfg)  # ValueError naming a bad aug_* setting
     for name in ("iterations", "batch_size", "checkpoint_every", "val_every"):
         v = getattr(cfg, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -88,6 +101,8 @@ def _validate_cfg(cfg: RestorerTrainConfig) -> None:
         raise ValueError(f"lr: must be positive, got {cfg.lr}")
     if not any(p is not None for _, p in corruption_mix(cfg.corrupt)):
         raise ValueError(f"corrupt: the mix {cfg.corrupt!r} corrupts nothing (a restorer learns from corrupted inputs)")
+    if cfg.init is not None and not os.path.isfile(cfg.init):
+        raise FileNotFoundError(f"init: {cfg.init}: no such restorer file")
     if cfg.real_dir is not None and not os.path.isdir(cfg.real_dir):
         raise FileNotFoundError(f"real_dir: {cfg.real_dir}: no such folder")
 
@@ -120,14 +135,39 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
 
     from ..model.checkpoint import read_checkpoint
     from ..model.restorer import MaskRestorer, RestorerConfig, restorer_loss, save_restorer
-    from .data import CorruptInputs, MixedBatches, load_mask_folder
+    from .data import (
+        DOMAIN_NOTE,
+        DOMAIN_STEPS,
+        Augment,
+        CorruptInputs,
+        MixedBatches,
+        load_mask_folder,
+        measure_domain,
+        merge_domains,
+    )
     from .loop import _resolve_device, load_optimizer_state, write_training_checkpoint
 
     _validate_cfg(cfg)
     os.makedirs(cfg.out_dir, exist_ok=True)
     device = _resolve_device(cfg.device)
     torch.manual_seed(cfg.seed)
-    net = MaskRestorer(RestorerConfig(channels=tuple(int(c) for c in cfg.channels))).to(device)  # type: ignore[arg-type]
+    arch = RestorerConfig(
+        channels=tuple(int(c) for c in cfg.channels),  # type: ignore[arg-type]
+        subpixel=bool(cfg.subpixel),
+        head_channels=int(cfg.head_channels),
+    )
+    init_domain = None
+    if cfg.init and not resume:
+        from ..model.checkpoint import training_domain
+        from ..model.restorer import load_restorer
+
+        start_net = load_restorer(cfg.init, fuse=False)
+        if start_net.cfg != arch:
+            raise ValueError(f"init: {cfg.init} is a restorer of another architecture ({start_net.cfg}); give its channels")
+        init_domain = training_domain(cfg.init)
+    net = MaskRestorer(arch).to(device)
+    if cfg.init and not resume:
+        net.load_state_dict(start_net.state_dict())
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     last = os.path.join(cfg.out_dir, "last.safetensors")
     start = 0
@@ -140,8 +180,11 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         if meta.get("format") != TRAIN_FORMAT:
             raise ValueError(f"{last}: not a restorer training checkpoint")
         saved = json.loads(meta["train"])
-        if saved.get("seed") != cfg.seed or list(saved.get("channels", [])) != list(cfg.channels):
-            raise ValueError(f"{last}: a run with another seed or channels; use a new out_dir")
+        same = list(saved.get("channels", [])) == list(cfg.channels) and saved.get("seed") == cfg.seed
+        same = same and bool(saved.get("subpixel", False)) == bool(cfg.subpixel)
+        same = same and int(saved.get("head_channels", 8)) == int(cfg.head_channels)
+        if not same:
+            raise ValueError(f"{last}: a run with another seed or architecture; use a new out_dir")
         net.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
         load_optimizer_state(opt, tensors, meta)
         start = int(meta["step"])
@@ -151,8 +194,12 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         json.dump(cfg.to_dict(), f, indent=1, sort_keys=True)
 
     real = load_mask_folder(cfg.real_dir) if cfg.real_dir else None
-    batches = MixedBatches(cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real=real, synth_params=cfg.synth_params)
+    batches = MixedBatches(
+        cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real=real, synth_params=cfg.synth_params, augment=Augment.from_config(cfg)
+    )
     corrupt = CorruptInputs(cfg.corrupt, cfg.seed, soft=cfg.corrupt_soft)
+    domain = measure_domain(np.concatenate([batches.images(s) for s in range(DOMAIN_STEPS)]), note=DOMAIN_NOTE)
+    domain = merge_domains(init_domain, domain)
     from ..corruption import corrupt as corrupt_fn
     from ..synth import generate
 
@@ -206,5 +253,5 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         if bar is not None:
             bar.close()
     final = os.path.join(cfg.out_dir, "final.safetensors")
-    save_restorer(net.eval(), final, extra={"train": cfg.to_dict()})
+    save_restorer(net.eval(), final, extra={"train": cfg.to_dict(), "domain": domain})
     return final
