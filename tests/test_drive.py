@@ -166,6 +166,39 @@ def test_registration_pulls_a_second_pass_onto_the_first():
     assert np.mean(b.registered[len(loop) :]) > 0.3
 
 
+def test_two_passes_with_opposite_offsets_land_between_them():
+    # the pose graph: the map of a loop driven twice, offset one way and then the other, is
+    # repainted at the mean of the passes (the truth), not where the first pass put it
+    nodes, edges = _cross_world()
+    loop = _loop_poses()
+    frames = render_frames(nodes, edges, loop)
+    off = np.array([1.5, -1.0, 0.0])
+    b = MapBuilder()
+    for f, p in zip(frames, loop):
+        b.add(f, p + off)
+    for f, p in zip(frames, loop):
+        b.add(f, p - off)
+    before = np.median(np.hypot(*(b.poses[:, :2] - np.vstack([loop, loop])[:, :2]).T))
+    assert before > 1.0  # registered onto the first pass: all of it 1.8 m off
+    g = b.graph()  # solves the pose graph and repaints
+    err = np.hypot(*(b.poses[:, :2] - np.vstack([loop, loop])[:, :2]).T)
+    assert np.median(err) < 0.6 * before
+    assert np.hypot(*(g.nodes_m - [0.0, 70.0]).T).min() < 1.0  # the west junction where it is, not 1.8 m off
+    # without the pose graph the map stays at the first pass
+    b2 = MapBuilder(registration={"optimize": False})
+    for f, p in zip(frames, loop):
+        b2.add(f, p + off)
+    for f, p in zip(frames, loop):
+        b2.add(f, p - off)
+    b2.graph()
+    assert np.median(np.hypot(*(b2.poses[:, :2] - np.vstack([loop, loop])[:, :2]).T)) > 1.0
+
+
+def test_pose_graph_settings_are_checked():
+    with pytest.raises(ValueError, match="closure_m"):
+        MapBuilder(registration={"closure_m": 0.0})
+
+
 def _parallel_world(spacing: float, count: int) -> tuple[np.ndarray, np.ndarray]:
     nodes = np.array([[x * spacing, y] for x in range(count) for y in (-300.0, 300.0)])
     return nodes, np.arange(2 * count).reshape(count, 2)

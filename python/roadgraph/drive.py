@@ -459,6 +459,13 @@ class RegistrationParams:
     confirm_m: float = 0.0
     deadband_m: float = 0.0
     deadband_deg: float = 0.0
+    optimize: bool = True
+    odometry_m: float = 0.3
+    odometry_deg: float = 0.3
+    prior_m: float = 3.0
+    prior_deg: float = 2.0
+    closure_m: float = 0.5
+    closure_deg: float = 0.5
 
     def validate(self) -> RegistrationParams:
         """``self``, or a ValueError naming the first setting out of range."""
@@ -479,6 +486,12 @@ class RegistrationParams:
             ("confirm_m", self.confirm_m >= 0),
             ("deadband_m", self.deadband_m >= 0),
             ("deadband_deg", self.deadband_deg >= 0),
+            ("odometry_m", self.odometry_m > 0),
+            ("odometry_deg", self.odometry_deg > 0),
+            ("prior_m", self.prior_m > 0),
+            ("prior_deg", self.prior_deg > 0),
+            ("closure_m", self.closure_m > 0),
+            ("closure_deg", self.closure_deg > 0),
         ]
         for name, ok in checks:
             v = getattr(self, name)
@@ -591,6 +604,11 @@ class MapBuilder:
         self.registered: list[bool] = []
         self._graph: MetricGraph | None = None
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # "graph" fusion: frames awaiting their parse
+        # loop closures: (frame, reference, measured, across (or None), lever arms of the two)
+        self._closures: list[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]] = []
+        self._evidence: list[tuple[bool, np.ndarray]] = []  # each frame's evidence, for a repaint
+        self._solved = 0  # loop closures the current world was painted with
+        self._last_match: tuple[int, np.ndarray | None, np.ndarray | None] = (-1, None, None)
 
     # ------------------------------------------------------------ state
     @property
@@ -736,6 +754,7 @@ class MapBuilder:
         pose = given + self._corr
         ok = False
         if self.register and len(self._fused) > 0:
+            self._last_match = (-1, None, None)
             t = self._register(p, pose)
             t = self._confirmed(t)
             if t is not None:
@@ -743,11 +762,68 @@ class MapBuilder:
                 pose = pose + t
                 r = self.reg
                 self._corr = self._corr + r.gain * t
+                ref, across, q = self._last_match
+                if r.optimize and 0 <= ref < len(self._fused) and q is not None:
+                    # a loop closure: where this frame puts the matched place minus where the
+                    # reference frame put it, as fused (a correction (dx, dy, dyaw) of frame j
+                    # moves a point q by (dx, dy) + dyaw J (q - position_j))
+                    k = len(self._fused)
+                    lk, lr = _lever(q, given), _lever(q, self._given[ref])
+                    ck, cr = pose - given, np.asarray(self._fused[ref]) - np.asarray(self._given[ref])
+                    meas = np.r_[ck[:2] + ck[2] * lk - cr[:2] - cr[2] * lr, ck[2] - cr[2]]
+                    a = None if across is None else np.asarray(across, np.float64)
+                    self._closures.append((k, ref, meas, a, lk, lr))
         self._corr *= 1.0 - self.reg.leak
         self.registered.append(ok)
-        self._paint(p, pose)
+        if self.register and self.reg.optimize:
+            self._store(p)
+        self._paint(p, pose, len(self._fused))
         self._fused.append((float(pose[0]), float(pose[1]), float(pose[2])))
         return pose
+
+    def _store(self, p: np.ndarray) -> None:
+        """Keep the frame's evidence compactly (bits for a mask, bytes else) for a repaint."""
+        q = np.round(p * 255.0).astype(np.uint8)
+        if np.all((q == 0) | (q == 255)):
+            self._evidence.append((True, np.packbits(q > 0)))
+        else:
+            self._evidence.append((False, q))
+
+    def _stored(self, k: int) -> np.ndarray:
+        binary, a = self._evidence[k]
+        if binary:
+            return np.unpackbits(a, count=self.size * self.size).reshape(self.size, self.size).astype(np.float32)
+        return a.astype(np.float32) / 255.0
+
+    def optimize(self) -> bool:
+        """Solve the pose graph of the frames so far and repaint the world from its poses.
+
+        Unknowns: each frame's correction ``c_k`` (added to its given pose). Terms (least
+        squares, ``RegistrationParams``): odometry ``c_k - c_(k-1) = 0`` (``odometry_m`` /
+        ``odometry_deg`` per 5 m driven: a drift changes slowly), a prior ``c_k = 0``
+        (``prior_m`` / ``prior_deg``: the drift is zero-mean), and every loop closure a
+        registration measured, ``c_k - c_ref`` equal to the difference as fused (across the
+        road only on a straight road; ``closure_m`` / ``closure_deg``, Huber-robust). A place
+        seen by several passes then lands at the mean of their poses, not where the first put
+        it. Returns whether the world was repainted (False: no new loop closure)."""
+        self._flush()
+        if not (self.register and self.reg.optimize) or len(self._closures) == self._solved or len(self._evidence) != len(self._fused):
+            return False
+        c = _solve_pose_graph(self.given_poses, self._closures, self.reg, self.frame_m)
+        self._solved = len(self._closures)
+        given = self.given_poses
+        grid = _Grid(self._grid.res, self._grid.chunk)
+        self._grid = grid
+        self._dirty.clear()
+        self._fused = []
+        for k in range(len(given)):
+            pose = given[k] + c[k]
+            self._paint(self._stored(k), pose, k)
+            self._fused.append((float(pose[0]), float(pose[1]), float(pose[2])))
+        self._tiles.clear()
+        self._corr = c[-1].copy()
+        self._graph = None
+        return True
 
     def _confirmed(self, t: np.ndarray | None) -> np.ndarray | None:
         """``t``, or None while a jump (an offset over ``confirm_m``) waits for the next frame
@@ -763,7 +839,7 @@ class MapBuilder:
         self._last_t = t
         return None
 
-    def _paint(self, p: np.ndarray, pose: np.ndarray) -> None:
+    def _paint(self, p: np.ndarray, pose: np.ndarray, index: int) -> None:
         res = self._grid.res
         box = self._bbox(pose, res)
         # outside the frame -1: a pixel counts as seen when at least half its interpolation
@@ -774,7 +850,7 @@ class MapBuilder:
         road = covered & (q >= 0)
         ev = q * np.where(road, np.float32(2 * self.hit), np.float32(2 * self.miss))
         ev[~covered] = 0
-        self._grid.add(box[0], box[1], ev, covered, road, self.limit, len(self._fused))
+        self._grid.add(box[0], box[1], ev, covered, road, self.limit, index)
         self._mark_dirty(box)
         self._graph = None
 
@@ -852,8 +928,7 @@ class MapBuilder:
         if a0 in (0, 2 * m) or b0 in (0, 2 * m):
             return None
         peak = float(n[a0, b0])
-        if peak - float(n[m, m]) < r.min_gain:
-            return np.zeros(3)  # the predicted pose fits about as well: nothing to correct
+        small = peak - float(n[m, m]) < r.min_gain  # the predicted pose fits about as well: nothing to correct
         mask = (n > r.ambiguity * peak).astype(np.uint8)
         ncomp, lab = cv2.connectedComponents(mask, connectivity=8)
         if ncomp - 1 > 1:
@@ -872,12 +947,25 @@ class MapBuilder:
         t = np.array([dx * res, -dy * res])
         # a ridge (a straight road): only the offset across it is measured
         pts = np.stack([xx[region], -yy[region]], axis=1).astype(np.float64)
+        across: np.ndarray | None = None
         if len(pts) >= 3:
             cv_ = np.cov(pts.T)
             ev, evec = np.linalg.eigh(cv_)
             if ev[1] > r.ridge * max(ev[0], 1e-3) and ev[1] > 1.0:
                 across = evec[:, 0]
                 t = across * float(across @ t)
+        # the frame the matched map part was first seen by (the median over its road cells)
+        cm = (slice(m * f, (m + h) * f), slice(m * f, (m + w) * f))
+        sel = old[cm] & (big[cm] > 0)
+        if sel.any():
+            aa, bb = np.nonzero(sel)
+            r0 = self._grid.res
+            q = np.array([((i0 - m) * f + m * f + bb.mean() + 0.5) * r0, -((j0 - m) * f + m * f + aa.mean() + 0.5) * r0])
+            self._last_match = (int(np.median(first[cm][sel])), across, q)
+        else:
+            self._last_match = (-1, across, None)
+        if small:
+            return np.zeros(3)
         if math.hypot(t[0], t[1]) < r.deadband_m:
             t = np.zeros(2)  # sub-metre offsets are the parse's own jitter more often than a pose error
         if abs(dyaw) < math.radians(r.deadband_deg):
@@ -898,6 +986,7 @@ class MapBuilder:
         """The road graph of everything added so far, in world metres (tiles changed since the
         last call are parsed again; the others are kept)."""
         self._flush()
+        self.optimize()
         if self._graph is not None:
             return self._graph
         dirty = sorted(self._dirty)
@@ -956,6 +1045,95 @@ class MapBuilder:
         j = np.floor(-pts[..., 1] / res).astype(np.int64).ravel()
         v = self._grid.lookup("hits", i, j).reshape(len(edges), len(t))
         return np.median(v, axis=1).astype(np.int64)
+
+
+def _lever(q: np.ndarray, pose: Any) -> np.ndarray:
+    """How a point ``q`` (2,) moves per radian of yaw of a frame at ``pose``: J (q - position)."""
+    return np.array([-(q[1] - pose[1]), q[0] - pose[0]], np.float64)
+
+
+def _solve_pose_graph(
+    given: np.ndarray,
+    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
+    reg: RegistrationParams,
+    frame_m: float,
+) -> np.ndarray:
+    """Corrections (N, 3) float64 of the frames at ``given`` (N, 3): the pose graph of
+    :meth:`MapBuilder.optimize` (sparse least squares, a few Huber reweightings)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    n = len(given)
+    so = np.array([reg.odometry_m, reg.odometry_m, math.radians(reg.odometry_deg)])
+    sprior = np.array([reg.prior_m, reg.prior_m, math.radians(reg.prior_deg)])
+    rows: list[np.ndarray] = []
+    cols: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    rhs: list[np.ndarray] = []
+    sig: list[np.ndarray] = []
+    robust: list[np.ndarray] = []
+    r0 = 0
+    # prior
+    for d in range(3):
+        k = np.arange(n)
+        rows.append(r0 + k)
+        cols.append(3 * k + d)
+        vals.append(np.ones(n))
+        rhs.append(np.zeros(n))
+        sig.append(np.full(n, sprior[d]))
+        robust.append(np.zeros(n, bool))
+        r0 += n
+    # odometry, per 5 m driven
+    if n > 1:
+        step = np.hypot(*(given[1:, :2] - given[:-1, :2]).T)
+        scale = np.maximum(1.0, step / (frame_m / 8.0))
+        k = np.arange(1, n)
+        for d in range(3):
+            rows += [r0 + k - 1, r0 + k - 1]
+            cols += [3 * k + d, 3 * (k - 1) + d]
+            vals += [np.ones(n - 1), -np.ones(n - 1)]
+            rhs.append(np.zeros(n - 1))
+            sig.append(so[d] * scale)
+            robust.append(np.zeros(n - 1, bool))
+            r0 += n - 1
+    # loop closures
+    cr, cc, cv, cb, cs = [], [], [], [], []
+    for k, i, meas, across, lk, li in closures:
+        dirs = [np.array([1.0, 0.0]), np.array([0.0, 1.0])] if across is None else [across]
+        for a in dirs:
+            for j, w, lev in ((k, 1.0, lk), (i, -1.0, li)):
+                cr += [r0, r0, r0]
+                cc += [3 * j, 3 * j + 1, 3 * j + 2]
+                cv += [w * a[0], w * a[1], w * float(a @ lev)]
+            cb.append(float(a @ meas[:2]))
+            cs.append(reg.closure_m)
+            r0 += 1
+        cr += [r0, r0]
+        cc += [3 * k + 2, 3 * i + 2]
+        cv += [1.0, -1.0]
+        cb.append(float(meas[2]))
+        cs.append(math.radians(reg.closure_deg))
+        r0 += 1
+    if cr:
+        rows.append(np.asarray(cr))
+        cols.append(np.asarray(cc))
+        vals.append(np.asarray(cv, np.float64))
+        rhs.append(np.asarray(cb, np.float64))
+        sig.append(np.asarray(cs, np.float64))
+        robust.append(np.ones(len(cb), bool))
+    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, 3 * n))
+    b = np.concatenate(rhs)
+    s = np.concatenate(sig)
+    rob = np.concatenate(robust)
+    w = 1.0 / s**2
+    x = np.zeros(3 * n)
+    for _ in range(4):
+        AtW = A.T.multiply(w).tocsr()
+        x = spsolve((AtW @ A).tocsc(), AtW @ b)
+        res = np.abs(A @ x - b) / s
+        hub = np.where(res > 2.0, 2.0 / np.maximum(res, 1e-12), 1.0)  # Huber at 2 sigma
+        w = np.where(rob, hub, 1.0) / s**2
+    return np.asarray(x, np.float64).reshape(n, 3)
 
 
 def _parse(method: Any, frames: np.ndarray, kwargs: Mapping[str, Any]) -> list[Graph]:
