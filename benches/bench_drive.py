@@ -16,10 +16,11 @@ Drives (:func:`roadgraph.osm_drive.simulate_drive`): random walks of ``--frames`
 Methods, each parsed by the classic parser:
 
 - ``graph``: ``MapBuilder()``, the default: per-frame graphs voted in a log-odds world grid,
-  registration, world tiles parsed;
+  registration (8 m / 3 degree window), the pose graph over the frames (the world repainted
+  from its poses), world tiles parsed;
 - ``graph-noreg``: the same without registration;
-- ``graph-w8``: the default with the search window a caller expecting metres of drift sets
-  (8 m, 3 degrees, 7 yaw steps);
+- ``graph-nopg``: the default without the pose graph (the map stays where the first pass put it);
+- ``graph-w4``: the default with the narrower window of 1ffaf4e (4 m, 2 degrees, 5 yaw steps);
 - ``evidence``: ``MapBuilder(fusion="evidence")`` (the frames' own evidence in log-odds);
 - ``evidence-noreg``: the same without registration;
 - ``or``: OR-paint: every frame painted into one global raster at its pose (a pixel is road
@@ -158,7 +159,11 @@ def run_method(method: str, drive: Any) -> tuple[Any, float, Any]:
     if method in ("or", "mean"):
         g = paint(drive, method)
         return g, len(drive.frames) / (time.perf_counter() - t), None
-    reg = {"window_m": 8.0, "window_deg": 3.0, "yaw_steps": 7} if method.endswith("-w8") else None
+    reg: dict[str, Any] | None = None
+    if method.endswith("-w4"):
+        reg = {"window_m": 4.0, "window_deg": 2.0, "yaw_steps": 5}
+    elif method.endswith("-nopg"):
+        reg = {"optimize": False}
     b = MapBuilder(
         register=not method.endswith("-noreg"), fusion="evidence" if method.startswith("evidence") else "graph", registration=reg
     )
@@ -256,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
     ap.add_argument(
-        "--methods", nargs="+", default=["graph", "graph-noreg", "graph-w8", "evidence", "evidence-noreg", "or", "mean"]
+        "--methods", nargs="+", default=["graph", "graph-noreg", "graph-nopg", "graph-w4", "evidence", "evidence-noreg", "or", "mean"]
     )
     ap.add_argument("--memory-frames", type=int, default=2000, help="frames of the long drive (5 m apart: 10 km) for peak memory")
     ap.add_argument("--speed-frames", type=int, default=400, help="frames of the throughput drive (0: skip)")

@@ -443,10 +443,10 @@ class RegistrationParams:
     ``deadband_m`` / ``deadband_deg``: smaller corrections are dropped (0: none). The last two
     were measured and are off by default (docs/experiments.md, "Drive-through mapping")."""
 
-    window_m: float = 4.0
-    window_deg: float = 2.0
+    window_m: float = 8.0
+    window_deg: float = 3.0
     factor: int = 2
-    yaw_steps: int = 5
+    yaw_steps: int = 7
     ambiguity: float = 0.8
     prior: float = 0.15
     gain: float = 0.5
