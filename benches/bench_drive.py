@@ -21,6 +21,8 @@ Methods, each parsed by the classic parser:
 - ``graph-noreg``: the same without registration;
 - ``graph-nopg``: the default without the pose graph (the map stays where the first pass put it);
 - ``graph-w4``: the default with the narrower window of 1ffaf4e (4 m, 2 degrees, 5 yaw steps);
+- ``graph-gp50``: the default with the Gaussian-process drift model, solved and repainted every
+  50 frames (``drift_model="gp", optimize_every=50``);
 - ``evidence``: ``MapBuilder(fusion="evidence")`` (the frames' own evidence in log-odds);
 - ``evidence-noreg``: the same without registration;
 - ``or``: OR-paint: every frame painted into one global raster at its pose (a pixel is road
@@ -164,6 +166,8 @@ def run_method(method: str, drive: Any) -> tuple[Any, float, Any]:
         reg = {"window_m": 4.0, "window_deg": 2.0, "yaw_steps": 5}
     elif method.endswith("-nopg"):
         reg = {"optimize": False}
+    elif method.endswith("-gp50"):
+        reg = {"drift_model": "gp", "optimize_every": 50}
     b = MapBuilder(
         register=not method.endswith("-noreg"), fusion="evidence" if method.startswith("evidence") else "graph", registration=reg
     )
@@ -261,7 +265,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
     ap.add_argument(
-        "--methods", nargs="+", default=["graph", "graph-noreg", "graph-nopg", "graph-w4", "evidence", "evidence-noreg", "or", "mean"]
+        "--methods",
+        nargs="+",
+        default=["graph", "graph-noreg", "graph-nopg", "graph-w4", "graph-gp50", "evidence", "evidence-noreg", "or", "mean"],
     )
     ap.add_argument("--memory-frames", type=int, default=2000, help="frames of the long drive (5 m apart: 10 km) for peak memory")
     ap.add_argument("--speed-frames", type=int, default=400, help="frames of the throughput drive (0: skip)")

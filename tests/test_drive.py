@@ -166,20 +166,27 @@ def test_registration_pulls_a_second_pass_onto_the_first():
     assert np.mean(b.registered[len(loop) :]) > 0.3
 
 
-def test_two_passes_with_opposite_offsets_land_between_them():
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"registration": {"drift_model": "gp", "optimize_every": 50}}, {"fusion": "evidence"}],
+    ids=["walk", "gp-every-50", "evidence"],
+)
+def test_two_passes_with_opposite_offsets_land_between_them(kwargs):
     # the pose graph: the map of a loop driven twice, offset one way and then the other, is
     # repainted at the mean of the passes (the truth), not where the first pass put it
     nodes, edges = _cross_world()
     loop = _loop_poses()
     frames = render_frames(nodes, edges, loop)
     off = np.array([1.5, -1.0, 0.0])
-    b = MapBuilder()
+    b = MapBuilder(**kwargs)
     for f, p in zip(frames, loop):
         b.add(f, p + off)
     for f, p in zip(frames, loop):
         b.add(f, p - off)
+    periodic = "registration" in kwargs
     before = np.median(np.hypot(*(b.poses[:, :2] - np.vstack([loop, loop])[:, :2]).T))
-    assert before > 1.0  # registered onto the first pass: all of it 1.8 m off
+    assert periodic or before > 1.0  # registered onto the first pass: all of it 1.8 m off
+    before = max(before, 1.8)
     g = b.graph()  # solves the pose graph and repaints
     err = np.hypot(*(b.poses[:, :2] - np.vstack([loop, loop])[:, :2]).T)
     assert np.median(err) < 0.6 * before
@@ -197,6 +204,8 @@ def test_two_passes_with_opposite_offsets_land_between_them():
 def test_pose_graph_settings_are_checked():
     with pytest.raises(ValueError, match="closure_m"):
         MapBuilder(registration={"closure_m": 0.0})
+    with pytest.raises(ValueError, match="drift_model"):
+        MapBuilder(registration={"drift_model": "spline"})
 
 
 def _parallel_world(spacing: float, count: int) -> tuple[np.ndarray, np.ndarray]:

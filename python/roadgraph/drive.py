@@ -372,14 +372,28 @@ class _Grid:
         return out
 
     def add(
-        self, i0: int, j0: int, evidence: np.ndarray, covered: np.ndarray, road: np.ndarray, limit: float, index: int
-    ) -> None:
+        self,
+        i0: int,
+        j0: int,
+        evidence: np.ndarray,
+        covered: np.ndarray,
+        road: np.ndarray,
+        limit: float,
+        index: int,
+        only: set[tuple[int, int]] | None = None,
+    ) -> list[tuple[int, int]]:
+        """Add a frame's evidence at world pixel ``(i0, j0)`` (only to the chunks ``only``, when
+        given); returns the chunks it touched."""
         h, w = evidence.shape
         c = self.chunk
+        touched = []
         for key, cs, cc, os_, oc in self._spans(i0, j0, w, h):
+            if only is not None and key not in only:
+                continue
             cov = covered[os_, oc]
             if not cov.any():
                 continue
+            touched.append(key)
             if key not in self.logodds:
                 self.logodds[key] = np.zeros((c, c), np.float32)
                 self.cover[key] = np.zeros((c, c), np.uint16)
@@ -393,6 +407,13 @@ class _Grid:
             np.add(ht, road[os_, oc], out=ht, where=ht < _SATURATED)
             fi = self.first[key][cs, cc]
             fi[cov & (fi == _NEVER)] = index
+        return touched
+
+    def clear(self, keys: Iterable[tuple[int, int]]) -> None:
+        """Drop the chunks ``keys`` (to be painted again)."""
+        for key in keys:
+            for d in (self.logodds, self.cover, self.hits, self.first):
+                d.pop(key, None)
 
     def lookup(self, name: str, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Values at world pixels (vectorised; 0 where no chunk)."""
@@ -441,7 +462,21 @@ class RegistrationParams:
     fractions of the score's range, median to best) to be taken; ``confirm_m``: an offset
     larger than this is taken only when the next frame measures about the same (0: always);
     ``deadband_m`` / ``deadband_deg``: smaller corrections are dropped (0: none). The last two
-    were measured and are off by default (docs/experiments.md, "Drive-through mapping")."""
+    were measured and are off by default (docs/experiments.md, "Drive-through mapping").
+
+    The pose graph (:meth:`MapBuilder.optimize`; ``optimize``: on): every registration that
+    matched older map parts is a loop closure (this frame's correction against the one of the
+    frame that first saw the matched place); the corrections of all frames are solved for
+    and the world repainted from them, so a place seen by several passes lands at the mean of
+    their poses. ``drift_model``: ``"walk"`` (default: least squares with odometry terms
+    ``c_k - c_(k-1) = 0`` of ``odometry_m`` / ``odometry_deg`` per 5 m driven, a prior
+    ``c_k = 0`` of ``prior_m`` / ``prior_deg``) or ``"gp"`` (the posterior mean of a Gaussian
+    process along the distance driven, covariance ``prior^2 exp(-(ds / drift_length_m)^2)``
+    plus ``noise_m`` / ``noise_deg`` white); loop closures weigh ``closure_m`` /
+    ``closure_deg``, robustly (Huber for ``"walk"``, Cauchy of scale ``robust_k`` sigmas over
+    ``robust_iterations`` reweightings for ``"gp"``). ``optimize_every``: solve and repaint
+    every this many frames as well (0: at :meth:`MapBuilder.graph` only); ``repaint_m``: a
+    frame is repainted when its pose moved more than this (and a third of a world pixel)."""
 
     window_m: float = 8.0
     window_deg: float = 3.0
@@ -466,6 +501,14 @@ class RegistrationParams:
     prior_deg: float = 2.0
     closure_m: float = 0.5
     closure_deg: float = 0.5
+    drift_model: str = "walk"
+    optimize_every: int = 0
+    robust_k: float = 2.0
+    repaint_m: float = 0.0
+    robust_iterations: int = 6
+    drift_length_m: float = 150.0
+    noise_m: float = 0.1
+    noise_deg: float = 0.1
 
     def validate(self) -> RegistrationParams:
         """``self``, or a ValueError naming the first setting out of range."""
@@ -492,10 +535,18 @@ class RegistrationParams:
             ("prior_deg", self.prior_deg > 0),
             ("closure_m", self.closure_m > 0),
             ("closure_deg", self.closure_deg > 0),
+            ("drift_model", self.drift_model in ("walk", "gp")),
+            ("optimize_every", int(self.optimize_every) >= 0),
+            ("robust_k", self.robust_k > 0),
+            ("robust_iterations", int(self.robust_iterations) >= 1),
+            ("repaint_m", self.repaint_m >= 0),
+            ("drift_length_m", self.drift_length_m > 0),
+            ("noise_m", self.noise_m >= 0),
+            ("noise_deg", self.noise_deg >= 0),
         ]
         for name, ok in checks:
             v = getattr(self, name)
-            if not ok or not math.isfinite(float(v)):
+            if not ok or (not isinstance(v, str) and not math.isfinite(float(v))):
                 raise ValueError(f"registration: {name} out of range, got {v!r}")
         return self
 
@@ -608,6 +659,7 @@ class MapBuilder:
         self._closures: list[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]] = []
         self._evidence: list[tuple[bool, np.ndarray]] = []  # each frame's evidence, for a repaint
         self._solved = 0  # loop closures the current world was painted with
+        self._chunk_frames: dict[tuple[int, int], list[int]] = {}  # the frames that painted each chunk
         self._last_match: tuple[int, np.ndarray | None, np.ndarray | None] = (-1, None, None)
 
     # ------------------------------------------------------------ state
@@ -779,6 +831,9 @@ class MapBuilder:
             self._store(p)
         self._paint(p, pose, len(self._fused))
         self._fused.append((float(pose[0]), float(pose[1]), float(pose[2])))
+        ev = int(self.reg.optimize_every)
+        if ev > 0 and len(self._fused) % ev == 0:
+            self._optimize()
         return pose
 
     def _store(self, p: np.ndarray) -> None:
@@ -796,31 +851,61 @@ class MapBuilder:
         return a.astype(np.float32) / 255.0
 
     def optimize(self) -> bool:
-        """Solve the pose graph of the frames so far and repaint the world from its poses.
+        """Solve the pose graph of the frames so far and repaint the world from its poses
+        (:meth:`graph` calls it; ``RegistrationParams``, "The pose graph").
 
-        Unknowns: each frame's correction ``c_k`` (added to its given pose). Terms (least
-        squares, ``RegistrationParams``): odometry ``c_k - c_(k-1) = 0`` (``odometry_m`` /
-        ``odometry_deg`` per 5 m driven: a drift changes slowly), a prior ``c_k = 0``
-        (``prior_m`` / ``prior_deg``: the drift is zero-mean), and every loop closure a
-        registration measured, ``c_k - c_ref`` equal to the difference as fused (across the
-        road only on a straight road; ``closure_m`` / ``closure_deg``, Huber-robust). A place
-        seen by several passes then lands at the mean of their poses, not where the first put
-        it. Returns whether the world was repainted (False: no new loop closure)."""
+        Unknowns: each frame's correction ``c_k`` (added to its given pose); every loop closure
+        a registration measured says how the matched place lies in this frame against the frame
+        that first saw it (across the road only, on a straight road); the drift model says the
+        corrections are smooth along the drive and zero-mean. A place seen by several passes
+        then lands at the mean of their poses, not where the first put it. Only the world
+        chunks under frames that moved are repainted (with every frame that covered them).
+        Returns whether the world was repainted (False: no new loop closure, or nothing moved).
+        The frames' evidence is kept for this (a bit per pixel for graph fusion, a byte for
+        evidence fusion: 2 KiB / 16 KiB a frame)."""
         self._flush()
-        if not (self.register and self.reg.optimize) or len(self._closures) == self._solved or len(self._evidence) != len(self._fused):
+        return self._optimize()
+
+    def _optimize(self) -> bool:
+        if (
+            not (self.register and self.reg.optimize)
+            or len(self._closures) == self._solved
+            or len(self._evidence) != len(self._fused)
+        ):
             return False
-        c = _solve_pose_graph(self.given_poses, self._closures, self.reg, self.frame_m)
+        given = self.given_poses[: len(self._fused)]  # frames waiting for their parse are not fused yet
+        if self.reg.drift_model == "gp":
+            c = _solve_drift_gp(given, self._closures, self.reg)
+        else:
+            c = _solve_pose_graph(given, self._closures, self.reg, self.frame_m)
         self._solved = len(self._closures)
-        given = self.given_poses
-        grid = _Grid(self._grid.res, self._grid.chunk)
-        self._grid = grid
-        self._dirty.clear()
-        self._fused = []
-        for k in range(len(given)):
-            pose = given[k] + c[k]
-            self._paint(self._stored(k), pose, k)
-            self._fused.append((float(pose[0]), float(pose[1]), float(pose[2])))
-        self._tiles.clear()
+        # repaint what moved: the chunks under the old and new footprints of every frame whose
+        # pose changed (by more than a third of a pixel at the footprint's far edge), and in
+        # those chunks every frame that covered them, in frame order
+        new = given + c
+        old_p = np.asarray(self._fused, np.float64)
+        move = np.hypot(*(new[:, :2] - old_p[:, :2]).T) + np.abs(new[:, 2] - old_p[:, 2]) * self.frame_m * 1.2
+        moved = np.flatnonzero(move > max(self.reg.repaint_m, self._grid.res / 3)).tolist()
+        if not moved:
+            return False
+        keys: set[tuple[int, int]] = set()
+        res, cch = self._grid.res, self._grid.chunk
+        for k in moved:
+            for q in (old_p[k], new[k]):
+                i0, j0, w, h = self._bbox(q, res)
+                for cj in range(j0 // cch, (j0 + h - 1) // cch + 1):
+                    for ci in range(i0 // cch, (i0 + w - 1) // cch + 1):
+                        keys.add((ci, cj))
+        frames = set(moved)
+        for key in keys:
+            frames.update(self._chunk_frames.pop(key, []))
+        self._grid.clear(keys)
+        for k in moved:
+            self._fused[k] = (float(new[k, 0]), float(new[k, 1]), float(new[k, 2]))
+        for k in sorted(frames):
+            self._paint(self._stored(k), np.asarray(self._fused[k]), k, keys)
+        for ci, cj in keys:
+            self._mark_dirty((ci * cch, cj * cch, cch, cch))
         self._corr = c[-1].copy()
         self._graph = None
         return True
@@ -839,7 +924,7 @@ class MapBuilder:
         self._last_t = t
         return None
 
-    def _paint(self, p: np.ndarray, pose: np.ndarray, index: int) -> None:
+    def _paint(self, p: np.ndarray, pose: np.ndarray, index: int, only: set[tuple[int, int]] | None = None) -> None:
         res = self._grid.res
         box = self._bbox(pose, res)
         # outside the frame -1: a pixel counts as seen when at least half its interpolation
@@ -850,7 +935,10 @@ class MapBuilder:
         road = covered & (q >= 0)
         ev = q * np.where(road, np.float32(2 * self.hit), np.float32(2 * self.miss))
         ev[~covered] = 0
-        self._grid.add(box[0], box[1], ev, covered, road, self.limit, index)
+        touched = self._grid.add(box[0], box[1], ev, covered, road, self.limit, index, only)
+        if self.register and self.reg.optimize:
+            for key in touched:
+                self._chunk_frames.setdefault(key, []).append(index)
         self._mark_dirty(box)
         self._graph = None
 
@@ -1134,6 +1222,78 @@ def _solve_pose_graph(
         hub = np.where(res > 2.0, 2.0 / np.maximum(res, 1e-12), 1.0)  # Huber at 2 sigma
         w = np.where(rob, hub, 1.0) / s**2
     return np.asarray(x, np.float64).reshape(n, 3)
+
+
+def _closure_rows(
+    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]], reg: RegistrationParams
+) -> tuple[Any, np.ndarray, np.ndarray, int]:
+    """The loop closures as linear measurements ``H c = y`` of the stacked corrections
+    ``c = (x_0, y_0, yaw_0, x_1, ...)``: H (M, 3N) sparse rows, y (M,), sigma (M,), and M."""
+    cr: list[int] = []
+    cc: list[int] = []
+    cv: list[float] = []
+    cb: list[float] = []
+    cs: list[float] = []
+    r0 = 0
+    for k, i, meas, across, lk, li in closures:
+        dirs = [np.array([1.0, 0.0]), np.array([0.0, 1.0])] if across is None else [across]
+        for a in dirs:
+            for j, w, lev in ((k, 1.0, lk), (i, -1.0, li)):
+                cr += [r0, r0, r0]
+                cc += [3 * j, 3 * j + 1, 3 * j + 2]
+                cv += [w * a[0], w * a[1], w * float(a @ lev)]
+            cb.append(float(a @ meas[:2]))
+            cs.append(reg.closure_m)
+            r0 += 1
+        cr += [r0, r0]
+        cc += [3 * k + 2, 3 * i + 2]
+        cv += [1.0, -1.0]
+        cb.append(float(meas[2]))
+        cs.append(math.radians(reg.closure_deg))
+        r0 += 1
+    return (cr, cc, cv), np.asarray(cb, np.float64), np.asarray(cs, np.float64), r0
+
+
+def _solve_drift_gp(
+    given: np.ndarray,
+    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
+    reg: RegistrationParams,
+) -> np.ndarray:
+    """Corrections (N, 3) float64: the posterior mean of the drift given the loop closures,
+    the drift a Gaussian process along the distance driven ``s`` with covariance
+    ``prior^2 exp(-(ds / drift_length_m)^2)`` per axis (cut where it falls under 1e-4, a
+    sparse matrix) plus ``noise^2`` white; Huber-robust (reweighted at 2 sigma)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    n = len(given)
+    if not closures:
+        return np.zeros((n, 3))
+    (cr, cc, cv), y, sig, m = _closure_rows(closures, reg)
+    H = sp.csr_matrix((np.asarray(cv, np.float64), (np.asarray(cr), np.asarray(cc))), shape=(m, 3 * n))
+    dist = np.r_[0.0, np.cumsum(np.hypot(*(given[1:, :2] - given[:-1, :2]).T))]
+    L = float(reg.drift_length_m)
+    cut = L * math.sqrt(math.log(1e4))
+    lo = np.searchsorted(dist, dist - cut, side="left")
+    hi = np.searchsorted(dist, dist + cut, side="right")
+    kr = np.repeat(np.arange(n), hi - lo)
+    kc = np.concatenate([np.arange(a, b) for a, b in zip(lo.tolist(), hi.tolist())])
+    kv = np.exp(-(((dist[kr] - dist[kc]) / L) ** 2))
+    var = np.array([reg.prior_m**2, reg.prior_m**2, math.radians(reg.prior_deg) ** 2])
+    nug = np.array([reg.noise_m**2, reg.noise_m**2, math.radians(reg.noise_deg) ** 2])
+    rows = np.concatenate([3 * kr + d for d in range(3)])
+    cols = np.concatenate([3 * kc + d for d in range(3)])
+    vals = np.concatenate([var[d] * kv + nug[d] * (kr == kc) for d in range(3)])
+    P = sp.csr_matrix((vals, (rows, cols)), shape=(3 * n, 3 * n))
+    PHt = (P @ H.T).tocsc()
+    S = (H @ PHt).tocsc()
+    w = np.ones(m)
+    for _ in range(int(reg.robust_iterations)):
+        alpha = spsolve((S + sp.diags(sig**2 / np.maximum(w, 1e-6))).tocsc(), y)
+        c = PHt @ alpha
+        res = np.abs(H @ c - y) / sig
+        w = 1.0 / (1.0 + (res / reg.robust_k) ** 2)  # Cauchy: a far-off closure loses its say
+    return np.asarray(c, np.float64).reshape(n, 3)
 
 
 def _parse(method: Any, frames: np.ndarray, kwargs: Mapping[str, Any]) -> list[Graph]:
