@@ -1185,23 +1185,9 @@ def _solve_pose_graph(
             robust.append(np.zeros(n - 1, bool))
             r0 += n - 1
     # loop closures
-    cr, cc, cv, cb, cs = [], [], [], [], []
-    for k, i, meas, across, lk, li in closures:
-        dirs = [np.array([1.0, 0.0]), np.array([0.0, 1.0])] if across is None else [across]
-        for a in dirs:
-            for j, w, lev in ((k, 1.0, lk), (i, -1.0, li)):
-                cr += [r0, r0, r0]
-                cc += [3 * j, 3 * j + 1, 3 * j + 2]
-                cv += [w * a[0], w * a[1], w * float(a @ lev)]
-            cb.append(float(a @ meas[:2]))
-            cs.append(reg.closure_m)
-            r0 += 1
-        cr += [r0, r0]
-        cc += [3 * k + 2, 3 * i + 2]
-        cv += [1.0, -1.0]
-        cb.append(float(meas[2]))
-        cs.append(math.radians(reg.closure_deg))
-        r0 += 1
+    (cr, cc, cv), cb, cs, m = _closure_rows(closures, reg)
+    cr = [r0 + r for r in cr]
+    r0 += m
     if cr:
         rows.append(np.asarray(cr))
         cols.append(np.asarray(cc))
@@ -1235,10 +1221,10 @@ def _closure_rows(
     cb: list[float] = []
     cs: list[float] = []
     r0 = 0
-    for k, i, meas, across, lk, li in closures:
+    for kc, i, meas, across, lk, li in closures:
         dirs = [np.array([1.0, 0.0]), np.array([0.0, 1.0])] if across is None else [across]
         for a in dirs:
-            for j, w, lev in ((k, 1.0, lk), (i, -1.0, li)):
+            for j, w, lev in ((kc, 1.0, lk), (i, -1.0, li)):
                 cr += [r0, r0, r0]
                 cc += [3 * j, 3 * j + 1, 3 * j + 2]
                 cv += [w * a[0], w * a[1], w * float(a @ lev)]
@@ -1246,7 +1232,7 @@ def _closure_rows(
             cs.append(reg.closure_m)
             r0 += 1
         cr += [r0, r0]
-        cc += [3 * k + 2, 3 * i + 2]
+        cc += [3 * kc + 2, 3 * i + 2]
         cv += [1.0, -1.0]
         cb.append(float(meas[2]))
         cs.append(math.radians(reg.closure_deg))
