@@ -663,6 +663,14 @@ class MapBuilder:
         self._last_match: tuple[int, np.ndarray | None, np.ndarray | None] = (-1, None, None)
 
     # ------------------------------------------------------------ state
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # a state written before the pose graph: no kept evidence, so no repaint (optimize off)
+        self.__dict__.update(state)
+        if "_closures" not in state:
+            self._closures, self._evidence, self._solved, self._chunk_frames = [], [], 0, {}
+            self._last_match = (-1, None, None)
+            self.reg = RegistrationParams(**{**self.reg.__dict__, "optimize": False})
+
     @property
     def res(self) -> float:
         """World grid metres per pixel."""
