@@ -373,14 +373,28 @@ class _Grid:
         return out
 
     def add(
-        self, i0: int, j0: int, evidence: np.ndarray, covered: np.ndarray, road: np.ndarray, limit: float, index: int
-    ) -> None:
+        self,
+        i0: int,
+        j0: int,
+        evidence: np.ndarray,
+        covered: np.ndarray,
+        road: np.ndarray,
+        limit: float,
+        index: int,
+        only: set[tuple[int, int]] | None = None,
+    ) -> list[tuple[int, int]]:
+        """Add a frame's evidence at world pixel ``(i0, j0)`` (only to the chunks ``only``, when
+        given); returns the chunks it touched."""
         h, w = evidence.shape
         c = self.chunk
+        touched = []
         for key, cs, cc, os_, oc in self._spans(i0, j0, w, h):
+            if only is not None and key not in only:
+                continue
             cov = covered[os_, oc]
             if not cov.any():
                 continue
+            touched.append(key)
             if key not in self.logodds:
                 self.logodds[key] = np.zeros((c, c), np.float32)
                 self.cover[key] = np.zeros((c, c), np.uint16)
@@ -394,6 +408,13 @@ class _Grid:
             np.add(ht, road[os_, oc], out=ht, where=ht < _SATURATED)
             fi = self.first[key][cs, cc]
             fi[cov & (fi == _NEVER)] = index
+        return touched
+
+    def clear(self, keys: Iterable[tuple[int, int]]) -> None:
+        """Drop the chunks ``keys`` (to be painted again)."""
+        for key in keys:
+            for d in (self.logodds, self.cover, self.hits, self.first):
+                d.pop(key, None)
 
     def lookup(self, name: str, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Values at world pixels (vectorised; 0 where no chunk)."""
@@ -442,12 +463,26 @@ class RegistrationParams:
     fractions of the score's range, median to best) to be taken; ``confirm_m``: an offset
     larger than this is taken only when the next frame measures about the same (0: always);
     ``deadband_m`` / ``deadband_deg``: smaller corrections are dropped (0: none). The last two
-    were measured and are off by default (docs/experiments.md, "Drive-through mapping")."""
+    were measured and are off by default (docs/experiments.md, "Drive-through mapping").
 
-    window_m: float = 4.0
-    window_deg: float = 2.0
+    The pose graph (:meth:`MapBuilder.optimize`; ``optimize``: on): every registration that
+    matched older map parts is a loop closure (this frame's correction against the one of the
+    frame that first saw the matched place); the corrections of all frames are solved for
+    and the world repainted from them, so a place seen by several passes lands at the mean of
+    their poses. ``drift_model``: ``"walk"`` (default: least squares with odometry terms
+    ``c_k - c_(k-1) = 0`` of ``odometry_m`` / ``odometry_deg`` per 5 m driven, a prior
+    ``c_k = 0`` of ``prior_m`` / ``prior_deg``) or ``"gp"`` (the posterior mean of a Gaussian
+    process along the distance driven, covariance ``prior^2 exp(-(ds / drift_length_m)^2)``
+    plus ``noise_m`` / ``noise_deg`` white); loop closures weigh ``closure_m`` /
+    ``closure_deg``, robustly (Huber for ``"walk"``, Cauchy of scale ``robust_k`` sigmas over
+    ``robust_iterations`` reweightings for ``"gp"``). ``optimize_every``: solve and repaint
+    every this many frames as well (0: at :meth:`MapBuilder.graph` only); ``repaint_m``: a
+    frame is repainted when its pose moved more than this (and a third of a world pixel)."""
+
+    window_m: float = 8.0
+    window_deg: float = 3.0
     factor: int = 2
-    yaw_steps: int = 5
+    yaw_steps: int = 7
     ambiguity: float = 0.8
     prior: float = 0.15
     gain: float = 0.5
@@ -460,6 +495,21 @@ class RegistrationParams:
     confirm_m: float = 0.0
     deadband_m: float = 0.0
     deadband_deg: float = 0.0
+    optimize: bool = True
+    odometry_m: float = 0.3
+    odometry_deg: float = 0.3
+    prior_m: float = 3.0
+    prior_deg: float = 2.0
+    closure_m: float = 0.5
+    closure_deg: float = 0.5
+    drift_model: str = "walk"
+    optimize_every: int = 0
+    robust_k: float = 2.0
+    repaint_m: float = 0.0
+    robust_iterations: int = 6
+    drift_length_m: float = 150.0
+    noise_m: float = 0.1
+    noise_deg: float = 0.1
 
     def validate(self) -> RegistrationParams:
         """``self``, or a ValueError naming the first setting out of range."""
@@ -480,10 +530,24 @@ class RegistrationParams:
             ("confirm_m", self.confirm_m >= 0),
             ("deadband_m", self.deadband_m >= 0),
             ("deadband_deg", self.deadband_deg >= 0),
+            ("odometry_m", self.odometry_m > 0),
+            ("odometry_deg", self.odometry_deg > 0),
+            ("prior_m", self.prior_m > 0),
+            ("prior_deg", self.prior_deg > 0),
+            ("closure_m", self.closure_m > 0),
+            ("closure_deg", self.closure_deg > 0),
+            ("drift_model", self.drift_model in ("walk", "gp")),
+            ("optimize_every", int(self.optimize_every) >= 0),
+            ("robust_k", self.robust_k > 0),
+            ("robust_iterations", int(self.robust_iterations) >= 1),
+            ("repaint_m", self.repaint_m >= 0),
+            ("drift_length_m", self.drift_length_m > 0),
+            ("noise_m", self.noise_m >= 0),
+            ("noise_deg", self.noise_deg >= 0),
         ]
         for name, ok in checks:
             v = getattr(self, name)
-            if not ok or not math.isfinite(float(v)):
+            if not ok or (not isinstance(v, str) and not math.isfinite(float(v))):
                 raise ValueError(f"registration: {name} out of range, got {v!r}")
         return self
 
@@ -589,8 +653,22 @@ class MapBuilder:
         self.registered: list[bool] = []
         self._graph: MetricGraph | None = None
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # "graph" fusion: frames awaiting their parse
+        # loop closures: (frame, reference, measured, across (or None), lever arms of the two)
+        self._closures: list[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]] = []
+        self._evidence: list[tuple[bool, np.ndarray]] = []  # each frame's evidence, for a repaint
+        self._solved = 0  # loop closures the current world was painted with
+        self._chunk_frames: dict[tuple[int, int], list[int]] = {}  # the frames that painted each chunk
+        self._last_match: tuple[int, np.ndarray | None, np.ndarray | None] = (-1, None, None)
 
     # ------------------------------------------------------------ state
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # a state written before the pose graph: no kept evidence, so no repaint (optimize off)
+        self.__dict__.update(state)
+        if "_closures" not in state:
+            self._closures, self._evidence, self._solved, self._chunk_frames = [], [], 0, {}
+            self._last_match = (-1, None, None)
+            self.reg = RegistrationParams(**{**self.reg.__dict__, "optimize": False})
+
     @property
     def res(self) -> float:
         """World grid metres per pixel."""
@@ -729,6 +807,7 @@ class MapBuilder:
         pose = given + self._corr
         ok = False
         if self.register and len(self._fused) > 0:
+            self._last_match = (-1, None, None)
             t = self._register(p, pose)
             t = self._confirmed(t)
             if t is not None:
@@ -736,11 +815,101 @@ class MapBuilder:
                 pose = pose + t
                 r = self.reg
                 self._corr = self._corr + r.gain * t
+                ref, across, q = self._last_match
+                if r.optimize and 0 <= ref < len(self._fused) and q is not None:
+                    # a loop closure: where this frame puts the matched place minus where the
+                    # reference frame put it, as fused (a correction (dx, dy, dyaw) of frame j
+                    # moves a point q by (dx, dy) + dyaw J (q - position_j))
+                    k = len(self._fused)
+                    lk, lr = _lever(q, given), _lever(q, self._given[ref])
+                    ck, cr = pose - given, np.asarray(self._fused[ref]) - np.asarray(self._given[ref])
+                    meas = np.r_[ck[:2] + ck[2] * lk - cr[:2] - cr[2] * lr, ck[2] - cr[2]]
+                    a = None if across is None else np.asarray(across, np.float64)
+                    self._closures.append((k, ref, meas, a, lk, lr))
         self._corr *= 1.0 - self.reg.leak
         self.registered.append(ok)
-        self._paint(p, pose)
+        if self.register and self.reg.optimize:
+            self._store(p)
+        self._paint(p, pose, len(self._fused))
         self._fused.append((float(pose[0]), float(pose[1]), float(pose[2])))
+        ev = int(self.reg.optimize_every)
+        if ev > 0 and len(self._fused) % ev == 0:
+            self._optimize()
         return pose
+
+    def _store(self, p: np.ndarray) -> None:
+        """Keep the frame's evidence compactly (bits for a mask, bytes else) for a repaint."""
+        q = np.round(p * 255.0).astype(np.uint8)
+        if np.all((q == 0) | (q == 255)):
+            self._evidence.append((True, np.packbits(q > 0)))
+        else:
+            self._evidence.append((False, q))
+
+    def _stored(self, k: int) -> np.ndarray:
+        binary, a = self._evidence[k]
+        if binary:
+            return np.unpackbits(a, count=self.size * self.size).reshape(self.size, self.size).astype(np.float32)
+        return a.astype(np.float32) / 255.0
+
+    def optimize(self) -> bool:
+        """Solve the pose graph of the frames so far and repaint the world from its poses
+        (:meth:`graph` calls it; ``RegistrationParams``, "The pose graph").
+
+        Unknowns: each frame's correction ``c_k`` (added to its given pose); every loop closure
+        a registration measured says how the matched place lies in this frame against the frame
+        that first saw it (across the road only, on a straight road); the drift model says the
+        corrections are smooth along the drive and zero-mean. A place seen by several passes
+        then lands at the mean of their poses, not where the first put it. Only the world
+        chunks under frames that moved are repainted (with every frame that covered them).
+        Returns whether the world was repainted (False: no new loop closure, or nothing moved).
+        The frames' evidence is kept for this (a bit per pixel for graph fusion, a byte for
+        evidence fusion: 2 KiB / 16 KiB a frame)."""
+        self._flush()
+        return self._optimize()
+
+    def _optimize(self) -> bool:
+        if (
+            not (self.register and self.reg.optimize)
+            or len(self._closures) == self._solved
+            or len(self._evidence) != len(self._fused)
+        ):
+            return False
+        given = self.given_poses[: len(self._fused)]  # frames waiting for their parse are not fused yet
+        if self.reg.drift_model == "gp":
+            c = _solve_drift_gp(given, self._closures, self.reg)
+        else:
+            c = _solve_pose_graph(given, self._closures, self.reg, self.frame_m)
+        self._solved = len(self._closures)
+        # repaint what moved: the chunks under the old and new footprints of every frame whose
+        # pose changed (by more than a third of a pixel at the footprint's far edge), and in
+        # those chunks every frame that covered them, in frame order
+        new = given + c
+        old_p = np.asarray(self._fused, np.float64)
+        move = np.hypot(*(new[:, :2] - old_p[:, :2]).T) + np.abs(new[:, 2] - old_p[:, 2]) * self.frame_m * 1.2
+        moved = np.flatnonzero(move > max(self.reg.repaint_m, self._grid.res / 3)).tolist()
+        if not moved:
+            return False
+        keys: set[tuple[int, int]] = set()
+        res, cch = self._grid.res, self._grid.chunk
+        for k in moved:
+            for q in (old_p[k], new[k]):
+                i0, j0, w, h = self._bbox(q, res)
+                for cj in range(j0 // cch, (j0 + h - 1) // cch + 1):
+                    for ci in range(i0 // cch, (i0 + w - 1) // cch + 1):
+                        keys.add((ci, cj))
+        frames = set(moved)
+        for key in keys:
+            frames.update(self._chunk_frames.pop(key, []))
+        self._grid.clear(keys)
+        for k in moved:
+            self._fused[k] = (float(new[k, 0]), float(new[k, 1]), float(new[k, 2]))
+        for k in sorted(frames):
+            self._paint(self._stored(k), np.asarray(self._fused[k]), k, keys)
+        for ci, cj in keys:
+            self._mark_dirty((ci * cch, cj * cch, cch, cch))
+        self._corr = c[-1].copy()
+        self._graph = None
+        return True
 
     def _confirmed(self, t: np.ndarray | None) -> np.ndarray | None:
         """``t``, or None while a jump (an offset over ``confirm_m``) waits for the next frame
@@ -756,7 +925,7 @@ class MapBuilder:
         self._last_t = t
         return None
 
-    def _paint(self, p: np.ndarray, pose: np.ndarray) -> None:
+    def _paint(self, p: np.ndarray, pose: np.ndarray, index: int, only: set[tuple[int, int]] | None = None) -> None:
         res = self._grid.res
         box = self._bbox(pose, res)
         # outside the frame -1: a pixel counts as seen when at least half its interpolation
@@ -767,7 +936,10 @@ class MapBuilder:
         road = covered & (q >= 0)
         ev = q * np.where(road, np.float32(2 * self.hit), np.float32(2 * self.miss))
         ev[~covered] = 0
-        self._grid.add(box[0], box[1], ev, covered, road, self.limit, len(self._fused))
+        touched = self._grid.add(box[0], box[1], ev, covered, road, self.limit, index, only)
+        if self.register and self.reg.optimize:
+            for key in touched:
+                self._chunk_frames.setdefault(key, []).append(index)
         self._mark_dirty(box)
         self._graph = None
 
@@ -843,8 +1015,7 @@ class MapBuilder:
         if a0 in (0, 2 * m) or b0 in (0, 2 * m):
             return None
         peak = float(n[a0, b0])
-        if peak - float(n[m, m]) < r.min_gain:
-            return np.zeros(3)  # the predicted pose fits about as well: nothing to correct
+        small = peak - float(n[m, m]) < r.min_gain  # the predicted pose fits about as well: nothing to correct
         mask = (n > r.ambiguity * peak).astype(np.uint8)
         ncomp, lab = cv2.connectedComponents(mask, connectivity=8)
         if ncomp - 1 > 1:
@@ -863,12 +1034,25 @@ class MapBuilder:
         t = np.array([dx * res, -dy * res])
         # a ridge (a straight road): only the offset across it is measured
         pts = np.stack([xx[region], -yy[region]], axis=1).astype(np.float64)
+        across: np.ndarray | None = None
         if len(pts) >= 3:
             cv_ = np.cov(pts.T)
             ev, evec = np.linalg.eigh(cv_)
             if ev[1] > r.ridge * max(ev[0], 1e-3) and ev[1] > 1.0:
                 across = evec[:, 0]
                 t = across * float(across @ t)
+        # the frame the matched map part was first seen by (the median over its road cells)
+        cm = (slice(m * f, (m + h) * f), slice(m * f, (m + w) * f))
+        sel = old[cm] & (big[cm] > 0)
+        if sel.any():
+            aa, bb = np.nonzero(sel)
+            r0 = self._grid.res
+            q = np.array([((i0 - m) * f + m * f + bb.mean() + 0.5) * r0, -((j0 - m) * f + m * f + aa.mean() + 0.5) * r0])
+            self._last_match = (int(np.median(first[cm][sel])), across, q)
+        else:
+            self._last_match = (-1, across, None)
+        if small:
+            return np.zeros(3)
         if math.hypot(t[0], t[1]) < r.deadband_m:
             t = np.zeros(2)  # sub-metre offsets are the parse's own jitter more often than a pose error
         if abs(dyaw) < math.radians(r.deadband_deg):
@@ -889,6 +1073,7 @@ class MapBuilder:
         """The road graph of everything added so far, in world metres (tiles changed since the
         last call are parsed again; the others are kept)."""
         self._flush()
+        self.optimize()
         if self._graph is not None:
             return self._graph
         dirty = sorted(self._dirty)
@@ -945,6 +1130,153 @@ class MapBuilder:
         j = np.floor(-pts[..., 1] / res).astype(np.int64).ravel()
         v = self._grid.lookup("hits", i, j).reshape(len(edges), len(t))
         return np.median(v, axis=1).astype(np.int64)
+
+
+def _lever(q: np.ndarray, pose: Any) -> np.ndarray:
+    """How a point ``q`` (2,) moves per radian of yaw of a frame at ``pose``: J (q - position)."""
+    return np.array([-(q[1] - pose[1]), q[0] - pose[0]], np.float64)
+
+
+def _solve_pose_graph(
+    given: np.ndarray,
+    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
+    reg: RegistrationParams,
+    frame_m: float,
+) -> np.ndarray:
+    """Corrections (N, 3) float64 of the frames at ``given`` (N, 3): the pose graph of
+    :meth:`MapBuilder.optimize` (sparse least squares, a few Huber reweightings)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    n = len(given)
+    so = np.array([reg.odometry_m, reg.odometry_m, math.radians(reg.odometry_deg)])
+    sprior = np.array([reg.prior_m, reg.prior_m, math.radians(reg.prior_deg)])
+    rows: list[np.ndarray] = []
+    cols: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    rhs: list[np.ndarray] = []
+    sig: list[np.ndarray] = []
+    robust: list[np.ndarray] = []
+    r0 = 0
+    # prior
+    for d in range(3):
+        k = np.arange(n)
+        rows.append(r0 + k)
+        cols.append(3 * k + d)
+        vals.append(np.ones(n))
+        rhs.append(np.zeros(n))
+        sig.append(np.full(n, sprior[d]))
+        robust.append(np.zeros(n, bool))
+        r0 += n
+    # odometry, per 5 m driven
+    if n > 1:
+        step = np.hypot(*(given[1:, :2] - given[:-1, :2]).T)
+        scale = np.maximum(1.0, step / (frame_m / 8.0))
+        k = np.arange(1, n)
+        for d in range(3):
+            rows += [r0 + k - 1, r0 + k - 1]
+            cols += [3 * k + d, 3 * (k - 1) + d]
+            vals += [np.ones(n - 1), -np.ones(n - 1)]
+            rhs.append(np.zeros(n - 1))
+            sig.append(so[d] * scale)
+            robust.append(np.zeros(n - 1, bool))
+            r0 += n - 1
+    # loop closures
+    (cr, cc, cv), cb, cs, m = _closure_rows(closures, reg)
+    cr = [r0 + r for r in cr]
+    r0 += m
+    if cr:
+        rows.append(np.asarray(cr))
+        cols.append(np.asarray(cc))
+        vals.append(np.asarray(cv, np.float64))
+        rhs.append(np.asarray(cb, np.float64))
+        sig.append(np.asarray(cs, np.float64))
+        robust.append(np.ones(len(cb), bool))
+    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, 3 * n))
+    b = np.concatenate(rhs)
+    s = np.concatenate(sig)
+    rob = np.concatenate(robust)
+    w = 1.0 / s**2
+    x = np.zeros(3 * n)
+    for _ in range(4):
+        AtW = A.T.multiply(w).tocsr()
+        x = spsolve((AtW @ A).tocsc(), AtW @ b)
+        res = np.abs(A @ x - b) / s
+        hub = np.where(res > 2.0, 2.0 / np.maximum(res, 1e-12), 1.0)  # Huber at 2 sigma
+        w = np.where(rob, hub, 1.0) / s**2
+    return np.asarray(x, np.float64).reshape(n, 3)
+
+
+def _closure_rows(
+    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]], reg: RegistrationParams
+) -> tuple[Any, np.ndarray, np.ndarray, int]:
+    """The loop closures as linear measurements ``H c = y`` of the stacked corrections
+    ``c = (x_0, y_0, yaw_0, x_1, ...)``: H (M, 3N) sparse rows, y (M,), sigma (M,), and M."""
+    cr: list[int] = []
+    cc: list[int] = []
+    cv: list[float] = []
+    cb: list[float] = []
+    cs: list[float] = []
+    r0 = 0
+    for kc, i, meas, across, lk, li in closures:
+        dirs = [np.array([1.0, 0.0]), np.array([0.0, 1.0])] if across is None else [across]
+        for a in dirs:
+            for j, w, lev in ((kc, 1.0, lk), (i, -1.0, li)):
+                cr += [r0, r0, r0]
+                cc += [3 * j, 3 * j + 1, 3 * j + 2]
+                cv += [w * a[0], w * a[1], w * float(a @ lev)]
+            cb.append(float(a @ meas[:2]))
+            cs.append(reg.closure_m)
+            r0 += 1
+        cr += [r0, r0]
+        cc += [3 * kc + 2, 3 * i + 2]
+        cv += [1.0, -1.0]
+        cb.append(float(meas[2]))
+        cs.append(math.radians(reg.closure_deg))
+        r0 += 1
+    return (cr, cc, cv), np.asarray(cb, np.float64), np.asarray(cs, np.float64), r0
+
+
+def _solve_drift_gp(
+    given: np.ndarray,
+    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
+    reg: RegistrationParams,
+) -> np.ndarray:
+    """Corrections (N, 3) float64: the posterior mean of the drift given the loop closures,
+    the drift a Gaussian process along the distance driven ``s`` with covariance
+    ``prior^2 exp(-(ds / drift_length_m)^2)`` per axis (cut where it falls under 1e-4, a
+    sparse matrix) plus ``noise^2`` white; Huber-robust (reweighted at 2 sigma)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    n = len(given)
+    if not closures:
+        return np.zeros((n, 3))
+    (cr, cc, cv), y, sig, m = _closure_rows(closures, reg)
+    H = sp.csr_matrix((np.asarray(cv, np.float64), (np.asarray(cr), np.asarray(cc))), shape=(m, 3 * n))
+    dist = np.r_[0.0, np.cumsum(np.hypot(*(given[1:, :2] - given[:-1, :2]).T))]
+    L = float(reg.drift_length_m)
+    cut = L * math.sqrt(math.log(1e4))
+    lo = np.searchsorted(dist, dist - cut, side="left")
+    hi = np.searchsorted(dist, dist + cut, side="right")
+    kr = np.repeat(np.arange(n), hi - lo)
+    kc = np.concatenate([np.arange(a, b) for a, b in zip(lo.tolist(), hi.tolist())])
+    kv = np.exp(-(((dist[kr] - dist[kc]) / L) ** 2))
+    var = np.array([reg.prior_m**2, reg.prior_m**2, math.radians(reg.prior_deg) ** 2])
+    nug = np.array([reg.noise_m**2, reg.noise_m**2, math.radians(reg.noise_deg) ** 2])
+    rows = np.concatenate([3 * kr + d for d in range(3)])
+    cols = np.concatenate([3 * kc + d for d in range(3)])
+    vals = np.concatenate([var[d] * kv + nug[d] * (kr == kc) for d in range(3)])
+    P = sp.csr_matrix((vals, (rows, cols)), shape=(3 * n, 3 * n))
+    PHt = (P @ H.T).tocsc()
+    S = (H @ PHt).tocsc()
+    w = np.ones(m)
+    for _ in range(int(reg.robust_iterations)):
+        alpha = spsolve((S + sp.diags(sig**2 / np.maximum(w, 1e-6))).tocsc(), y)
+        c = PHt @ alpha
+        res = np.abs(H @ c - y) / sig
+        w = 1.0 / (1.0 + (res / reg.robust_k) ** 2)  # Cauchy: a far-off closure loses its say
+    return np.asarray(c, np.float64).reshape(n, 3)
 
 
 def _parse(method: Any, frames: np.ndarray, kwargs: Mapping[str, Any]) -> list[Graph]:
