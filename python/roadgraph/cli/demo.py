@@ -5,7 +5,8 @@ Runs one parser (the default preset of :func:`roadgraph.parse` unless ``--preset
 
 1. **layouts**: synthetic road layouts of the Rust generator (triplet F1, topology accuracy);
 2. **predictions**: the same layouts as a segmentation network would predict them: roads at a
-   full carriageway width, delivered at 256 px, soft and noisy (:func:`roadgraph.corrupt`);
+   full carriageway width (14 px at 128 px), delivered at 256 px, soft and noisy
+   (:func:`roadgraph.corrupt`, preset ``"mild"``, ``scale=2``);
    scored the same way, in the layouts' frame;
 3. **map**: a small OpenStreetMap sample shipped with the package (central Helsinki, about
    560 m x 490 m; data (c) OpenStreetMap contributors, ODbL 1.0), drawn as a road map at
@@ -74,13 +75,11 @@ def _parser(args: Any) -> Any:
         raise CLIError(str(e)) from None
 
 
-def predictions_like(images: np.ndarray, seed: int, size: int = 256, width: float = 16.0) -> np.ndarray:
+def predictions_like(images: np.ndarray, seed: int, scale: int = 2, width: float = 14.0) -> np.ndarray:
     """Layouts (n, 128, 128) as a segmentation network draws them: roads ``width`` px wide at
-    128 px (a carriageway), upsampled to ``size`` px with soft edges, then corrupted
-    (:func:`roadgraph.corrupt`, preset ``"medium"``, probability maps)."""
-    wide = normalize_width(images, width)
-    noisy = corrupt(wide, "medium", seed=seed, soft=True)
-    return np.stack([cv2.resize(m, (size, size), interpolation=cv2.INTER_LINEAR) for m in noisy]).clip(0.0, 1.0)
+    128 px (a carriageway), corrupted as a prediction (:func:`roadgraph.corrupt`, preset
+    ``"mild"``, a probability map) and delivered ``scale`` times larger, with soft edges."""
+    return corrupt(normalize_width(images, width), "mild", seed=seed, soft=True, scale=scale)
 
 
 def _layout_scores(pred: list, truth: list) -> dict[str, float]:
@@ -118,6 +117,7 @@ def run(args: Any) -> int:
     truth = batch.graphs()
     images = np.ascontiguousarray(batch.images)
     try:
+        parser.parse_batch(images[:1])  # loads the models: the times below are the parse's
         t0 = time.perf_counter()
         pred = parser.parse_batch(images)
         ms = (time.perf_counter() - t0) * 1000.0 / args.count
@@ -137,7 +137,7 @@ def run(args: Any) -> int:
         "predictions": {
             **_layout_scores(pred_noisy_128, truth),
             "ms_per_layout": ms_noisy,
-            "input": f"roads 16 px at 128 px, {noisy.shape[1]} px, soft, corrupted (medium)",
+            "input": f"roads 14 px at 128 px, {noisy.shape[1]} px, soft, corrupted (mild)",
         },
     }
     show = min(args.count, 8)
