@@ -46,7 +46,6 @@ OTHER_QUANTITY = {
     ("model/config.py", "ModelConfig.max_nodes"): "most nodes a network graph keeps",
     ("cli/train_cmd.py", "CALIBRATE_TOP"): "rows of the calibration table printed",
     ("osm_drive.py", "simulate_drive.step_m"): "metres driven between two frames",
-    ("drive.py", "RegistrationParams.yaw_steps"): "yaw candidates of the registration search",
     ("osm_drive.py", "__init__.spacing"): "metres between the points a network's edges are indexed by",
 }
 

@@ -49,6 +49,8 @@ from typing import Any
 import cv2
 import networkx as nx
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
 
 from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
@@ -1145,9 +1147,6 @@ def _solve_pose_graph(
 ) -> np.ndarray:
     """Corrections (N, 3) float64 of the frames at ``given`` (N, 3): the pose graph of
     :meth:`MapBuilder.optimize` (sparse least squares, a few Huber reweightings)."""
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import spsolve
-
     n = len(given)
     so = np.array([reg.odometry_m, reg.odometry_m, math.radians(reg.odometry_deg)])
     sprior = np.array([reg.prior_m, reg.prior_m, math.radians(reg.prior_deg)])
@@ -1246,9 +1245,6 @@ def _solve_drift_gp(
     the drift a Gaussian process along the distance driven ``s`` with covariance
     ``prior^2 exp(-(ds / drift_length_m)^2)`` per axis (cut where it falls under 1e-4, a
     sparse matrix) plus ``noise^2`` white; Huber-robust (reweighted at 2 sigma)."""
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import spsolve
-
     n = len(given)
     if not closures:
         return np.zeros((n, 3))

@@ -56,7 +56,9 @@ class RestorerTrainConfig:
     val_every: int = setting(250, doc="validate every N steps")
     val_layouts: int = setting(128, doc="fixed synthetic validation layouts (medium corruption)")
     progress: bool = setting(True, doc="progress bar (off: one JSON line per validation instead)")
-    init: str | None = setting(None, doc="start from this restorer file's weights and architecture (fine-tuning)", metavar="RESTORER")
+    init: str | None = setting(
+        None, doc="start from this restorer file's weights and architecture (fine-tuning)", metavar="RESTORER"
+    )
     subpixel: bool = setting(False, doc="the cheaper layout (RestorerConfig.subpixel: 2 x 2 blocks in, a sub-pixel head)")
     head_channels: int = setting(8, doc="channels of the sub-pixel head (with subpixel)")
     # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipe)
