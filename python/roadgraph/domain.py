@@ -412,15 +412,15 @@ def to_framed_domain(
     if domain.size is None:
         raise ValueError("to_framed_domain: the model has no frame (size); use rescale")
     seq = isinstance(images, (list, tuple))
-    items = list(images) if seq else None
-    shapes = [np.shape(a) for a in items] if seq else [np.shape(images)[1:]] * len(images)  # type: ignore[arg-type]
+    items: list[Any] = list(images) if seq else []
+    shapes = [np.shape(a) for a in items] if seq else [np.shape(images)[1:]] * len(images)
     if not shapes:
         return images
     scales = np.array([framed_scale(s, domain.size) for s in shapes])
     if width is not None:
         widths = np.full(len(shapes), float(width), np.float32)
     elif seq:
-        widths = np.array([measure_widths(a)[0] for a in items], np.float32)  # type: ignore[union-attr]
+        widths = np.array([measure_widths(a)[0] for a in items], np.float32)
     else:
         widths = measure_widths(images)
     if normalize is False:
@@ -432,7 +432,7 @@ def to_framed_domain(
     target = domain.width / scales[bad]
     wide = widths[bad] * scales[bad] > domain.width
     if seq:
-        out = list(items)  # type: ignore[arg-type]
+        out = list(items)
         for k, t, wd in zip(bad.tolist(), target.tolist(), wide.tolist()):
             out[k] = (redraw_graph if wd else redraw)(out[k], t)
         return out

@@ -544,7 +544,7 @@ class Parser:
         it off (``Check(False)``); the simplify stage runs on the merged graph."""
         p = self
         opts = dict(options)
-        strips = {k: opts.pop(k) for k in ("rows", "context") if k in opts}  # the classic strips' options
+        strips: dict[str, Any] = {k: opts.pop(k) for k in ("rows", "context") if k in opts}  # the classic strips' options
         if strips and p.parsing.network:
             raise ValueError(f"{', '.join(sorted(strips))}: options of the classic parser's map strips, not of a network")
         if opts.get("exact") and p.parsing.network:
@@ -556,7 +556,7 @@ class Parser:
                     "(rg.restore on the array, or `roadgraph restore MAP --out RESTORED.tif`), then parse the result"
                 )
             m, prob = _map_input(map, opts.get("soft"))
-            src = m if prob is None else prob
+            src: np.ndarray = m if prob is None else prob  # type: ignore[assignment]  # one of the two is set
             restored = p._restore(src[None], prob is not None, "map")[0]
             if p.restore.mode == "auto":
                 iou = AUTO_IOU if p.restore.iou is None else p.restore.iou
@@ -623,7 +623,7 @@ def _map_width(map: Any, soft: bool | None) -> float:
         win = np.asarray(map.read_rows(y0, min(h, y0 + k)))
     else:
         m, prob = _map_input(map, soft)
-        win = m if prob is None else prob
+        win = m if prob is None else prob  # type: ignore[assignment]  # one of the two is set
     h, w = win.shape
     y0, x0 = max(0, h // 2 - k // 2), max(0, w // 2 - k // 2)
     return float(measure_widths(np.ascontiguousarray(win[y0 : y0 + k, x0 : x0 + k]))[0])

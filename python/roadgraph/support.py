@@ -99,6 +99,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
+from ._params import ClassicParams
 from ._validate import check_float
 from .classic import parse_batch_classic
 from .graph import Graph, simplify_batch
@@ -876,7 +877,10 @@ def support_layouts(
     skeletons: list[Graph] = [graphs[0]] * n
     for idx, batch in batches:
         for k, sk in zip(
-            idx, parse_batch_classic(batch, _soft=None if _soft is None else batch.dtype.kind == "f", **SKELETON_PARAMS)
+            idx,
+            parse_batch_classic(
+                batch, ClassicParams(**SKELETON_PARAMS), _soft=None if _soft is None else batch.dtype.kind == "f"
+            ),
         ):
             skeletons[k] = sk
     out = support_batch(graphs, skeletons, params, **kw)

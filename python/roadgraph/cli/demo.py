@@ -197,9 +197,9 @@ def run(args: Any) -> int:
 
 def _draw(g: Any, image: np.ndarray, with_graph: bool) -> np.ndarray:
     """A 256 px tile: the input's grey levels, and the graph over them."""
-    base = np.repeat((np.asarray(image, np.float32) * 200).astype(np.uint8)[..., None], 3, axis=2)
+    base: np.ndarray = np.repeat((np.asarray(image, np.float32) * 200).astype(np.uint8)[..., None], 3, axis=2)
     if base.shape[0] != 256:
-        base = cv2.resize(base, (256, 256), interpolation=cv2.INTER_NEAREST)
+        base = np.asarray(cv2.resize(base, (256, 256), interpolation=cv2.INTER_NEAREST))
     if not with_graph:
         return base
     s = 256.0 / image.shape[0]

@@ -249,7 +249,7 @@ def load_model(path: str, device: str | torch.device = "cpu") -> GraphAutoEncode
     except RuntimeError as e:  # e.g. a dtype that cannot be copied
         raise ValueError(f"{path}: the weights do not fit the model ({e})"[:500]) from None
     model.eval()
-    model.source_path = os.path.abspath(path)  # the domain stage reads its training domain from there
+    object.__setattr__(model, "source_path", os.path.abspath(path))  # the domain stage reads its training domain there
     return model.to(device)
 
 

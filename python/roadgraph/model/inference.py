@@ -97,7 +97,7 @@ def model_domain(checkpoint: Any = None, device: Any = None) -> Any:
         src = getattr(checkpoint, "source_path", None)  # set by load_model
         if src is None:
             return None  # a module built in memory: nothing records its domain
-        return domain_of(src, framed=True, size=int(checkpoint.cfg.size))
+        return domain_of(src, framed=True, size=int(getattr(checkpoint, "cfg").size))  # noqa: B009 - a module's config
     path = resolve_checkpoint(checkpoint)
     return _domain_cached(os.path.abspath(path), os.path.getmtime(path))
 

@@ -183,6 +183,6 @@ def load_restorer(path: str, device: Any = "cpu", fuse: bool = False) -> MaskRes
         model.load_state_dict(state)
     except RuntimeError as e:
         raise ValueError(f"{path}: weights do not fit the restorer config ({e})") from None
-    model.source_path = os.path.abspath(path)  # the domain stage reads its training domain from there
+    object.__setattr__(model, "source_path", os.path.abspath(path))  # the domain stage reads its training domain there
     model = model.to(device).eval()
     return model.fuse() if fuse else model
