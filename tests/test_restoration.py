@@ -136,7 +136,14 @@ def test_restore_auto_restores_only_what_the_restorer_disagrees_with(layouts):
     clean, _ = layouts
     noisy = rg.corrupt(clean, "medium", seed=7)
     mix = np.concatenate([clean[:16], noisy[16:32]])
-    keep = agreement(mix, rg.restore(mix)) >= AUTO_IOU
+    from roadgraph.domain import measure_widths
+    from roadgraph.pipeline import RESTORE_FAR
+    from roadgraph.restoration import restorer_domain
+
+    lo, hi = restorer_domain().widths
+    w = measure_widths(mix)
+    far = (w > RESTORE_FAR * hi) | ((w > 0) & (w < lo / RESTORE_FAR))  # left as they are
+    keep = (agreement(mix, rg.restore(mix)) >= AUTO_IOU) | far
     assert keep[:16].mean() >= 0.9 and keep[16:].mean() <= 0.1  # clean kept, corrupted restored
     for method in ("classic", "ae"):
         got = rg.parse_batch(mix, method, restore="auto")

@@ -250,6 +250,11 @@ class Simplify:
         object.__setattr__(self, "tol", check_float(self.tol, "simplify", min=0.0))
 
 
+#: ``restore="auto"`` leaves an input as it is when its road width lies this factor or more
+#: outside the restorer's training widths (wider than 1.5 x their 95th percentile, or thinner
+#: than their 5th / 1.5): a road the restorer never saw anything like.
+RESTORE_FAR = 1.5
+
 #: The named presets of :meth:`Parser.preset`: keyword arguments of :class:`Parser`.
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": dict(method="classic"),
@@ -436,9 +441,9 @@ class Parser:
         """The stages after the input check (``x`` validated: uint8 masks or float32 maps)."""
         src = x
         if self.restore.on:
-            x = self._restore(x, soft, name)
+            x, outside = self._restore(x, soft, name)
             if self.restore.mode == "auto":
-                return self._auto(src, soft, x, name)
+                return self._auto(src, soft, x, name, outside)
             soft = True
         return self._finish(x, soft, name)
 
@@ -450,9 +455,9 @@ class Parser:
             graphs = simplify_batch(graphs, self.simplify.tol)
         return graphs
 
-    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str) -> list[Graph]:
+    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str, outside: np.ndarray) -> list[Graph]:
         iou = AUTO_IOU if self.restore.iou is None else self.restore.iou
-        keep = agreement(src, restored, _soft=src_soft) >= iou
+        keep = (agreement(src, restored, _soft=src_soft) >= iou) | outside
         seq = isinstance(src, (list, tuple))
         out: list[Graph | None] = [None] * len(keep)
         for mask, part_src, soft in ((keep, src, src_soft), (~keep, restored, True)):
@@ -466,10 +471,17 @@ class Parser:
 
     # -- stages ----------------------------------------------------------------------------------
 
-    def _restore(self, x: Any, soft: bool, name: str) -> Any:
-        """The restorer on ``x``, each image mapped into its width domain and back."""
+    def _restore(self, x: Any, soft: bool, name: str) -> tuple[Any, np.ndarray]:
+        """The restorer on ``x``, each image mapped into its width domain and back, and which
+        images lie far outside the widths it was trained on (by :data:`RESTORE_FAR` or more).
+        With ``restore="auto"`` those are not restored at all (returned as they are): on the
+        validation sets a rescaled restore of roads far wider than the restorer's loses more
+        than it mends (synthetic layouts at 20 px, classic parser behind it: triplet F1 87 %
+        without the restorer, 60 % with it), while a noisy mask whose ragged roads merely
+        measure a little outside is restored (rescaled) as with ``restore=True``."""
         dom = restorer_domain(self.restore.checkpoint)
         dev = self.parsing.device
+        n = len(x)
         if dom is None:
             _no_domain("restore", self.domain.normalize)
             return (
@@ -479,7 +491,7 @@ class Parser:
                     restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=np.asarray(a).dtype.kind == "f")
                     for k, a in enumerate(x)
                 ]
-            )
+            ), np.zeros(n, bool)
         items = list(x) if isinstance(x, (list, tuple)) else None
         imgs = items if items is not None else list(x)
         if self.domain.width is not None:
@@ -494,11 +506,15 @@ class Parser:
             # the training widths, not the central band: a rescale is not free (the restored map
             # is resized back), so only an input the restorer did not see is rescaled
             bad = out_of_domain(widths, ones, dom, band=False)
+        lo, hi = dom.widths
+        far = bad & ((widths > RESTORE_FAR * hi) | (widths < lo / RESTORE_FAR))
         if items is None and not bad.any():
-            return restore(x, self.restore.checkpoint, device=dev, _name=name, _soft=soft)
+            return restore(x, self.restore.checkpoint, device=dev, _name=name, _soft=soft), far
         out = []
         for k, a in enumerate(imgs):
-            if bad[k]:
+            if far[k] and self.restore.mode == "auto":
+                out.append(a)  # outside the restorer's widths: parsed as it is
+            elif bad[k]:
                 f = dom.width / float(widths[k])
                 small = rescale(
                     np.asarray(a, np.float32) if np.asarray(a).dtype.kind == "f" else (np.asarray(a) != 0).astype(np.float32), f
@@ -510,7 +526,14 @@ class Parser:
                 out.append(
                     restore(a, self.restore.checkpoint, device=dev, _name=f"{name}[{k}]", _soft=np.asarray(a).dtype.kind == "f")
                 )
-        return out if items is not None else np.stack(out)
+        if items is not None:
+            return out, far
+        if any(np.asarray(o).dtype != np.float32 for o in out):
+            out = [
+                np.asarray(o, np.float32) if np.asarray(o).dtype.kind == "f" else (np.asarray(o) != 0).astype(np.float32)
+                for o in out
+            ]
+        return np.stack(out), far
 
     def _parse(self, x: Any, soft: bool, name: str) -> list[Graph]:
         p = self.parsing
@@ -557,10 +580,11 @@ class Parser:
                 )
             m, prob = _map_input(map, opts.get("soft"))
             src: np.ndarray = m if prob is None else prob  # type: ignore[assignment]  # one of the two is set
-            restored = p._restore(src[None], prob is not None, "map")[0]
+            restored_batch, outside = p._restore(src[None], prob is not None, "map")
+            restored = restored_batch[0]
             if p.restore.mode == "auto":
                 iou = AUTO_IOU if p.restore.iou is None else p.restore.iou
-                if float(agreement(src, restored, _soft=prob is not None)) >= iou:
+                if outside[0] or float(agreement(src, restored, _soft=prob is not None)) >= iou:
                     restored = src
             map, opts["soft"] = restored, restored.dtype.kind == "f"
             p = p.replace(restore=Restore(False))
