@@ -40,14 +40,15 @@ def configurations() -> dict:
     import roadgraph as rg
     from roadgraph.pipeline import DEFAULT_PRESET
 
-    robust = "ae + restore auto (robust" + (", the default of rg.parse)" if DEFAULT_PRESET == "robust" else ")")
+    robust = "classic + restore auto (robust" + (", the default of rg.parse)" if DEFAULT_PRESET == "robust" else ")")
     out = {
         "classic (fast)": rg.Parser.preset("fast"),
+        robust: rg.Parser.preset("robust"),
         "ae": rg.Parser("ae"),
         "ae, normalize=False": rg.Parser("ae", normalize=False),
         "supervised": rg.Parser("supervised"),
         "supervised, normalize=False": rg.Parser("supervised", normalize=False),
-        robust: rg.Parser.preset("robust"),
+        "ae + restore auto": rg.Parser("ae", restore="auto"),
         "ae + restore auto, normalize=False": rg.Parser("ae", restore="auto", normalize=False),
     }
     if DEFAULT_PRESET != "robust":
@@ -152,7 +153,8 @@ def table(res: dict) -> list[str]:
     and the largest drop from its 7 px / 128 px score (points) and the largest node change."""
     out = []
     for name, d in res["sets"].items():
-        cols = [f"{w:g}@{s}" for w in res["widths"] for s in res["sizes"]]
+        grid = [f"{w:g}@{s}" for w in res["widths"] for s in res["sizes"]]
+        cols = [c for c in grid if any(c in cells for cells in d["configs"].values())]
         out.append(
             f"\n**{name}** ({'triplet F1' if d['metric'] == 'f1' else 'topology accuracy'} % / nodes per layout; W@S = road width at 128 px @ image size)\n"
         )

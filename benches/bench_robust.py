@@ -105,7 +105,7 @@ METHOD_NAMES = {
     "restore+ae-denoise+support": "restorer + auto-encoder (denoising) + skeleton check",
     "auto+classic": "restorer where needed + classic",
     "preset:fast": "preset fast (classic)",
-    "preset:robust": "preset robust (auto-encoder, restorer where needed)",
+    "preset:robust": "preset robust (restorer where needed, classic)",
     "preset:paper": "preset paper (the auto-encoder as published)",
     "default": "the default of rg.parse",
     "auto+ae": "restorer where needed + auto-encoder",

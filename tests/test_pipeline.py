@@ -32,10 +32,10 @@ def test_presets_and_their_stages() -> None:
     assert set(PRESETS) == {"robust", "fast", "paper"} and DEFAULT_PRESET in PRESETS
     fast, robust, paper = (Parser.preset(k) for k in ("fast", "robust", "paper"))
     assert fast.parsing.method == "classic" and not fast.restore.on
-    assert robust.parsing.method == "ae" and robust.restore.mode == "auto"
+    assert robust.parsing.method == "classic" and robust.restore.mode == "auto"
     assert paper.parsing.method == "ae" and paper.clean.enabled is False and paper.domain.normalize is False
     assert Parser.default() == Parser.preset(DEFAULT_PRESET)
-    assert repr(robust) == "Parser(method='ae', restore='auto')"
+    assert repr(robust) == "Parser(method='classic', restore='auto')"
     with pytest.raises(ValueError, match="preset"):
         Parser.preset("fastest")
 

@@ -23,9 +23,10 @@ size by tiles (:meth:`Parser.parse_map`); :func:`roadgraph.parse`, :func:`roadgr
 Named presets (:meth:`Parser.preset`, :data:`PRESETS`):
 
 - ``"fast"``: the classic parser with its cleaning (no network; about 0.1 ms a layout);
-- ``"robust"``: the auto-encoder behind the restorer where needed (``restore="auto"``), the
-  configuration that holds on clean drawings, network predictions and the width and scale
-  sweep alike (``benches/bench_domain.py``, ``benches/bench_robust.py``);
+- ``"robust"``: the learned restorer where the input needs it (``restore="auto"``), then the
+  classic parser: of the presets and of the auto-encoder behind the restorer, the one the
+  validation sets show best across clean inputs, noisy inputs and the width and scale sweep
+  (``benches/bench_robust.py``, ``benches/bench_domain.py``; ``docs/benchmarks.md``, "Presets");
 - ``"paper"``: the self-supervised auto-encoder as the paper publishes it (no cleaning, no
   restorer, no check).
 
@@ -258,7 +259,7 @@ RESTORE_FAR = 1.5
 #: The named presets of :meth:`Parser.preset`: keyword arguments of :class:`Parser`.
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": dict(method="classic"),
-    "robust": dict(method="ae", restore="auto"),
+    "robust": dict(method="classic", restore="auto"),
     "paper": dict(method="ae", clean=False, normalize=False),
 }
 #: The preset of ``rg.parse(x)`` / ``rg.parse_batch(x)`` (see ``docs/benchmarks.md``, "Presets").
