@@ -88,7 +88,9 @@ pub fn road_width_batch(masks: &[u8], skels: &[u8], n: usize, width: usize, heig
 /// pixels within [`DIRECTION_RADIUS`] of it (their second moments): 1 on axis-aligned runs
 /// and zig-zags, sqrt 2 on diagonals, the true length per pixel in between.
 fn directed_length_and_tips(skel: &[u8], width: usize, height: usize) -> (f64, usize) {
-    let at = |x: isize, y: isize| x >= 0 && y >= 0 && (x as usize) < width && (y as usize) < height && skel[y as usize * width + x as usize] != 0;
+    let at = |x: isize, y: isize| {
+        x >= 0 && y >= 0 && (x as usize) < width && (y as usize) < height && skel[y as usize * width + x as usize] != 0
+    };
     let r = DIRECTION_RADIUS;
     let (mut len, mut tips) = (0.0f64, 0usize);
     for y in 0..height as isize {
