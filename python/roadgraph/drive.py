@@ -38,7 +38,6 @@ Examples
 from __future__ import annotations
 
 import csv
-import io
 import math
 import os
 import pickle
@@ -47,7 +46,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import cv2
-import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
@@ -56,7 +54,7 @@ from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
 from .data.io import read_input
 from .graph import Graph
-from .graphio import GraphFile
+from .graphio import GraphFile, graphml_bytes
 from .imaging import draw_graph
 from .maps import merge_tile_graphs
 from .parsing import METHODS, parse_batch
@@ -290,17 +288,7 @@ class MetricGraph:
     def to_graphml(self, crs: str | None = None) -> bytes:
         """:meth:`to_networkx` as GraphML bytes (attributes as strings, as ``osmnx.save_graphml``
         writes them; ``geometry`` as WKT)."""
-        G = self.to_networkx(crs)
-        for _, d in G.nodes(data=True):
-            for k, v in list(d.items()):
-                d[k] = str(v)
-        for _, _, d in G.edges(data=True):
-            for k, v in list(d.items()):
-                d[k] = v.wkt if hasattr(v, "wkt") else str(v)
-        G.graph = {k: str(v) for k, v in G.graph.items()}
-        buf = io.BytesIO()
-        nx.write_graphml(G, buf)
-        return buf.getvalue()
+        return graphml_bytes(self.to_networkx(crs))
 
 
 # ---------------------------------------------------------------- poses files

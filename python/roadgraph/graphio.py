@@ -342,17 +342,7 @@ class GraphFile:
     def to_graphml(self, crs: str | None = "EPSG:4326") -> bytes:
         """:meth:`to_networkx` as GraphML bytes (attributes as strings, as ``osmnx.save_graphml``
         writes them; ``geometry`` as WKT)."""
-        G = self.to_networkx(crs)
-        for _, d in G.nodes(data=True):
-            for k, v in list(d.items()):
-                d[k] = str(v)
-        for _, _, d in G.edges(data=True):
-            for k, v in list(d.items()):
-                d[k] = v.wkt if hasattr(v, "wkt") else str(v)
-        G.graph = {k: str(v) for k, v in G.graph.items()}
-        buf = io.BytesIO()
-        nx.write_graphml(G, buf)
-        return buf.getvalue()
+        return graphml_bytes(self.to_networkx(crs))
 
     def save_graphml(self, path: str | os.PathLike, crs: str | None = "EPSG:4326") -> None:
         """Write :meth:`to_graphml` atomically."""
@@ -404,6 +394,21 @@ class GraphFile:
         )
         edges.index.name = "edge"
         return nodes, edges
+
+
+def graphml_bytes(G: Any) -> bytes:
+    """A networkx graph as GraphML bytes in the osmnx convention: every node, edge and graph
+    attribute as a string (``osmnx.save_graphml``), an edge ``geometry`` as WKT. ``G`` is changed."""
+    for _, d in G.nodes(data=True):
+        for k, v in list(d.items()):
+            d[k] = str(v)
+    for _, _, d in G.edges(data=True):
+        for k, v in list(d.items()):
+            d[k] = v.wkt if hasattr(v, "wkt") else str(v)
+    G.graph = {k: str(v) for k, v in G.graph.items()}
+    buf = io.BytesIO()
+    nx.write_graphml(G, buf)
+    return buf.getvalue()
 
 
 def read_graph(path: str | os.PathLike) -> GraphFile:
