@@ -272,7 +272,7 @@ fn reshape_impl(p: &CorruptParams, w: usize, h: usize, seed: u64, index: u64, sr
         let lim = r + 0.5;
         distances(&tmp, w, h, 0, lim.ceil() + 2.0, rs);
         for ((o, &t), &d2) in out.iter_mut().zip(&tmp).zip(&rs.d) {
-            *o = (t != 0 && d2 >= lim * lim) as u8 | *o;
+            *o |= (t != 0 && d2 >= lim * lim) as u8;
         }
         rs.tmp = tmp;
     }
@@ -393,7 +393,7 @@ mod tests {
                 s ^= s << 13;
                 s ^= s >> 7;
                 s ^= s << 17;
-                (s % 23 == 0) as u8
+                s.is_multiple_of(23) as u8
             })
             .collect();
         let mut rs = Reshaped::default();
