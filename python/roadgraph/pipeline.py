@@ -560,9 +560,10 @@ class Parser:
 
         ``map``, ``tile``, ``overlap`` and ``options`` (``engine``, ``progress``, ``soft``,
         ``batch_size``, the merging parameters, ``exact``, ``support``, ...) are those of
-        :func:`roadgraph.maps.parse_map`. The stages on a whole map: the restorer (when on)
-        restores the whole map first (in windows; mapped into its width domain by one rescale
-        for the map); the domain stage measures the map's road width once and hands it to every
+        :func:`roadgraph.maps.parse_map`. The stages on a whole map: the restorer, with
+        ``restore=True``, restores the whole map first (in windows; mapped into its width domain
+        by one rescale for the map; ``restore="auto"`` leaves a map as it is: on the Helsinki
+        raster restoring lowered APLS clean and corrupted alike); the domain stage measures the map's road width once and hands it to every
         tile, so that all are mapped alike; the parse stage parses the tiles (the classic parser
         by its seamless strips); the check stage is on for the networks unless the parser turns
         it off (``Check(False)``); the simplify stage runs on the merged graph."""
@@ -573,6 +574,11 @@ class Parser:
             raise ValueError(f"{', '.join(sorted(strips))}: options of the classic parser's map strips, not of a network")
         if opts.get("exact") and p.parsing.network:
             raise ValueError("exact: only for method 'classic' (the seamless classic map parse)")
+        if p.restore.mode == "auto":
+            # a map is parsed as it is: on the Helsinki raster, restoring lowered APLS both clean
+            # (0.951 -> 0.926, block by block) and with the map corruption (0.932 -> 0.908); the
+            # restorer was trained on ego layouts (restore=True restores a map all the same)
+            p = p.replace(restore=Restore(False))
         if p.restore.on:
             if hasattr(map, "read_rows") or opts.get("engine", "local") != "local":
                 raise ValueError(
@@ -581,12 +587,8 @@ class Parser:
                 )
             m, prob = _map_input(map, opts.get("soft"))
             src: np.ndarray = m if prob is None else prob  # type: ignore[assignment]  # one of the two is set
-            restored_batch, outside = p._restore(src[None], prob is not None, "map")
+            restored_batch, _ = p._restore(src[None], prob is not None, "map")
             restored = restored_batch[0]
-            if p.restore.mode == "auto":
-                iou = AUTO_IOU if p.restore.iou is None else p.restore.iou
-                if outside[0] or float(agreement(src, restored, _soft=prob is not None)) >= iou:
-                    restored = src
             map, opts["soft"] = restored, restored.dtype.kind == "f"
             p = p.replace(restore=Restore(False))
         if p.parsing.network and p.domain.normalize == "auto" and p.domain.width is None:
