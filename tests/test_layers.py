@@ -22,6 +22,8 @@ from pathlib import Path
 import networkx as nx
 import pytest
 
+import roadgraph
+
 PACKAGE = Path(__file__).resolve().parents[1] / "python" / "roadgraph"
 
 #: Top-level names of the packages of the optional extras (pyproject.toml
@@ -239,12 +241,17 @@ _TORCH_FREE = (
 )
 
 
+#: Where the ``roadgraph`` the tests import lives (the source tree with its built extension, or
+#: the installed package in CI): the subprocesses import the same one.
+_IMPORTED = os.path.dirname(os.path.dirname(os.path.abspath(roadgraph.__file__)))
+
+
 @pytest.mark.parametrize("code", _TORCH_FREE)
 def test_torch_stays_out(code):
     """These imports (and building the CLI, which ``roadgraph --help`` does) never import
     torch; each runs in a fresh interpreter."""
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(PACKAGE.parent), *filter(None, [env.get("PYTHONPATH")])])
+    env["PYTHONPATH"] = os.pathsep.join([_IMPORTED, *filter(None, [env.get("PYTHONPATH")])])
     check = f"{code}; import sys; assert 'torch' not in sys.modules, 'torch imported'; print('ok')"
     r = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:]
@@ -253,7 +260,7 @@ def test_torch_stays_out(code):
 def test_help_stays_torch_free():
     """``python -m roadgraph.cli --help`` prints the commands without importing torch."""
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(PACKAGE.parent), *filter(None, [env.get("PYTHONPATH")])])
+    env["PYTHONPATH"] = os.pathsep.join([_IMPORTED, *filter(None, [env.get("PYTHONPATH")])])
     code = "import runpy, sys; sys.argv = ['roadgraph', '--help']\ntry:\n    runpy.run_module('roadgraph.cli', run_name='__main__')\nexcept SystemExit:\n    pass\nassert 'torch' not in sys.modules, 'torch imported'"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
