@@ -136,3 +136,18 @@ def test_domain_and_restore_stage_values() -> None:
     assert Restore("auto").mode == "auto"
     r = Restore("some/path.safetensors")
     assert r.mode is True and r.checkpoint == "some/path.safetensors"
+
+
+def test_a_map_given_to_a_network_as_a_layout_warns() -> None:
+    """``metres_per_pixel`` tells a 120 m image from a 40 m layout: parsing it as one layout
+    warns to use parse_map; a layout, or the same image as a map, does not."""
+    from roadgraph.domain import DomainWarning
+
+    m = np.zeros((400, 400), np.uint8)
+    m[:, 190:210] = 1
+    with pytest.warns(DomainWarning, match=r"covers 120 m.*parse_map"):
+        Parser("ae", metres_per_pixel=0.3).parse(m)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DomainWarning)
+        Parser("ae", metres_per_pixel=0.3125).parse(m[:128, :128])
+        Parser("ae", metres_per_pixel=0.3).parse_map(m)

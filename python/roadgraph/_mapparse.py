@@ -61,6 +61,9 @@ _NOLOCK = contextlib.nullcontext()
 #: 0 / 128 / 256 / 384 px: 128 px of context differ from the whole-map cleaning at one
 #: offset, 256 px at none).
 ROWS, CONTEXT, FIRST_OVERLAP = 1024, 256, 48
+#: Options of the seamless strips (:func:`parse_classic_exact`: ``rows`` per strip, ``context``
+#: rows of a probability map's hysteresis) that the map parse takes beside a parser's keywords.
+STRIP_OPTIONS = ("rows", "context")
 
 
 class _Rows:

@@ -57,6 +57,7 @@ import os
 from typing import Any, Callable
 
 from ._mapengine import parse_map_resolved
+from ._mapparse import STRIP_OPTIONS
 from ._tiling import (
     BATCH_SIZE,
     BRIDGE_RADIUS,
@@ -109,11 +110,6 @@ __all__ = [
     "HEAL_RADIUS",
     "MapLike",
 ]
-
-#: Options of the classic parser's seamless strips (:func:`roadgraph._mapparse.parse_classic_exact`:
-#: ``rows`` per strip, ``context`` rows of a probability map's hysteresis), accepted by
-#: :func:`parse_map` and :meth:`roadgraph.Parser.parse_map` beside the parser's own keywords.
-STRIP_OPTIONS = ("rows", "context")
 
 #: The old name of :data:`TileParser` (a callable on tiles; not :class:`roadgraph.Parser`).
 Parser = TileParser

@@ -43,10 +43,6 @@ from .pipeline import METHODS, PRESETS, Parser, parser_from
 
 __all__ = ["parse", "parse_batch", "as_input", "METHODS"]
 
-#: Old keyword forms of :func:`parse` / :func:`parse_batch` (``method="ae", restore=..., support=...``):
-#: still accepted in 0.2, with a ``DeprecationWarning``; build a :class:`roadgraph.Parser` instead.
-_OLD_KEYWORDS = True
-
 
 def _check_method(method: str) -> None:
     if method not in METHODS:

@@ -52,6 +52,7 @@ import cv2
 import numpy as np
 
 from ._mapengine import parse_map_resolved
+from ._mapparse import STRIP_OPTIONS
 from ._params import ClassicParams
 from ._tiling import TILE, _map_input
 from ._validate import as_input, check_float, check_int
@@ -59,6 +60,7 @@ from .classic import parse_batch_classic
 from .cleaning import CleanParams
 from .domain import DomainWarning, check_normalize, measure_widths, out_of_domain, rescale, to_framed_domain, warn_outside
 from .graph import Graph, simplify_batch
+from .osm import PATCH_DEFAULTS
 from .restoration import AUTO_IOU, agreement, restore, restorer_domain
 from .support import support_layouts
 
@@ -117,8 +119,10 @@ class Domain:
         The road width of the input in px, when the caller knows it (else it is measured per
         image; a map is measured once).
     metres_per_pixel : float, optional
-        The input's ground resolution, when known: a layout covering far more ground than the
-        networks' 40 m (a map tile) gets a warning to use :meth:`Parser.parse_map`.
+        The input's ground resolution, when known: an image a network parses whose side covers
+        more than :data:`EXTENT_FACTOR` times the networks' layouts (``osm.PATCH_DEFAULTS
+        ["extent_m"]``, 40 m: a map, not an ego layout) gets a
+        :class:`~roadgraph.domain.DomainWarning` to use :meth:`Parser.parse_map`.
     """
 
     normalize: Any = "auto"
@@ -546,6 +550,8 @@ class Parser:
 
         if self.clean.enabled is not None:
             settings["clean_input"] = self.clean.enabled
+        if self.domain.metres_per_pixel is not None:
+            _warn_extent(x, self.domain.metres_per_pixel, f"parse ({p.method})")
         dom = model_domain(p.model, p.device)
         if dom is None:
             _no_domain(f"parse ({p.method})", self.domain.normalize)
@@ -569,7 +575,7 @@ class Parser:
         it off (``Check(False)``); the simplify stage runs on the merged graph."""
         p = self
         opts = dict(options)
-        strips: dict[str, Any] = {k: opts.pop(k) for k in ("rows", "context") if k in opts}  # the classic strips' options
+        strips: dict[str, Any] = {k: opts.pop(k) for k in STRIP_OPTIONS if k in opts}
         if strips and p.parsing.network:
             raise ValueError(f"{', '.join(sorted(strips))}: options of the classic parser's map strips, not of a network")
         if opts.get("exact") and p.parsing.network:
@@ -595,6 +601,8 @@ class Parser:
             w = _map_width(map, opts.get("soft"))
             if w > 0:  # a map without road in its centre: the tiles are measured one by one
                 p = p.replace(domain=Domain("auto", w, p.domain.metres_per_pixel))
+        if p.domain.metres_per_pixel is not None:  # the tiles are layouts of the map: no extent warning
+            p = p.replace(domain=Domain(p.domain.normalize, p.domain.width))
         support = opts.pop("support", None)
         if support is None:
             support = p.check.enabled if p.check.enabled is not None else p.parsing.network
@@ -613,16 +621,24 @@ class Parser:
             g = simplify_batch([g], p.simplify.tol)[0]
         return g
 
-    def describe(self) -> dict[str, Any]:
-        """The stages and their settings, as plain data (what the CLI prints and the benches record)."""
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            stage = getattr(self, f.name)
-            out[f.name] = {
-                k: (v if isinstance(v, (str, int, float, bool, type(None), tuple)) else repr(v))
-                for k, v in dataclasses.asdict(stage).items()
-            }
-        return out
+
+#: A network's input may cover this many times the ground of its training layouts before
+#: :class:`Domain` warns that it is a map (:meth:`Parser.parse_map` tiles maps into layouts).
+EXTENT_FACTOR = 1.5
+
+
+def _warn_extent(x: Any, mpp: float, what: str) -> None:
+    """A :class:`roadgraph.domain.DomainWarning` when an image of ``x`` covers more than
+    :data:`EXTENT_FACTOR` times the networks' layout extent at ``mpp`` metres per pixel."""
+    side = max(max(np.shape(a)[-2:]) for a in x) if isinstance(x, (list, tuple)) else max(np.shape(x)[1:])
+    extent, layout = float(side) * mpp, float(PATCH_DEFAULTS["extent_m"])
+    if extent > EXTENT_FACTOR * layout:
+        warnings.warn(
+            f"{what}: an image covers {extent:.0f} m, the networks parse ego layouts of {layout:.0f} m; "
+            "parse a map with Parser.parse_map (tiles of layout size)",
+            DomainWarning,
+            stacklevel=5,
+        )
 
 
 def _no_domain(what: str, normalize: Any) -> None:
@@ -677,11 +693,6 @@ def parser_from(spec: Any = None, *, method: str | None = None, kwargs: Mapping[
     if name in PRESETS and name not in METHODS:
         return Parser.preset(name, **kw)
     return Parser(name, **kw)
-
-
-def describe_presets() -> dict[str, str]:
-    """Each preset's stages in one line (for ``--help`` and the docs)."""
-    return {k: repr(Parser.preset(k)) for k in PRESETS}
 
 
 #: What :func:`roadgraph.maps.parse_map` calls on a batch of tiles (a Parser is one).
