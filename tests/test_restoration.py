@@ -131,7 +131,8 @@ def test_agreement_is_the_iou_of_input_and_restored_road():
 
 
 def test_restore_auto_restores_only_what_the_restorer_disagrees_with(layouts):
-    from roadgraph.restoration import AUTO_IOU, agreement
+    from roadgraph.graph import layout_defects
+    from roadgraph.restoration import AUTO_IOU, AUTO_WHOLE_IOU, agreement, vet_restoration
 
     clean, _ = layouts
     noisy = rg.corrupt(clean, "medium", seed=7)
@@ -143,20 +144,58 @@ def test_restore_auto_restores_only_what_the_restorer_disagrees_with(layouts):
     lo, hi = restorer_domain().widths
     w = measure_widths(mix)
     far = (w > RESTORE_FAR * hi) | ((w > 0) & (w < lo / RESTORE_FAR))  # left as they are
-    keep = (agreement(mix, rg.restore(mix)) >= AUTO_IOU) | far
+    r = rg.restore(mix)
+    ious = agreement(mix, r)
+    keep = (ious >= AUTO_IOU) | far
     assert keep[:16].mean() >= 0.9 and keep[16:].mean() <= 0.1  # clean kept, corrupted restored
-    for method in ("classic", "ae"):
-        got = rg.parse_batch(mix, method, restore="auto")
-        as_is = rg.parse_batch(mix, method)
-        fixed = rg.parse_batch(mix, method, restore=True)
-        want = [a if k else b for a, b, k in zip(as_is, fixed, keep)]
-        assert [g.edges.tolist() for g in got] == [g.edges.tolist() for g in want]
-        assert all(np.array_equal(g.nodes, w.nodes) for g, w in zip(got, want))
+    as_is = {m: rg.parse_batch(mix, rg.Parser(method=m)) for m in ("classic", "ae")}
+    fixed = {m: rg.parse_batch(mix, rg.Parser(method=m, restore=True)) for m in ("classic", "ae")}
+    # behind a network: the input as it is where it agrees with its restoration, else restored
+    want = [a if k else b for a, b, k in zip(as_is["ae"], fixed["ae"], keep)]
+    # behind the classic parser: the vetted restoration, or the whole one where the input
+    # disagrees with it and its graph has fewer defects
+    vetted = vet_restoration(mix, r)
+    gv = rg.parse_batch(vetted, rg.Parser.preset("fast"))
+    whole = ~far & (ious < AUTO_WHOLE_IOU) & (layout_defects(fixed["classic"]) < layout_defects(gv))
+    assert 0 < whole.sum() < (~keep).sum()  # some of the corrupted ones, none of the clean
+    assert not whole[:16].any()
+    want_c = [a if f else (b if w else v) for a, b, v, f, w in zip(as_is["classic"], fixed["classic"], gv, far, whole)]
+    for method, expect, tol in (("classic", want_c, 2.0), ("ae", want, 0.0)):
+        # (classic: the pipeline restores an image outside the restorer's band on its own, and
+        # a batch of one rounds a few restored pixels across 0.5 otherwise than the batch here)
+        got = rg.parse_batch(mix, rg.Parser(method=method, restore="auto"))
+        assert [g.edges.tolist() for g in got] == [g.edges.tolist() for g in expect]
+        assert all(np.abs(g.nodes - w.nodes).max(initial=0) <= tol for g, w in zip(got, expect))
     # a list of images of different sizes, and one image
     gs = rg.parse_batch([noisy[0], clean[1][:96, :96]], "ae", restore="auto")
     assert (gs[1].width, gs[1].height) == (96, 96)
     i = int(np.flatnonzero(keep)[0])  # one clean image the restorer agrees with: parsed as it is
-    assert rg.parse(mix[i], "classic", restore="auto") == rg.parse(mix[i], "classic")
+    assert rg.parse(mix[i], rg.Parser(method="ae", restore="auto")) == rg.parse(mix[i], "ae")
+
+
+def test_vet_restoration_keeps_bridges_and_removals_and_drops_extensions():
+    from roadgraph.restoration import vet_restoration
+
+    x = np.zeros((2, 48, 48), np.uint8)
+    x[:, 20:26, :18] = 1  # a road cut by a gap at 18..29
+    x[:, 20:26, 30:] = 1
+    x[:, 5:8, 40:43] = 1  # a speck
+    r = np.zeros(x.shape, np.float32)
+    r[:, 20:26, :] = 0.9  # the gap bridged
+    r[:, 26:47, 8:14] = 0.8  # a road drawn on from the first piece (one contact): dropped
+    r[:, 36:40, 30:40] = 0.7  # a road drawn from nothing: dropped
+    r[1, 21:25, 40:44] = 0.2  # removed from the input (below 0.5)
+    v = vet_restoration(x, r)
+    assert v.dtype == np.uint8 and v.shape == x.shape
+    assert v[:, 20:26, :36].all() and v[0, 20:26, :].all()  # bridged
+    assert not v[:, 27:, :].any() and not v[:, 5:8, 40:43].any()  # extension, new road and speck gone
+    assert not v[1, 21:25, 40:44].any() and v[0, 21:25, 40:44].all()  # the restorer's removal
+    soft = vet_restoration(x.astype(np.float32) * 0.8, r)  # a probability map stays one
+    assert soft.dtype == np.float32 and soft[0, 22, 24] == pytest.approx(0.9) and soft[0, 22, 5] == pytest.approx(0.8)
+    assert float(soft[0, 30, 10]) == 0.0
+    assert [a.shape for a in vet_restoration([x[0], x[1][:40, :40]], [r[0], r[1][:40, :40]])] == [(48, 48), (40, 40)]
+    with pytest.raises(ValueError, match="restored: expected the shape"):
+        vet_restoration(x, r[:, :40])
 
 
 # ------------------------------------------------------------------ model and loss

@@ -20,13 +20,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from . import _native
 from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
 from ._validate import as_input, check_float
 
-__all__ = ["Graph", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch"]
+__all__ = ["Graph", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch", "layout_defects"]
 
 
 def _frame_side(coords: np.ndarray) -> int:
@@ -430,6 +432,55 @@ def pack_graphs(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.nda
         else np.zeros((0, 2), np.int64)
     )
     return nodes, node_off, edges, edge_off
+
+
+def layout_defects(graphs: Sequence[Graph], margin: Any = 4.0) -> np.ndarray:
+    """How far each layout graph is from a plausible road layout: its dead ends inside the
+    frame plus its pieces beyond the first.
+
+    A road of an ego layout leaves the frame; a dead end more than ``margin`` px from every
+    border, or a piece apart from the rest, is what gaps and specks of a noisy mask leave in a
+    graph (and rarely a real cul-de-sac).
+
+    Parameters
+    ----------
+    graphs : sequence of Graph
+    margin : float or array_like (n,)
+        How near a border (px) a dead end counts as leaving the frame, per graph or for all.
+
+    Returns
+    -------
+    ndarray of int64, shape (n,); 0 for an empty graph.
+
+    Examples
+    --------
+    >>> import roadgraph as rg
+    >>> through = rg.Graph([[0, 64], [127, 64]], [[0, 1]], 128, 128)
+    >>> stub = rg.Graph([[0, 64], [60, 64], [127, 100], [127, 120]], [[0, 1], [2, 3]], 128, 128)
+    >>> rg.graph.layout_defects([through, stub]).tolist()
+    [0, 2]
+    """
+    graphs = list(graphs)
+    n = len(graphs)
+    if not n:
+        return np.zeros(0, np.int64)
+    nodes, noff, edges, eoff = pack_graphs(graphs)
+    owner = np.repeat(np.arange(n), np.diff(noff))
+    m = len(nodes)
+    gl = edges + np.repeat(noff[:-1], np.diff(eoff))[:, None]
+    deg = np.bincount(gl.ravel(), minlength=m)
+    w = np.array([g.width for g in graphs], np.float64)[owner]
+    h = np.array([g.height for g in graphs], np.float64)[owner]
+    mg = np.broadcast_to(np.asarray(margin, np.float64), (n,))[owner]
+    x, y = nodes[:, 0].astype(np.float64), nodes[:, 1].astype(np.float64)
+    border = (x < mg) | (y < mg) | (x > w - 1 - mg) | (y > h - 1 - mg)
+    inner = np.bincount(owner[(deg == 1) & ~border], minlength=n)
+    _, lab = connected_components(coo_matrix((np.ones(len(gl)), (gl[:, 0], gl[:, 1])), shape=(m, m)), directed=False)
+    pieces = np.zeros(n, np.int64)
+    if m:
+        uniq = np.unique(owner.astype(np.int64) * (m + 1) + lab)
+        pieces = np.bincount(uniq // (m + 1), minlength=n)
+    return (inner + np.maximum(pieces - 1, 0)).astype(np.int64)
 
 
 def simplify_batch(graphs: Sequence[Graph], tol: float = 3.0) -> list[Graph]:

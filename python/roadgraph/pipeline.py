@@ -59,9 +59,9 @@ from ._validate import as_input, check_float, check_int
 from .classic import parse_batch_classic
 from .cleaning import CleanParams
 from .domain import DomainWarning, check_normalize, measure_widths, out_of_domain, rescale, to_framed_domain, warn_outside
-from .graph import Graph, simplify_batch
+from .graph import LAYOUT_SIZE, Graph, layout_defects, simplify_batch
 from .osm import PATCH_DEFAULTS
-from .restoration import AUTO_IOU, agreement, restore, restorer_domain
+from .restoration import AUTO_IOU, AUTO_WHOLE_IOU, agreement, restore, restorer_domain, vet_restoration
 from .support import support_layouts
 
 __all__ = [
@@ -158,9 +158,9 @@ class Clean:
 @dataclass(frozen=True)
 class Restore:
     """The learned restorer. ``mode``: ``False`` (off), ``True`` (every input), ``"auto"``
-    (every input is restored; one whose restored mask agrees with it at IoU >= ``iou`` is
-    parsed as it is, the others restored). ``checkpoint``: None (the shipped restorer), a path
-    or a ``MaskRestorer``."""
+    (every input is restored, and what is parsed is chosen per image: see
+    :meth:`Parser._auto`; ``iou`` overrides its agreement threshold). ``checkpoint``: None (the
+    shipped restorer), a path or a ``MaskRestorer``."""
 
     mode: Any = False
     checkpoint: Any = None
@@ -259,6 +259,10 @@ class Simplify:
 #: outside the restorer's training widths (wider than 1.5 x their 95th percentile, or thinner
 #: than their 5th / 1.5): a road the restorer never saw anything like.
 RESTORE_FAR = 1.5
+
+#: ``restore="auto"``: a dead end this near a border (px at 128 px, scaled with the image)
+#: leaves the frame (:func:`roadgraph.graph.layout_defects`).
+AUTO_MARGIN = 4.0
 
 #: The named presets of :meth:`Parser.preset`: keyword arguments of :class:`Parser`.
 PRESETS: dict[str, dict[str, Any]] = {
@@ -446,9 +450,9 @@ class Parser:
         """The stages after the input check (``x`` validated: uint8 masks or float32 maps)."""
         src = x
         if self.restore.on:
-            x, outside = self._restore(x, soft, name)
+            x, far = self._restore(x, soft, name)
             if self.restore.mode == "auto":
-                return self._auto(src, soft, x, name, outside)
+                return self._auto(src, soft, x, name, far)
             soft = True
         return self._finish(x, soft, name)
 
@@ -460,19 +464,58 @@ class Parser:
             graphs = simplify_batch(graphs, self.simplify.tol)
         return graphs
 
-    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str, outside: np.ndarray) -> list[Graph]:
-        iou = AUTO_IOU if self.restore.iou is None else self.restore.iou
-        keep = (agreement(src, restored, _soft=src_soft) >= iou) | outside
+    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str, far: np.ndarray) -> list[Graph]:
+        """``restore="auto"``: per image, the input as it is, a restoration, or part of one.
+
+        Behind the classic parser: the input as it is far outside the restorer's widths, else
+        the vetted restoration (:func:`~roadgraph.restoration.vet_restoration`: the removals and
+        the gap bridges of the restorer), or the whole restoration where the input disagrees
+        with it (IoU below ``iou``, default :data:`~roadgraph.restoration.AUTO_WHOLE_IOU`) and
+        its classic graph has fewer road defects (:func:`~roadgraph.graph.layout_defects`) than
+        the vetted one's. Behind a network: the input as it is where it agrees with its
+        restoration at IoU ``iou`` or more (default :data:`~roadgraph.restoration.AUTO_IOU`) or
+        lies far outside the restorer's widths, else the whole restoration."""
         seq = isinstance(src, (list, tuple))
-        out: list[Graph | None] = [None] * len(keep)
-        for mask, part_src, soft in ((keep, src, src_soft), (~keep, restored, True)):
-            idx = np.flatnonzero(mask)
-            if not len(idx):
+        ious = agreement(src, restored, _soft=src_soft)
+        if self.parsing.network:
+            keep = far | (ious >= (AUTO_IOU if self.restore.iou is None else self.restore.iou))
+            return self._groups(((keep, src, src_soft), (~keep, restored, True)), seq, name)
+        vetted = vet_restoration(src, restored, _soft=src_soft)
+        idx = np.flatnonzero(~far & (ious < (AUTO_WHOLE_IOU if self.restore.iou is None else self.restore.iou)))
+        whole = np.zeros(len(far), bool)
+        if len(idx):
+            cand_v = [vetted[i] for i in idx.tolist()] if seq else np.asarray(vetted)[idx]
+            cand_r = [restored[i] for i in idx.tolist()] if seq else np.asarray(restored)[idx]
+            margin = [AUTO_MARGIN * min(np.shape(src[i])) / LAYOUT_SIZE for i in idx.tolist()]
+            gv = self._classic(cand_v, src_soft)
+            gr = self._classic(cand_r, True)
+            whole[idx] = layout_defects(gr, margin) < layout_defects(gv, margin)
+        return self._groups(((far, src, src_soft), (~far & ~whole, vetted, src_soft), (whole, restored, True)), seq, name)
+
+    def _groups(self, groups: Sequence[tuple[np.ndarray, Any, bool]], seq: bool, name: str) -> list[Graph]:
+        """:meth:`_finish` of each group ``(which images, their images, soft)``, in order."""
+        out: list[Graph | None] = [None] * len(groups[0][0])
+        for mask, part_src, soft in groups:
+            sel = np.flatnonzero(mask)
+            if not len(sel):
                 continue
-            part = [part_src[i] for i in idx.tolist()] if seq else np.asarray(part_src)[idx]
-            for i, g in zip(idx.tolist(), self._finish(part, soft, name)):
+            part = [part_src[i] for i in sel.tolist()] if seq else np.asarray(part_src)[sel]
+            for i, g in zip(sel.tolist(), self._finish(part, soft, name)):
                 out[i] = g
         return out  # type: ignore[return-value]  # every slot is filled
+
+    def _classic(self, x: Any, soft: bool) -> list[Graph]:
+        """Classic graphs of ``x``: this parser's classic settings, or the classic defaults
+        (cleaning on) behind a network; one call per image for a list."""
+        p = self.parsing
+        if p.network:
+            params, clean, settings = None, True, {}
+        else:
+            params, settings = p.classic, dict(p.settings)
+            clean = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
+        if isinstance(x, (list, tuple)):
+            return [parse_batch_classic(np.asarray(a)[None], params, clean=clean, _soft=soft, **settings)[0] for a in x]
+        return parse_batch_classic(x, params, clean=clean, _soft=soft, **settings)
 
     # -- stages ----------------------------------------------------------------------------------
 

@@ -23,6 +23,7 @@ import os
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
+import cv2
 import numpy as np
 
 from ._validate import checked
@@ -31,18 +32,36 @@ from .domain import domain_of
 if TYPE_CHECKING:
     from .model.restorer import MaskRestorer
 
-__all__ = ["restore", "agreement", "restorer_domain", "get_restorer", "resolve_restorer", "SHIPPED_RESTORER", "AUTO_IOU"]
+__all__ = [
+    "restore",
+    "agreement",
+    "vet_restoration",
+    "restorer_domain",
+    "get_restorer",
+    "resolve_restorer",
+    "SHIPPED_RESTORER",
+    "AUTO_IOU",
+    "AUTO_WHOLE_IOU",
+]
 
 #: Name of the shipped restorer (``checkpoint=`` of :func:`restore`).
 SHIPPED_RESTORER = "restorer"
 
-#: ``restore="auto"`` of :func:`roadgraph.parse_batch`: an input whose restored mask agrees
-#: with it at least this well (:func:`agreement`, IoU) is parsed as it is, any other one
-#: restored. Chosen on validation (synthetic layouts and the OSM patches, ``ae``, every
+#: ``restore="auto"`` of :class:`roadgraph.Parser` behind a network: an input whose restored
+#: mask agrees with it at least this well (:func:`agreement`, IoU) is parsed as it is, any other
+#: one restored. Chosen on validation (synthetic layouts and the OSM patches, ``ae``, every
 #: level): clean inputs restore at IoU 0.93-1.00 (5th percentile to maximum), mildly corrupted
 #: ones at 0.34-0.95 (0.85-0.90 at the 95th percentile); thresholds 0.90-0.98 tie with
 #: restoring everything on every corrupted level and on clean inputs (0.95 best with 0.98).
 AUTO_IOU = 0.95
+
+#: ``restore="auto"`` behind the classic parser: an input whose restored mask agrees with it
+#: less well than this may be parsed from the whole restoration instead of its vetted part
+#: (:func:`vet_restoration`), where that has fewer road defects (dead ends inside the image,
+#: pieces apart). Chosen on validation (synthetic layouts and the OSM patches at 5 and 7 px,
+#: clean / mild / medium; ``docs/experiments.md``): clean inputs restore at IoU 0.85-1.00, and
+#: 0.8 keeps every clean input from the whole restoration.
+AUTO_WHOLE_IOU = 0.8
 
 
 def resolve_restorer(checkpoint: str | None) -> str:
@@ -111,6 +130,81 @@ def agreement(images: Any, restored: Any, *, _soft: bool | None = None) -> np.nd
     inter = (road & rb).sum(axes)
     union = (road | rb).sum(axes)
     return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+
+
+_K3 = np.ones((3, 3), np.uint8)
+
+
+def vet_restoration(images: Any, restored: Any, *, _soft: bool | None = None) -> Any:
+    """What the input supports of a restoration: the restorer's removals, and those of its
+    additions that join the input's road at two or more separate places.
+
+    The restorer closes gaps, but on a clean input it also extends a road that really ends
+    (a dead end drawn through to the border) or draws a road from nothing. An added piece
+    (a connected region of restored road, ``restored >= 0.5``, off the input's road) that
+    touches the input's road in two separate places bridges a gap between them and is kept;
+    one that touches it once (it lengthens or widens a road) or not at all is dropped. Every
+    removal of the restorer (specks, bulges, ragged edges) is kept.
+
+    Parameters
+    ----------
+    images : array_like (n, h, w) or (h, w), or a list of 2-D images
+        The inputs: masks (road = nonzero) or probability maps (road ``>= 0.5``).
+    restored : the same shape(s), float in [0, 1]
+        :func:`restore` of ``images``.
+
+    Returns
+    -------
+    The shape of ``images``: a uint8 0/1 mask per binary input; a float32 probability map per
+    probability map (``min(input, restored)``, the restored probability on kept additions).
+    A list for a list.
+
+    Examples
+    --------
+    >>> import numpy as np, roadgraph as rg
+    >>> x = np.zeros((32, 32), np.uint8); x[14:18, :12] = 1; x[14:18, 20:] = 1
+    >>> r = np.zeros((32, 32), np.float32); r[14:18, :] = 1.0; r[14:30, 2:6] = 1.0
+    >>> v = rg.restoration.vet_restoration(x, r)
+    >>> int(v[16, 16]), int(v[25, 4])   # the gap is bridged; the stub drawn from a road is not
+    (1, 0)
+    """
+    if isinstance(images, (list, tuple)):
+        return [
+            vet_restoration(a, r, _soft=None if _soft is None else np.asarray(a).dtype.kind == "f")
+            for a, r in zip(images, restored)
+        ]
+    arr, soft = checked(images, "images", (2, 3), _soft)
+    rest = np.asarray(restored, np.float32)
+    if rest.shape != arr.shape:
+        raise ValueError(f"restored: expected the shape of images {arr.shape}, got {rest.shape}")
+    if arr.ndim == 3:
+        if not len(arr):
+            return arr.copy()
+        return np.stack([vet_restoration(a, r, _soft=soft) for a, r in zip(arr, rest)])
+    road = (arr >= 0.5) if soft else (arr != 0)
+    keep = _bridging(road, rest >= 0.5)
+    if soft:
+        return np.where(keep, rest, np.minimum(arr.astype(np.float32), rest)).astype(np.float32)
+    return ((road & (rest >= 0.5)) | keep).view(np.uint8)
+
+
+def _bridging(road: np.ndarray, rroad: np.ndarray) -> np.ndarray:
+    """The added pieces (``rroad`` off ``road``, 8-connected) that touch ``road`` in two or more
+    separate places (8-connected runs of road pixels next to the piece), as a bool mask."""
+    add = (rroad & ~road).view(np.uint8)
+    n, lab = cv2.connectedComponents(add, connectivity=8)
+    if n <= 1:
+        return np.zeros(road.shape, bool)
+    # each road pixel next to an added piece, with the piece's label (the largest label around:
+    # two pieces that meet the same road pixel are one piece there)
+    near = cv2.dilate(lab.astype(np.float32), _K3)
+    contact = road & (near > 0)
+    m, clab = cv2.connectedComponents(contact.view(np.uint8), connectivity=8)
+    if m <= 1:
+        return np.zeros(road.shape, bool)
+    pairs = np.unique(near[contact].astype(np.int64) * m + clab[contact])
+    places = np.bincount(pairs // m, minlength=n)
+    return (places >= 2)[lab]
 
 
 def get_restorer(checkpoint: Any = None, device: Any = "cpu") -> MaskRestorer:
