@@ -57,6 +57,8 @@ from typing import Any
 
 import numpy as np
 
+from _common import map_scores
+
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "python"))
 
 SCENARIOS: dict[str, dict[str, Any]] = {
@@ -125,18 +127,7 @@ def score(pred: Any, drive: Any) -> dict[str, Any]:
     frame = metric_frame(drive.poses)
     gp = pred.to_graphfile(frame).graph
     gt = drive.truth.to_graphfile(frame).graph
-    s = mm.evaluate(
-        gp,
-        gt,
-        metres_per_pixel=1.0,
-        junction_radius_m=5.0,
-        control_spacing_m=50.0,
-        snap_radius_m=4.0,
-        min_path_m=10.0,
-        max_nodes=500,
-        seed=0,
-        planar_truth=True,
-    )
+    s = map_scores(gp, gt, max_nodes=500, metres_per_pixel=1.0, planar_truth=True)
     s10 = mm.apls(
         gp, _planar(gt), metres_per_pixel=1.0, control_spacing_m=50.0, snap_radius_m=10.0, min_path_m=10.0, max_nodes=500, seed=0
     )
