@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import time
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -117,6 +118,26 @@ def junction_map(cells: int = 8, seed: int = 0, width: float = 7.0, cell: int = 
     size = cells * cell
     gt = Graph(np.asarray(nodes, np.float32), np.asarray(edges, np.int64), size, size)
     return gt, draw_graph(gt, width=width), kinds
+
+
+def classic_scores(maps: Iterable[tuple[Any, Any, Any]], score: Callable[[Any, Any, Any], Any], **params: Any) -> list:
+    """``score(parsed, truth, extra)`` of each ``(truth, mask, extra)`` of ``maps`` (as
+    :func:`junction_map` builds them), ``parsed`` by ``roadgraph.maps.parse_map(mask, "classic",
+    **params)`` (the seamless whole-map path): one score per map, in order."""
+    from roadgraph import maps as rgmaps
+
+    return [score(rgmaps.parse_map(mask, "classic", **params), gt, extra) for gt, mask, extra in maps]
+
+
+def print_map_results(bench: str, args: argparse.Namespace, res: dict, table: Callable[[str, Any], list[str]]) -> None:
+    """The output of a bench over ``args.maps`` synthetic maps drawn ``args.width`` px wide:
+    unless ``args.json``, the lines ``table(key, result)`` of each entry of ``res``; then the
+    final JSON line (``bench``, ``width``, ``maps``, ``results``: ``res``)."""
+    if not args.json:
+        for key, result in res.items():
+            for line in table(key, result):
+                print(line)
+    print(json.dumps({"bench": bench, "width": args.width, "maps": args.maps, "results": res}))
 
 
 def run(cmd: list[str], timeout: float = 900) -> tuple[float, str]:

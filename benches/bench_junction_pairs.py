@@ -31,6 +31,8 @@ import json
 
 import numpy as np
 
+from _common import classic_scores, print_map_results
+
 PAIRS = ("t_same", "t_opp", "x_t")
 SINGLES = ("x", "x_shallow", "t", "y", "merge", "star5")
 DISTS = (1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0, 4.0)
@@ -147,8 +149,6 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def main(argv=None) -> int:
-    from roadgraph import maps as rgmaps
-
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--maps", type=int, default=4, help="maps (seeds)")
     ap.add_argument("--width", type=float, default=7.0, help="road width, px")
@@ -159,24 +159,25 @@ def main(argv=None) -> int:
     maps = [pair_map(seed, args.width) for seed in range(args.maps)]
     res = {}
     for ps in sets:
-        rows = []
-        for gt, mask, cells in maps:
-            g = rgmaps.parse_map(mask, "classic", **ps)
-            rows += score_cells(g, gt, cells)
+        rows = [row for map_rows in classic_scores(maps, score_cells, **ps) for row in map_rows]
         res[json.dumps(ps, sort_keys=True)] = summarise(rows)
-    if not args.json:
-        for key, s in res.items():
-            print(f"params {key}")
-            order = ["pairs", "singles"] + [f"pairs@{d:g}" for d in DISTS] + list(PAIRS) + list(SINGLES)
-            order += [f"{k}@{d:g}" for k in PAIRS for d in DISTS]
-            for name in order:
-                v = s[name]
-                print(
-                    f"  {name:16s} cells {v['cells']:3d}  right {v['right']:.2f}  fused {v['fused']:.2f}"
-                    f"  split {v['split']:.2f}  within 1 m {v['within1m']:.2f}"
-                )
-    print(json.dumps({"bench": "junction_pairs", "width": args.width, "maps": args.maps, "results": res}))
+    print_map_results("junction_pairs", args, res, table)
     return 0
+
+
+def table(key: str, s: dict) -> list[str]:
+    """The table rows of one ``--params`` set's :func:`summarise`: pairs and singles, then by
+    distance and by kind."""
+    order = ["pairs", "singles"] + [f"pairs@{d:g}" for d in DISTS] + list(PAIRS) + list(SINGLES)
+    order += [f"{k}@{d:g}" for k in PAIRS for d in DISTS]
+    rows = [f"params {key}"]
+    for name in order:
+        v = s[name]
+        rows.append(
+            f"  {name:16s} cells {v['cells']:3d}  right {v['right']:.2f}  fused {v['fused']:.2f}"
+            f"  split {v['split']:.2f}  within 1 m {v['within1m']:.2f}"
+        )
+    return rows
 
 
 if __name__ == "__main__":

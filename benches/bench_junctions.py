@@ -20,11 +20,10 @@ Prints a table and a final JSON line.
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
-from _common import junction_map, synthetic_map
+from _common import classic_scores, junction_map, print_map_results, synthetic_map
 
 
 def _junctions(g, min_degree: int = 3) -> np.ndarray:
@@ -64,8 +63,6 @@ def score(pred, gt, kinds=None) -> dict:
 
 
 def main(argv=None) -> int:
-    from roadgraph import maps as rgmaps
-
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--maps", type=int, default=4, help="maps (seeds) of each family")
     ap.add_argument("--cells", type=int, default=8)
@@ -81,23 +78,21 @@ def main(argv=None) -> int:
     res: dict = {}
     for fam, maps in fams.items():
         for reach in reaches:
-            parts = []
-            for gt, mask, kinds in maps:
-                g = rgmaps.parse_map(mask, "classic", junction_reach=reach)
-                parts.append(score(g, gt, kinds))
+            parts = classic_scores(maps, score, junction_reach=reach)
             agg = {k: float(np.mean([p[k] for p in parts])) for k in parts[0]}
             res[f"{fam}/reach={reach:g}"] = agg
-    if not args.json:
-        for key, agg in res.items():
-            print(f"{key}: F1 5 m {agg['f1_5m']:.4f} (P {agg['p_5m']:.4f} R {agg['r_5m']:.4f}), F1 1 m {agg['f1_1m']:.4f}")
-            kinds = sorted({k.rsplit("_", 1)[0] for k in agg if k.endswith("_median")})
-            for kd in kinds:
-                print(
-                    f"    {kd:8s} error median {agg[kd + '_median']:5.2f} px  p90 {agg[kd + '_p90']:6.2f} px"
-                    f"  within 1 px {agg[kd + '_within1px']:.2f}  within 3.2 px {agg[kd + '_within1m']:.2f}"
-                )
-    print(json.dumps({"bench": "junctions", "width": args.width, "maps": args.maps, "results": res}))
+    print_map_results("junctions", args, res, table)
     return 0
+
+
+def table(key: str, agg: dict) -> list[str]:
+    """The table rows of one family and reach: the junction F1s, then the errors per kind."""
+    kinds = sorted({k.rsplit("_", 1)[0] for k in agg if k.endswith("_median")})
+    return [f"{key}: F1 5 m {agg['f1_5m']:.4f} (P {agg['p_5m']:.4f} R {agg['r_5m']:.4f}), F1 1 m {agg['f1_1m']:.4f}"] + [
+        f"    {kd:8s} error median {agg[kd + '_median']:5.2f} px  p90 {agg[kd + '_p90']:6.2f} px"
+        f"  within 1 px {agg[kd + '_within1px']:.2f}  within 3.2 px {agg[kd + '_within1m']:.2f}"
+        for kd in kinds
+    ]
 
 
 if __name__ == "__main__":
