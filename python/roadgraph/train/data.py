@@ -25,6 +25,7 @@ __all__ = [
     "measure_domain",
     "Augment",
     "merge_domains",
+    "run_domain",
     "DOMAIN_QUANTILES",
 ]
 
@@ -508,3 +509,13 @@ def merge_domains(earlier: dict | None, later: dict) -> dict:
     out["train_widths"] = [round(lo, 2), round(hi, 2)]
     out["samples"] = int(earlier.get("samples", 0)) + int(later.get("samples", 0))
     return out
+
+
+def run_domain(layouts: Callable[[int], np.ndarray], earlier: dict | None = None) -> dict:
+    """The training domain a run records in its model files (``extra["domain"]``): the clean
+    layouts of its first :data:`DOMAIN_STEPS` steps (``layouts(step)``: (n, s, s) clean road masks,
+    as the run draws them) measured by :func:`measure_domain`, merged by :func:`merge_domains`
+    with ``earlier``, the domain recorded by the model a fine-tuning run starts from (``None``:
+    none)."""
+    measured = measure_domain(np.concatenate([layouts(step) for step in range(DOMAIN_STEPS)]), note=DOMAIN_NOTE)
+    return merge_domains(earlier, measured)

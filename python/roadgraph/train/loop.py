@@ -40,17 +40,7 @@ from ..model.checkpoint import read_checkpoint, save_model, write_checkpoint_ato
 from ..model.config import ModelConfig
 from ..model.inference import parse_batch_ae, resolve_device
 from .config import TrainConfig
-from .data import (
-    DOMAIN_NOTE,
-    DOMAIN_STEPS,
-    Augment,
-    CorruptInputs,
-    MixedBatches,
-    load_mask_folder,
-    measure_domain,
-    merge_domains,
-    step_seed,
-)
+from .data import Augment, CorruptInputs, MixedBatches, load_mask_folder, run_domain, step_seed
 from .validate import topology_accuracy, triplet_f1
 
 __all__ = ["TrainConfig", "train", "make_optimizer", "World", "local_batch"]
@@ -392,26 +382,23 @@ def train(
 
 
 def _run_domain(cfg: TrainConfig, batches: MixedBatches, per_rank: int, world: World) -> dict:
-    """The training domain a run records in its model files (``extra["domain"]``): the clean
-    layouts of its first :data:`~.data.DOMAIN_STEPS` steps measured by
-    :func:`~.data.measure_domain`, merged with the ``init`` model's recorded domain."""
-    imgs = []
-    for step in range(DOMAIN_STEPS):
+    """The training domain a run records in its model files (:func:`~.data.run_domain` of the
+    layouts its steps draw), merged with the ``init`` model's recorded domain."""
+
+    def layouts(step: int) -> np.ndarray:
         if cfg.supervised:
-            imgs.append(
-                np.asarray(batches.synthetic(per_rank, step_seed(cfg.seed, step, 0), offset=world.rank * per_rank).images)
-            )
-        else:
-            imgs.append(batches.images(step))
-    dom = measure_domain(np.concatenate(imgs), note=DOMAIN_NOTE)
+            return np.asarray(batches.synthetic(per_rank, step_seed(cfg.seed, step, 0), offset=world.rank * per_rank).images)
+        return batches.images(step)
+
+    earlier = None
     if cfg.init and os.path.isfile(cfg.init):
         from ..model.checkpoint import training_domain
 
         try:
-            dom = merge_domains(training_domain(cfg.init), dom)
+            earlier = training_domain(cfg.init)
         except ValueError:  # an init file with an unreadable record: this run's own domain
             pass
-    return dom
+    return run_domain(layouts, earlier)
 
 
 def _train(

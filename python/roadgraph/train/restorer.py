@@ -137,16 +137,7 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
 
     from ..model.checkpoint import read_checkpoint
     from ..model.restorer import MaskRestorer, RestorerConfig, restorer_loss, save_restorer
-    from .data import (
-        DOMAIN_NOTE,
-        DOMAIN_STEPS,
-        Augment,
-        CorruptInputs,
-        MixedBatches,
-        load_mask_folder,
-        measure_domain,
-        merge_domains,
-    )
+    from .data import Augment, CorruptInputs, MixedBatches, load_mask_folder, run_domain
     from .loop import _resolve_device, load_optimizer_state, write_training_checkpoint
 
     _validate_cfg(cfg)
@@ -200,8 +191,7 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real=real, synth_params=cfg.synth_params, augment=Augment.from_config(cfg)
     )
     corrupt = CorruptInputs(cfg.corrupt, cfg.seed, soft=cfg.corrupt_soft)
-    domain = measure_domain(np.concatenate([batches.images(s) for s in range(DOMAIN_STEPS)]), note=DOMAIN_NOTE)
-    domain = merge_domains(init_domain, domain)
+    domain = run_domain(batches.images, init_domain)
     from ..corruption import corrupt as corrupt_fn
     from ..synth import generate
 
