@@ -15,6 +15,32 @@ from .._config import setting
 
 __all__ = ["TrainConfig", "CalibrateSettings"]
 
+#: The width and scale augmentation settings (:class:`roadgraph.train.data.Augment`, off by
+#: default) that :class:`TrainConfig` and :class:`~roadgraph.train.restorer.RestorerTrainConfig`
+#: share, by field name: the arguments of their :func:`~roadgraph._config.setting`.
+_AUGMENT: dict[str, dict[str, Any]] = {
+    "aug_widths": dict(
+        default=None,
+        doc="per-sample synthetic road widths, px, log-uniform in [lo, hi], e.g. '[3, 24]'",
+        metavar="JSON",
+        json=True,
+    ),
+    "aug_scale": dict(
+        default=None,
+        doc="a share of layouts drawn at s x size and resized, s in [lo, hi], e.g. '[0.5, 2]'",
+        metavar="JSON",
+        json=True,
+    ),
+    "aug_scale_share": dict(default=0.5, doc="share of layouts resampled (with aug_scale)"),
+    "aug_real_redraw": dict(default=0.5, doc="share of real masks redrawn at a random width (with aug_widths)"),
+}
+
+
+def augment_setting(name: str) -> Any:
+    """The field ``name`` (a key of ``_AUGMENT``: ``aug_widths``, ``aug_scale``,
+    ``aug_scale_share``, ``aug_real_redraw``) as both training configs declare it."""
+    return setting(**_AUGMENT[name])
+
 
 @dataclass
 class TrainConfig:
@@ -48,14 +74,10 @@ class TrainConfig:
         False, doc="clean the corrupted inputs with roadgraph.clean before the network (train for clean_input)"
     )
     # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipes)
-    aug_widths: Any = setting(
-        None, doc="per-sample synthetic road widths, px, log-uniform in [lo, hi], e.g. '[3, 24]'", metavar="JSON", json=True
-    )
-    aug_scale: Any = setting(
-        None, doc="a share of layouts drawn at s x size and resized, s in [lo, hi], e.g. '[0.5, 2]'", metavar="JSON", json=True
-    )
-    aug_scale_share: float = setting(0.5, doc="share of layouts resampled (with aug_scale)")
-    aug_real_redraw: float = setting(0.5, doc="share of real masks redrawn at a random width (with aug_widths)")
+    aug_widths: Any = augment_setting("aug_widths")
+    aug_scale: Any = augment_setting("aug_scale")
+    aug_scale_share: float = augment_setting("aug_scale_share")
+    aug_real_redraw: float = augment_setting("aug_real_redraw")
     val_corrupt: str = setting(
         "medium",
         doc="preset of the corrupted validation copies when corrupt is set",

@@ -21,6 +21,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .._config import setting
+from .config import augment_setting
 
 __all__ = ["RestorerTrainConfig", "train_restorer", "VAL_SEED"]
 
@@ -62,14 +63,10 @@ class RestorerTrainConfig:
     subpixel: bool = setting(False, doc="the cheaper layout (RestorerConfig.subpixel: 2 x 2 blocks in, a sub-pixel head)")
     head_channels: int = setting(8, doc="channels of the sub-pixel head (with subpixel)")
     # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipe)
-    aug_widths: Any = setting(
-        None, doc="per-sample synthetic road widths, px, log-uniform in [lo, hi], e.g. '[3, 24]'", metavar="JSON", json=True
-    )
-    aug_scale: Any = setting(
-        None, doc="a share of layouts drawn at s x size and resized, s in [lo, hi], e.g. '[0.5, 2]'", metavar="JSON", json=True
-    )
-    aug_scale_share: float = setting(0.5, doc="share of layouts resampled (with aug_scale)")
-    aug_real_redraw: float = setting(0.5, doc="share of real masks redrawn at a random width (with aug_widths)")
+    aug_widths: Any = augment_setting("aug_widths")
+    aug_scale: Any = augment_setting("aug_scale")
+    aug_scale_share: float = augment_setting("aug_scale_share")
+    aug_real_redraw: float = augment_setting("aug_real_redraw")
 
     def to_dict(self) -> dict:
         d = asdict(self)
