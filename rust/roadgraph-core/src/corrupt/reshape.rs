@@ -78,10 +78,56 @@ pub(super) fn road_width(m: &[u8], w: usize, h: usize) -> Option<f32> {
 /// vectorise); larger caps use the lower envelope of parabolas (linear in the row length).
 const WINDOW_CAP: f32 = 24.0;
 
-/// [`distances`] for `cap <= WINDOW_CAP`, in 16-bit integers (squares at most `2 cap^2`).
+/// A distance in px as the column pass of [`distances`] counts it: 16-bit integers for the
+/// windowed pass, `f32` for the lower envelope.
+trait ColumnDistance: Copy {
+    /// One pixel more: `self + 1`.
+    fn step(self) -> Self;
+    /// The smaller of `self` and `other`.
+    fn least(self, other: Self) -> Self;
+    /// `self` off the target, 0 on it (`on`: the pixel equals the target).
+    fn unless(self, on: bool) -> Self;
+}
+
+impl ColumnDistance for u16 {
+    #[inline(always)]
+    fn step(self) -> Self {
+        self + 1
+    }
+    #[inline(always)]
+    fn least(self, other: Self) -> Self {
+        self.min(other)
+    }
+    #[inline(always)]
+    fn unless(self, on: bool) -> Self {
+        // a product, not a branch, so that the pass vectorises
+        self * (!on) as u16
+    }
+}
+
+impl ColumnDistance for f32 {
+    #[inline(always)]
+    fn step(self) -> Self {
+        self + 1.0
+    }
+    #[inline(always)]
+    fn least(self, other: Self) -> Self {
+        self.min(other)
+    }
+    #[inline(always)]
+    fn unless(self, on: bool) -> Self {
+        if on {
+            0.0
+        } else {
+            self
+        }
+    }
+}
+
+/// 1-D distances (px) down the columns, then up, from every pixel to the nearest pixel of `m`
+/// equal to `target` in its column, at most `cap`, into `g` (`w * h`, resized).
 #[inline(always)]
-fn distances_windowed(m: &[u8], w: usize, h: usize, target: u8, cap: u16, rs: &mut Reshaped) {
-    let Reshaped { d, g, g2, best, .. } = rs;
+fn column_distances<T: ColumnDistance>(m: &[u8], w: usize, h: usize, target: u8, cap: T, g: &mut Vec<T>) {
     g.clear();
     g.resize(w * h, cap);
     for y in 0..h {
@@ -90,12 +136,12 @@ fn distances_windowed(m: &[u8], w: usize, h: usize, target: u8, cap: u16, rs: &m
         let mrow = &m[y * w..][..w];
         if y == 0 {
             for (o, &mv) in row.iter_mut().zip(mrow) {
-                *o = cap * (mv != target) as u16;
+                *o = cap.unless(mv == target);
             }
         } else {
             let prev = &above[(y - 1) * w..][..w];
             for ((o, &mv), &p) in row.iter_mut().zip(mrow).zip(prev) {
-                *o = (p + 1).min(cap) * (mv != target) as u16;
+                *o = p.step().least(cap).unless(mv == target);
             }
         }
     }
@@ -103,9 +149,16 @@ fn distances_windowed(m: &[u8], w: usize, h: usize, target: u8, cap: u16, rs: &m
         let (head, below) = g.split_at_mut((y + 1) * w);
         let row = &mut head[y * w..];
         for (o, &b) in row.iter_mut().zip(&below[..w]) {
-            *o = (*o).min(b + 1);
+            *o = (*o).least(b.step());
         }
     }
+}
+
+/// [`distances`] for `cap <= WINDOW_CAP`, in 16-bit integers (squares at most `2 cap^2`).
+#[inline(always)]
+fn distances_windowed(m: &[u8], w: usize, h: usize, target: u8, cap: u16, rs: &mut Reshaped) {
+    let Reshaped { d, g, g2, best, .. } = rs;
+    column_distances(m, w, h, target, cap, g);
     let r = cap as usize;
     let cap2 = cap * cap;
     g2.clear();
@@ -148,31 +201,7 @@ fn distances(m: &[u8], w: usize, h: usize, target: u8, cap: f32, rs: &mut Reshap
         return;
     }
     let Reshaped { d, f, v, z, .. } = rs;
-    d.clear();
-    d.resize(w * h, cap);
-    // columns: down, then up
-    for y in 0..h {
-        let (above, rest) = d.split_at_mut(y * w);
-        let row = &mut rest[..w];
-        let mrow = &m[y * w..][..w];
-        if y == 0 {
-            for (o, &mv) in row.iter_mut().zip(mrow) {
-                *o = if mv == target { 0.0 } else { cap };
-            }
-        } else {
-            let prev = &above[(y - 1) * w..][..w];
-            for ((o, &mv), &p) in row.iter_mut().zip(mrow).zip(prev) {
-                *o = if mv == target { 0.0 } else { (p + 1.0).min(cap) };
-            }
-        }
-    }
-    for y in (0..h.saturating_sub(1)).rev() {
-        let (head, below) = d.split_at_mut((y + 1) * w);
-        let row = &mut head[y * w..];
-        for (o, &b) in row.iter_mut().zip(&below[..w]) {
-            *o = o.min(b + 1.0);
-        }
-    }
+    column_distances(m, w, h, target, cap, d);
     let cap2 = cap * cap;
     f.resize(w, 0.0);
     v.resize(w, 0);
