@@ -172,18 +172,23 @@ pub(crate) fn debris_ends(road: &[bool], img: &BitImg, runs: &Runs, min_len: f32
     out
 }
 
-/// Rule 1: bridges between facing ends on the road image `img` (components `runs`,
-/// 8-connected, `road` marking those that hold a road), roads `w` px wide, each one that
-/// `ok` accepts (the evidence along it); also which ends they use.
-pub(crate) fn pairs(
-    ends: &[DeadEnd],
-    road: &[bool],
-    img: &BitImg,
-    runs: &Runs,
-    w: f32,
-    p: &CleanParams,
-    ok: &dyn Fn([f32; 2], [f32; 2]) -> bool,
-) -> (Vec<Bridge>, Vec<bool>) {
+/// What the two bridging rules look at: the road image `img` (components `runs`, 8-connected,
+/// `road` marking those that hold a road), roads `w` px wide, the parameters `p`, and `ok`,
+/// which accepts a bridge from `a` to `b` or refuses it (the evidence along it).
+#[derive(Clone, Copy)]
+pub(crate) struct Scene<'a> {
+    pub(crate) road: &'a [bool],
+    pub(crate) img: &'a BitImg,
+    pub(crate) runs: &'a Runs,
+    pub(crate) w: f32,
+    pub(crate) p: &'a CleanParams,
+    pub(crate) ok: &'a dyn Fn([f32; 2], [f32; 2]) -> bool,
+}
+
+/// Rule 1: bridges between facing ends in the scene `s`, each one that `s.ok` accepts; also
+/// which ends they use.
+pub(crate) fn pairs(ends: &[DeadEnd], s: &Scene) -> (Vec<Bridge>, Vec<bool>) {
+    let Scene { road, img, runs, w, p, ok } = *s;
     let mut out = Vec::new();
     let mut used = vec![false; ends.len()];
     let reach = p.bridge_length * w;
@@ -307,20 +312,11 @@ fn reach_of(f: Found, w: f32) -> f32 {
 }
 
 /// Rule 2: for each end not `used`, rays straight ahead and `+- bridge_angle / 2` through
-/// debris (the components not marked in `road`) to the nearest road, the border, or the
-/// farthest debris; see the module documentation. A ray whose bridge `ok` refuses (the
+/// debris (the components not marked in `s.road`) to the nearest road, the border, or the
+/// farthest debris; see the module documentation. A ray whose bridge `s.ok` refuses (the
 /// evidence along it) is not taken.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn rays(
-    ends: &[DeadEnd],
-    used: &[bool],
-    road: &[bool],
-    img: &BitImg,
-    runs: &Runs,
-    w: f32,
-    p: &CleanParams,
-    ok: &dyn Fn([f32; 2], [f32; 2]) -> bool,
-) -> Vec<Bridge> {
+pub(crate) fn rays(ends: &[DeadEnd], used: &[bool], s: &Scene) -> Vec<Bridge> {
+    let Scene { road, img, runs, w, p, ok } = *s;
     let mut out = Vec::new();
     let (gap, reach) = (p.side_length * w, p.chain_length.max(p.side_length) * w);
     if gap <= 0.0 {
@@ -362,8 +358,9 @@ mod tests {
 
     fn find(ends: &[DeadEnd], roads: &[[f32; 2]], img: &BitImg, runs: &Runs, w: f32, p: &CleanParams) -> Vec<Bridge> {
         let road = road_components(roads, img, runs);
-        let (mut b, used) = pairs(ends, &road, img, runs, w, p, &|_, _| true);
-        b.extend(rays(ends, &used, &road, img, runs, w, p, &|_, _| true));
+        let s = Scene { road: &road, img, runs, w, p, ok: &|_, _| true };
+        let (mut b, used) = pairs(ends, &s);
+        b.extend(rays(ends, &used, &s));
         b
     }
 

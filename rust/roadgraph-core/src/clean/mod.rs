@@ -336,12 +336,14 @@ fn clean_one_in(
     ends.extend(bridge::debris_ends(&road, &sc.bits, &sc.runs, p.debris_length * rw, p.debris_ratio, p.bridge_length * rw));
     if !ends.is_empty() {
         let evidence = |a: [f32; 2], b: [f32; 2]| bridge::evidence(&src, w, h, a, b).is_none_or(|m| m >= p.bridge_evidence);
-        let (pairs, used) = bridge::pairs(&ends, &road, &sc.bits, &sc.runs, rw, p, &evidence);
+        let scene = bridge::Scene { road: &road, img: &sc.bits, runs: &sc.runs, w: rw, p, ok: &evidence };
+        let (pairs, used) = bridge::pairs(&ends, &scene);
         if !pairs.is_empty() {
             rep.bridges += draw_bridges(&pairs, rw, out, w, h, sc)?;
         }
         let road = if pairs.is_empty() { road } else { bridge::road_components(&roads, &sc.bits, &sc.runs) };
-        let rays = bridge::rays(&ends, &used, &road, &sc.bits, &sc.runs, rw, p, &evidence);
+        let scene = bridge::Scene { road: &road, img: &sc.bits, runs: &sc.runs, w: rw, p, ok: &evidence };
+        let rays = bridge::rays(&ends, &used, &scene);
         if !rays.is_empty() {
             rep.bridges += draw_bridges(&rays, rw, out, w, h, sc)?;
         }
