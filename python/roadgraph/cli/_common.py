@@ -98,6 +98,23 @@ def add_input_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_restore_arg(p: argparse.ArgumentParser, help: str) -> None:
+    """Add ``--restore [MODEL]`` to ``p`` (alone: the shipped restorer; or a restorer file, or
+    ``auto``), read back by :func:`restore_kwargs`; ``help`` says what it does there."""
+    p.add_argument("--restore", nargs="?", const="restorer", default=None, metavar="MODEL", help=help)
+
+
+def restore_kwargs(value: str | None) -> dict[str, Any]:
+    """The ``restore`` keyword of the parsers for ``--restore`` ``value`` (:func:`add_restore_arg`):
+    ``{}`` without the option, ``True`` for the shipped restorer, else the file or ``"auto"``; a
+    :class:`CLIError` for a restorer file that does not exist."""
+    if value is None:
+        return {}
+    if value not in ("restorer", "auto") and not os.path.isfile(value):
+        raise CLIError(f"--restore: {value}: no such restorer file")
+    return {"restore": True if value == "restorer" else value}
+
+
 def read_input(path: str, soft: bool | None, size: tuple[int, int] | None = None) -> Any:
     """:func:`roadgraph.data.io.read_input` with its errors as :class:`CLIError` (naming the file);
     ``size`` is ``(width, height)``, a mask comes back 0/1."""

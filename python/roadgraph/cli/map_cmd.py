@@ -57,7 +57,7 @@ from .._fs import write_bytes_atomic
 from ..geo import GEOTIFF_EXTENSIONS
 from ..graphio import GraphFile, _check_crs, geoparquet_files, read_graph
 from ..parsing import METHODS
-from ._common import INPUT_HELP, CLIError, add_command, add_input_args, print_json, read_input
+from ._common import INPUT_HELP, CLIError, add_command, add_input_args, add_restore_arg, print_json, read_input, restore_kwargs
 from ._device import add_device_arg, parser_device
 
 #: The merge options of parse-map, passed to :func:`roadgraph.maps.parse_map` under the same names.
@@ -110,13 +110,8 @@ def register(sub) -> None:
     ):
         p.add_argument(flag, type=float, default=default, help=what + ", px (default %(default)s)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae / supervised")
-    p.add_argument(
-        "--restore",
-        nargs="?",
-        const="restorer",
-        default=None,
-        metavar="MODEL",
-        help="restore the whole map with the learned restorer first (any method; 'auto': only where it disagrees with the map)",
+    add_restore_arg(
+        p, "restore the whole map with the learned restorer first (any method; 'auto': only where it disagrees with the map)"
     )
     p.add_argument(
         "--normalize",
@@ -426,10 +421,7 @@ def _parse_map(args: argparse.Namespace) -> int:
     t_read = time.perf_counter() - t0
     kwargs: dict[str, Any] = {"checkpoint": args.checkpoint} if args.checkpoint and args.method != "classic" else {}
     kwargs.update(device)
-    if args.restore is not None:
-        if args.restore not in ("restorer", "auto") and not os.path.isfile(args.restore):
-            raise CLIError(f"--restore: {args.restore}: no such restorer file")
-        kwargs["restore"] = True if args.restore == "restorer" else args.restore
+    kwargs.update(restore_kwargs(args.restore))
     if args.normalize == "off":
         kwargs["normalize"] = False
     soft = None if source is not None else m.dtype == np.float32

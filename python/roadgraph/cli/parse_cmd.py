@@ -58,7 +58,18 @@ from ..metrics import evaluate_topology
 from ..parsing import METHODS
 from ..pipeline import DEFAULT_PRESET, PRESETS, Parser
 from ..topology import BAND, LABEL_NAMES, minimal_nodes, topology_labels
-from ._common import INPUT_HELP, CLIError, add_command, add_input_args, prepare_out_dir, print_json, read_input, remove_files
+from ._common import (
+    INPUT_HELP,
+    CLIError,
+    add_command,
+    add_input_args,
+    add_restore_arg,
+    prepare_out_dir,
+    print_json,
+    read_input,
+    remove_files,
+    restore_kwargs,
+)
 from ._device import add_device_arg, parser_device
 
 #: Overlay pixels per image pixel of ``roadgraph parse`` (:meth:`roadgraph.Graph.save_overlay`'s default).
@@ -92,13 +103,9 @@ def _add_method_args(p: argparse.ArgumentParser) -> None:
         help="--method ae/supervised: check each graph against its input's skeleton graph and repair it there "
         "(roadgraph.support.support_layouts; more accurate on noisy masks, about 1 ms per layout more)",
     )
-    p.add_argument(
-        "--restore",
-        nargs="?",
-        const="restorer",
-        default=None,
-        metavar="MODEL",
-        help="run the learned mask restorer first (roadgraph.restore; for network predictions: noisy, gappy masks); "
+    add_restore_arg(
+        p,
+        "run the learned mask restorer first (roadgraph.restore; for network predictions: noisy, gappy masks); "
         "MODEL: a restorer file (default: the shipped one), or 'auto': the shipped one, and an input it "
         "agrees with (it looked clean) is parsed as it is",
     )
@@ -157,10 +164,7 @@ def _method_kwargs(args: argparse.Namespace) -> dict:
         if args.method == "classic":
             raise CLIError("--support: only for --method ae or supervised (the classic parser is the skeleton)")
         kw["support"] = True
-    if args.restore is not None:
-        if args.restore not in ("restorer", "auto") and not os.path.isfile(args.restore):
-            raise CLIError(f"--restore: {args.restore}: no such restorer file")
-        kw["restore"] = True if args.restore == "restorer" else args.restore
+    kw.update(restore_kwargs(args.restore))
     if args.checkpoint is None:
         return kw
     if args.method == "classic":
