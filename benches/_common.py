@@ -21,22 +21,14 @@ def map_scores(
     g: Any, gt: Any, max_nodes: int | None = 500, *, metres_per_pixel: float = MPP, planar_truth: bool = False
 ) -> dict:
     """:func:`roadgraph.map_metrics.evaluate` of ``g`` against ``gt`` at ``metres_per_pixel``
-    (default :data:`MPP`) with the map benches' settings: junctions within 5 m, APLS control
-    nodes every 50 m snapped within 4 m, paths of at least 10 m, ``max_nodes`` control nodes
-    (None: all), seed 0; ``planar_truth`` as in ``evaluate``."""
+    (default :data:`MPP`) with the map benches' settings: junctions within 5 m (its default),
+    the ``spacenet`` APLS preset (control nodes every 50 m snapped within 4 m, paths of at
+    least 10 m), ``max_nodes`` control nodes (None: all), seed 0; ``planar_truth`` as in
+    ``evaluate``."""
     from roadgraph import map_metrics as mm
 
     return mm.evaluate(
-        g,
-        gt,
-        metres_per_pixel=metres_per_pixel,
-        junction_radius_m=5.0,
-        control_spacing_m=50.0,
-        snap_radius_m=4.0,
-        min_path_m=10.0,
-        max_nodes=max_nodes,
-        seed=0,
-        planar_truth=planar_truth,
+        g, gt, metres_per_pixel=metres_per_pixel, apls_preset="spacenet", max_nodes=max_nodes, planar_truth=planar_truth
     )
 
 
