@@ -72,8 +72,15 @@ _EVAL_ARGS = {
     "seed": "seed",
     "apls_preset": "apls_preset",
 }
-#: The engine options of parse-map, likewise.
-_ENGINE_ARGS = ("engine", "scheduler", "workers", "rows_per_task", "scheduler_timeout")
+#: The options of parse-map's engine past ``--engine``: flag, type, default, metavar, help.
+_ENGINE_OPTIONS: tuple[tuple[str, type, Any, str, str], ...] = (
+    ("--scheduler", str, None, "ADDRESS", "--engine dask: address of a running Dask scheduler (tcp://host:8786)"),
+    ("--workers", int, None, "N", "--engine dask without --scheduler: processes of a local cluster (default 2)"),
+    ("--scheduler-timeout", float, maps.SCHEDULER_TIMEOUT, "S", "--scheduler: give up connecting after S seconds (default 10)"),
+    ("--rows-per-task", int, None, "R", "rows of tiles per window read / Dask task (default: windows of about 64 MB)"),
+)
+#: The engine options of parse-map, passed to :func:`roadgraph.maps.parse_map` under the same names.
+_ENGINE_ARGS = ("engine", *(flag[2:].replace("-", "_") for flag, *_ in _ENGINE_OPTIONS))
 
 
 def register(sub) -> None:
@@ -175,33 +182,8 @@ def register(sub) -> None:
         default="local",
         help="local (this process, default) or dask (rows of tiles as Dask tasks)",
     )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="--engine dask: address of a running Dask scheduler (tcp://host:8786)",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        metavar="N",
-        help="--engine dask without --scheduler: processes of a local cluster (default 2)",
-    )
-    p.add_argument(
-        "--scheduler-timeout",
-        type=float,
-        default=maps.SCHEDULER_TIMEOUT,
-        metavar="S",
-        help="--scheduler: give up connecting after S seconds (default 10)",
-    )
-    p.add_argument(
-        "--rows-per-task",
-        type=int,
-        default=None,
-        metavar="R",
-        help="rows of tiles per window read / Dask task (default: windows of about 64 MB)",
-    )
+    for flag, kind, value, metavar, what in _ENGINE_OPTIONS:
+        p.add_argument(flag, type=kind, default=value, metavar=metavar, help=what)
     p.add_argument(
         "--tile-merge",
         action="store_true",
