@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import time
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -16,22 +17,18 @@ import numpy as np
 MPP = 0.3125
 
 
-def map_scores(g: Any, gt: Any, max_nodes: int | None = 500) -> dict:
-    """:func:`roadgraph.map_metrics.evaluate` of ``g`` against ``gt`` at :data:`MPP` with the
-    map benches' settings: junctions within 5 m, APLS control nodes every 50 m snapped within
-    4 m, paths of at least 10 m, ``max_nodes`` control nodes (None: all), seed 0."""
+def map_scores(
+    g: Any, gt: Any, max_nodes: int | None = 500, *, metres_per_pixel: float = MPP, planar_truth: bool = False
+) -> dict:
+    """:func:`roadgraph.map_metrics.evaluate` of ``g`` against ``gt`` at ``metres_per_pixel``
+    (default :data:`MPP`) with the map benches' settings: junctions within 5 m (its default),
+    the ``spacenet`` APLS preset (control nodes every 50 m snapped within 4 m, paths of at
+    least 10 m), ``max_nodes`` control nodes (None: all), seed 0; ``planar_truth`` as in
+    ``evaluate``."""
     from roadgraph import map_metrics as mm
 
     return mm.evaluate(
-        g,
-        gt,
-        metres_per_pixel=MPP,
-        junction_radius_m=5.0,
-        control_spacing_m=50.0,
-        snap_radius_m=4.0,
-        min_path_m=10.0,
-        max_nodes=max_nodes,
-        seed=0,
+        g, gt, metres_per_pixel=metres_per_pixel, apls_preset="spacenet", max_nodes=max_nodes, planar_truth=planar_truth
     )
 
 
@@ -113,6 +110,26 @@ def junction_map(cells: int = 8, seed: int = 0, width: float = 7.0, cell: int = 
     size = cells * cell
     gt = Graph(np.asarray(nodes, np.float32), np.asarray(edges, np.int64), size, size)
     return gt, draw_graph(gt, width=width), kinds
+
+
+def classic_scores(maps: Iterable[tuple[Any, Any, Any]], score: Callable[[Any, Any, Any], Any], **params: Any) -> list:
+    """``score(parsed, truth, extra)`` of each ``(truth, mask, extra)`` of ``maps`` (as
+    :func:`junction_map` builds them), ``parsed`` by ``roadgraph.maps.parse_map(mask, "classic",
+    **params)`` (the seamless whole-map path): one score per map, in order."""
+    from roadgraph import maps as rgmaps
+
+    return [score(rgmaps.parse_map(mask, "classic", **params), gt, extra) for gt, mask, extra in maps]
+
+
+def print_map_results(bench: str, args: argparse.Namespace, res: dict, table: Callable[[str, Any], list[str]]) -> None:
+    """The output of a bench over ``args.maps`` synthetic maps drawn ``args.width`` px wide:
+    unless ``args.json``, the lines ``table(key, result)`` of each entry of ``res``; then the
+    final JSON line (``bench``, ``width``, ``maps``, ``results``: ``res``)."""
+    if not args.json:
+        for key, result in res.items():
+            for line in table(key, result):
+                print(line)
+    print(json.dumps({"bench": bench, "width": args.width, "maps": args.maps, "results": res}))
 
 
 def run(cmd: list[str], timeout: float = 900) -> tuple[float, str]:

@@ -57,7 +57,7 @@ from .._fs import write_bytes_atomic
 from ..geo import GEOTIFF_EXTENSIONS
 from ..graphio import GraphFile, _check_crs, geoparquet_files, read_graph
 from ..parsing import METHODS
-from ._common import INPUT_HELP, CLIError, add_command, add_input_args, print_json, read_input
+from ._common import INPUT_HELP, CLIError, add_command, add_input_args, add_restore_arg, print_json, read_input, restore_kwargs
 from ._device import add_device_arg, parser_device
 
 #: The merge options of parse-map, passed to :func:`roadgraph.maps.parse_map` under the same names.
@@ -72,8 +72,15 @@ _EVAL_ARGS = {
     "seed": "seed",
     "apls_preset": "apls_preset",
 }
-#: The engine options of parse-map, likewise.
-_ENGINE_ARGS = ("engine", "scheduler", "workers", "rows_per_task", "scheduler_timeout")
+#: The options of parse-map's engine past ``--engine``: flag, type, default, metavar, help.
+_ENGINE_OPTIONS: tuple[tuple[str, type, Any, str, str], ...] = (
+    ("--scheduler", str, None, "ADDRESS", "--engine dask: address of a running Dask scheduler (tcp://host:8786)"),
+    ("--workers", int, None, "N", "--engine dask without --scheduler: processes of a local cluster (default 2)"),
+    ("--scheduler-timeout", float, maps.SCHEDULER_TIMEOUT, "S", "--scheduler: give up connecting after S seconds (default 10)"),
+    ("--rows-per-task", int, None, "R", "rows of tiles per window read / Dask task (default: windows of about 64 MB)"),
+)
+#: The engine options of parse-map, passed to :func:`roadgraph.maps.parse_map` under the same names.
+_ENGINE_ARGS = ("engine", *(flag[2:].replace("-", "_") for flag, *_ in _ENGINE_OPTIONS))
 
 
 def register(sub) -> None:
@@ -110,13 +117,8 @@ def register(sub) -> None:
     ):
         p.add_argument(flag, type=float, default=default, help=what + ", px (default %(default)s)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae / supervised")
-    p.add_argument(
-        "--restore",
-        nargs="?",
-        const="restorer",
-        default=None,
-        metavar="MODEL",
-        help="restore the whole map with the learned restorer first (any method; 'auto': only where it disagrees with the map)",
+    add_restore_arg(
+        p, "restore the whole map with the learned restorer first (any method; 'auto': only where it disagrees with the map)"
     )
     p.add_argument(
         "--normalize",
@@ -180,33 +182,8 @@ def register(sub) -> None:
         default="local",
         help="local (this process, default) or dask (rows of tiles as Dask tasks)",
     )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="--engine dask: address of a running Dask scheduler (tcp://host:8786)",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        metavar="N",
-        help="--engine dask without --scheduler: processes of a local cluster (default 2)",
-    )
-    p.add_argument(
-        "--scheduler-timeout",
-        type=float,
-        default=maps.SCHEDULER_TIMEOUT,
-        metavar="S",
-        help="--scheduler: give up connecting after S seconds (default 10)",
-    )
-    p.add_argument(
-        "--rows-per-task",
-        type=int,
-        default=None,
-        metavar="R",
-        help="rows of tiles per window read / Dask task (default: windows of about 64 MB)",
-    )
+    for flag, kind, value, metavar, what in _ENGINE_OPTIONS:
+        p.add_argument(flag, type=kind, default=value, metavar=metavar, help=what)
     p.add_argument(
         "--tile-merge",
         action="store_true",
@@ -426,10 +403,7 @@ def _parse_map(args: argparse.Namespace) -> int:
     t_read = time.perf_counter() - t0
     kwargs: dict[str, Any] = {"checkpoint": args.checkpoint} if args.checkpoint and args.method != "classic" else {}
     kwargs.update(device)
-    if args.restore is not None:
-        if args.restore not in ("restorer", "auto") and not os.path.isfile(args.restore):
-            raise CLIError(f"--restore: {args.restore}: no such restorer file")
-        kwargs["restore"] = True if args.restore == "restorer" else args.restore
+    kwargs.update(restore_kwargs(args.restore))
     if args.normalize == "off":
         kwargs["normalize"] = False
     soft = None if source is not None else m.dtype == np.float32

@@ -21,6 +21,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .._config import setting
+from .config import augment_setting
 
 __all__ = ["RestorerTrainConfig", "train_restorer", "VAL_SEED"]
 
@@ -62,14 +63,10 @@ class RestorerTrainConfig:
     subpixel: bool = setting(False, doc="the cheaper layout (RestorerConfig.subpixel: 2 x 2 blocks in, a sub-pixel head)")
     head_channels: int = setting(8, doc="channels of the sub-pixel head (with subpixel)")
     # width and scale augmentation (train.data.Augment; off by default, as in the shipped recipe)
-    aug_widths: Any = setting(
-        None, doc="per-sample synthetic road widths, px, log-uniform in [lo, hi], e.g. '[3, 24]'", metavar="JSON", json=True
-    )
-    aug_scale: Any = setting(
-        None, doc="a share of layouts drawn at s x size and resized, s in [lo, hi], e.g. '[0.5, 2]'", metavar="JSON", json=True
-    )
-    aug_scale_share: float = setting(0.5, doc="share of layouts resampled (with aug_scale)")
-    aug_real_redraw: float = setting(0.5, doc="share of real masks redrawn at a random width (with aug_widths)")
+    aug_widths: Any = augment_setting("aug_widths")
+    aug_scale: Any = augment_setting("aug_scale")
+    aug_scale_share: float = augment_setting("aug_scale_share")
+    aug_real_redraw: float = augment_setting("aug_real_redraw")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -137,16 +134,7 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
 
     from ..model.checkpoint import read_checkpoint
     from ..model.restorer import MaskRestorer, RestorerConfig, restorer_loss, save_restorer
-    from .data import (
-        DOMAIN_NOTE,
-        DOMAIN_STEPS,
-        Augment,
-        CorruptInputs,
-        MixedBatches,
-        load_mask_folder,
-        measure_domain,
-        merge_domains,
-    )
+    from .data import Augment, CorruptInputs, MixedBatches, load_mask_folder, run_domain
     from .loop import _resolve_device, load_optimizer_state, write_training_checkpoint
 
     _validate_cfg(cfg)
@@ -200,8 +188,7 @@ def train_restorer(cfg: RestorerTrainConfig, *, resume: bool = False, log: Calla
         cfg.batch_size, cfg.synthetic_ratio, cfg.seed, real=real, synth_params=cfg.synth_params, augment=Augment.from_config(cfg)
     )
     corrupt = CorruptInputs(cfg.corrupt, cfg.seed, soft=cfg.corrupt_soft)
-    domain = measure_domain(np.concatenate([batches.images(s) for s in range(DOMAIN_STEPS)]), note=DOMAIN_NOTE)
-    domain = merge_domains(init_domain, domain)
+    domain = run_domain(batches.images, init_domain)
     from ..corruption import corrupt as corrupt_fn
     from ..synth import generate
 
