@@ -17,13 +17,15 @@ from ._defaults import LAYOUT_SIZE
 from ._validate import as_input, as_mask, as_probability, check_float, check_int
 from .cleaning import hysteresis as hyst
 from .data.io import read_probability
-from .graph import Graph, pack_graphs
+from .graph import Graph, GraphBatch
 
 #: Engines of :func:`parse_map`: ``"local"`` (this process) and ``"dask"`` (a Dask cluster).
 ENGINES = ("local", "dask")
 
 #: A tile parser: ``(n, tile, tile)`` bool masks (float32 probabilities for a probability
-#: map) -> ``n`` graphs in tile pixel coordinates (:class:`roadgraph.Parser` is one).
+#: map) -> ``n`` graphs in tile pixel coordinates (:class:`roadgraph.Parser` is one). A
+#: :class:`~roadgraph.graph.GraphBatch` result (what :class:`roadgraph.Parser` returns) goes to
+#: the merge as it is; a list of graphs is packed once per batch.
 TileParser = Callable[[np.ndarray], Sequence[Graph]]
 
 #: Default merge parameters, pixels (see :func:`merge_tile_graphs`): the Rust core's
@@ -140,32 +142,35 @@ def iter_tiles(
         yield o, _native().extract_tiles(m, o, int(tile))
 
 
-def _pack(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`~roadgraph.graph.pack_graphs` with per-graph counts instead of offsets (batches
-    of tiles are concatenated before the merge)."""
-    nodes, no, edges, eo = pack_graphs(graphs)
-    return nodes, np.diff(no), edges, np.diff(eo)
-
-
 def _offsets(counts: np.ndarray) -> np.ndarray:
     out = np.zeros(len(counts) + 1, dtype=np.int64)
     np.cumsum(counts, out=out[1:])
     return out
 
 
+#: Packed tile graphs of some tiles: ``(origins (T, 2) int64, nodes (M, 2) float32, node
+#: counts (T,) int64, edges (K, 2) int64 tile-local, edge counts (T,) int64)``.
+_Part = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _part(origins: np.ndarray, batch: GraphBatch) -> _Part:
+    nn, ne = batch.counts()
+    return np.asarray(origins, np.int64).reshape(-1, 2), batch.nodes, nn, batch.edges, ne
+
+
 class _Collector:
-    """Accumulates packed tile graphs batch by batch."""
+    """Accumulates packed tile graphs batch by batch (:data:`_Part` each)."""
 
     def __init__(self) -> None:
-        self.parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.parts: list[_Part] = []
 
     def add(self, origins: np.ndarray, graphs: Sequence[Graph]) -> None:
-        if len(graphs) != len(origins):
-            raise ValueError(f"parser returned {len(graphs)} graphs for {len(origins)} tiles")
-        bad = [g for g in graphs if not isinstance(g, Graph)]
-        if bad:
-            raise TypeError(f"parser must return roadgraph.Graph objects, got {type(bad[0]).__name__}")
-        self.parts.append((np.asarray(origins, np.int64).reshape(-1, 2), *_pack(graphs)))
+        """Add the graphs of the tiles at ``origins``: a :class:`~roadgraph.graph.GraphBatch`
+        (kept packed) or a sequence of graphs (packed here)."""
+        batch = _as_batch(graphs)
+        if len(batch) != len(origins):
+            raise ValueError(f"parser returned {len(batch)} graphs for {len(origins)} tiles")
+        self.parts.append(_part(origins, batch))
 
     def merge(self, width: int, height: int, tile: int, overlap: int, **params: float) -> Graph:
         if len(self.parts) == 1:
@@ -177,10 +182,26 @@ class _Collector:
             nodes, nn = np.zeros((0, 2), np.float32), np.zeros(0, np.int64)
             edges, ne = np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
         nat = _native()
-        packed = (np.ascontiguousarray(nodes, np.float32), _offsets(nn), np.ascontiguousarray(edges, np.int64), _offsets(ne))
+        packed = (
+            np.ascontiguousarray(nodes, np.float32).reshape(-1, 2),
+            _offsets(nn),
+            np.ascontiguousarray(edges, np.int64).reshape(-1, 2),
+            _offsets(ne),
+        )
         frame = (np.ascontiguousarray(origins, np.int64), int(width), int(height), int(tile), int(overlap))
         n, e = nat.merge_tiles(packed, *frame, params)
         return Graph._trusted(n, e, width, height)  # the Rust merge returns canonical graphs
+
+
+def _as_batch(graphs: Any) -> GraphBatch:
+    """A tile parser's result as a :class:`~roadgraph.graph.GraphBatch` (one as it is)."""
+    if isinstance(graphs, GraphBatch):
+        return graphs
+    graphs = list(graphs)
+    bad = [g for g in graphs if not isinstance(g, Graph)]
+    if bad:
+        raise TypeError(f"parser must return roadgraph.Graph objects, got {type(bad[0]).__name__}")
+    return GraphBatch.from_graphs(graphs)
 
 
 def _merge_params(
@@ -253,7 +274,7 @@ def merge_tile_graphs(
     t, o = _check_tiling(tile, overlap)
     origins = np.asarray(origins, dtype=np.int64).reshape(-1, 2)
     c = _Collector()
-    c.add(origins, list(graphs))
+    c.add(origins, graphs)
     return c.merge(
         check_int(width, "width", min=1),
         check_int(height, "height", min=1),
@@ -263,29 +284,24 @@ def merge_tile_graphs(
     )
 
 
-def _parse_tiles(parser: TileParser, tiles: np.ndarray, soft: bool, t: int) -> list[Graph]:
-    """Graphs of a batch of tiles; tiles without road (soft: no pixel >= 0.5) are not parsed."""
+def _parse_tiles(parser: TileParser, tiles: np.ndarray, soft: bool, t: int) -> GraphBatch:
+    """Graphs of a batch of tiles, packed; tiles without road (soft: no pixel >= 0.5) are not
+    parsed (empty graphs in their slots)."""
     if soft:
         has_road = tiles.reshape(len(tiles), -1).max(axis=1) >= 0.5
     else:
         has_road = tiles.reshape(len(tiles), -1).any(axis=1)
-    empty = Graph._trusted(np.zeros((0, 2), np.float32), np.zeros((0, 2), np.int64), t, t)
-    graphs: list[Graph] = [empty] * len(tiles)
     idx = np.flatnonzero(has_road)
-    if len(idx):
-        parsed = list(parser(tiles[idx] if soft else tiles[idx].view(bool)))
-        if len(parsed) != len(idx):
-            raise ValueError(f"parser returned {len(parsed)} graphs for {len(idx)} tiles")
-        for k, g in zip(idx.tolist(), parsed):
-            graphs[k] = g
-    return graphs
+    parsed = _as_batch(parser(tiles[idx] if soft else tiles[idx].view(bool)) if len(idx) else [])
+    if len(parsed) != len(idx):
+        raise ValueError(f"parser returned {len(parsed)} graphs for {len(idx)} tiles")
+    return parsed.scatter(idx, len(tiles), (t, t))
 
 
 def _strip_rows(
     source: Any, ys: Sequence[int], xs: np.ndarray, t: int, parser: TileParser, hysteresis: bool, batch_size: int
-) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]], tuple[int, bool]]:
-    """Packed tile graphs ``(origins, nodes, node counts, edges, edge counts)`` of the tile
-    rows at ``ys`` (consecutive rows of the grid), read from ``source`` as one window, and the
+) -> tuple[list[_Part], tuple[int, bool]]:
+    """Packed tile graphs (:data:`_Part`, one per row) of the tile rows at ``ys`` (consecutive rows of the grid), read from ``source`` as one window, and the
     source's :attr:`~roadgraph.geo.RasterSource.values_seen` of that window.
 
     The result of a row depends only on that row (its window, plus ``t`` rows of context for
@@ -304,7 +320,7 @@ def _strip_rows(
         else:
             rows = block[y0 - top : y0 - top + t]
         origins = np.stack([xs, np.full_like(xs, y0)], axis=1)
-        graphs: list[Graph] = []
+        batches: list[GraphBatch] = []
         local = np.stack([xs, np.zeros_like(xs)], axis=1)
         for s in range(0, len(xs), batch_size):
             o = np.ascontiguousarray(local[s : s + batch_size])
@@ -312,11 +328,8 @@ def _strip_rows(
                 tiles = np.stack([rows[:, x : x + t] for x in o[:, 0].tolist()])
             else:
                 tiles = _native().extract_tiles(np.ascontiguousarray(rows, np.uint8), o, t)
-            graphs.extend(_parse_tiles(parser, tiles, soft, t))
-        bad = [g for g in graphs if not isinstance(g, Graph)]
-        if bad:
-            raise TypeError(f"parser must return roadgraph.Graph objects, got {type(bad[0]).__name__}")
-        out.append((origins.astype(np.int64), *_pack(graphs)))
+            batches.append(_parse_tiles(parser, tiles, soft, t))
+        out.append(_part(origins, GraphBatch.concat(batches)))
     return out, getattr(source, "values_seen", (0, False))
 
 

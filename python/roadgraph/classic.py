@@ -42,7 +42,7 @@ from . import _native
 from ._params import ClassicParams
 from ._validate import as_mask
 from .cleaning import CleanParams, _batch, clean_batch, hysteresis
-from .graph import Graph
+from .graph import Graph, GraphBatch
 
 if TYPE_CHECKING:
     from .cleaning import CleanParams
@@ -67,11 +67,9 @@ def as_mask_batch(images: Any, name: str = "images") -> np.ndarray:
     return as_mask(arr, name, ndim=(3,))
 
 
-def _unpack(packed: tuple[np.ndarray, ...], h: int, w: int) -> list[Graph]:
-    nodes, no, edges, eo = packed
-    no, eo = no.tolist(), eo.tolist()
+def _unpack(packed: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], h: int, w: int) -> list[Graph]:
     # the core returns canonical graphs (validated by the Rust tests): skip re-validation
-    return [Graph._trusted(nodes[no[k] : no[k + 1]], edges[eo[k] : eo[k + 1]], w, h) for k in range(len(no) - 1)]
+    return GraphBatch.from_packed(packed, w, h).graphs()
 
 
 def _params(params: ClassicParams | None, kw: dict) -> ClassicParams:
@@ -95,8 +93,9 @@ def parse_batch_classic(
     thinning: str = "rust",
     clean: Any = True,
     _soft: bool | None = None,
+    _packed: bool = False,
     **kw: Any,
-) -> list[Graph]:
+) -> Any:
     """Parse a batch of road masks or road probability maps (n, h, w) with the classic
     parser, in one Rust call.
 
@@ -126,7 +125,8 @@ def parse_batch_classic(
 
     Returns
     -------
-    list of Graph in pixel coordinates.
+    list of Graph in pixel coordinates (``_packed=True``, the map engine's tile path: one
+    :class:`~roadgraph.graph.GraphBatch`, the Rust result as it is).
 
     Notes
     -----
@@ -162,11 +162,11 @@ def parse_batch_classic(
     arr, soft = _batch(images, "images", _soft)
     n, h, w = arr.shape
     if n == 0:
-        return []
+        return GraphBatch.from_graphs([]) if _packed else []
     if thinning == "rust":
         clean_dict = None if cp is None else cp.to_dict()
-        packed = _native.parse_classic_batch(arr, p.to_dict(), clean=clean_dict)
-        return _unpack(packed, h, w)
+        batch = GraphBatch.from_packed(_native.parse_classic_batch(arr, p.to_dict(), clean=clean_dict), w, h)
+        return batch if _packed else batch.graphs()
     if thinning != "skimage":
         raise ValueError(f"thinning: expected 'rust' or 'skimage', got {thinning!r}")
     from skimage.morphology import skeletonize  # optional: skimage
@@ -178,7 +178,8 @@ def parse_batch_classic(
     else:
         masks = arr
     skels = np.stack([skeletonize(m.astype(bool)) for m in masks]).astype(np.uint8)
-    return graphs_from_skeletons(skels, masks, p)
+    graphs = graphs_from_skeletons(skels, masks, p)
+    return GraphBatch.from_graphs(graphs) if _packed else graphs
 
 
 def graphs_from_skeletons(skeletons: Any, masks: Any, params: ClassicParams | None = None, **kw: Any) -> list[Graph]:

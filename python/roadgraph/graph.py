@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,7 +26,7 @@ from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
 from ._validate import as_input, check_float
 
-__all__ = ["Graph", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch"]
+__all__ = ["Graph", "GraphBatch", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch"]
 
 
 def _frame_side(coords: np.ndarray) -> int:
@@ -432,6 +432,154 @@ def pack_graphs(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.nda
     return nodes, node_off, edges, edge_off
 
 
+class GraphBatch(Sequence[Graph]):
+    """``B`` graphs packed into four arrays: the layout every batch binding of the Rust core
+    takes and returns, kept packed from a parser to the map merge (no graph object per image
+    on the way).
+
+    Parameters
+    ----------
+    nodes : ndarray (M, 2) float32
+        All nodes stacked, pixels of each graph's image.
+    node_offsets : ndarray (B + 1,) int64
+        Graph ``k`` owns ``nodes[node_offsets[k]:node_offsets[k + 1]]``.
+    edges : ndarray (K, 2) int64
+        All edges stacked, graph-local node indices, canonical per graph (``i < j``, unique,
+        sorted).
+    edge_offsets : ndarray (B + 1,) int64
+        Graph ``k`` owns ``edges[edge_offsets[k]:edge_offsets[k + 1]]``.
+    sizes : ndarray (B, 2) int64
+        Each graph's ``(width, height)``.
+
+    The arrays are trusted (made by the Rust core, :meth:`from_graphs` or a vectorised
+    decoder); a batch is a read-only :class:`~collections.abc.Sequence` of :class:`Graph`
+    (``batch[k]`` is graph ``k``, its arrays views of the batch's).
+
+    Examples
+    --------
+    >>> b = GraphBatch.from_graphs([Graph([[0, 0], [5, 0]], [[0, 1]], 8, 8), Graph([[1, 1]], None, 8, 8)])
+    >>> len(b), b.counts()[0].tolist(), b[1]
+    (2, [2, 1], Graph(num_nodes=1, num_edges=0, size=8x8))
+    """
+
+    __slots__ = ("edge_offsets", "edges", "node_offsets", "nodes", "sizes")
+
+    def __init__(
+        self, nodes: np.ndarray, node_offsets: np.ndarray, edges: np.ndarray, edge_offsets: np.ndarray, sizes: np.ndarray
+    ) -> None:
+        self.nodes = nodes
+        self.node_offsets = node_offsets
+        self.edges = edges
+        self.edge_offsets = edge_offsets
+        self.sizes = sizes
+
+    @classmethod
+    def from_packed(cls, packed: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], width: int, height: int) -> GraphBatch:
+        """A batch of a Rust binding's packed result, every graph ``width`` x ``height``."""
+        nodes, no, edges, eo = packed
+        sizes = np.empty((len(no) - 1, 2), np.int64)
+        sizes[:] = (int(width), int(height))
+        return cls(nodes, no, edges, eo, sizes)
+
+    @classmethod
+    def from_graphs(cls, graphs: Sequence[Graph]) -> GraphBatch:
+        """Pack ``graphs`` (a :class:`GraphBatch` is returned as it is)."""
+        if isinstance(graphs, GraphBatch):
+            return graphs
+        graphs = list(graphs)
+        bad = [g for g in graphs if not isinstance(g, Graph)]
+        if bad:
+            raise TypeError(f"graphs: expected roadgraph.Graph objects, got {type(bad[0]).__name__}")
+        return cls(*pack_graphs(graphs), np.array([[g.width, g.height] for g in graphs], np.int64).reshape(-1, 2))
+
+    @classmethod
+    def concat(cls, batches: Sequence[GraphBatch]) -> GraphBatch:
+        """The graphs of ``batches`` in order, as one batch."""
+        if len(batches) == 1:
+            return batches[0]
+        if not batches:
+            return cls.from_graphs([])
+        nn = np.concatenate([b.counts()[0] for b in batches])
+        ne = np.concatenate([b.counts()[1] for b in batches])
+        return cls(
+            np.concatenate([b.nodes for b in batches]).reshape(-1, 2),
+            _offsets(nn),
+            np.concatenate([b.edges for b in batches]).reshape(-1, 2),
+            _offsets(ne),
+            np.concatenate([b.sizes for b in batches]).reshape(-1, 2),
+        )
+
+    def counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes and edges per graph, ``(B,)`` int64 each."""
+        return np.diff(self.node_offsets), np.diff(self.edge_offsets)
+
+    def scatter(self, index: np.ndarray, n: int, size: tuple[int, int]) -> GraphBatch:
+        """A batch of ``n`` graphs: graph ``k`` of this one at slot ``index[k]`` (increasing),
+        empty ``size`` = ``(width, height)`` graphs everywhere else. Vectorised: the node and
+        edge arrays are shared, only the offsets are made anew."""
+        index = np.asarray(index, np.int64)
+        if len(index) != len(self):
+            raise ValueError(f"index: expected {len(self)} slots, got {len(index)}")
+        nn, ne = np.zeros(n, np.int64), np.zeros(n, np.int64)
+        sizes = np.empty((n, 2), np.int64)
+        sizes[:] = size
+        nn[index], ne[index] = self.counts()
+        sizes[index] = self.sizes
+        return GraphBatch(self.nodes, _offsets(nn), self.edges, _offsets(ne), sizes)
+
+    def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(nodes, node_offsets, edges, edge_offsets)``, C-contiguous (what the Rust batch
+        bindings take)."""
+        return (
+            np.ascontiguousarray(self.nodes, np.float32).reshape(-1, 2),
+            np.ascontiguousarray(self.node_offsets, np.int64),
+            np.ascontiguousarray(self.edges, np.int64).reshape(-1, 2),
+            np.ascontiguousarray(self.edge_offsets, np.int64),
+        )
+
+    def simplify(self, tol: float = 3.0) -> GraphBatch:
+        """:func:`simplify_batch` of the batch, packed in and out (one Rust call)."""
+        t = check_float(tol, "tol", min=0.0)
+        if not len(self):
+            return self
+        return GraphBatch(*_native.simplify_graph_batch(self.packed(), np.ascontiguousarray(self.sizes, np.int64), t), self.sizes)
+
+    def graphs(self) -> list[Graph]:
+        """The graphs, one :class:`Graph` each (arrays: views of the batch's)."""
+        no, eo, sz = self.node_offsets.tolist(), self.edge_offsets.tolist(), self.sizes.tolist()
+        return [
+            Graph._trusted(self.nodes[no[k] : no[k + 1]], self.edges[eo[k] : eo[k + 1]], sz[k][0], sz[k][1])
+            for k in range(len(sz))
+        ]
+
+    def __len__(self) -> int:
+        return len(self.sizes)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return self.graphs()[k]
+        n = len(self)
+        i = int(k) + n if int(k) < 0 else int(k)
+        if not 0 <= i < n:
+            raise IndexError(f"graph index {k} out of range for a batch of {n}")
+        a, b = int(self.node_offsets[i]), int(self.node_offsets[i + 1])
+        c, d = int(self.edge_offsets[i]), int(self.edge_offsets[i + 1])
+        return Graph._trusted(self.nodes[a:b], self.edges[c:d], int(self.sizes[i, 0]), int(self.sizes[i, 1]))
+
+    def __iter__(self) -> Iterator[Graph]:
+        return iter(self.graphs())
+
+    def __repr__(self) -> str:
+        return f"GraphBatch(graphs={len(self)}, nodes={len(self.nodes)}, edges={len(self.edges)})"
+
+
+def _offsets(counts: np.ndarray) -> np.ndarray:
+    """Offsets ``(B + 1,)`` int64 of per-graph ``counts``."""
+    out = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=out[1:])
+    return out
+
+
 def simplify_batch(graphs: Sequence[Graph], tol: float = 3.0) -> list[Graph]:
     """Each graph with its redundant degree-2 nodes removed, in one Rust call.
 
@@ -461,7 +609,7 @@ def simplify_batch(graphs: Sequence[Graph], tol: float = 3.0) -> list[Graph]:
         raise TypeError("graphs: expected a sequence of roadgraph.Graph")
     if not graphs:
         return []
-    return _unpack(graphs, _native.simplify_graph_batch(pack_graphs(graphs), _sizes(graphs), t))
+    return GraphBatch.from_graphs(graphs).simplify(t).graphs()
 
 
 def _sizes(graphs: Sequence[Graph]) -> np.ndarray:

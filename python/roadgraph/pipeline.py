@@ -59,7 +59,7 @@ from ._validate import as_input, check_float, check_int
 from .classic import parse_batch_classic
 from .cleaning import CleanParams
 from .domain import DomainWarning, check_normalize, measure_widths, out_of_domain, rescale, to_framed_domain, warn_outside
-from .graph import Graph, simplify_batch
+from .graph import Graph, GraphBatch, simplify_batch
 from .osm import PATCH_DEFAULTS
 from .restoration import AUTO_IOU, agreement, restore, restorer_domain
 from .support import support_layouts
@@ -418,21 +418,23 @@ class Parser:
         """Parse a batch of masks or probability maps, (n, h, w) or a list of 2-D images of any
         sizes (the networks; the classic parser takes one size per call), into one
         :class:`Graph` per image, in that image's pixel frame."""
-        return self._run(images, "images")
+        return self._run(images, "images").graphs()
 
-    def __call__(self, tiles: np.ndarray) -> list[Graph]:
-        """A tile parser for :func:`roadgraph.maps.parse_map` (same as :meth:`parse_batch`)."""
+    def __call__(self, tiles: np.ndarray) -> GraphBatch:
+        """A tile parser for :func:`roadgraph.maps.parse_map`: the graphs of :meth:`parse_batch`,
+        packed as the parse stage made them (a :class:`~roadgraph.graph.GraphBatch`, a sequence
+        of graphs the map merge takes without unpacking)."""
         return self._run(tiles, "tiles")
 
-    def _run(self, images: Any, name: str) -> list[Graph]:
+    def _run(self, images: Any, name: str) -> GraphBatch:
         if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:
-            return []
+            return GraphBatch.from_graphs([])
         seq = isinstance(images, (list, tuple))
         if seq and not self.parsing.network and images and len({np.shape(a) for a in images}) == 1:
             images, seq = np.stack([np.asarray(a) for a in images]), False
         if seq:
             if not images:
-                return []
+                return GraphBatch.from_graphs([])
             checked = [as_input(a, f"{name}[{k}]", ndim=(2,)) for k, a in enumerate(images)]
             x: Any = [a for a, _ in checked]
             soft = any(s for _, s in checked)
@@ -442,7 +444,7 @@ class Parser:
             x, soft = as_input(images, name, ndim=(3,))
         return self._stages(x, soft, name)
 
-    def _stages(self, x: Any, soft: bool, name: str) -> list[Graph]:
+    def _stages(self, x: Any, soft: bool, name: str) -> GraphBatch:
         """The stages after the input check (``x`` validated: uint8 masks or float32 maps)."""
         src = x
         if self.restore.on:
@@ -452,15 +454,15 @@ class Parser:
             soft = True
         return self._finish(x, soft, name)
 
-    def _finish(self, x: Any, soft: bool, name: str) -> list[Graph]:
+    def _finish(self, x: Any, soft: bool, name: str) -> GraphBatch:
         graphs = self._parse(x, soft, name)
         if self.check.enabled:
-            graphs = support_layouts(graphs, x, self.check.params, _soft=soft)
+            graphs = GraphBatch.from_graphs(support_layouts(graphs.graphs(), x, self.check.params, _soft=soft))
         if self.simplify.tol > 0:
-            graphs = simplify_batch(graphs, self.simplify.tol)
+            graphs = graphs.simplify(self.simplify.tol)
         return graphs
 
-    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str, outside: np.ndarray) -> list[Graph]:
+    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str, outside: np.ndarray) -> GraphBatch:
         iou = AUTO_IOU if self.restore.iou is None else self.restore.iou
         keep = (agreement(src, restored, _soft=src_soft) >= iou) | outside
         seq = isinstance(src, (list, tuple))
@@ -472,7 +474,7 @@ class Parser:
             part = [part_src[i] for i in idx.tolist()] if seq else np.asarray(part_src)[idx]
             for i, g in zip(idx.tolist(), self._finish(part, soft, name)):
                 out[i] = g
-        return out  # type: ignore[return-value]  # every slot is filled
+        return GraphBatch.from_graphs(out)  # type: ignore[arg-type]  # every slot is filled
 
     # -- stages ----------------------------------------------------------------------------------
 
@@ -540,12 +542,12 @@ class Parser:
             ]
         return np.stack(out), far
 
-    def _parse(self, x: Any, soft: bool, name: str) -> list[Graph]:
+    def _parse(self, x: Any, soft: bool, name: str) -> GraphBatch:
         p = self.parsing
         settings = dict(p.settings)
         if not p.network:
             clean: Any = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
-            return parse_batch_classic(x, p.classic, clean=clean, _soft=soft, **settings)
+            return parse_batch_classic(x, p.classic, clean=clean, _soft=soft, _packed=True, **settings)
         from .model.inference import model_domain, parse_batch_ae  # deferred: torch
 
         if self.clean.enabled is not None:
@@ -557,7 +559,9 @@ class Parser:
             _no_domain(f"parse ({p.method})", self.domain.normalize)
         else:
             x = to_framed_domain(x, dom, normalize=self.domain.normalize, width=self.domain.width, what=f"parse ({p.method})")
-        return parse_batch_ae(x, p.model, batch_size=p.batch_size, device=p.device, _name=name, _soft=soft, **settings)
+        return parse_batch_ae(
+            x, p.model, batch_size=p.batch_size, device=p.device, _name=name, _soft=soft, _packed=True, **settings
+        )
 
     # -- maps ------------------------------------------------------------------------------------
 

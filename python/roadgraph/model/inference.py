@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from .._validate import checked, is_soft
 from ..cleaning import clean_batch
 from ..domain import domain_of
-from ..graph import Graph
+from ..graph import Graph, GraphBatch
 from .checkpoint import load_model, resolve_named
 
 if TYPE_CHECKING:
@@ -27,6 +27,7 @@ __all__ = [
     "get_model",
     "prepare_images",
     "predictions_to_graphs",
+    "predictions_to_batch",
     "SHIPPED",
 ]
 
@@ -169,10 +170,43 @@ def _prepare(images: Any, size: int, name: str, given: bool | None = None) -> tu
     return torch.cat(out), shapes
 
 
+def predictions_to_batch(pred: Any, shapes: list[tuple[int, int]]) -> GraphBatch:
+    """Prediction tensors -> the batch's graphs, packed (:class:`~roadgraph.graph.GraphBatch`),
+    pixel coordinates of each original image; vectorised over the batch (no per-image work).
+
+    ``pred``: ``nodes`` (B, M, 2) normalised, ``valid`` (B, M) bool, ``adjacency`` (B, M, M)
+    bool or scores (> 0.5 an edge; OR-ed with its transpose); ``shapes``: each image's ``(h, w)``
+    as :func:`prepare_images` returns them. Graph ``k`` keeps the valid nodes of image ``k`` in
+    their order (``Graph.from_adjacency(..., normalized=True)`` of each image, node for node)."""
+    nodes = pred.nodes.cpu().numpy()
+    valid = pred.valid.cpu().numpy().astype(bool, copy=False)
+    adj = pred.adjacency.cpu().numpy()
+    nb = len(shapes)
+    if nodes.shape[0] != nb:
+        raise ValueError(f"shapes: expected {nodes.shape[0]} image shapes, got {nb}")
+    a = adj if adj.dtype == bool else adj > 0.5
+    a = a & valid[:, :, None] & valid[:, None, :]
+    a = np.triu(a | a.transpose(0, 2, 1), 1)
+    bi, ki = np.nonzero(valid)
+    wh = np.array([(w, h) for h, w in shapes], np.float64).reshape(-1, 2)
+    px = nodes[bi, ki].astype(np.float64) * wh[bi] - 0.5
+    if not np.all(np.isfinite(px)):
+        raise ValueError("nodes: coordinates must be finite")
+    rank = np.cumsum(valid, axis=1) - 1
+    eb, ei, ej = np.nonzero(a)
+    edges = np.stack([rank[eb, ei], rank[eb, ej]], axis=1).astype(np.int64).reshape(-1, 2)
+    node_off = np.zeros(nb + 1, np.int64)
+    np.cumsum(valid.sum(axis=1), out=node_off[1:])
+    edge_off = np.zeros(nb + 1, np.int64)
+    np.cumsum(np.bincount(eb, minlength=nb), out=edge_off[1:])
+    return GraphBatch(px.astype(np.float32).reshape(-1, 2), node_off, edges, edge_off, wh.astype(np.int64))
+
+
 def predictions_to_graphs(
     pred, shapes: list[tuple[int, int]] | None = None, *, sizes: list[tuple[int, int]] | None = None
 ) -> list[Graph]:
-    """Prediction tensors -> one Graph per image, pixel coordinates of each original image.
+    """Prediction tensors -> one Graph per image, pixel coordinates of each original image
+    (:func:`predictions_to_batch`, one graph each).
 
     ``shapes``: each image's ``(h, w)`` as :func:`prepare_images` returns them (``sizes=`` is
     the old name of the same argument, still accepted)."""
@@ -180,15 +214,7 @@ def predictions_to_graphs(
         if sizes is None:
             raise TypeError("predictions_to_graphs: missing the image shapes")
         shapes = sizes
-    nodes = pred.nodes.cpu().numpy()
-    valid = pred.valid.cpu().numpy()
-    adj = pred.adjacency.cpu().numpy()
-    graphs = []
-    for i, (h, w) in enumerate(shapes):
-        keep = np.nonzero(valid[i])[0]
-        a = adj[i][np.ix_(keep, keep)]
-        graphs.append(Graph.from_adjacency(nodes[i, keep], a, w, h, normalized=True))
-    return graphs
+    return predictions_to_batch(pred, shapes).graphs()
 
 
 def parse_batch_ae(
@@ -199,8 +225,9 @@ def parse_batch_ae(
     device: Any = None,
     _name: str = "images",
     _soft: bool | None = None,
+    _packed: bool = False,
     **overrides: Any,
-) -> list[Graph]:
+) -> Any:
     """Parse road masks or road probability maps with the graph auto-encoder.
 
     Parameters
@@ -226,14 +253,15 @@ def parse_batch_ae(
 
     Returns
     -------
-    list of Graph (pixel coordinates, x right, y down).
+    list of Graph (pixel coordinates, x right, y down); with ``_packed=True`` (the map engine's
+    tile path) one :class:`~roadgraph.graph.GraphBatch` instead.
     """
     dev = resolve_device(device, checkpoint)
     model = get_model(checkpoint, dev)
     check_given_device(checkpoint, device, dev)
     clean = bool(overrides.pop("clean_input", model.cfg.clean_input))
     x, shapes = prepare_images(images, model.cfg.size, name=_name, clean=clean, _soft=_soft)
-    graphs: list[Graph] = []
+    parts: list[GraphBatch] = []
     was_training = model.training
     model.eval()
     try:
@@ -246,7 +274,8 @@ def parse_batch_ae(
                     xb = xb.to(dev)
                 xb = xb.contiguous(memory_format=torch.channels_last)
                 pred = model.predict(xb, **overrides)
-                graphs.extend(predictions_to_graphs(pred, shapes[s : s + batch_size]))
+                parts.append(predictions_to_batch(pred, shapes[s : s + batch_size]))
     finally:
         model.train(was_training)
-    return graphs
+    batch = GraphBatch.concat(parts)
+    return batch if _packed else batch.graphs()
