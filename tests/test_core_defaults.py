@@ -53,13 +53,15 @@ def test_merge_defaults_are_the_cores():
         core["dedup_radius"],
         core["bridge_radius"],
     )
-    for fn in (maps.merge_tile_graphs, maps.parse_map):
-        sig = inspect.signature(fn).parameters
-        # parse_map's heal_radius=None: the core's 0 for "classic", NEURAL_HEAL_RADIUS otherwise
-        assert {k: sig[k].default for k in core if fn is maps.merge_tile_graphs or k != "heal_radius"} == {
-            k: v for k, v in core.items() if fn is maps.merge_tile_graphs or k != "heal_radius"
-        }
-    assert inspect.signature(maps.parse_map).parameters["heal_radius"].default is None
+    sig = inspect.signature(maps.merge_tile_graphs).parameters
+    assert {k: sig[k].default for k in core} == core
+    # the map options (parse_map's keywords): heal_radius=None, the core's 0 for "classic",
+    # NEURAL_HEAL_RADIUS otherwise
+    fields = {f.name: f.default for f in dataclasses.fields(maps.MapOptions)}
+    assert {k: fields[k] for k in core if k != "heal_radius"} == {k: v for k, v in core.items() if k != "heal_radius"}
+    assert fields["heal_radius"] is None
+    assert maps.MapOptions().resolved(classic=True).merge_params() == core
+    assert maps.MapOptions().resolved(classic=False).heal_radius == maps.NEURAL_HEAL_RADIUS
     m = np.zeros((200, 200), np.uint8)
     m[98:103, :] = 1
     a = maps.parse_map(m, tile=128, overlap=16)

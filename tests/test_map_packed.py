@@ -128,7 +128,7 @@ def test_callable_may_return_a_batch_or_a_list():
     a = maps.parse_map(m, as_list, tile=128, overlap=16)
     b = maps.parse_map(m, as_batch, tile=128, overlap=16)
     assert a == b and a == maps.parse_map(m, "classic", tile=128, overlap=16, exact=False, heal_radius=maps.NEURAL_HEAL_RADIUS)
-    with pytest.raises(TypeError, match=r"parser must return roadgraph\.Graph objects"):
+    with pytest.raises(TypeError, match=r"parser \(its result\): expected roadgraph\.Graph objects"):
         maps.parse_map(m, lambda t: ["x"] * len(t), tile=128, overlap=16)
     with pytest.raises(ValueError, match="parser returned"):
         maps.parse_map(m, lambda t: GraphBatch.from_graphs([]), tile=128, overlap=16)

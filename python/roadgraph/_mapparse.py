@@ -46,7 +46,7 @@ import numpy as np
 
 from . import _native, _tiling
 from ._tiling import _seen
-from ._validate import check_float, check_int
+from ._validate import check_int
 from .classic import _clean_params, _params
 from .cleaning import clean_batch, hysteresis
 from .graph import Graph
@@ -227,24 +227,16 @@ def _threads(fn: Callable[..., dict], jobs: Sequence[tuple]) -> list[dict]:
         return list(ex.map(lambda j: fn(*j), jobs))
 
 
-def parse_map_exact(
-    map: Any,
-    soft: bool | None,
-    engine: str,
-    progress: Callable[[int, int], None] | None,
-    dask: tuple[Any, Any, Any, float],
-    parse_kwargs: dict,
-    tiling: tuple[int, int] | None = None,
-) -> Graph:
+def parse_map_exact(map: Any, options: _tiling.MapOptions | None = None, parse_kwargs: dict | None = None) -> Graph:
     """:func:`roadgraph.maps.parse_map` for ``method="classic"`` (its hook): ``map`` an array,
-    a path, or a window source; ``engine="dask"`` runs the strips as Dask tasks (``dask`` =
-    ``(scheduler, workers, client, timeout)``). ``parse_kwargs``: ``rows``, ``context``,
-    ``clean`` and classic parser fields; ``tiling``: ``(tile, overlap)``, checked against the
-    map as the tile-merge path does (a map smaller than one tile is refused by both)."""
-    if tiling is None:
-        tiling = (_tiling.TILE, _tiling.OVERLAP)
-
-    kw = dict(parse_kwargs)
+    a path, or a window source. Of ``options`` (default the defaults) this reads ``soft``,
+    ``progress``, ``engine`` (``"dask"`` runs the strips as Dask tasks: ``scheduler``,
+    ``workers``, ``client``, ``scheduler_timeout``), and ``tile`` / ``overlap``, checked
+    against the map as the tile-merge path does (a map smaller than one tile is refused by
+    both). ``parse_kwargs``: ``rows``, ``context``, ``clean`` and classic parser fields."""
+    opts = (options or _tiling.MapOptions()).resolved(classic=True)
+    soft, engine, progress = opts.soft, opts.engine, opts.progress
+    kw = dict(parse_kwargs or {})
     if hasattr(map, "read_rows"):
         src: Any = map
     elif engine == "dask":
@@ -259,14 +251,14 @@ def parse_map_exact(
     _tiling.tile_origins(
         int(src.shape[1] if isinstance(src, np.ndarray) else src.width),
         int(src.shape[0] if isinstance(src, np.ndarray) else src.height),
-        *tiling,
+        *opts.tiling,
     )
     if engine != "dask":
         return parse_classic_exact(src, progress=progress, **kw)
     if not hasattr(src, "spec"):
         raise TypeError("engine='dask': the map must be a file (GeoTIFF / raster, .npy) the workers can open")
-    scheduler, workers, client, timeout = dask
-    cl, cluster = _tiling._dask_client(scheduler, workers, client, check_float(timeout, "scheduler_timeout", min=0.1))
+    scheduler, workers, client, timeout = opts.dask
+    cl, cluster = _tiling._dask_client(scheduler, workers, client, timeout)
 
     def run(fn: Callable[..., dict], jobs: Sequence[tuple]) -> list[dict]:
         futures = [cl.submit(fn, *j, pure=False) for j in jobs]

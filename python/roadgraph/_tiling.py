@@ -5,8 +5,10 @@ tile parser over a map. :mod:`roadgraph.maps` is its public face (``tile_origins
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from typing import Any, Callable, Union
 
 import cv2
@@ -164,10 +166,8 @@ class _Collector:
     def __init__(self) -> None:
         self.parts: list[_Part] = []
 
-    def add(self, origins: np.ndarray, graphs: Sequence[Graph]) -> None:
-        """Add the graphs of the tiles at ``origins``: a :class:`~roadgraph.graph.GraphBatch`
-        (kept packed) or a sequence of graphs (packed here)."""
-        batch = _as_batch(graphs)
+    def add(self, origins: np.ndarray, batch: GraphBatch) -> None:
+        """Add the graphs of the tiles at ``origins``, packed (kept as they are)."""
         if len(batch) != len(origins):
             raise ValueError(f"parser returned {len(batch)} graphs for {len(origins)} tiles")
         self.parts.append(_part(origins, batch))
@@ -195,31 +195,163 @@ class _Collector:
 
 def _as_batch(graphs: Any) -> GraphBatch:
     """A tile parser's result as a :class:`~roadgraph.graph.GraphBatch` (one as it is)."""
-    if isinstance(graphs, GraphBatch):
-        return graphs
-    graphs = list(graphs)
-    bad = [g for g in graphs if not isinstance(g, Graph)]
-    if bad:
-        raise TypeError(f"parser must return roadgraph.Graph objects, got {type(bad[0]).__name__}")
-    return GraphBatch.from_graphs(graphs)
+    return GraphBatch.from_graphs(graphs, "parser (its result)")
 
 
-def _merge_params(
-    fuse_radius: Any,
-    join_radius: Any,
-    simplify_tol: Any,
-    dedup_radius: Any,
-    bridge_radius: Any,
-    heal_radius: Any = HEAL_RADIUS,
-) -> dict[str, float]:
-    return {
-        "heal_radius": check_float(heal_radius, "heal_radius", min=0.0),
-        "fuse_radius": check_float(fuse_radius, "fuse_radius", min=0.0),
-        "join_radius": check_float(join_radius, "join_radius", min=0.0),
-        "simplify_tol": check_float(simplify_tol, "simplify_tol", min=0.0),
-        "dedup_radius": check_float(dedup_radius, "dedup_radius", min=0.0),
-        "bridge_radius": check_float(bridge_radius, "bridge_radius", min=0.0),
-    }
+@dataclass(frozen=True)
+class MapOptions:
+    """How a map is parsed: every setting of :func:`roadgraph.maps.parse_map` and
+    :meth:`roadgraph.Parser.parse_map` but the map and the parser, validated when made (a
+    ``ValueError`` / ``TypeError`` naming the field). The map engine takes this object; the
+    keyword arguments of those functions are its fields.
+
+    Parameters
+    ----------
+    tile, overlap : int
+        Tile size (>= 8) and overlap of neighbouring tiles (0 <= overlap < tile), pixels.
+        ``overlap=None``: :data:`OVERLAP` for ``"classic"``, :data:`NEURAL_OVERLAP` for any
+        other method or a callable (at most ``tile // 2``).
+    batch_size : int
+        Tiles cut out and parsed at a time (the neural parser's batch).
+    fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius : float
+        Merging parameters, pixels (see :func:`merge_tile_graphs`).
+    heal_radius : float or None
+        See :func:`merge_tile_graphs`; ``None``: 0 for ``"classic"`` (its tiles agree at the
+        cuts), :data:`NEURAL_HEAL_RADIUS` for any other method or a callable.
+    progress : callable, optional
+        Called as ``progress(tiles_done, tiles_total)`` after each batch.
+    soft : bool or None
+        Whether the map is a probability map: ``None`` decides an array by its values
+        (:func:`roadgraph.parsing.as_input`) and reads a path as a mask; ``False`` reads it as
+        a mask (road = nonzero, no check); ``True`` as a probability map (validated; a path
+        through :func:`roadgraph.data.io.read_probability`). A window source has decided
+        already (its ``soft``).
+    engine : {"local", "dask"}
+        ``"dask"`` parses rows of tiles as Dask tasks (the map must then be a window source
+        or a ``.npy`` / raster path the workers can open); the graph is the same.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``); default a
+        ``distributed.LocalCluster`` of ``workers`` processes made for the call.
+    workers : int, optional
+        Workers of that local cluster (default 2).
+    client : distributed.Client, optional
+        A client to use instead (left open).
+    rows_per_task : int, optional
+        Rows of tiles per window read (local) or per Dask task (default: windows of about
+        64 MB, and at least four tasks per worker).
+    scheduler_timeout : float
+        Seconds to try connecting to ``scheduler`` before a ConnectionError.
+    exact : bool or None
+        ``method="classic"`` only: parse the map as the whole-map classic parse, by strips
+        (:mod:`roadgraph._mapparse`: no seams; ``tile``, ``overlap`` and the merging
+        parameters do not apply). ``None`` (default) = on for ``"classic"``; ``False``
+        forces the tile-merge path.
+    support : bool or None
+        Check the merged graph against the map's skeleton graph (the classic parse of the
+        same map, seamless) and repair it there (:func:`roadgraph.support.support`: edges
+        across background dropped, spurs, gaps along a road, split junctions). ``None``
+        (default) = on for the networks (``"ae"``, ``"supervised"``), off for ``"classic"``
+        and a callable.
+
+    Examples
+    --------
+    >>> MapOptions(tile=256, engine="dask").resolved(classic=False).overlap
+    64
+    >>> MapOptions(fuse_radius=-1)
+    Traceback (most recent call last):
+    ...
+    ValueError: fuse_radius: must be >= 0.0, got -1.0
+    """
+
+    tile: int = TILE
+    overlap: int | None = None
+    batch_size: int = BATCH_SIZE
+    fuse_radius: float = FUSE_RADIUS
+    join_radius: float = JOIN_RADIUS
+    simplify_tol: float = SIMPLIFY_TOL
+    dedup_radius: float = DEDUP_RADIUS
+    bridge_radius: float = BRIDGE_RADIUS
+    heal_radius: float | None = None
+    progress: Callable[[int, int], None] | None = None
+    soft: bool | None = None
+    engine: str = "local"
+    scheduler: str | None = None
+    workers: int | None = None
+    client: Any = None
+    rows_per_task: int | None = None
+    scheduler_timeout: float = SCHEDULER_TIMEOUT
+    exact: bool | None = None
+    support: bool | None = None
+
+    def __post_init__(self) -> None:
+        put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731  # a frozen dataclass normalises its own fields
+        if self.overlap is None:
+            put("tile", check_int(self.tile, "tile", min=8))
+        else:
+            t, o = _check_tiling(self.tile, self.overlap)
+            put("tile", t)
+            put("overlap", o)
+        for k in MERGE_DEFAULTS:
+            if k != "heal_radius" or self.heal_radius is not None:
+                put(k, check_float(getattr(self, k), k, min=0.0))
+        put("batch_size", check_int(self.batch_size, "batch_size", min=1))
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine: expected one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.soft not in (None, True, False):
+            raise ValueError(f"soft: expected True, False or None, got {self.soft!r}")
+        for k in ("rows_per_task", "workers"):
+            if getattr(self, k) is not None:
+                put(k, check_int(getattr(self, k), k, min=1))
+        put("scheduler_timeout", check_float(self.scheduler_timeout, "scheduler_timeout", min=0.1))
+        if self.progress is not None and not callable(self.progress):
+            raise TypeError(f"progress: expected a callable or None, got {type(self.progress).__name__}")
+
+    @classmethod
+    def of(cls, options: MapOptions | None = None, /, **kwargs: Any) -> MapOptions:
+        """``options`` (default: the defaults) with the fields in ``kwargs`` replaced; a
+        keyword that is no field is a ``TypeError`` naming it."""
+        unknown = sorted(set(kwargs) - set(cls.names()))
+        if unknown:
+            raise TypeError(f"parse_map: unexpected keyword(s) {unknown}; the map options are {', '.join(cls.names())}")
+        if options is None:
+            return cls(**kwargs)
+        if not isinstance(options, MapOptions):
+            raise TypeError(f"options: expected a roadgraph.maps.MapOptions, got {type(options).__name__}")
+        return dataclasses.replace(options, **kwargs) if kwargs else options
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The field names, in order."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    def resolved(self, classic: bool) -> MapOptions:
+        """The options with ``overlap`` and ``heal_radius`` set for the classic parser
+        (``classic=True``) or any other (see the fields)."""
+        overlap = self.overlap
+        if overlap is None:
+            overlap = OVERLAP if classic else min(NEURAL_OVERLAP, self.tile // 2)
+        heal = self.heal_radius
+        if heal is None:
+            heal = HEAL_RADIUS if classic else NEURAL_HEAL_RADIUS
+        return dataclasses.replace(self, overlap=overlap, heal_radius=heal)
+
+    def merge_params(self) -> dict[str, float]:
+        """The merging parameters, as the Rust merge takes them (``heal_radius`` resolved)."""
+        if self.heal_radius is None:
+            raise ValueError("heal_radius: not resolved (MapOptions.resolved)")
+        return {k: float(getattr(self, k)) for k in MERGE_DEFAULTS}
+
+    @property
+    def tiling(self) -> tuple[int, int]:
+        """``(tile, overlap)`` (``overlap`` resolved)."""
+        if self.overlap is None:
+            raise ValueError("overlap: not resolved (MapOptions.resolved)")
+        return self.tile, self.overlap
+
+    @property
+    def dask(self) -> tuple[str | None, int | None, Any, float]:
+        """``(scheduler, workers, client, scheduler_timeout)``."""
+        return self.scheduler, self.workers, self.client, self.scheduler_timeout
 
 
 def merge_tile_graphs(
@@ -271,17 +403,21 @@ def merge_tile_graphs(
         not on their own road (0, the default: never; :func:`parse_map` uses
         :data:`NEURAL_HEAL_RADIUS` for every method but ``"classic"``).
     """
-    t, o = _check_tiling(tile, overlap)
+    opts = MapOptions(
+        tile=tile,
+        overlap=overlap,
+        fuse_radius=fuse_radius,
+        join_radius=join_radius,
+        simplify_tol=simplify_tol,
+        dedup_radius=dedup_radius,
+        bridge_radius=bridge_radius,
+        heal_radius=heal_radius,
+    )
     origins = np.asarray(origins, dtype=np.int64).reshape(-1, 2)
     c = _Collector()
-    c.add(origins, graphs)
-    return c.merge(
-        check_int(width, "width", min=1),
-        check_int(height, "height", min=1),
-        t,
-        o,
-        **_merge_params(fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius, heal_radius),
-    )
+    c.add(origins, GraphBatch.from_graphs(graphs))
+    t, o = opts.tiling
+    return c.merge(check_int(width, "width", min=1), check_int(height, "height", min=1), t, o, **opts.merge_params())
 
 
 def _parse_tiles(parser: TileParser, tiles: np.ndarray, soft: bool, t: int) -> GraphBatch:
@@ -384,21 +520,12 @@ def _seen(acc: tuple[int, bool], part: tuple[int, bool]) -> tuple[int, bool]:
     return (v or w, m or n or (v != 0 and w != 0 and v != w))
 
 
-def _parse_source(
-    source: Any,
-    parser: TileParser,
-    t: int,
-    o: int,
-    classic: bool,
-    batch_size: int,
-    progress: Callable[[int, int], None] | None,
-    engine: str,
-    rows_per_task: int | None,
-    scheduler: str | None,
-    workers: int | None,
-    client: Any,
-    timeout: float,
-) -> _Collector:
+def _parse_source(source: Any, parser: TileParser, opts: MapOptions, classic: bool) -> _Collector:
+    """The packed tile graphs of a window source (``opts`` resolved), read by strips of tile
+    rows, in this process or as Dask tasks."""
+    t, o = opts.tiling
+    batch_size, progress, engine, rows_per_task = opts.batch_size, opts.progress, opts.engine, opts.rows_per_task
+    scheduler, workers, client, timeout = opts.dask
     w, h = int(source.width), int(source.height)
     origins = tile_origins(w, h, t, o)
     xs = np.unique(origins[:, 0])

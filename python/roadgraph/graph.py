@@ -482,14 +482,15 @@ class GraphBatch(Sequence[Graph]):
         return cls(nodes, no, edges, eo, sizes)
 
     @classmethod
-    def from_graphs(cls, graphs: Sequence[Graph]) -> GraphBatch:
-        """Pack ``graphs`` (a :class:`GraphBatch` is returned as it is)."""
+    def from_graphs(cls, graphs: Sequence[Graph], name: str = "graphs") -> GraphBatch:
+        """Pack ``graphs`` (a :class:`GraphBatch` is returned as it is); anything but graphs is a
+        ``TypeError`` naming ``name``."""
         if isinstance(graphs, GraphBatch):
             return graphs
         graphs = list(graphs)
         bad = [g for g in graphs if not isinstance(g, Graph)]
         if bad:
-            raise TypeError(f"graphs: expected roadgraph.Graph objects, got {type(bad[0]).__name__}")
+            raise TypeError(f"{name}: expected roadgraph.Graph objects, got {type(bad[0]).__name__}")
         return cls(*pack_graphs(graphs), np.array([[g.width, g.height] for g in graphs], np.int64).reshape(-1, 2))
 
     @classmethod

@@ -54,7 +54,7 @@ Graph(num_nodes=2, num_edges=1, size=300x300)
 from __future__ import annotations
 
 import os
-from typing import Any, Callable
+from typing import Any
 
 from ._mapengine import parse_map_resolved
 from ._mapparse import STRIP_OPTIONS
@@ -74,6 +74,7 @@ from ._tiling import (
     SIMPLIFY_TOL,
     TILE,
     MapLike,
+    MapOptions,
     TileParser,
     iter_tiles,
     load_map,
@@ -81,7 +82,7 @@ from ._tiling import (
     tile_origins,
 )
 from .geo import open_raster
-from .graph import Graph
+from .graph import Graph, GraphBatch
 from .graphio import GraphFile
 from .pipeline import METHODS, Parser as Pipeline
 
@@ -92,6 +93,8 @@ __all__ = [
     "merge_tile_graphs",
     "parse_map",
     "parse_geotiff",
+    "MapOptions",
+    "GraphBatch",
     "TileParser",
     "Parser",
     "ENGINES",
@@ -118,27 +121,11 @@ Parser = TileParser
 def parse_map(
     map: Any,
     method: Any = "classic",
-    tile: int = TILE,
+    tile: int | None = None,
     overlap: int | None = None,
     *,
-    batch_size: int = BATCH_SIZE,
-    fuse_radius: float = FUSE_RADIUS,
-    join_radius: float = JOIN_RADIUS,
-    simplify_tol: float = SIMPLIFY_TOL,
-    dedup_radius: float = DEDUP_RADIUS,
-    bridge_radius: float = BRIDGE_RADIUS,
-    heal_radius: float | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    soft: bool | None = None,
-    engine: str = "local",
-    scheduler: str | None = None,
-    workers: int | None = None,
-    client: Any = None,
-    rows_per_task: int | None = None,
-    scheduler_timeout: float = SCHEDULER_TIMEOUT,
-    exact: bool | None = None,
-    support: bool | None = None,
-    **parse_kwargs: Any,
+    options: MapOptions | None = None,
+    **kwargs: Any,
 ) -> Graph:
     """Parse a large road map by tiles into one :class:`Graph` in map pixel coordinates.
 
@@ -149,57 +136,22 @@ def parse_map(
         mask, a road probability map (float in [0, 1], 0..255 grey; see the module
         docstring), or a window source of :mod:`roadgraph.geo` (:func:`roadgraph.geo.open_raster`:
         a GeoTIFF or ``.npy`` read strip by strip). At least one tile in each dimension.
-    method : str or callable
+    method : str, roadgraph.Parser or callable
         A method of :func:`roadgraph.parse_batch` (``"classic"``, ``"ae"``, ``"supervised"``),
-        or a callable taking ``(n, tile, tile)`` bool masks (float32 probability tiles for a
-        probability map) and returning ``n`` graphs (picklable for ``engine="dask"``).
-    tile, overlap : int
-        Tile size (>= 8) and overlap of neighbouring tiles (0 <= overlap < tile), pixels.
-        ``overlap=None``: :data:`OVERLAP` for ``"classic"``, :data:`NEURAL_OVERLAP` for any
-        other method or a callable (at most ``tile // 2``).
-    batch_size : int
-        Tiles cut out and parsed at a time (the neural parser's batch).
-    fuse_radius, join_radius, simplify_tol, dedup_radius, bridge_radius : float
-        Merging parameters, pixels (see :func:`merge_tile_graphs`).
-    heal_radius : float or None
-        See :func:`merge_tile_graphs`; ``None``: 0 for ``"classic"`` (its tiles agree at the
-        cuts), :data:`NEURAL_HEAL_RADIUS` for any other method or a callable.
-    progress : callable, optional
-        Called as ``progress(tiles_done, tiles_total)`` after each batch.
-    soft : bool or None
-        Whether ``map`` is a probability map: ``None`` decides an array by its values
-        (:func:`roadgraph.parsing.as_input`) and reads a path as a mask; ``False`` reads it as
-        a mask (road = nonzero, no check); ``True`` as a probability map (validated; a path
-        through :func:`roadgraph.data.io.read_probability`). A window source has decided
-        already (its ``soft``).
-    engine : {"local", "dask"}
-        ``"dask"`` parses rows of tiles as Dask tasks (``map`` must then be a window source
-        or a ``.npy`` / raster path the workers can open); the graph is the same.
-    scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://host:8786``); default a
-        ``distributed.LocalCluster`` of ``workers`` processes made for this call.
-    workers : int, optional
-        Workers of that local cluster (default 2).
-    client : distributed.Client, optional
-        A client to use instead (left open).
-    scheduler_timeout : float
-        Seconds to try connecting to ``scheduler`` before a ConnectionError.
-    rows_per_task : int, optional
-        Rows of tiles per window read (local) or per Dask task (default: windows of about
-        64 MB, and at least four tasks per worker).
-    exact : bool or None
-        ``method="classic"`` only: parse the map as the whole-map classic parse, by strips
-        (:mod:`roadgraph._mapparse`: no seams; ``tile``, ``overlap`` and the merging
-        parameters do not apply). ``None`` (default) = on for ``"classic"``; ``False``
-        forces the tile-merge path.
-    support : bool or None
-        Check the merged graph against the map's skeleton graph (the classic parse of the
-        same map, seamless) and repair it there (:func:`roadgraph.support.support`: edges
-        across background dropped, spurs, gaps along a road, split junctions). ``None``
-        (default) = on for the networks (``"ae"``, ``"supervised"``), off for ``"classic"``
-        and a callable.
-    **parse_kwargs
-        Passed to the parser (e.g. ``checkpoint=`` for ``"ae"``).
+        a :class:`roadgraph.Parser`, or a callable taking ``(n, tile, tile)`` bool masks
+        (float32 probability tiles for a probability map) and returning ``n`` graphs (a list,
+        or a :class:`~roadgraph.graph.GraphBatch`; picklable for ``engine="dask"``).
+    tile, overlap : int, optional
+        Tile size and overlap, pixels (:class:`MapOptions`; default :data:`TILE` and the
+        method's overlap).
+    options : MapOptions, optional
+        The map options (tiling, batch size, merging parameters, ``progress``, ``soft``,
+        the engine and Dask settings, ``exact``, ``support``); see :class:`MapOptions`.
+    **kwargs
+        Fields of :class:`MapOptions` (``batch_size=``, ``fuse_radius=``, ``engine=``,
+        ``support=``, ...; they replace those of ``options``), and for a method name the
+        parser's keywords (e.g. ``checkpoint=`` for ``"ae"``; ``rows=`` / ``context=`` of the
+        classic strips).
 
     Returns
     -------
@@ -211,41 +163,29 @@ def parse_map(
     ValueError
         An empty map, a map smaller than one tile, a nonsensical tile size or overlap; NaN or
         values out of range in a probability map; an unknown engine.
+    TypeError
+        A keyword that is neither a map option nor one the parser takes.
     ConnectionError
         ``scheduler`` cannot be reached.
     """
-    opts = dict(
-        batch_size=batch_size,
-        fuse_radius=fuse_radius,
-        join_radius=join_radius,
-        simplify_tol=simplify_tol,
-        dedup_radius=dedup_radius,
-        bridge_radius=bridge_radius,
-        heal_radius=heal_radius,
-        progress=progress,
-        soft=soft,
-        engine=engine,
-        scheduler=scheduler,
-        workers=workers,
-        client=client,
-        rows_per_task=rows_per_task,
-        scheduler_timeout=scheduler_timeout,
-        exact=exact,
-        support=support,
-    )
+    given = {k: kwargs.pop(k) for k in MapOptions.names() if k in kwargs}
+    given.update({k: v for k, v in (("tile", tile), ("overlap", overlap)) if v is not None})
     if isinstance(method, Pipeline):
-        if parse_kwargs:
-            raise TypeError(f"parse_map: give a Parser or parser keywords, not both ({sorted(parse_kwargs)})")
-        return method.parse_map(map, tile=tile, overlap=overlap, **opts)
+        if kwargs:
+            raise TypeError(f"parse_map: give a Parser or parser keywords, not both ({sorted(kwargs)})")
+        return method.parse_map(map, options=MapOptions.of(options, **given))
     if isinstance(method, str):
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
-        strips = {k: parse_kwargs.pop(k) for k in STRIP_OPTIONS if k in parse_kwargs}
-        return _map_parser(method, parse_kwargs).parse_map(map, tile=tile, overlap=overlap, **opts, **strips)
+        strips = {k: kwargs.pop(k) for k in STRIP_OPTIONS if k in kwargs}
+        return _map_parser(method, kwargs).parse_map(map, options=MapOptions.of(options, **given), **strips)
     if callable(method):
-        if opts["support"] is None:
-            opts["support"] = False  # a user's parser: not checked unless asked
-        return parse_map_resolved(map, method, tile, overlap, **opts, **parse_kwargs)
+        if kwargs:
+            raise TypeError(f"parse_map: unexpected keyword(s) {sorted(kwargs)} for a callable parser")
+        opts = MapOptions.of(options, **given)
+        if opts.support is None:
+            opts = MapOptions.of(opts, support=False)  # a user's parser: not checked unless asked
+        return parse_map_resolved(map, method, opts)
     raise TypeError(f"method: expected a method name, a roadgraph.Parser or a callable, got {type(method).__name__}")
 
 

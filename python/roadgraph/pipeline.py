@@ -54,7 +54,7 @@ import numpy as np
 from ._mapengine import parse_map_resolved
 from ._mapparse import STRIP_OPTIONS
 from ._params import ClassicParams
-from ._tiling import TILE, _map_input
+from ._tiling import MapOptions, _map_input
 from ._validate import as_input, check_float, check_int
 from .classic import parse_batch_classic
 from .cleaning import CleanParams
@@ -565,12 +565,15 @@ class Parser:
 
     # -- maps ------------------------------------------------------------------------------------
 
-    def parse_map(self, map: Any, *, tile: int | None = None, overlap: int | None = None, **options: Any) -> Graph:
+    def parse_map(
+        self, map: Any, *, tile: int | None = None, overlap: int | None = None, options: MapOptions | None = None, **kw: Any
+    ) -> Graph:
         """Parse a map of any size by tiles into one :class:`Graph` in map pixels.
 
-        ``map``, ``tile``, ``overlap`` and ``options`` (``engine``, ``progress``, ``soft``,
-        ``batch_size``, the merging parameters, ``exact``, ``support``, ...) are those of
-        :func:`roadgraph.maps.parse_map`. The stages on a whole map: the restorer, with
+        ``map``, ``tile``, ``overlap``, ``options`` (a :class:`roadgraph.maps.MapOptions`) and
+        ``kw`` (its fields: ``engine``, ``progress``, ``soft``, ``batch_size``, the merging
+        parameters, ``exact``, ``support``, ...; and ``rows`` / ``context`` of the classic
+        strips) are those of :func:`roadgraph.maps.parse_map`. The stages on a whole map: the restorer, with
         ``restore=True``, restores the whole map first (in windows; mapped into its width domain
         by one rescale for the map; ``restore="auto"`` leaves a map as it is: on the Helsinki
         raster restoring lowered APLS clean and corrupted alike); the domain stage measures the map's road width once and hands it to every
@@ -578,11 +581,12 @@ class Parser:
         by its seamless strips); the check stage is on for the networks unless the parser turns
         it off (``Check(False)``); the simplify stage runs on the merged graph."""
         p = self
-        opts = dict(options)
-        strips: dict[str, Any] = {k: opts.pop(k) for k in STRIP_OPTIONS if k in opts}
+        strips: dict[str, Any] = {k: kw.pop(k) for k in STRIP_OPTIONS if k in kw}
+        kw.update({k: v for k, v in (("tile", tile), ("overlap", overlap)) if v is not None})
+        opts = MapOptions.of(options, **kw)
         if strips and p.parsing.network:
             raise ValueError(f"{', '.join(sorted(strips))}: options of the classic parser's map strips, not of a network")
-        if opts.get("exact") and p.parsing.network:
+        if opts.exact and p.parsing.network:
             raise ValueError("exact: only for method 'classic' (the seamless classic map parse)")
         if p.restore.mode == "auto":
             # a map is parsed as it is: on the Helsinki raster, restoring lowered APLS both clean
@@ -590,37 +594,37 @@ class Parser:
             # restorer was trained on ego layouts (restore=True restores a map all the same)
             p = p.replace(restore=Restore(False))
         if p.restore.on:
-            if hasattr(map, "read_rows") or opts.get("engine", "local") != "local":
+            if hasattr(map, "read_rows") or opts.engine != "local":
                 raise ValueError(
                     "restore: a map read by windows or parsed on Dask is not restored here; restore it first "
                     "(rg.restore on the array, or `roadgraph restore MAP --out RESTORED.tif`), then parse the result"
                 )
-            m, prob = _map_input(map, opts.get("soft"))
+            m, prob = _map_input(map, opts.soft)
             src: np.ndarray = m if prob is None else prob  # type: ignore[assignment]  # one of the two is set
             restored_batch, _ = p._restore(src[None], prob is not None, "map")
             restored = restored_batch[0]
-            map, opts["soft"] = restored, restored.dtype.kind == "f"
+            map, opts = restored, MapOptions.of(opts, soft=restored.dtype.kind == "f")
             p = p.replace(restore=Restore(False))
         if p.parsing.network and p.domain.normalize == "auto" and p.domain.width is None:
-            w = _map_width(map, opts.get("soft"))
+            w = _map_width(map, opts.soft)
             if w > 0:  # a map without road in its centre: the tiles are measured one by one
                 p = p.replace(domain=Domain("auto", w, p.domain.metres_per_pixel))
         if p.domain.metres_per_pixel is not None:  # the tiles are layouts of the map: no extent warning
             p = p.replace(domain=Domain(p.domain.normalize, p.domain.width))
-        support = opts.pop("support", None)
+        support = opts.support
         if support is None:
             support = p.check.enabled if p.check.enabled is not None else p.parsing.network
-        t = TILE if tile is None else tile
+        opts = MapOptions.of(opts, support=bool(support))
         if p.parsing.network:
-            g = parse_map_resolved(map, p.replace(check=Check(False)), t, overlap, support=bool(support), **opts)
+            g = parse_map_resolved(map, p.replace(check=Check(False)), opts)
         else:
-            kw: dict[str, Any] = dict(p.parsing.settings)
+            exact_kw: dict[str, Any] = dict(p.parsing.settings)
             if p.parsing.classic is not None:
-                kw["params"] = p.parsing.classic
+                exact_kw["params"] = p.parsing.classic
             if p.clean.params is not None or p.clean.enabled is False:
-                kw["clean"] = p.clean.params if p.clean.params is not None else False
-            kw.update(strips)
-            g = parse_map_resolved(map, p, t, overlap, classic=True, exact_kwargs=kw, support=bool(support), **opts)
+                exact_kw["clean"] = p.clean.params if p.clean.params is not None else False
+            exact_kw.update(strips)
+            g = parse_map_resolved(map, p, opts, classic=True, exact_kwargs=exact_kw)
         if p.simplify.tol > 0:
             g = simplify_batch([g], p.simplify.tol)[0]
         return g
