@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+import roadgraph as rg
 from roadgraph import map_metrics as mm, maps
 from roadgraph.graph import Graph
 
@@ -408,3 +411,36 @@ def test_dask_equals_local_for_a_jittered_parser(tmp_path):
     with cluster, distributed.Client(cluster) as client:
         g = maps.parse_map(str(path), jittered_parser, overlap=16, engine="dask", client=client, rows_per_task=1)
     assert g == local and np.array_equal(g.nodes, local.nodes) and np.array_equal(g.edges, local.edges)
+
+
+# ------------------------------------------------------------------ map options
+def test_map_options_one_owner_of_the_map_keywords():
+    """parse_map's keywords are the fields of MapOptions: given as keywords, as an object, or
+    both (keywords win), the same graph; validated when made, a wrong keyword named."""
+    m = np.zeros((300, 300), np.uint8)
+    m[148:153, :] = 1
+    m[:, 60:65] = 1
+    kw = dict(fuse_radius=1.5, join_radius=3.0, batch_size=3, exact=False)
+    a = maps.parse_map(m, "classic", 128, 16, **kw)
+    opts = maps.MapOptions(tile=128, overlap=16, **kw)
+    assert maps.parse_map(m, "classic", options=opts) == a
+    assert maps.parse_map(m, rg.Parser("classic"), options=opts) == a
+    assert rg.Parser("classic").parse_map(m, options=opts) == a
+    assert maps.parse_map(m, "classic", options=maps.MapOptions(tile=64, overlap=16, **kw), tile=128) == a
+    assert a.num_nodes >= 4
+    with pytest.raises(TypeError, match=r"unexpected keyword\(s\) \['fuse_radious'\]"):
+        maps.parse_map(m, lambda t: [], fuse_radious=1.0)
+    with pytest.raises(TypeError, match="fuse_radious"):
+        maps.MapOptions.of(None, fuse_radious=1.0)
+    with pytest.raises(ValueError, match="overlap: must be smaller than the tile size 64"):
+        maps.MapOptions(tile=64, overlap=64)
+    with pytest.raises(ValueError, match="engine: expected one of"):
+        maps.MapOptions(engine="spark")
+    with pytest.raises(ValueError, match="batch_size"):
+        maps.parse_map(m, "classic", batch_size=0)
+    o = maps.MapOptions(tile=256)
+    assert o.resolved(classic=True).tiling == (256, maps.OVERLAP)
+    assert o.resolved(classic=False).tiling == (256, maps.NEURAL_OVERLAP)
+    assert maps.MapOptions(tile=64).resolved(classic=False).tiling == (64, 32)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        o.tile = 3  # type: ignore[misc]
