@@ -3,7 +3,7 @@ against the per-tile path (one ``Graph`` per tile, packed again before the merge
 
 Usage::
 
-    python benches/bench_map_packed.py [--pbf PBF] [--mpp 0.3125] [--width 7] [--repeats 5]
+    python benches/bench_map_packed.py [--pbf PBF] [--mpp 0.3125] [--width 7] [--repeats 5] [--e2e-repeats 1]
 
 The map: ``osm.read(PBF).rasterize(mpp, width)`` (default the embedded Helsinki sample,
 ``roadgraph/data/samples/helsinki-small.osm.pbf``). ``Parser("ae").parse_map(map,
@@ -19,7 +19,8 @@ the tiles without road, packing, the Rust merge) runs ``--repeats`` times each w
 
 Both give the same graph (checked). Reported: medians (seconds) of the whole merge side and of
 its Python part (all but the Rust merge), their ratio, and the end-to-end ``parse_map``
-seconds (network included) of one run each way, after the recording run, for scale. Prints a table and a final JSON line.
+seconds (network included; median of ``--e2e-repeats`` runs each way, in turns, after the
+recording run) for scale. Prints a table and a final JSON line.
 """
 
 from __future__ import annotations
@@ -121,7 +122,8 @@ def main() -> None:
     ap.add_argument("--pbf", default=SAMPLE)
     ap.add_argument("--mpp", type=float, default=osm.RASTER_DEFAULTS["mpp"])
     ap.add_argument("--width", type=float, default=osm.RASTER_DEFAULTS["width"])
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=5, help="merge-side repeats each way")
+    ap.add_argument("--e2e-repeats", type=int, default=1, help="end-to-end parse_map runs each way (network included)")
     args = ap.parse_args()
 
     m = osm.read(args.pbf).rasterize(args.mpp, args.width).image
@@ -157,17 +159,19 @@ def main() -> None:
             inference.predictions_to_batch = real
         return out
 
-    t0 = time.perf_counter()
-    g_new = rg.Parser("ae").parse_map(m, support=False)
-    e2e_packed = time.perf_counter() - t0
-    rg.Parser.__call__ = per_tile  # type: ignore[method-assign]
-    try:
-        t0 = time.perf_counter()
-        g_old = rg.Parser("ae").parse_map(m, support=False)
-        e2e_old = time.perf_counter() - t0
-    finally:
-        rg.Parser.__call__ = real_call  # type: ignore[method-assign]
-    same = same and g_old == g_e2e == g_new
+    e2e: dict[bool, list[float]] = {True: [], False: []}
+    for _ in range(args.e2e_repeats):
+        for packed in (False, True):
+            if not packed:
+                rg.Parser.__call__ = per_tile  # type: ignore[method-assign]
+            try:
+                t0 = time.perf_counter()
+                g = rg.Parser("ae").parse_map(m, support=False)
+                e2e[packed].append(time.perf_counter() - t0)
+            finally:
+                rg.Parser.__call__ = real_call  # type: ignore[method-assign]
+            same = same and g == g_e2e
+    e2e_old, e2e_packed = statistics.median(e2e[False]), statistics.median(e2e[True])
 
     med = {k: (statistics.median(r[0] for r in v), statistics.median(r[1] for r in v)) for k, v in runs.items()}
     try:
@@ -183,6 +187,7 @@ def main() -> None:
         "nodes": g_e2e.num_nodes,
         "edges": g_e2e.num_edges,
         "repeats": args.repeats,
+        "e2e_repeats": args.e2e_repeats,
         "merge_side_per_tile_s": med[False][0],
         "merge_side_packed_s": med[True][0],
         "merge_side_ratio": med[False][0] / med[True][0],
@@ -199,7 +204,7 @@ def main() -> None:
     print(f"{'':28s} {'per tile':>10s} {'packed':>10s} {'ratio':>7s}")
     for name, key in (("merge side (median s)", "merge_side"), ("  of it Python (median s)", "python_part")):
         print(f"{name:28s} {res[key + '_per_tile_s']:10.4f} {res[key + '_packed_s']:10.4f} {res[key + '_ratio']:6.1f}x")
-    print(f"{'end to end, one run (s)':28s} {e2e_old:10.2f} {e2e_packed:10.2f}")
+    print(f"{'end to end (median s)':28s} {e2e_old:10.2f} {e2e_packed:10.2f} {e2e_old / e2e_packed:6.2f}x")
     print(f"graphs identical: {same}")
     print(json.dumps(res))
     if not same:
