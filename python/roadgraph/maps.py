@@ -3,7 +3,9 @@
 The flow (the heavy steps in the Rust core, :mod:`roadgraph_core::tiles`)::
 
     map (PNG / TIFF / array) -> tile grid -> tiles, streamed in batches
-        -> roadgraph.parse_batch(tiles, method) -> tile graphs (tile pixel coordinates)
+        -> the parser on each batch (a roadgraph.Parser, or a callable) -> tile graphs (tile
+           pixel coordinates), packed (roadgraph.graph.GraphBatch: stacked nodes and edges,
+           per-tile offsets; no graph object per tile on the way to the merge)
         -> merge: shift into map coordinates, clip each tile graph to the core it owns,
            join roads across the cuts, fuse duplicate nodes (spatial hashing), drop a
            tile's second copy of a road running along a cut, fuse road ends the two tiles

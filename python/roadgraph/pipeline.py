@@ -547,7 +547,7 @@ class Parser:
         settings = dict(p.settings)
         if not p.network:
             clean: Any = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
-            return parse_batch_classic(x, p.classic, clean=clean, _soft=soft, _packed=True, **settings)
+            return GraphBatch.from_graphs(parse_batch_classic(x, p.classic, clean=clean, _soft=soft, _packed=True, **settings))
         from .model.inference import model_domain, parse_batch_ae  # deferred: torch
 
         if self.clean.enabled is not None:
@@ -559,9 +559,10 @@ class Parser:
             _no_domain(f"parse ({p.method})", self.domain.normalize)
         else:
             x = to_framed_domain(x, dom, normalize=self.domain.normalize, width=self.domain.width, what=f"parse ({p.method})")
-        return parse_batch_ae(
+        batch = parse_batch_ae(
             x, p.model, batch_size=p.batch_size, device=p.device, _name=name, _soft=soft, _packed=True, **settings
         )
+        return GraphBatch.from_graphs(batch)  # as it is (a list, of a stand-in parser: packed)
 
     # -- maps ------------------------------------------------------------------------------------
 
