@@ -102,15 +102,14 @@ def merge_side(batches: list[dict], m: np.ndarray, packed: bool) -> tuple[Graph,
         t = b["t"]
         if packed:
             parsed = GraphBatch.concat([inference.predictions_to_batch(_Pred(p), s) for p, s in b["preds"]])
-            col.parts.append(_tiling._part(b["origins"], parsed.scatter(b["idx"], b["n"], (t, t))))
+            col.add(b["origins"], parsed.scatter(b["idx"], b["n"], (t, t)))
         else:
             empty = Graph._trusted(np.zeros((0, 2), np.float32), np.zeros((0, 2), np.int64), t, t)
             graphs = [empty] * b["n"]
             got = [g for p, s in b["preds"] for g in per_tile_graphs(_Pred(p), s)]
             for k, g in zip(b["idx"].tolist(), got):
                 graphs[k] = g
-            nodes, no, edges, eo = pack_graphs(graphs)
-            col.parts.append((np.asarray(b["origins"], np.int64), nodes, np.diff(no), edges, np.diff(eo)))
+            col.add(b["origins"], GraphBatch(*pack_graphs(graphs), np.full((b["n"], 2), t, np.int64)))
     t1 = time.perf_counter()
     g = merge(col, m)
     t2 = time.perf_counter()

@@ -144,20 +144,8 @@ def iter_tiles(
         yield o, _native().extract_tiles(m, o, int(tile))
 
 
-def _offsets(counts: np.ndarray) -> np.ndarray:
-    out = np.zeros(len(counts) + 1, dtype=np.int64)
-    np.cumsum(counts, out=out[1:])
-    return out
-
-
-#: Packed tile graphs of some tiles: ``(origins (T, 2) int64, nodes (M, 2) float32, node
-#: counts (T,) int64, edges (K, 2) int64 tile-local, edge counts (T,) int64)``.
-_Part = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-
-
-def _part(origins: np.ndarray, batch: GraphBatch) -> _Part:
-    nn, ne = batch.counts()
-    return np.asarray(origins, np.int64).reshape(-1, 2), batch.nodes, nn, batch.edges, ne
+#: Packed tile graphs of some tiles: ``(origins (T, 2) int64, their graphs)``.
+_Part = tuple[np.ndarray, GraphBatch]
 
 
 class _Collector:
@@ -170,26 +158,13 @@ class _Collector:
         """Add the graphs of the tiles at ``origins``, packed (kept as they are)."""
         if len(batch) != len(origins):
             raise ValueError(f"parser returned {len(batch)} graphs for {len(origins)} tiles")
-        self.parts.append(_part(origins, batch))
+        self.parts.append((np.asarray(origins, np.int64).reshape(-1, 2), batch))
 
     def merge(self, width: int, height: int, tile: int, overlap: int, **params: float) -> Graph:
-        if len(self.parts) == 1:
-            origins, nodes, nn, edges, ne = self.parts[0]
-        elif self.parts:
-            origins, nodes, nn, edges, ne = (np.concatenate([p[k] for p in self.parts]) for k in range(5))
-        else:
-            origins = np.zeros((0, 2), np.int64)
-            nodes, nn = np.zeros((0, 2), np.float32), np.zeros(0, np.int64)
-            edges, ne = np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
-        nat = _native()
-        packed = (
-            np.ascontiguousarray(nodes, np.float32).reshape(-1, 2),
-            _offsets(nn),
-            np.ascontiguousarray(edges, np.int64).reshape(-1, 2),
-            _offsets(ne),
-        )
+        origins = np.concatenate([o for o, _ in self.parts]) if self.parts else np.zeros((0, 2), np.int64)
+        packed = GraphBatch.concat([b for _, b in self.parts]).packed()
         frame = (np.ascontiguousarray(origins, np.int64), int(width), int(height), int(tile), int(overlap))
-        n, e = nat.merge_tiles(packed, *frame, params)
+        n, e = _native().merge_tiles(packed, *frame, params)
         return Graph._trusted(n, e, width, height)  # the Rust merge returns canonical graphs
 
 
@@ -437,8 +412,9 @@ def _parse_tiles(parser: TileParser, tiles: np.ndarray, soft: bool, t: int) -> G
 def _strip_rows(
     source: Any, ys: Sequence[int], xs: np.ndarray, t: int, parser: TileParser, hysteresis: bool, batch_size: int
 ) -> tuple[list[_Part], tuple[int, bool]]:
-    """Packed tile graphs (:data:`_Part`, one per row) of the tile rows at ``ys`` (consecutive rows of the grid), read from ``source`` as one window, and the
-    source's :attr:`~roadgraph.geo.RasterSource.values_seen` of that window.
+    """Packed tile graphs (:data:`_Part`, one per row) of the tile rows at ``ys`` (consecutive
+    rows of the grid), read from ``source`` as one window, and the source's
+    :attr:`~roadgraph.geo.RasterSource.values_seen` of that window.
 
     The result of a row depends only on that row (its window, plus ``t`` rows of context for
     the hysteresis), not on which rows it is read with: the local and Dask engines agree."""
@@ -465,7 +441,7 @@ def _strip_rows(
             else:
                 tiles = _native().extract_tiles(np.ascontiguousarray(rows, np.uint8), o, t)
             batches.append(_parse_tiles(parser, tiles, soft, t))
-        out.append(_part(origins, GraphBatch.concat(batches)))
+        out.append((origins.astype(np.int64), GraphBatch.concat(batches)))
     return out, getattr(source, "values_seen", (0, False))
 
 
