@@ -69,6 +69,7 @@ def test_batch_scatter_concat_and_views():
     assert s.graphs() == [Graph(np.zeros((0, 2)), None, 16, 16), g0, Graph(np.zeros((0, 2)), None, 16, 16), g1]
     c = GraphBatch.concat([b, s])
     assert len(c) == 6 and c.graphs() == [g0, g1, *s.graphs()] and c[-1] == g1
+    assert c == [g0, g1, *s] and c == tuple(c) and c != [g0] and b != s and b == GraphBatch.from_graphs([g0, g1])
     with pytest.raises(IndexError):
         b[2]
     with pytest.raises(TypeError, match=r"roadgraph\.Graph"):

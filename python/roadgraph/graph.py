@@ -570,6 +570,12 @@ class GraphBatch(Sequence[Graph]):
     def __iter__(self) -> Iterator[Graph]:
         return iter(self.graphs())
 
+    def __eq__(self, other: object) -> bool:
+        """Equal to a batch, list or tuple of the same graphs in the same order."""
+        if not isinstance(other, (GraphBatch, list, tuple)):
+            return NotImplemented
+        return len(self) == len(other) and all(a == b for a, b in zip(self, other))
+
     def __repr__(self) -> str:
         return f"GraphBatch(graphs={len(self)}, nodes={len(self.nodes)}, edges={len(self.edges)})"
 
