@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,7 +28,7 @@ from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
 from ._validate import as_input, check_float
 
-__all__ = ["Graph", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch", "layout_defects"]
+__all__ = ["Graph", "GraphBatch", "LAYOUT_SIZE", "pack_graphs", "simplify_batch", "planarize_batch", "layout_defects"]
 
 
 def _frame_side(coords: np.ndarray) -> int:
@@ -434,7 +434,7 @@ def pack_graphs(graphs: Sequence[Graph]) -> tuple[np.ndarray, np.ndarray, np.nda
     return nodes, node_off, edges, edge_off
 
 
-def layout_defects(graphs: Sequence[Graph], margin: Any = 4.0) -> np.ndarray:
+def layout_defects(graphs: Sequence[Graph] | GraphBatch, margin: Any = 4.0) -> np.ndarray:
     """How far each layout graph is from a plausible road layout: its dead ends inside the
     frame plus its pieces beyond the first.
 
@@ -444,7 +444,7 @@ def layout_defects(graphs: Sequence[Graph], margin: Any = 4.0) -> np.ndarray:
 
     Parameters
     ----------
-    graphs : sequence of Graph
+    graphs : sequence of Graph, or a GraphBatch
     margin : float or array_like (n,)
         How near a border (px) a dead end counts as leaving the frame, per graph or for all.
 
@@ -460,17 +460,21 @@ def layout_defects(graphs: Sequence[Graph], margin: Any = 4.0) -> np.ndarray:
     >>> rg.graph.layout_defects([through, stub]).tolist()
     [0, 2]
     """
-    graphs = list(graphs)
-    n = len(graphs)
+    if isinstance(graphs, GraphBatch):
+        (nodes, noff, edges, eoff), sizes = graphs.packed(), graphs.sizes
+    else:
+        graphs = list(graphs)
+        nodes, noff, edges, eoff = pack_graphs(graphs)
+        sizes = np.array([(g.width, g.height) for g in graphs], np.int64).reshape(-1, 2)
+    n = len(noff) - 1
     if not n:
         return np.zeros(0, np.int64)
-    nodes, noff, edges, eoff = pack_graphs(graphs)
     owner = np.repeat(np.arange(n), np.diff(noff))
     m = len(nodes)
     gl = edges + np.repeat(noff[:-1], np.diff(eoff))[:, None]
     deg = np.bincount(gl.ravel(), minlength=m)
-    w = np.array([g.width for g in graphs], np.float64)[owner]
-    h = np.array([g.height for g in graphs], np.float64)[owner]
+    w = sizes[:, 0].astype(np.float64)[owner]
+    h = sizes[:, 1].astype(np.float64)[owner]
     mg = np.broadcast_to(np.asarray(margin, np.float64), (n,))[owner]
     x, y = nodes[:, 0].astype(np.float64), nodes[:, 1].astype(np.float64)
     border = (x < mg) | (y < mg) | (x > w - 1 - mg) | (y > h - 1 - mg)
@@ -481,6 +485,159 @@ def layout_defects(graphs: Sequence[Graph], margin: Any = 4.0) -> np.ndarray:
         uniq = np.unique(owner.astype(np.int64) * (m + 1) + lab)
         pieces = np.bincount(uniq // (m + 1), minlength=n)
     return (inner + np.maximum(pieces - 1, 0)).astype(np.int64)
+class GraphBatch(Sequence[Graph]):
+    """``B`` graphs packed into four arrays: the layout every batch binding of the Rust core
+    takes and returns, kept packed from a parser to the map merge (no graph object per image
+    on the way).
+
+    Parameters
+    ----------
+    nodes : ndarray (M, 2) float32
+        All nodes stacked, pixels of each graph's image.
+    node_offsets : ndarray (B + 1,) int64
+        Graph ``k`` owns ``nodes[node_offsets[k]:node_offsets[k + 1]]``.
+    edges : ndarray (K, 2) int64
+        All edges stacked, graph-local node indices, canonical per graph (``i < j``, unique,
+        sorted).
+    edge_offsets : ndarray (B + 1,) int64
+        Graph ``k`` owns ``edges[edge_offsets[k]:edge_offsets[k + 1]]``.
+    sizes : ndarray (B, 2) int64
+        Each graph's ``(width, height)``.
+
+    The arrays are trusted (made by the Rust core, :meth:`from_graphs` or a vectorised
+    decoder); a batch is a read-only :class:`~collections.abc.Sequence` of :class:`Graph`
+    (``batch[k]`` is graph ``k``, its arrays views of the batch's).
+
+    Examples
+    --------
+    >>> b = GraphBatch.from_graphs([Graph([[0, 0], [5, 0]], [[0, 1]], 8, 8), Graph([[1, 1]], None, 8, 8)])
+    >>> len(b), b.counts()[0].tolist(), b[1]
+    (2, [2, 1], Graph(num_nodes=1, num_edges=0, size=8x8))
+    """
+
+    __slots__ = ("edge_offsets", "edges", "node_offsets", "nodes", "sizes")
+
+    def __init__(
+        self, nodes: np.ndarray, node_offsets: np.ndarray, edges: np.ndarray, edge_offsets: np.ndarray, sizes: np.ndarray
+    ) -> None:
+        self.nodes = nodes
+        self.node_offsets = node_offsets
+        self.edges = edges
+        self.edge_offsets = edge_offsets
+        self.sizes = sizes
+
+    @classmethod
+    def from_packed(cls, packed: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], width: int, height: int) -> GraphBatch:
+        """A batch of a Rust binding's packed result, every graph ``width`` x ``height``."""
+        nodes, no, edges, eo = packed
+        sizes = np.empty((len(no) - 1, 2), np.int64)
+        sizes[:] = (int(width), int(height))
+        return cls(nodes, no, edges, eo, sizes)
+
+    @classmethod
+    def from_graphs(cls, graphs: Sequence[Graph], name: str = "graphs") -> GraphBatch:
+        """Pack ``graphs`` (a :class:`GraphBatch` is returned as it is); anything but graphs is a
+        ``TypeError`` naming ``name``."""
+        if isinstance(graphs, GraphBatch):
+            return graphs
+        graphs = list(graphs)
+        bad = [g for g in graphs if not isinstance(g, Graph)]
+        if bad:
+            raise TypeError(f"{name}: expected roadgraph.Graph objects, got {type(bad[0]).__name__}")
+        return cls(*pack_graphs(graphs), np.array([[g.width, g.height] for g in graphs], np.int64).reshape(-1, 2))
+
+    @classmethod
+    def concat(cls, batches: Sequence[GraphBatch]) -> GraphBatch:
+        """The graphs of ``batches`` in order, as one batch."""
+        if len(batches) == 1:
+            return batches[0]
+        if not batches:
+            return cls.from_graphs([])
+        nn = np.concatenate([b.counts()[0] for b in batches])
+        ne = np.concatenate([b.counts()[1] for b in batches])
+        return cls(
+            np.concatenate([b.nodes for b in batches]).reshape(-1, 2),
+            _offsets(nn),
+            np.concatenate([b.edges for b in batches]).reshape(-1, 2),
+            _offsets(ne),
+            np.concatenate([b.sizes for b in batches]).reshape(-1, 2),
+        )
+
+    def counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes and edges per graph, ``(B,)`` int64 each."""
+        return np.diff(self.node_offsets), np.diff(self.edge_offsets)
+
+    def scatter(self, index: np.ndarray, n: int, size: tuple[int, int]) -> GraphBatch:
+        """A batch of ``n`` graphs: graph ``k`` of this one at slot ``index[k]`` (increasing),
+        empty ``size`` = ``(width, height)`` graphs everywhere else. Vectorised: the node and
+        edge arrays are shared, only the offsets are made anew."""
+        index = np.asarray(index, np.int64)
+        if len(index) != len(self):
+            raise ValueError(f"index: expected {len(self)} slots, got {len(index)}")
+        nn, ne = np.zeros(n, np.int64), np.zeros(n, np.int64)
+        sizes = np.empty((n, 2), np.int64)
+        sizes[:] = size
+        nn[index], ne[index] = self.counts()
+        sizes[index] = self.sizes
+        return GraphBatch(self.nodes, _offsets(nn), self.edges, _offsets(ne), sizes)
+
+    def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(nodes, node_offsets, edges, edge_offsets)``, C-contiguous (what the Rust batch
+        bindings take)."""
+        return (
+            np.ascontiguousarray(self.nodes, np.float32).reshape(-1, 2),
+            np.ascontiguousarray(self.node_offsets, np.int64),
+            np.ascontiguousarray(self.edges, np.int64).reshape(-1, 2),
+            np.ascontiguousarray(self.edge_offsets, np.int64),
+        )
+
+    def simplify(self, tol: float = 3.0) -> GraphBatch:
+        """:func:`simplify_batch` of the batch, packed in and out (one Rust call)."""
+        t = check_float(tol, "tol", min=0.0)
+        if not len(self):
+            return self
+        return GraphBatch(*_native.simplify_graph_batch(self.packed(), np.ascontiguousarray(self.sizes, np.int64), t), self.sizes)
+
+    def graphs(self) -> list[Graph]:
+        """The graphs, one :class:`Graph` each (arrays: views of the batch's)."""
+        no, eo, sz = self.node_offsets.tolist(), self.edge_offsets.tolist(), self.sizes.tolist()
+        return [
+            Graph._trusted(self.nodes[no[k] : no[k + 1]], self.edges[eo[k] : eo[k + 1]], sz[k][0], sz[k][1])
+            for k in range(len(sz))
+        ]
+
+    def __len__(self) -> int:
+        return len(self.sizes)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return self.graphs()[k]
+        n = len(self)
+        i = int(k) + n if int(k) < 0 else int(k)
+        if not 0 <= i < n:
+            raise IndexError(f"graph index {k} out of range for a batch of {n}")
+        a, b = int(self.node_offsets[i]), int(self.node_offsets[i + 1])
+        c, d = int(self.edge_offsets[i]), int(self.edge_offsets[i + 1])
+        return Graph._trusted(self.nodes[a:b], self.edges[c:d], int(self.sizes[i, 0]), int(self.sizes[i, 1]))
+
+    def __iter__(self) -> Iterator[Graph]:
+        return iter(self.graphs())
+
+    def __eq__(self, other: object) -> bool:
+        """Equal to a batch, list or tuple of the same graphs in the same order."""
+        if not isinstance(other, (GraphBatch, list, tuple)):
+            return NotImplemented
+        return len(self) == len(other) and all(a == b for a, b in zip(self, other))
+
+    def __repr__(self) -> str:
+        return f"GraphBatch(graphs={len(self)}, nodes={len(self.nodes)}, edges={len(self.edges)})"
+
+
+def _offsets(counts: np.ndarray) -> np.ndarray:
+    """Offsets ``(B + 1,)`` int64 of per-graph ``counts``."""
+    out = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=out[1:])
+    return out
 
 
 def simplify_batch(graphs: Sequence[Graph], tol: float = 3.0) -> list[Graph]:
@@ -512,7 +669,7 @@ def simplify_batch(graphs: Sequence[Graph], tol: float = 3.0) -> list[Graph]:
         raise TypeError("graphs: expected a sequence of roadgraph.Graph")
     if not graphs:
         return []
-    return _unpack(graphs, _native.simplify_graph_batch(pack_graphs(graphs), _sizes(graphs), t))
+    return GraphBatch.from_graphs(graphs).simplify(t).graphs()
 
 
 def _sizes(graphs: Sequence[Graph]) -> np.ndarray:

@@ -54,12 +54,12 @@ import numpy as np
 from ._mapengine import parse_map_resolved
 from ._mapparse import STRIP_OPTIONS
 from ._params import ClassicParams
-from ._tiling import TILE, _map_input
+from ._tiling import MapOptions, _map_input
 from ._validate import as_input, check_float, check_int
 from .classic import parse_batch_classic
 from .cleaning import CleanParams
 from .domain import DomainWarning, check_normalize, measure_widths, out_of_domain, rescale, to_framed_domain, warn_outside
-from .graph import LAYOUT_SIZE, Graph, layout_defects, simplify_batch
+from .graph import LAYOUT_SIZE, Graph, GraphBatch, layout_defects, simplify_batch
 from .osm import PATCH_DEFAULTS
 from .restoration import AUTO_IOU, AUTO_WHOLE_IOU, agreement, restore, restorer_domain, vet_restoration
 from .support import support_layouts
@@ -422,21 +422,23 @@ class Parser:
         """Parse a batch of masks or probability maps, (n, h, w) or a list of 2-D images of any
         sizes (the networks; the classic parser takes one size per call), into one
         :class:`Graph` per image, in that image's pixel frame."""
-        return self._run(images, "images")
+        return self._run(images, "images").graphs()
 
-    def __call__(self, tiles: np.ndarray) -> list[Graph]:
-        """A tile parser for :func:`roadgraph.maps.parse_map` (same as :meth:`parse_batch`)."""
+    def __call__(self, tiles: np.ndarray) -> GraphBatch:
+        """A tile parser for :func:`roadgraph.maps.parse_map`: the graphs of :meth:`parse_batch`,
+        packed as the parse stage made them (a :class:`~roadgraph.graph.GraphBatch`, a sequence
+        of graphs the map merge takes without unpacking)."""
         return self._run(tiles, "tiles")
 
-    def _run(self, images: Any, name: str) -> list[Graph]:
+    def _run(self, images: Any, name: str) -> GraphBatch:
         if isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[0] == 0:
-            return []
+            return GraphBatch.from_graphs([])
         seq = isinstance(images, (list, tuple))
         if seq and not self.parsing.network and images and len({np.shape(a) for a in images}) == 1:
             images, seq = np.stack([np.asarray(a) for a in images]), False
         if seq:
             if not images:
-                return []
+                return GraphBatch.from_graphs([])
             checked = [as_input(a, f"{name}[{k}]", ndim=(2,)) for k, a in enumerate(images)]
             x: Any = [a for a, _ in checked]
             soft = any(s for _, s in checked)
@@ -446,7 +448,7 @@ class Parser:
             x, soft = as_input(images, name, ndim=(3,))
         return self._stages(x, soft, name)
 
-    def _stages(self, x: Any, soft: bool, name: str) -> list[Graph]:
+    def _stages(self, x: Any, soft: bool, name: str) -> GraphBatch:
         """The stages after the input check (``x`` validated: uint8 masks or float32 maps)."""
         src = x
         if self.restore.on:
@@ -456,15 +458,15 @@ class Parser:
             soft = True
         return self._finish(x, soft, name)
 
-    def _finish(self, x: Any, soft: bool, name: str) -> list[Graph]:
+    def _finish(self, x: Any, soft: bool, name: str) -> GraphBatch:
         graphs = self._parse(x, soft, name)
         if self.check.enabled:
-            graphs = support_layouts(graphs, x, self.check.params, _soft=soft)
+            graphs = GraphBatch.from_graphs(support_layouts(graphs.graphs(), x, self.check.params, _soft=soft))
         if self.simplify.tol > 0:
-            graphs = simplify_batch(graphs, self.simplify.tol)
+            graphs = graphs.simplify(self.simplify.tol)
         return graphs
 
-    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str, far: np.ndarray) -> list[Graph]:
+    def _auto(self, src: Any, src_soft: bool, restored: Any, name: str, far: np.ndarray) -> GraphBatch:
         """``restore="auto"``: per image, the input as it is, a restoration, or part of one.
 
         Behind the classic parser: the input as it is far outside the restorer's widths, else
@@ -492,7 +494,7 @@ class Parser:
             whole[idx] = layout_defects(gr, margin) < layout_defects(gv, margin)
         return self._groups(((far, src, src_soft), (~far & ~whole, vetted, src_soft), (whole, restored, True)), seq, name)
 
-    def _groups(self, groups: Sequence[tuple[np.ndarray, Any, bool]], seq: bool, name: str) -> list[Graph]:
+    def _groups(self, groups: Sequence[tuple[np.ndarray, Any, bool]], seq: bool, name: str) -> GraphBatch:
         """:meth:`_finish` of each group ``(which images, their images, soft)``, in order."""
         out: list[Graph | None] = [None] * len(groups[0][0])
         for mask, part_src, soft in groups:
@@ -502,7 +504,7 @@ class Parser:
             part = [part_src[i] for i in sel.tolist()] if seq else np.asarray(part_src)[sel]
             for i, g in zip(sel.tolist(), self._finish(part, soft, name)):
                 out[i] = g
-        return out  # type: ignore[return-value]  # every slot is filled
+        return GraphBatch.from_graphs(out)  # type: ignore[arg-type]  # every slot is filled
 
     def _classic(self, x: Any, soft: bool) -> list[Graph]:
         """Classic graphs of ``x``: this parser's classic settings, or the classic defaults
@@ -583,12 +585,12 @@ class Parser:
             ]
         return np.stack(out), far
 
-    def _parse(self, x: Any, soft: bool, name: str) -> list[Graph]:
+    def _parse(self, x: Any, soft: bool, name: str) -> GraphBatch:
         p = self.parsing
         settings = dict(p.settings)
         if not p.network:
             clean: Any = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
-            return parse_batch_classic(x, p.classic, clean=clean, _soft=soft, **settings)
+            return GraphBatch.from_graphs(parse_batch_classic(x, p.classic, clean=clean, _soft=soft, _packed=True, **settings))
         from .model.inference import model_domain, parse_batch_ae  # deferred: torch
 
         if self.clean.enabled is not None:
@@ -600,16 +602,22 @@ class Parser:
             _no_domain(f"parse ({p.method})", self.domain.normalize)
         else:
             x = to_framed_domain(x, dom, normalize=self.domain.normalize, width=self.domain.width, what=f"parse ({p.method})")
-        return parse_batch_ae(x, p.model, batch_size=p.batch_size, device=p.device, _name=name, _soft=soft, **settings)
+        batch = parse_batch_ae(
+            x, p.model, batch_size=p.batch_size, device=p.device, _name=name, _soft=soft, _packed=True, **settings
+        )
+        return GraphBatch.from_graphs(batch)  # as it is (a list, of a stand-in parser: packed)
 
     # -- maps ------------------------------------------------------------------------------------
 
-    def parse_map(self, map: Any, *, tile: int | None = None, overlap: int | None = None, **options: Any) -> Graph:
+    def parse_map(
+        self, map: Any, *, tile: int | None = None, overlap: int | None = None, options: MapOptions | None = None, **kw: Any
+    ) -> Graph:
         """Parse a map of any size by tiles into one :class:`Graph` in map pixels.
 
-        ``map``, ``tile``, ``overlap`` and ``options`` (``engine``, ``progress``, ``soft``,
-        ``batch_size``, the merging parameters, ``exact``, ``support``, ...) are those of
-        :func:`roadgraph.maps.parse_map`. The stages on a whole map: the restorer, with
+        ``map``, ``tile``, ``overlap``, ``options`` (a :class:`roadgraph.maps.MapOptions`) and
+        ``kw`` (its fields: ``engine``, ``progress``, ``soft``, ``batch_size``, the merging
+        parameters, ``exact``, ``support``, ...; and ``rows`` / ``context`` of the classic
+        strips) are those of :func:`roadgraph.maps.parse_map`. The stages on a whole map: the restorer, with
         ``restore=True``, restores the whole map first (in windows; mapped into its width domain
         by one rescale for the map; ``restore="auto"`` leaves a map as it is: on the Helsinki
         raster restoring lowered APLS clean and corrupted alike); the domain stage measures the map's road width once and hands it to every
@@ -617,11 +625,12 @@ class Parser:
         by its seamless strips); the check stage is on for the networks unless the parser turns
         it off (``Check(False)``); the simplify stage runs on the merged graph."""
         p = self
-        opts = dict(options)
-        strips: dict[str, Any] = {k: opts.pop(k) for k in STRIP_OPTIONS if k in opts}
+        strips: dict[str, Any] = {k: kw.pop(k) for k in STRIP_OPTIONS if k in kw}
+        kw.update({k: v for k, v in (("tile", tile), ("overlap", overlap)) if v is not None})
+        opts = MapOptions.of(options, **kw)
         if strips and p.parsing.network:
             raise ValueError(f"{', '.join(sorted(strips))}: options of the classic parser's map strips, not of a network")
-        if opts.get("exact") and p.parsing.network:
+        if opts.exact and p.parsing.network:
             raise ValueError("exact: only for method 'classic' (the seamless classic map parse)")
         if p.restore.mode == "auto":
             # a map is parsed as it is: on the Helsinki raster, restoring lowered APLS both clean
@@ -629,37 +638,37 @@ class Parser:
             # restorer was trained on ego layouts (restore=True restores a map all the same)
             p = p.replace(restore=Restore(False))
         if p.restore.on:
-            if hasattr(map, "read_rows") or opts.get("engine", "local") != "local":
+            if hasattr(map, "read_rows") or opts.engine != "local":
                 raise ValueError(
                     "restore: a map read by windows or parsed on Dask is not restored here; restore it first "
                     "(rg.restore on the array, or `roadgraph restore MAP --out RESTORED.tif`), then parse the result"
                 )
-            m, prob = _map_input(map, opts.get("soft"))
+            m, prob = _map_input(map, opts.soft)
             src: np.ndarray = m if prob is None else prob  # type: ignore[assignment]  # one of the two is set
             restored_batch, _ = p._restore(src[None], prob is not None, "map")
             restored = restored_batch[0]
-            map, opts["soft"] = restored, restored.dtype.kind == "f"
+            map, opts = restored, MapOptions.of(opts, soft=restored.dtype.kind == "f")
             p = p.replace(restore=Restore(False))
         if p.parsing.network and p.domain.normalize == "auto" and p.domain.width is None:
-            w = _map_width(map, opts.get("soft"))
+            w = _map_width(map, opts.soft)
             if w > 0:  # a map without road in its centre: the tiles are measured one by one
                 p = p.replace(domain=Domain("auto", w, p.domain.metres_per_pixel))
         if p.domain.metres_per_pixel is not None:  # the tiles are layouts of the map: no extent warning
             p = p.replace(domain=Domain(p.domain.normalize, p.domain.width))
-        support = opts.pop("support", None)
+        support = opts.support
         if support is None:
             support = p.check.enabled if p.check.enabled is not None else p.parsing.network
-        t = TILE if tile is None else tile
+        opts = MapOptions.of(opts, support=bool(support))
         if p.parsing.network:
-            g = parse_map_resolved(map, p.replace(check=Check(False)), t, overlap, support=bool(support), **opts)
+            g = parse_map_resolved(map, p.replace(check=Check(False)), opts)
         else:
-            kw: dict[str, Any] = dict(p.parsing.settings)
+            exact_kw: dict[str, Any] = dict(p.parsing.settings)
             if p.parsing.classic is not None:
-                kw["params"] = p.parsing.classic
+                exact_kw["params"] = p.parsing.classic
             if p.clean.params is not None or p.clean.enabled is False:
-                kw["clean"] = p.clean.params if p.clean.params is not None else False
-            kw.update(strips)
-            g = parse_map_resolved(map, p, t, overlap, classic=True, exact_kwargs=kw, support=bool(support), **opts)
+                exact_kw["clean"] = p.clean.params if p.clean.params is not None else False
+            exact_kw.update(strips)
+            g = parse_map_resolved(map, p, opts, classic=True, exact_kwargs=exact_kw)
         if p.simplify.tol > 0:
             g = simplify_batch([g], p.simplify.tol)[0]
         return g
