@@ -151,3 +151,15 @@ def test_a_map_given_to_a_network_as_a_layout_warns() -> None:
         warnings.simplefilter("error", DomainWarning)
         Parser("ae", metres_per_pixel=0.3125).parse(m[:128, :128])
         Parser("ae", metres_per_pixel=0.3).parse_map(m)
+
+
+def test_replace_takes_stages_and_names_a_wrong_value():
+    from roadgraph.pipeline import Clean
+
+    p = rg.Parser.preset("fast")
+    q = p.replace(clean=Clean(False))
+    assert q.clean.enabled is False and p.clean.enabled is not False
+    with pytest.raises(TypeError, match="clean must be a Clean stage, got bool"):
+        p.replace(clean=False)
+    with pytest.raises(TypeError, match="unknown stage"):
+        p.replace(cleaning=Clean(False))

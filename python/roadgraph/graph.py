@@ -485,6 +485,8 @@ def layout_defects(graphs: Sequence[Graph] | GraphBatch, margin: Any = 4.0) -> n
         uniq = np.unique(owner.astype(np.int64) * (m + 1) + lab)
         pieces = np.bincount(uniq // (m + 1), minlength=n)
     return (inner + np.maximum(pieces - 1, 0)).astype(np.int64)
+
+
 class GraphBatch(Sequence[Graph]):
     """``B`` graphs packed into four arrays: the layout every batch binding of the Rust core
     takes and returns, kept packed from a parser to the map merge (no graph object per image

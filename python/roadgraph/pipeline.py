@@ -385,6 +385,13 @@ class Parser:
         unknown = set(stages) - set(names)
         if unknown:
             raise TypeError(f"replace: unknown stage(s) {sorted(unknown)}; the stages are {', '.join(names)}")
+        stage_types = {f.name: type(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        for k, v in stages.items():
+            if not isinstance(v, stage_types[k]):
+                raise TypeError(
+                    f"replace: {k} must be a {stage_types[k].__name__} stage, got {type(v).__name__} {v!r} "
+                    f"(keywords such as {k}=... go to rg.Parser(...))"
+                )
         new = object.__new__(Parser)
         for k in names:
             object.__setattr__(new, k, stages.get(k, getattr(self, k)))
