@@ -66,7 +66,7 @@ mod width;
 mod work;
 
 pub use params::ClassicParams;
-pub use parse::{graph_from_skeleton, graph_from_skeleton_batch, parse_batch, parse_mask};
+pub use parse::{graph_from_skeleton, graph_from_skeleton_batch, parse_batch, parse_map_mask, parse_mask};
 pub(crate) use parse::{DeadEnd, Staged};
 pub use polyline::douglas_peucker;
 pub use tiled::{parse_mask_by_strips, parse_pieces, required_overlap, thin_piece, PieceSkeleton, FIRST_OVERLAP, STRIP_ROWS};

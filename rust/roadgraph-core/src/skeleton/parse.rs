@@ -77,9 +77,42 @@ fn finish(mut work: Work, mask: Option<&[u8]>, p: &ClassicParams) -> Graph {
 /// Parse one road mask (nonzero = road) with the classic parser: thinning
 /// ([`crate::thin`]), the road width estimate of [`road_width_from`], then the rules of
 /// [`graph_from_skeleton`].
+/// The skeleton of an ego layout or any image parsed whole: the hairs of a ragged wide road
+/// are pruned before the width is estimated (see [`estimate_width`]).
 pub fn parse_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Graph> {
     Ok(Staged::new(mask, width, height, p)?.finish(p))
 }
+
+/// [`parse_mask`] without the hair pruning: the whole-map parse that the parse by pieces
+/// ([`super::parse_mask_by_strips`], [`super::parse_pieces`]) equals, where no piece sees
+/// the distances of the whole map.
+pub fn parse_map_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Graph> {
+    Ok(Staged::build(mask, width, height, p, None, false)?.finish(p))
+}
+
+/// The road width estimate of [`road_width_from`] for a traced skeleton of `mask`; with
+/// `hairs`, a skeleton with more than [`HAIRY_TIPS`] tips first loses the hairs of a ragged
+/// road border ([`Work::prune_hairs`]): a wide road's centre line with a hair to every bump of
+/// its border, whose pixels, counted as road length, would shrink the estimate below what
+/// prunes them.
+pub(super) fn estimate_width(mask: &[u8], width: usize, height: usize, work: &mut Work, hairs: bool) -> f32 {
+    let area = count_nonzero(mask);
+    if hairs && work.tips > HAIRY_TIPS {
+        let dist = super::width::chamfer(mask, width, height);
+        if work.prune_hairs(&dist, HAIR_FACTOR) > 0 {
+            let (len, tips) = work.kept_len_and_tips();
+            work.skel_len = len;
+            work.tips = tips;
+        }
+    }
+    road_width_from(area, work.skel_len, work.tips)
+}
+
+/// Skeletons with more tips than this are checked for the hairs of a ragged road border
+/// ([`Work::prune_hairs`]) before the road width is estimated.
+pub(super) const HAIRY_TIPS: usize = 16;
+/// A hair is at most this times its junction's distance to the background long (plus 2 px).
+const HAIR_FACTOR: f32 = 1.5;
 
 /// A dead end of the classic parser's graph (degree 1, not a border exit): its position and
 /// the unit direction in which its road leaves it (pointing out of the road's end).
@@ -110,12 +143,23 @@ impl Staged {
         p: &ClassicParams,
         road_width: Option<f32>,
     ) -> Result<Staged> {
+        Staged::build(mask, width, height, p, road_width, road_width.is_none())
+    }
+
+    fn build(
+        mask: &[u8],
+        width: usize,
+        height: usize,
+        p: &ClassicParams,
+        road_width: Option<f32>,
+        hairs: bool,
+    ) -> Result<Staged> {
         check_image("mask", mask, width, height)?;
         p.validate()?;
         let mut skel = vec![0u8; width * height];
         crate::thin::thin_into(mask, width, height, &mut skel, false)?;
         let mut work = Work::trace(&skel, width, height, 1.0);
-        let w = road_width.unwrap_or_else(|| road_width_from(count_nonzero(mask), work.skel_len, work.tips));
+        let w = road_width.unwrap_or_else(|| estimate_width(mask, width, height, &mut work, hairs));
         work.w = w;
         work.mark_exits(p.exit_margin * w + 1.0, Some(mask));
         work.cleanup(p);
@@ -229,6 +273,40 @@ mod tests {
         let g = graph_from_skeleton(&s, None, w, h, 5.0, &ClassicParams::default()).unwrap();
         assert_eq!(g.nodes.len(), 5, "{g:?}");
         assert_eq!(g.edges.len(), 4);
+    }
+
+    #[test]
+    fn a_wide_road_with_a_ragged_border_is_one_road() {
+        // a T of roads 60 px wide at 384 px, a 4 x 4 px bump every 8 px along two borders:
+        // thinning draws a hair to every bump (the width estimate must not count them)
+        let (w, h) = (384, 384);
+        let mut m = canvas(w, h);
+        for y in 100..160 {
+            hline(&mut m, w, y, 0, w - 1);
+        }
+        for y in 160..h {
+            for x in 162..222 {
+                m[y * w + x] = 1;
+            }
+        }
+        for x in (4..w - 8).step_by(8) {
+            for y in 96..100 {
+                hline(&mut m, w, y, x, x + 3);
+            }
+        }
+        for y in (180..h - 8).step_by(8) {
+            for x in 222..226 {
+                m[y * w + x] = 1;
+                m[(y + 1) * w + x] = 1;
+                m[(y + 2) * w + x] = 1;
+                m[(y + 3) * w + x] = 1;
+            }
+        }
+        let g = parse_mask(&m, w, h, &ClassicParams::default()).unwrap();
+        assert_eq!(g.nodes.len(), 4, "{g:?}");
+        assert_eq!(g.edges.len(), 3);
+        let staged = Staged::new(&m, w, h, &ClassicParams::default()).unwrap();
+        assert!((staged.road_width() - 60.0).abs() < 9.0, "width {}", staged.road_width());
     }
 
     #[test]

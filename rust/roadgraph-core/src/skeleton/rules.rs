@@ -27,6 +27,48 @@ impl Work {
         (pts, if b.a == n { b.b } else { b.a })
     }
 
+    /// Remove the hairs of a ragged road border: branches from a junction to a free end (not
+    /// within 2 px of the image border) no longer than `factor` times the junction's distance
+    /// to the background (`dist`, chamfer units of [`super::width::chamfer`]) plus 2 px. Such
+    /// a branch only reaches from a road's centre line to its own border. Returns how many.
+    pub(super) fn prune_hairs(&mut self, dist: &[u32], factor: f32) -> usize {
+        let (w, h) = (self.width, self.height);
+        let (wmax, hmax) = ((w - 1) as f32, (h - 1) as f32);
+        let mut hairs = Vec::new();
+        for (k, b) in self.branches.iter().enumerate() {
+            if !b.alive || b.a == b.b {
+                continue;
+            }
+            let (da, db) = (self.degree(b.a), self.degree(b.b));
+            let (end, base) = match (da, db) {
+                (1, d) if d >= 3 => (b.a, b.b),
+                (d, 1) if d >= 3 => (b.b, b.a),
+                _ => continue,
+            };
+            let e = self.nodes[end].pos();
+            if e[0] < 2.0 || e[1] < 2.0 || e[0] > wmax - 2.0 || e[1] > hmax - 2.0 {
+                continue;
+            }
+            let q = self.nodes[base].pos();
+            let (x, y) = ((q[0].round().max(0.0) as usize).min(w - 1), (q[1].round().max(0.0) as usize).min(h - 1));
+            let reach = dist[y * w + x] as f32 / 3.0;
+            if b.len <= factor * reach + 2.0 {
+                hairs.push((k, end));
+            }
+        }
+        let mut bases = Vec::new();
+        for &(k, end) in &hairs {
+            let b = &self.branches[k];
+            bases.push(if b.a == end { b.b } else { b.a });
+            self.kill_branch(k);
+            self.nodes[end].alive = false;
+        }
+        for n in bases {
+            self.dissolve(n);
+        }
+        hairs.len()
+    }
+
     /// Dissolve a node with exactly two branch ends (not a loop on itself) into one branch.
     fn dissolve(&mut self, n: usize) -> bool {
         if !self.nodes[n].alive || self.nodes[n].exit.is_some() || self.at[n].len() != 2 {

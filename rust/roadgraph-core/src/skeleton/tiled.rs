@@ -1,5 +1,5 @@
 //! The classic parser on a large map, computed by pieces (strips or tiles) but equal to the
-//! whole-map parse ([`super::parse_mask`] of the whole map), node for node.
+//! whole-map parse ([`super::parse_map_mask`] of the whole map), node for node.
 //!
 //! # Why it is exact
 //! 1. **Pixels.** [`thin_piece`] thins a *window*: a piece's *core* (the part of the map it
@@ -258,7 +258,7 @@ fn join(map_width: usize, map_height: usize, pieces: &[PieceSkeleton]) -> Result
 }
 
 /// The classic parse of a `map_width` x `map_height` map from its pieces ([`thin_piece`] of
-/// cores that cover the map exactly once, in any order): equal to [`super::parse_mask`] of
+/// cores that cover the map exactly once, in any order): equal to [`super::parse_map_mask`] of
 /// the whole map. Errors on cores that overlap or leave a gap, inconsistent piece data, or
 /// an overlap smaller than [`required_overlap`] of the largest iteration count.
 pub fn parse_pieces(map_width: usize, map_height: usize, pieces: &[PieceSkeleton], p: &ClassicParams) -> Result<Graph> {
@@ -283,7 +283,7 @@ pub const FIRST_OVERLAP: usize = 48;
 
 /// The classic parse of a whole `width` x `height` mask by strips of `rows` core rows
 /// (pieces in parallel, each its own window of the mask, no copy): equal to
-/// [`super::parse_mask`], with the pixel work's memory bounded by the strips in flight.
+/// [`super::parse_map_mask`], with the pixel work's memory bounded by the strips in flight.
 /// Overlaps start at [`FIRST_OVERLAP`] and grow until [`required_overlap`] holds for all.
 pub fn parse_mask_by_strips(mask: &[u8], width: usize, height: usize, rows: usize, p: &ClassicParams) -> Result<Graph> {
     check_image("mask", mask, width, height)?;

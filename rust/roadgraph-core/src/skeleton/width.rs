@@ -20,6 +20,42 @@ pub(super) fn count_nonzero(buf: &[u8]) -> usize {
     n + chunks.remainder().iter().filter(|&&v| v != 0).count()
 }
 
+/// Chamfer distances (3-4 weights: 3 per step along an axis, 4 diagonally) from each road
+/// pixel of `mask` to the nearest background pixel or the image's outside, 0 off the road;
+/// divided by 3 they are Euclidean distances within about 8 %.
+pub(super) fn chamfer(mask: &[u8], width: usize, height: usize) -> Vec<u32> {
+    const INF: u32 = u32::MAX / 4;
+    let mut d: Vec<u32> = mask.iter().map(|&v| if v != 0 { INF } else { 0 }).collect();
+    let at = |d: &[u32], x: isize, y: isize| -> u32 {
+        if x < 0 || y < 0 || x >= width as isize || y >= height as isize {
+            0
+        } else {
+            d[y as usize * width + x as usize]
+        }
+    };
+    for y in 0..height as isize {
+        for x in 0..width as isize {
+            let i = y as usize * width + x as usize;
+            if d[i] != 0 {
+                let v =
+                    (at(&d, x - 1, y) + 3).min(at(&d, x, y - 1) + 3).min(at(&d, x - 1, y - 1) + 4).min(at(&d, x + 1, y - 1) + 4);
+                d[i] = d[i].min(v);
+            }
+        }
+    }
+    for y in (0..height as isize).rev() {
+        for x in (0..width as isize).rev() {
+            let i = y as usize * width + x as usize;
+            if d[i] != 0 {
+                let v =
+                    (at(&d, x + 1, y) + 3).min(at(&d, x, y + 1) + 3).min(at(&d, x + 1, y + 1) + 4).min(at(&d, x - 1, y + 1) + 4);
+                d[i] = d[i].min(v);
+            }
+        }
+    }
+    d
+}
+
 /// Road width `w` from the road area `A`, skeleton length `L` and number of skeleton tips
 /// `t`: thinning stops about `w / 2` short of each road end, so `A = w (L + t w / 2)`.
 pub fn road_width_from(area: usize, len: usize, tips: usize) -> f32 {
@@ -61,7 +97,11 @@ pub fn road_width_of(mask: &[u8], skel: &[u8], width: usize, height: usize) -> R
     check_image("mask", mask, width, height)?;
     check_image("skeleton", skel, width, height)?;
     let (len, tips) = length_and_tips(skel, width, height);
-    Ok(road_width_from(count_nonzero(mask), len, tips))
+    if tips <= super::parse::HAIRY_TIPS {
+        return Ok(road_width_from(count_nonzero(mask), len, tips));
+    }
+    let mut work = super::work::Work::trace(skel, width, height, 1.0);
+    Ok(super::parse::estimate_width(mask, width, height, &mut work, true))
 }
 
 /// [`road_width_of`] for a batch of `n` masks and their skeletons `(n, height, width)`,

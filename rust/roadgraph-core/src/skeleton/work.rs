@@ -86,6 +86,20 @@ impl Work {
         self.at[n].len()
     }
 
+    /// Skeleton pixels and tips of what the branches still alive cover: [`Work::skel_len`] and
+    /// [`Work::tips`] without the removed branches (a branch's end pixels are its nodes').
+    pub(super) fn kept_len_and_tips(&self) -> (usize, usize) {
+        let inner: usize = self.branches.iter().filter(|b| b.alive).map(|b| b.pts.len().saturating_sub(2)).sum();
+        let (mut nodes, mut tips) = (0usize, 0usize);
+        for (n, node) in self.nodes.iter().enumerate() {
+            if node.alive && !self.at[n].is_empty() {
+                nodes += 1;
+                tips += (self.at[n].len() == 1) as usize;
+            }
+        }
+        (inner + nodes, tips)
+    }
+
     pub(super) fn kill_branch(&mut self, k: usize) {
         self.branches[k].alive = false;
         let (a, b) = (self.branches[k].a, self.branches[k].b);

@@ -1,6 +1,6 @@
 use super::*;
 use crate::raster::draw_graph;
-use crate::skeleton::parse_mask;
+use crate::skeleton::parse_map_mask as parse_mask;
 
 /// A map of thick roads: shallow diagonals, a junction at `(jx, jy)`, a ring, a wide square.
 fn road_map(w: usize, h: usize, jx: f32, jy: f32, width: f32) -> Vec<u8> {
