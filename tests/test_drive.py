@@ -206,6 +206,57 @@ def test_pose_graph_settings_are_checked():
         MapBuilder(registration={"closure_m": 0.0})
     with pytest.raises(ValueError, match="drift_model"):
         MapBuilder(registration={"drift_model": "spline"})
+    with pytest.raises(ValueError, match="drift_scales"):
+        MapBuilder(registration={"drift_scales": (0.0, 1.0)})
+    with pytest.raises(ValueError, match="gate_sigmas"):
+        MapBuilder(registration={"gate_sigmas": -1.0})
+
+
+def _line_poses(n: int) -> np.ndarray:
+    return np.array([[0.0, 5.0 * k, math.pi / 2] for k in range(n)])
+
+
+def test_drift_amplitude_is_the_one_the_closures_make_likely():
+    from roadgraph.drive import RegistrationParams, _solve_drift_gp
+
+    given = _line_poses(300)
+    s = given[:, 1]
+    reg = RegistrationParams(drift_model="gp", drift_scales=(0.1, 0.3, 1.0))
+    rng = np.random.default_rng(0)
+    # metres and degrees of smooth drift along x, y and yaw
+    drift = np.stack([3.0 * np.sin(s / 120.0), 3.0 * np.cos(s / 150.0), np.radians(2.0) * np.sin(s / 100.0)], axis=1)
+    lever = np.zeros(2)
+
+    def closures(truth: np.ndarray) -> list:
+        return [(k, k - 100, truth[k] - truth[k - 100], None, lever, lever) for k in range(100, 300, 4)]
+
+    # closures that measure a drift of metres: the full amplitude, and the drift recovered
+    c, a = _solve_drift_gp(given, closures(drift + rng.normal(0, 0.2, drift.shape)), reg)
+    assert a == 1.0
+    d = c[:, 0] - c[:, 0].mean()
+    assert np.corrcoef(d, drift[:, 0] - drift[:, 0].mean())[0, 1] > 0.9
+    # closures that measure only 0.3 m / 0.5 degree of white noise: a small drift, the frames hardly moved
+    c, a = _solve_drift_gp(given, closures(rng.normal(0, 1, drift.shape) * [0.3, 0.3, np.radians(0.5)]), reg)
+    assert a < 1.0
+    assert np.abs(c[:, :2]).max() < 0.5
+
+
+def test_a_closure_the_drift_prior_rules_out_is_not_fused():
+    b = MapBuilder(registration={"drift_model": "gp", "gate_sigmas": 3.0})
+    b._given = [tuple(p) for p in _line_poses(300)]
+    lever = np.zeros(2)
+    jump = np.array([7.0, 0.0, 0.0])
+    # 14 frames (70 m) apart two poses differ by 1.9 m (1 sigma) under 3 m of drift over 150 m:
+    # 7 m is a false match; 200 frames apart the drifts are independent and 7 m is plausible
+    assert not b._plausible((20, 6, jump, None, lever, lever))
+    assert b._plausible((206, 6, jump, None, lever, lever))
+    assert b._plausible((20, 6, jump / 7.0, None, lever, lever))
+    # across a straight road only the offset across it counts
+    assert b._plausible((20, 6, jump, np.array([0.0, 1.0]), lever, lever))
+    # after a solve that chose a tenth of the drift, 2.5 m is too much even far apart
+    b._drift_scale = 0.1
+    assert not b._plausible((206, 6, jump / 2.8, None, lever, lever))
+    assert MapBuilder(registration={"gate_sigmas": 0.0})._plausible((20, 6, jump, None, lever, lever))
 
 
 def _parallel_world(spacing: float, count: int) -> tuple[np.ndarray, np.ndarray]:

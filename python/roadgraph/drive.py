@@ -48,7 +48,7 @@ from typing import Any
 import cv2
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import splu, spsolve
 
 from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
@@ -500,6 +500,12 @@ class RegistrationParams:
     drift_length_m: float = 150.0
     noise_m: float = 0.1
     noise_deg: float = 0.1
+    drift_scales: tuple[float, ...] = (1.0,)
+    gate_sigmas: float = 0.0
+    gate_min_m: float = 1.5
+    gate_min_deg: float = 1.0
+    gate_keep: bool = True
+    delayed: bool = False
 
     def validate(self) -> RegistrationParams:
         """``self``, or a ValueError naming the first setting out of range."""
@@ -534,10 +540,14 @@ class RegistrationParams:
             ("drift_length_m", self.drift_length_m > 0),
             ("noise_m", self.noise_m >= 0),
             ("noise_deg", self.noise_deg >= 0),
+            ("gate_sigmas", self.gate_sigmas >= 0),
+            ("gate_min_m", self.gate_min_m >= 0),
+            ("gate_min_deg", self.gate_min_deg >= 0),
+            ("drift_scales", len(self.drift_scales) >= 1 and all(0 < float(a) <= 1 for a in self.drift_scales)),
         ]
         for name, ok in checks:
             v = getattr(self, name)
-            if not ok or (not isinstance(v, str) and not math.isfinite(float(v))):
+            if not ok or (isinstance(v, (int, float)) and not math.isfinite(float(v))):
                 raise ValueError(f"registration: {name} out of range, got {v!r}")
         return self
 
@@ -634,6 +644,12 @@ class MapBuilder:
         self.hit, self.miss, self.limit = float(hit), float(miss), float(limit)
         self.road_width = float(road_width)
         self._grid = _Grid(res, int(chunk))
+        # registration layer: the frames older than min_age only, at the registration
+        # resolution (chunks of the same world extent as the grid's)
+        f = max(1, int(self.reg.factor))
+        delayed = self.register and self.reg.delayed and int(chunk) % f == 0
+        self._rgrid: _Grid | None = _Grid(res * f, int(chunk) // f) if delayed else None
+        self._delay: list[tuple[int, np.ndarray]] = []  # frames not yet old enough for it
         self._tiles: dict[tuple[int, int], Graph | None] = {}
         self._dirty: set[tuple[int, int]] = set()
         self._corr = np.zeros(3)
@@ -647,6 +663,7 @@ class MapBuilder:
         self._closures: list[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]] = []
         self._evidence: list[tuple[bool, np.ndarray]] = []  # each frame's evidence, for a repaint
         self._solved = 0  # loop closures the current world was painted with
+        self._drift_scale = 1.0  # the drift amplitude (a fraction of the prior) the last "gp" solve chose
         self._chunk_frames: dict[tuple[int, int], list[int]] = {}  # the frames that painted each chunk
         self._last_match: tuple[int, np.ndarray | None, np.ndarray | None] = (-1, None, None)
 
@@ -654,6 +671,8 @@ class MapBuilder:
     def __setstate__(self, state: dict[str, Any]) -> None:
         # a state written before the pose graph: no kept evidence, so no repaint (optimize off)
         self.__dict__.update(state)
+        if "_rgrid" not in state:  # a state written before the registration layer
+            self._rgrid, self._delay = None, []
         if "_closures" not in state:
             self._closures, self._evidence, self._solved, self._chunk_frames = [], [], 0, {}
             self._last_match = (-1, None, None)
@@ -683,9 +702,10 @@ class MapBuilder:
         return len(self._given)
 
     def memory_bytes(self) -> int:
-        """Bytes held by the world grid (after fusing the frames waiting for their parse)."""
+        """Bytes held by the world grid and the registration layer (after fusing the frames
+        waiting for their parse)."""
         self._flush()
-        return self._grid.nbytes()
+        return self._grid.nbytes() + (self._rgrid.nbytes() if self._rgrid is not None else 0)
 
     def save_state(self, path: str | os.PathLike) -> None:
         """Pickle the builder (grid, tile graphs, correction, poses) to ``path`` atomically."""
@@ -801,27 +821,42 @@ class MapBuilder:
             t = self._register(p, pose)
             t = self._confirmed(t)
             if t is not None:
-                ok = True
-                pose = pose + t
                 r = self.reg
-                self._corr = self._corr + r.gain * t
+                measured = pose + t
                 ref, across, q = self._last_match
-                if r.optimize and 0 <= ref < len(self._fused) and q is not None:
+                closure = None
+                if 0 <= ref < len(self._fused) and q is not None:
                     # a loop closure: where this frame puts the matched place minus where the
                     # reference frame put it, as fused (a correction (dx, dy, dyaw) of frame j
                     # moves a point q by (dx, dy) + dyaw J (q - position_j))
                     k = len(self._fused)
                     lk, lr = _lever(q, given), _lever(q, self._given[ref])
-                    ck, cr = pose - given, np.asarray(self._fused[ref]) - np.asarray(self._given[ref])
+                    ck, cr = measured - given, np.asarray(self._fused[ref]) - np.asarray(self._given[ref])
                     meas = np.r_[ck[:2] + ck[2] * lk - cr[:2] - cr[2] * lr, ck[2] - cr[2]]
                     a = None if across is None else np.asarray(across, np.float64)
-                    self._closures.append((k, ref, meas, a, lk, lr))
+                    closure = (k, ref, meas, a, lk, lr)
+                # a closure the drift prior makes unlikely (two frames this far apart along the
+                # drive differ by more than gate_sigmas of it) is kept for the pose graph to weigh,
+                # but the frame is fused at its predicted pose and the correction state stays:
+                # one false match does not run away
+                ok = closure is None or self._plausible(closure)
+                if ok:
+                    pose = measured
+                    self._corr = self._corr + r.gain * t
+                if r.optimize and closure is not None and (ok or r.gate_keep):
+                    self._closures.append(closure)
         self._corr *= 1.0 - self.reg.leak
         self.registered.append(ok)
         if self.register and self.reg.optimize:
             self._store(p)
         self._paint(p, pose, len(self._fused))
         self._fused.append((float(pose[0]), float(pose[1]), float(pose[2])))
+        if self._rgrid is not None:
+            # the registration layer holds the frames at least min_age older than the next one
+            self._delay.append((len(self._fused) - 1, p))
+            while self._delay and self._delay[0][0] <= len(self._fused) - max(0, int(self.reg.min_age)):
+                j, pj = self._delay.pop(0)
+                self._paint(pj, np.asarray(self._fused[j]), j, grid=self._rgrid)
         ev = int(self.reg.optimize_every)
         if ev > 0 and len(self._fused) % ev == 0:
             self._optimize()
@@ -866,7 +901,7 @@ class MapBuilder:
             return False
         given = self.given_poses[: len(self._fused)]  # frames waiting for their parse are not fused yet
         if self.reg.drift_model == "gp":
-            c = _solve_drift_gp(given, self._closures, self.reg)
+            c, self._drift_scale = _solve_drift_gp(given, self._closures, self.reg)
         else:
             c = _solve_pose_graph(given, self._closures, self.reg, self.frame_m)
         self._solved = len(self._closures)
@@ -891,15 +926,41 @@ class MapBuilder:
         for key in keys:
             frames.update(self._chunk_frames.pop(key, []))
         self._grid.clear(keys)
+        if self._rgrid is not None:
+            self._rgrid.clear(keys)
+        waiting = self._delay[0][0] if self._delay else len(self._fused)  # frames not in the registration layer yet
         for k in moved:
             self._fused[k] = (float(new[k, 0]), float(new[k, 1]), float(new[k, 2]))
         for k in sorted(frames):
-            self._paint(self._stored(k), np.asarray(self._fused[k]), k, keys)
+            ev = self._stored(k)
+            self._paint(ev, np.asarray(self._fused[k]), k, keys)
+            if self._rgrid is not None and k < waiting:
+                self._paint(ev, np.asarray(self._fused[k]), k, keys, grid=self._rgrid)
         for ci, cj in keys:
             self._mark_dirty((ci * cch, cj * cch, cch, cch))
         self._corr = c[-1].copy()
         self._graph = None
         return True
+
+    def _plausible(self, closure: tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]) -> bool:
+        """Whether a loop closure lies within ``gate_sigmas`` of what the drift prior allows for
+        two frames ``ds`` apart along the drive: per axis ``sqrt(2 (a prior)^2 (1 - exp(-(ds /
+        drift_length_m)^2)) + 2 noise^2 + closure^2)`` (``a``: the amplitude the last ``"gp"``
+        solve chose, 1 before; never under ``gate_min_m`` / ``gate_min_deg``)."""
+        r = self.reg
+        if r.gate_sigmas <= 0:
+            return True
+        k, ref, meas, across, _, _ = closure
+        g = np.asarray(self._given[ref : k + 1], np.float64)
+        ds = float(np.hypot(*(g[1:, :2] - g[:-1, :2]).T).sum()) if len(g) > 1 else 0.0
+        a = float(getattr(self, "_drift_scale", 1.0))
+        f = 2.0 * (1.0 - math.exp(-((ds / r.drift_length_m) ** 2)))
+        sm = math.sqrt((a * r.prior_m) ** 2 * f + 2 * r.noise_m**2 + r.closure_m**2)
+        sd = math.sqrt((a * r.prior_deg) ** 2 * f + 2 * r.noise_deg**2 + r.closure_deg**2)
+        gm = max(r.gate_min_m, r.gate_sigmas * sm)
+        gd = math.radians(max(r.gate_min_deg, r.gate_sigmas * sd))
+        d = float(abs(across @ meas[:2])) if across is not None else math.hypot(float(meas[0]), float(meas[1]))
+        return d <= gm and abs(float(meas[2])) <= gd
 
     def _confirmed(self, t: np.ndarray | None) -> np.ndarray | None:
         """``t``, or None while a jump (an offset over ``confirm_m``) waits for the next frame
@@ -915,8 +976,12 @@ class MapBuilder:
         self._last_t = t
         return None
 
-    def _paint(self, p: np.ndarray, pose: np.ndarray, index: int, only: set[tuple[int, int]] | None = None) -> None:
-        res = self._grid.res
+    def _paint(
+        self, p: np.ndarray, pose: np.ndarray, index: int, only: set[tuple[int, int]] | None = None, grid: _Grid | None = None
+    ) -> None:
+        """Add a frame's evidence to the world grid (or to ``grid``: the registration layer)."""
+        g = self._grid if grid is None else grid
+        res = g.res
         box = self._bbox(pose, res)
         # outside the frame -1: a pixel counts as seen when at least half its interpolation
         # support lies inside (a road pixel) or all of it (background)
@@ -926,7 +991,9 @@ class MapBuilder:
         road = covered & (q >= 0)
         ev = q * np.where(road, np.float32(2 * self.hit), np.float32(2 * self.miss))
         ev[~covered] = 0
-        touched = self._grid.add(box[0], box[1], ev, covered, road, self.limit, index, only)
+        touched = g.add(box[0], box[1], ev, covered, road, self.limit, index, only)
+        if grid is not None:
+            return
         if self.register and self.reg.optimize:
             for key in touched:
                 self._chunk_frames.setdefault(key, []).append(index)
@@ -956,11 +1023,22 @@ class MapBuilder:
         big = self._grid.read("logodds", (i0 - m) * f, (j0 - m) * f, (w + 2 * m) * f, (h + 2 * m) * f)
         first = self._grid.read("first", (i0 - m) * f, (j0 - m) * f, (w + 2 * m) * f, (h + 2 * m) * f)
         old = first <= len(self._fused) - max(0, int(r.min_age))
-        world: np.ndarray = np.where(old, np.tanh(big / 2.0), 0.0).astype(np.float32)
-        seen: np.ndarray = old.astype(np.float32)
-        if f > 1:
-            world = cv2.resize(world, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
-            seen = cv2.resize(seen, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
+        world: np.ndarray
+        seen: np.ndarray
+        if self._rgrid is not None:
+            # what the frames at least min_age older said, and only they (the world grid's
+            # cells first seen by them carry the later frames' votes as well, which share
+            # this frame's pose error and would pull the match toward it)
+            rlo = self._rgrid.read("logodds", i0 - m, j0 - m, w + 2 * m, h + 2 * m)
+            rcov = self._rgrid.read("cover", i0 - m, j0 - m, w + 2 * m, h + 2 * m) > 0
+            world = np.where(rcov, np.tanh(rlo / 2.0), 0.0).astype(np.float32)
+            seen = rcov.astype(np.float32)
+        else:
+            world = np.where(old, np.tanh(big / 2.0), 0.0).astype(np.float32)
+            seen = old.astype(np.float32)
+            if f > 1:
+                world = cv2.resize(world, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
+                seen = cv2.resize(seen, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
         frame_ev = (2.0 * p - 1.0).astype(np.float32)
         yaws = np.linspace(-1.0, 1.0, max(1, int(r.yaw_steps))) * math.radians(r.window_deg) if r.yaw_steps > 1 else np.zeros(1)
         mid = len(yaws) // 2
@@ -1228,14 +1306,18 @@ def _solve_drift_gp(
     given: np.ndarray,
     closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
     reg: RegistrationParams,
-) -> np.ndarray:
-    """Corrections (N, 3) float64: the posterior mean of the drift given the loop closures,
+) -> tuple[np.ndarray, float]:
+    """Corrections (N, 3) float64 and the amplitude chosen: the posterior mean of the drift given the loop closures,
     the drift a Gaussian process along the distance driven ``s`` with covariance
-    ``prior^2 exp(-(ds / drift_length_m)^2)`` per axis (cut where it falls under 1e-4, a
-    sparse matrix) plus ``noise^2`` white; Huber-robust (reweighted at 2 sigma)."""
+    ``(a prior)^2 exp(-(ds / drift_length_m)^2)`` per axis (cut where it falls under 1e-4, a
+    sparse matrix) plus ``noise^2`` white; Cauchy-robust (reweighted at ``robust_k`` sigmas).
+    The amplitude ``a`` is the one of ``reg.drift_scales`` under which the closures are most
+    likely (the marginal likelihood, with the robust weights of the widest prior): closures
+    that measure only white pose noise and the parse's jitter choose a small drift, which
+    then moves the frames little."""
     n = len(given)
     if not closures:
-        return np.zeros((n, 3))
+        return np.zeros((n, 3)), 1.0
     (cr, cc, cv), y, sig, m = _closure_rows(closures, reg)
     H = sp.csr_matrix((np.asarray(cv, np.float64), (np.asarray(cr), np.asarray(cc))), shape=(m, 3 * n))
     dist = np.r_[0.0, np.cumsum(np.hypot(*(given[1:, :2] - given[:-1, :2]).T))]
@@ -1250,17 +1332,38 @@ def _solve_drift_gp(
     nug = np.array([reg.noise_m**2, reg.noise_m**2, math.radians(reg.noise_deg) ** 2])
     rows = np.concatenate([3 * kr + d for d in range(3)])
     cols = np.concatenate([3 * kc + d for d in range(3)])
-    vals = np.concatenate([var[d] * kv + nug[d] * (kr == kc) for d in range(3)])
-    P = sp.csr_matrix((vals, (rows, cols)), shape=(3 * n, 3 * n))
-    PHt = (P @ H.T).tocsc()
-    S = (H @ PHt).tocsc()
-    w = np.ones(m)
-    for _ in range(int(reg.robust_iterations)):
-        alpha = spsolve((S + sp.diags(sig**2 / np.maximum(w, 1e-6))).tocsc(), y)
-        c = PHt @ alpha
-        res = np.abs(H @ c - y) / sig
-        w = 1.0 / (1.0 + (res / reg.robust_k) ** 2)  # Cauchy: a far-off closure loses its say
-    return np.asarray(c, np.float64).reshape(n, 3)
+    Pd = sp.csr_matrix((np.concatenate([var[d] * kv for d in range(3)]), (rows, cols)), shape=(3 * n, 3 * n))
+    Pn = sp.diags(np.tile(nug, n))
+    PdHt, PnHt = (Pd @ H.T).tocsc(), (Pn @ H.T).tocsc()
+    Sd, Sn = (H @ PdHt).tocsc(), (H @ PnHt).tocsc()
+
+    def factor(a2: float, w: np.ndarray) -> Any:
+        return splu((a2 * Sd + Sn + sp.diags(sig**2 / np.maximum(w, 1e-6))).tocsc())
+
+    def fit(a2: float) -> tuple[np.ndarray, np.ndarray]:
+        """Robust posterior at amplitude^2 ``a2``: (closure weights, alpha)."""
+        w = np.ones(m)
+        alpha = np.zeros(m)
+        for _ in range(int(reg.robust_iterations)):
+            alpha = factor(a2, w).solve(y)
+            res = np.abs(a2 * (Sd @ alpha) + Sn @ alpha - y) / sig
+            w = 1.0 / (1.0 + (res / reg.robust_k) ** 2)  # Cauchy: a far-off closure loses its say
+        return w, alpha
+
+    scales = sorted({float(a) for a in reg.drift_scales} | {1.0})
+    w, alpha = fit(scales[-1] ** 2)
+    best = scales[-1]
+    if len(scales) > 1:
+        lls = []
+        for a in scales:
+            lu = factor(a * a, w)
+            logdet = float(np.log(np.abs(lu.U.diagonal())).sum())
+            lls.append(-0.5 * float(y @ lu.solve(y)) - 0.5 * logdet)
+        best = scales[int(np.argmax(lls))]
+        if best != scales[-1]:
+            w, alpha = fit(best**2)
+    c = best * best * (PdHt @ alpha) + PnHt @ alpha
+    return np.asarray(c, np.float64).reshape(n, 3), best
 
 
 def _parse(method: Any, frames: np.ndarray, kwargs: Mapping[str, Any]) -> list[Graph]:
