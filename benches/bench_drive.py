@@ -16,13 +16,19 @@ Drives (:func:`roadgraph.osm_drive.simulate_drive`): random walks of ``--frames`
 Methods, each parsed by the classic parser:
 
 - ``graph``: ``MapBuilder()``, the default: per-frame graphs voted in a log-odds world grid,
-  registration (8 m / 3 degree window), the pose graph over the frames (the world repainted
-  from its poses), world tiles parsed;
+  registration (8 m / 3 degree window) against a layer of the frames at least 12 frames older,
+  the Gaussian-process pose graph over the frames solved and repainted every 50 frames (its
+  amplitude chosen by the closures, closures the drift prior rules out not fused), world tiles
+  parsed;
 - ``graph-noreg``: the same without registration;
 - ``graph-nopg``: the default without the pose graph (the map stays where the first pass put it);
-- ``graph-w4``: the default with the narrower window of 1ffaf4e (4 m, 2 degrees, 5 yaw steps);
-- ``graph-gp50``: the default with the Gaussian-process drift model, solved and repainted every
-  50 frames (``drift_model="gp", optimize_every=50``);
+- ``graph-nodelay``: the default registering to the whole world grid's cells first seen 12
+  frames before (the registration of 1ffaf4e);
+- ``graph-nogate``: the default without the gate on closures (``gate_sigmas=0``);
+- ``graph-walk``: the default of bd77c8b: the random-walk pose graph solved at ``graph()``, no
+  gate, no registration layer, yaw closures within 0.5 degree, ``min_gain=0.2``;
+- ``graph-gp50``: the Gaussian-process setting of bd77c8b (``graph-walk`` with
+  ``drift_model="gp", optimize_every=50``);
 - ``evidence``: ``MapBuilder(fusion="evidence")`` (the frames' own evidence in log-odds);
 - ``evidence-noreg``: the same without registration;
 - ``or``: OR-paint: every frame painted into one global raster at its pose (a pixel is road
@@ -63,6 +69,25 @@ SCENARIOS: dict[str, dict[str, Any]] = {
     "clean": {},
     "white": {"preset": "medium", "noise_m": 0.3, "noise_deg": 0.5},
     "drift": {"preset": "medium", "drift_m": 3.0, "drift_deg": 2.0, "drift_length_m": 150.0},
+}
+
+
+#: the registration settings of the builder variants (``graph-<name>``)
+OLD_DEFAULT: dict[str, Any] = {
+    "drift_model": "walk",
+    "optimize_every": 0,
+    "drift_scales": (1.0,),
+    "gate_sigmas": 0.0,
+    "delayed": False,
+    "closure_deg": 0.5,
+    "min_gain": 0.2,
+}
+METHOD_REGISTRATION: dict[str, dict[str, Any]] = {
+    "nopg": {"optimize": False},
+    "nodelay": {"delayed": False},
+    "nogate": {"gate_sigmas": 0.0},
+    "walk": OLD_DEFAULT,
+    "gp50": {**OLD_DEFAULT, "drift_model": "gp", "optimize_every": 50},
 }
 
 
@@ -161,13 +186,7 @@ def run_method(method: str, drive: Any) -> tuple[Any, float, Any]:
     if method in ("or", "mean"):
         g = paint(drive, method)
         return g, len(drive.frames) / (time.perf_counter() - t), None
-    reg: dict[str, Any] | None = None
-    if method.endswith("-w4"):
-        reg = {"window_m": 4.0, "window_deg": 2.0, "yaw_steps": 5}
-    elif method.endswith("-nopg"):
-        reg = {"optimize": False}
-    elif method.endswith("-gp50"):
-        reg = {"drift_model": "gp", "optimize_every": 50}
+    reg: dict[str, Any] | None = METHOD_REGISTRATION.get(method.split("-", 1)[-1]) if "-" in method else None
     b = MapBuilder(
         register=not method.endswith("-noreg"), fusion="evidence" if method.startswith("evidence") else "graph", registration=reg
     )
@@ -188,6 +207,7 @@ def throughput(net: Any, frames: int, restore_frames: int, repeats: int = 3) -> 
     out = []
     configs: list[tuple[str, dict[str, Any], int]] = [
         ("graph", {}, frames),
+        ("graph-walk", {"registration": OLD_DEFAULT}, frames),
         ("graph-noreg", {"register": False}, frames),
         ("evidence", {"fusion": "evidence"}, frames),
         ("evidence-noreg", {"fusion": "evidence", "register": False}, frames),
@@ -267,7 +287,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--methods",
         nargs="+",
-        default=["graph", "graph-noreg", "graph-nopg", "graph-w4", "graph-gp50", "evidence", "evidence-noreg", "or", "mean"],
+        default=[
+            "graph",
+            "graph-noreg",
+            "graph-nopg",
+            "graph-nodelay",
+            "graph-nogate",
+            "graph-walk",
+            "graph-gp50",
+            "evidence",
+            "evidence-noreg",
+            "or",
+            "mean",
+        ],
     )
     ap.add_argument("--memory-frames", type=int, default=2000, help="frames of the long drive (5 m apart: 10 km) for peak memory")
     ap.add_argument("--speed-frames", type=int, default=400, help="frames of the throughput drive (0: skip)")

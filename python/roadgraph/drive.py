@@ -491,21 +491,22 @@ class RegistrationParams:
     prior_m: float = 3.0
     prior_deg: float = 2.0
     closure_m: float = 0.5
-    closure_deg: float = 0.5
-    drift_model: str = "walk"
-    optimize_every: int = 0
+    closure_deg: float = 2.0
+    drift_model: str = "gp"
+    optimize_every: int = 50
     robust_k: float = 2.0
     repaint_m: float = 0.0
     robust_iterations: int = 6
     drift_length_m: float = 150.0
     noise_m: float = 0.1
     noise_deg: float = 0.1
-    drift_scales: tuple[float, ...] = (1.0,)
-    gate_sigmas: float = 0.0
+    drift_scales: tuple[float, ...] = (0.1, 0.3, 1.0)
+    gate_sigmas: float = 3.0
     gate_min_m: float = 1.5
     gate_min_deg: float = 1.0
     gate_keep: bool = True
-    delayed: bool = False
+    delayed: bool = True
+    solve_window: int = 400
 
     def validate(self) -> RegistrationParams:
         """``self``, or a ValueError naming the first setting out of range."""
@@ -541,6 +542,7 @@ class RegistrationParams:
             ("noise_m", self.noise_m >= 0),
             ("noise_deg", self.noise_deg >= 0),
             ("gate_sigmas", self.gate_sigmas >= 0),
+            ("solve_window", int(self.solve_window) >= 0),
             ("gate_min_m", self.gate_min_m >= 0),
             ("gate_min_deg", self.gate_min_deg >= 0),
             ("drift_scales", len(self.drift_scales) >= 1 and all(0 < float(a) <= 1 for a in self.drift_scales)),
@@ -859,7 +861,7 @@ class MapBuilder:
                 self._paint(pj, np.asarray(self._fused[j]), j, grid=self._rgrid)
         ev = int(self.reg.optimize_every)
         if ev > 0 and len(self._fused) % ev == 0:
-            self._optimize()
+            self._optimize(int(self.reg.solve_window))
         return pose
 
     def _store(self, p: np.ndarray) -> None:
@@ -892,7 +894,11 @@ class MapBuilder:
         self._flush()
         return self._optimize()
 
-    def _optimize(self) -> bool:
+    def _optimize(self, window: int = 0) -> bool:
+        """Solve and repaint; ``window > 0``: only the last ``window`` frames are solved for (the
+        older ones keep their corrections: closures to them are measurements of the newer frame
+        alone, and the window's first frames are held near their corrections), so that the
+        periodic solves of a long drive cost a bounded amount of work."""
         if (
             not (self.register and self.reg.optimize)
             or len(self._closures) == self._solved
@@ -900,11 +906,17 @@ class MapBuilder:
         ):
             return False
         given = self.given_poses[: len(self._fused)]  # frames waiting for their parse are not fused yet
+        n = len(given)
+        lo = max(0, n - int(window)) if window > 0 else 0
+        c = np.asarray(self._fused, np.float64) - given
+        closures = self._closures if lo == 0 else _window_closures(self._closures, c, lo, self.reg)
         if self.reg.drift_model == "gp":
-            c, self._drift_scale = _solve_drift_gp(given, self._closures, self.reg)
+            cw, self._drift_scale = _solve_drift_gp(given[lo:], closures, self.reg)
         else:
-            c = _solve_pose_graph(given, self._closures, self.reg, self.frame_m)
-        self._solved = len(self._closures)
+            cw = _solve_pose_graph(given[lo:], closures, self.reg, self.frame_m)
+        c[lo:] = cw
+        if lo == 0:
+            self._solved = len(self._closures)
         # repaint what moved: the chunks under the old and new footprints of every frame whose
         # pose changed (by more than a third of a pixel at the footprint's far edge), and in
         # those chunks every frame that covered them, in frame order
@@ -1205,6 +1217,32 @@ def _lever(q: np.ndarray, pose: Any) -> np.ndarray:
     return np.array([-(q[1] - pose[1]), q[0] - pose[0]], np.float64)
 
 
+def _window_closures(
+    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
+    c: np.ndarray,
+    lo: int,
+    reg: RegistrationParams,
+    hold: int = 10,
+) -> list[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]]:
+    """The closures of a solve of the frames ``lo:`` only (indices from ``lo``), the older frames
+    kept at their corrections ``c`` (N, 3): a closure to an older frame measures the newer one
+    alone (reference -1), and the first ``hold`` frames of the window are held at their
+    corrections (measurements of themselves)."""
+    out: list[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]] = []
+    z = np.zeros(2)
+    for kc, i, meas, across, lk, li in closures:
+        if kc < lo:
+            continue
+        if i >= lo:
+            out.append((kc - lo, i - lo, meas, across, lk, li))
+        else:
+            m = np.r_[meas[:2] + c[i, :2] + c[i, 2] * li, meas[2] + c[i, 2]]
+            out.append((kc - lo, -1, m, across, lk, z))
+    for j in range(lo, min(lo + hold, len(c))):
+        out.append((j - lo, -1, c[j].copy(), None, z, z))
+    return out
+
+
 def _solve_pose_graph(
     given: np.ndarray,
     closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
@@ -1285,17 +1323,19 @@ def _closure_rows(
     r0 = 0
     for kc, i, meas, across, lk, li in closures:
         dirs = [np.array([1.0, 0.0]), np.array([0.0, 1.0])] if across is None else [across]
+        pair = ((kc, 1.0, lk), (i, -1.0, li)) if i >= 0 else ((kc, 1.0, lk),)  # i < 0: of frame kc alone
         for a in dirs:
-            for j, w, lev in ((kc, 1.0, lk), (i, -1.0, li)):
+            for j, w, lev in pair:
                 cr += [r0, r0, r0]
                 cc += [3 * j, 3 * j + 1, 3 * j + 2]
                 cv += [w * a[0], w * a[1], w * float(a @ lev)]
             cb.append(float(a @ meas[:2]))
             cs.append(reg.closure_m)
             r0 += 1
-        cr += [r0, r0]
-        cc += [3 * kc + 2, 3 * i + 2]
-        cv += [1.0, -1.0]
+        for j, w, _ in pair:
+            cr.append(r0)
+            cc.append(3 * j + 2)
+            cv.append(w)
         cb.append(float(meas[2]))
         cs.append(math.radians(reg.closure_deg))
         r0 += 1
@@ -1338,13 +1378,16 @@ def _solve_drift_gp(
     Sd, Sn = (H @ PdHt).tocsc(), (H @ PnHt).tocsc()
 
     def factor(a2: float, w: np.ndarray) -> Any:
-        return splu((a2 * Sd + Sn + sp.diags(sig**2 / np.maximum(w, 1e-6))).tocsc())
+        # symmetric positive definite: SuperLU's symmetric mode (diagonal pivots, A + A^T ordering)
+        K = (a2 * Sd + Sn + sp.diags(sig**2 / np.maximum(w, 1e-6))).tocsc()
+        return splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
-    def fit(a2: float) -> tuple[np.ndarray, np.ndarray]:
-        """Robust posterior at amplitude^2 ``a2``: (closure weights, alpha)."""
-        w = np.ones(m)
+    def fit(a2: float, w0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Robust posterior at amplitude^2 ``a2``: (closure weights, alpha); from the weights
+        ``w0`` (two reweightings) when given."""
+        w = np.ones(m) if w0 is None else w0
         alpha = np.zeros(m)
-        for _ in range(int(reg.robust_iterations)):
+        for _ in range(int(reg.robust_iterations) if w0 is None else 2):
             alpha = factor(a2, w).solve(y)
             res = np.abs(a2 * (Sd @ alpha) + Sn @ alpha - y) / sig
             w = 1.0 / (1.0 + (res / reg.robust_k) ** 2)  # Cauchy: a far-off closure loses its say
@@ -1361,7 +1404,7 @@ def _solve_drift_gp(
             lls.append(-0.5 * float(y @ lu.solve(y)) - 0.5 * logdet)
         best = scales[int(np.argmax(lls))]
         if best != scales[-1]:
-            w, alpha = fit(best**2)
+            w, alpha = fit(best**2, w)
     c = best * best * (PdHt @ alpha) + PnHt @ alpha
     return np.asarray(c, np.float64).reshape(n, 3), best
 
