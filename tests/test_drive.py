@@ -248,6 +248,25 @@ def test_drift_amplitude_is_the_one_the_closures_make_likely():
     assert np.abs(c[:, :2]).max() < 0.5
 
 
+def test_one_run_of_false_matches_is_not_a_drift():
+    from roadgraph.drive import RegistrationParams, _solve_drift_gp
+
+    given = _line_poses(300)
+    rng = np.random.default_rng(1)
+    lever = np.zeros(2)
+    # five revisits of 20 frames each, 0.3 m / 0.5 degree of white noise, one of them matched 4 m off
+    cl = []
+    for s0 in (100, 140, 180, 220, 260):
+        for k in range(s0, s0 + 20):
+            m = rng.normal(0, 1, 3) * [0.3, 0.3, np.radians(0.5)] + ([4.0, 0.0, 0.0] if s0 == 180 else 0.0)
+            cl.append((k, k - 100, m, None, lever, lever))
+    c, a = _solve_drift_gp(given, cl, RegistrationParams(drift_model="gp"))
+    # read as 20 independent measurements, the false revisit chooses a larger drift
+    _, a_independent = _solve_drift_gp(given, cl, RegistrationParams(drift_model="gp", closure_bias_m=0.0, closure_bias_deg=0.0))
+    assert a == 0.1 < a_independent
+    assert np.median(np.abs(c[:, :2])) < 0.3
+
+
 def test_a_closure_the_drift_prior_rules_out_is_not_fused():
     b = MapBuilder(registration={"drift_model": "gp", "gate_sigmas": 3.0})
     b._given = [tuple(p) for p in _line_poses(300)]

@@ -459,15 +459,30 @@ class RegistrationParams:
     matched older map parts is a loop closure (this frame's correction against the one of the
     frame that first saw the matched place); the corrections of all frames are solved for
     and the world repainted from them, so a place seen by several passes lands at the mean of
-    their poses. ``drift_model``: ``"walk"`` (default: least squares with odometry terms
+    their poses. ``drift_model``: ``"gp"`` (default: the posterior mean of a Gaussian process
+    along the distance driven, covariance ``(a prior)^2 exp(-(ds / drift_length_m)^2)`` plus
+    ``noise_m`` / ``noise_deg`` white, closures Cauchy-weighted at ``robust_k`` sigmas over
+    ``robust_iterations`` reweightings) or ``"walk"`` (least squares with odometry terms
     ``c_k - c_(k-1) = 0`` of ``odometry_m`` / ``odometry_deg`` per 5 m driven, a prior
-    ``c_k = 0`` of ``prior_m`` / ``prior_deg``) or ``"gp"`` (the posterior mean of a Gaussian
-    process along the distance driven, covariance ``prior^2 exp(-(ds / drift_length_m)^2)``
-    plus ``noise_m`` / ``noise_deg`` white); loop closures weigh ``closure_m`` /
-    ``closure_deg``, robustly (Huber for ``"walk"``, Cauchy of scale ``robust_k`` sigmas over
-    ``robust_iterations`` reweightings for ``"gp"``). ``optimize_every``: solve and repaint
-    every this many frames as well (0: at :meth:`MapBuilder.graph` only); ``repaint_m``: a
-    frame is repainted when its pose moved more than this (and a third of a world pixel)."""
+    ``c_k = 0`` of ``prior_m`` / ``prior_deg``, closures Huber-weighted); loop closures weigh
+    ``closure_m`` / ``closure_deg``. ``drift_scales``: the amplitudes ``a`` (fractions of the
+    prior) the ``"gp"`` model chooses from, the one under which the closures are most likely
+    (marginal likelihood; closures that measure only white noise choose a small drift, which
+    moves the frames little); for that choice the closures of one revisit (consecutive frames
+    against nearby references) share an error of ``closure_bias_m`` / ``closure_bias_deg``
+    (a false match repeated by the next frames is one piece of evidence, not many).
+    ``gate_sigmas``: a closure beyond this many sigmas of what the drift prior (at the chosen
+    amplitude) allows for two frames ``ds`` apart along the drive is not fused: the frame keeps
+    its predicted pose and the correction state stays (never under ``gate_min_m`` /
+    ``gate_min_deg``; 0: off); ``gate_keep``: the pose graph still weighs it. ``delayed``:
+    register against a layer of the world holding only the frames at least ``min_age`` older
+    (at the registration resolution), not against cells they saw first that newer frames have
+    voted on too. ``optimize_every``: solve and repaint every this many frames as well (0: at
+    :meth:`MapBuilder.graph` only), over the last ``solve_window`` frames (the older ones keep
+    their corrections; 0: all); :meth:`MapBuilder.graph` solves all of them. ``repaint_m``: a
+    frame is repainted when its pose moved more than this (and a third of a world pixel).
+    The defaults were chosen on validation drives (docs/experiments.md, "The drift: closures
+    of better quality")."""
 
     window_m: float = 8.0
     window_deg: float = 3.0
@@ -507,6 +522,8 @@ class RegistrationParams:
     gate_keep: bool = True
     delayed: bool = True
     solve_window: int = 400
+    closure_bias_m: float = 2.0
+    closure_bias_deg: float = 2.0
 
     def validate(self) -> RegistrationParams:
         """``self``, or a ValueError naming the first setting out of range."""
@@ -543,6 +560,8 @@ class RegistrationParams:
             ("noise_deg", self.noise_deg >= 0),
             ("gate_sigmas", self.gate_sigmas >= 0),
             ("solve_window", int(self.solve_window) >= 0),
+            ("closure_bias_m", self.closure_bias_m >= 0),
+            ("closure_bias_deg", self.closure_bias_deg >= 0),
             ("gate_min_m", self.gate_min_m >= 0),
             ("gate_min_deg", self.gate_min_deg >= 0),
             ("drift_scales", len(self.drift_scales) >= 1 and all(0 < float(a) <= 1 for a in self.drift_scales)),
@@ -1243,6 +1262,38 @@ def _window_closures(
     return out
 
 
+def _run_bias(
+    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]], reg: RegistrationParams, m: int
+) -> Any:
+    """Covariance (M, M) sparse of the closure rows of :func:`_closure_rows` from an error that
+    one revisit's closures share (``closure_bias_m`` per axis, ``closure_bias_deg``): the closures
+    of consecutive frames (3 or fewer apart) against nearby references (15 or fewer apart) are one
+    revisit, and a run of them that measures the same wrong offset (a false match repeated) is
+    evidence of one error, not of as many."""
+    rows: list[int] = []
+    cols: list[int] = []
+    vals: list[float] = []
+    run, r0 = -1, 0
+    prev: tuple[int, int] | None = None
+    for kc, i, _, across, _, _ in closures:
+        if prev is None or kc - prev[0] > 3 or abs(i - prev[1]) > 15:
+            run += 1
+        prev = (kc, i)
+        dirs = [np.array([1.0, 0.0]), np.array([0.0, 1.0])] if across is None else [across]
+        for a in dirs:
+            rows += [r0, r0]
+            cols += [3 * run, 3 * run + 1]
+            vals += [float(a[0]), float(a[1])]
+            r0 += 1
+        rows.append(r0)
+        cols.append(3 * run + 2)
+        vals.append(1.0)
+        r0 += 1
+    B = sp.csr_matrix((vals, (rows, cols)), shape=(m, 3 * (run + 1)))
+    var = np.tile([reg.closure_bias_m**2, reg.closure_bias_m**2, math.radians(reg.closure_bias_deg) ** 2], run + 1)
+    return B @ sp.diags(var) @ B.T
+
+
 def _solve_pose_graph(
     given: np.ndarray,
     closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
@@ -1377,9 +1428,11 @@ def _solve_drift_gp(
     PdHt, PnHt = (Pd @ H.T).tocsc(), (Pn @ H.T).tocsc()
     Sd, Sn = (H @ PdHt).tocsc(), (H @ PnHt).tocsc()
 
-    def factor(a2: float, w: np.ndarray) -> Any:
+    def factor(a2: float, w: np.ndarray, extra: Any = None) -> Any:
         # symmetric positive definite: SuperLU's symmetric mode (diagonal pivots, A + A^T ordering)
         K = (a2 * Sd + Sn + sp.diags(sig**2 / np.maximum(w, 1e-6))).tocsc()
+        if extra is not None:
+            K = (K + extra).tocsc()
         return splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
     def fit(a2: float, w0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -1397,9 +1450,12 @@ def _solve_drift_gp(
     w, alpha = fit(scales[-1] ** 2)
     best = scales[-1]
     if len(scales) > 1:
+        # the amplitude: one revisit's closures share their error (a false match repeated by
+        # the next frames is one piece of evidence for a drift, not as many)
+        bias = _run_bias(closures, reg, m) if reg.closure_bias_m > 0 or reg.closure_bias_deg > 0 else None
         lls = []
         for a in scales:
-            lu = factor(a * a, w)
+            lu = factor(a * a, w, bias)
             logdet = float(np.log(np.abs(lu.U.diagonal())).sum())
             lls.append(-0.5 * float(y @ lu.solve(y)) - 0.5 * logdet)
         best = scales[int(np.argmax(lls))]
