@@ -53,7 +53,7 @@ from scipy.sparse.linalg import splu, spsolve
 from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
 from .data.io import read_input
-from .graph import Graph
+from .graph import Graph, _NodesEdges
 from .graphio import GraphFile, graphml_bytes
 from .imaging import draw_graph
 from .maps import merge_tile_graphs
@@ -190,7 +190,7 @@ def metric_frame(poses: Any, frame_m: float = FRAME_M, grid_m: float = 100.0) ->
 
 # ---------------------------------------------------------------- metric graph
 @dataclass
-class MetricGraph:
+class MetricGraph(_NodesEdges):
     """A road graph in world metres with observation counts.
 
     Attributes
@@ -211,16 +211,7 @@ class MetricGraph:
     node_counts: np.ndarray
     crs: str | None = None
 
-    @property
-    def num_nodes(self) -> int:
-        return int(len(self.nodes_m))
-
-    @property
-    def num_edges(self) -> int:
-        return int(len(self.edges))
-
-    def degrees(self) -> np.ndarray:
-        return np.bincount(self.edges.ravel(), minlength=self.num_nodes).astype(np.int64)
+    _NODES = "nodes_m"  # num_nodes, num_edges, degrees(): graph._NodesEdges
 
     def __repr__(self) -> str:
         return f"MetricGraph(num_nodes={self.num_nodes}, num_edges={self.num_edges})"

@@ -56,8 +56,29 @@ def _canonical_edges(edges: np.ndarray, num_nodes: int) -> np.ndarray:
     return np.unique(e, axis=0)
 
 
+class _NodesEdges:
+    """``num_nodes``, ``num_edges`` and ``degrees()`` of a graph held as an (N, 2) node array
+    (the attribute named by ``_NODES``) and an (E, 2) int edge array ``edges``: shared by
+    :class:`Graph` (pixels) and :class:`roadgraph.drive.MetricGraph` (metres)."""
+
+    _NODES = "nodes"
+    edges: np.ndarray
+
+    @property
+    def num_nodes(self) -> int:
+        return int(len(getattr(self, self._NODES)))
+
+    @property
+    def num_edges(self) -> int:
+        return int(len(self.edges))
+
+    def degrees(self) -> np.ndarray:
+        """Node degrees, shape (N,), int64."""
+        return np.bincount(self.edges.ravel(), minlength=self.num_nodes).astype(np.int64)
+
+
 @dataclass(eq=False, init=False)
-class Graph:
+class Graph(_NodesEdges):
     """An undirected road graph in the pixel frame of a ``width`` x ``height`` image.
 
     Parameters
@@ -116,18 +137,6 @@ class Graph:
         return g
 
     # ------------------------------------------------------------------ basics
-    @property
-    def num_nodes(self) -> int:
-        return int(len(self.nodes))
-
-    @property
-    def num_edges(self) -> int:
-        return int(len(self.edges))
-
-    def degrees(self) -> np.ndarray:
-        """Node degrees, shape (N,), int64."""
-        return np.bincount(self.edges.ravel(), minlength=self.num_nodes).astype(np.int64)
-
     def __repr__(self) -> str:
         return f"Graph(num_nodes={self.num_nodes}, num_edges={self.num_edges}, size={self.width}x{self.height})"
 
