@@ -224,7 +224,8 @@ def _line_poses(n: int) -> np.ndarray:
 
 
 def test_drift_amplitude_is_the_one_the_closures_make_likely():
-    from roadgraph.drive import RegistrationParams, _solve_drift_gp
+    from roadgraph._posegraph import _solve_drift_gp
+    from roadgraph.drive import RegistrationParams
 
     given = _line_poses(300)
     s = given[:, 1]
@@ -249,7 +250,8 @@ def test_drift_amplitude_is_the_one_the_closures_make_likely():
 
 
 def test_one_run_of_false_matches_is_not_a_drift():
-    from roadgraph.drive import RegistrationParams, _solve_drift_gp
+    from roadgraph._posegraph import _solve_drift_gp
+    from roadgraph.drive import RegistrationParams
 
     given = _line_poses(300)
     rng = np.random.default_rng(1)

@@ -47,6 +47,7 @@ OTHER_QUANTITY = {
     ("cli/train_cmd.py", "CALIBRATE_TOP"): "rows of the calibration table printed",
     ("osm_drive.py", "simulate_drive.step_m"): "metres driven between two frames",
     ("osm_drive.py", "__init__.spacing"): "metres between the points a network's edges are indexed by",
+    ("_posegraph.py", "_window_closures.hold"): "frames held at their corrections at a solve window's start",
 }
 
 #: Sites in modules being rewritten, each with the owner it is to read: tolerated until then.
