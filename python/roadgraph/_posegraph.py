@@ -12,14 +12,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu, spsolve
 
-if TYPE_CHECKING:
-    from .drive import RegistrationParams
+#: the settings every solver here reads: a :class:`roadgraph.drive.RegistrationParams` (typed
+#: loosely: this module sits below roadgraph.drive, which imports it)
+RegistrationParams = Any
 
 #: a loop closure (the module docstring)
 Closure = tuple[int, int, np.ndarray, "np.ndarray | None", np.ndarray, np.ndarray]
@@ -34,7 +35,6 @@ def _window_closures(
     closures: Sequence[Closure],
     c: np.ndarray,
     lo: int,
-    reg: RegistrationParams,
     hold: int = 10,
 ) -> list[Closure]:
     """The closures of a solve of the frames ``lo:`` only (indices from ``lo``), the older frames

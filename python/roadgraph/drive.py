@@ -918,7 +918,7 @@ class MapBuilder:
         n = len(given)
         lo = max(0, n - int(window)) if window > 0 else 0
         c = np.asarray(self._fused, np.float64) - given
-        closures = self._closures if lo == 0 else _window_closures(self._closures, c, lo, self.reg)
+        closures = self._closures if lo == 0 else _window_closures(self._closures, c, lo)
         if self.reg.drift_model == "gp":
             cw, self._drift_scale = _solve_drift_gp(given[lo:], closures, self.reg)
         else:
