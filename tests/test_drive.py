@@ -113,7 +113,7 @@ def test_builder_maps_a_straight_road_online_with_counts():
 def test_memory_grows_with_area_not_frames():
     frames, poses = _straight_frames(10)
     b = MapBuilder()
-    for _ in range(5):
+    for _ in range(15):  # the registration layer holds the frames 12 or more frames old
         b.add(frames[0], poses[0])
     m1 = b.memory_bytes()
     for _ in range(40):
@@ -168,8 +168,13 @@ def test_registration_pulls_a_second_pass_onto_the_first():
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{}, {"registration": {"drift_model": "gp", "optimize_every": 50}}, {"fusion": "evidence"}],
-    ids=["walk", "gp-every-50", "evidence"],
+    [
+        {},
+        {"registration": {"optimize_every": 0}},
+        {"registration": {"drift_model": "walk", "optimize_every": 0}},
+        {"fusion": "evidence"},
+    ],
+    ids=["gp-every-50", "gp-at-graph", "walk-at-graph", "evidence"],
 )
 def test_two_passes_with_opposite_offsets_land_between_them(kwargs):
     # the pose graph: the map of a loop driven twice, offset one way and then the other, is
@@ -183,14 +188,16 @@ def test_two_passes_with_opposite_offsets_land_between_them(kwargs):
         b.add(f, p + off)
     for f, p in zip(frames, loop):
         b.add(f, p - off)
-    periodic = "registration" in kwargs
+    periodic = kwargs.get("registration", {}).get("optimize_every", 50) > 0
     before = np.median(np.hypot(*(b.poses[:, :2] - np.vstack([loop, loop])[:, :2]).T))
     assert periodic or before > 1.0  # registered onto the first pass: all of it 1.8 m off
     before = max(before, 1.8)
     g = b.graph()  # solves the pose graph and repaints
     err = np.hypot(*(b.poses[:, :2] - np.vstack([loop, loop])[:, :2]).T)
     assert np.median(err) < 0.6 * before
-    assert np.hypot(*(g.nodes_m - [0.0, 70.0]).T).min() < 1.0  # the west junction where it is, not 1.8 m off
+    # the west junction where it is, not 1.8 m off (solved every 50 frames, under a prior of a
+    # drift smooth over 150 m, the jump between the passes is followed less far: 1.2 m)
+    assert np.hypot(*(g.nodes_m - [0.0, 70.0]).T).min() < (1.35 if periodic else 1.0)
     # without the pose graph the map stays at the first pass
     b2 = MapBuilder(registration={"optimize": False})
     for f, p in zip(frames, loop):
@@ -206,6 +213,78 @@ def test_pose_graph_settings_are_checked():
         MapBuilder(registration={"closure_m": 0.0})
     with pytest.raises(ValueError, match="drift_model"):
         MapBuilder(registration={"drift_model": "spline"})
+    with pytest.raises(ValueError, match="drift_scales"):
+        MapBuilder(registration={"drift_scales": (0.0, 1.0)})
+    with pytest.raises(ValueError, match="gate_sigmas"):
+        MapBuilder(registration={"gate_sigmas": -1.0})
+
+
+def _line_poses(n: int) -> np.ndarray:
+    return np.array([[0.0, 5.0 * k, math.pi / 2] for k in range(n)])
+
+
+def test_drift_amplitude_is_the_one_the_closures_make_likely():
+    from roadgraph._posegraph import _solve_drift_gp
+    from roadgraph.drive import RegistrationParams
+
+    given = _line_poses(300)
+    s = given[:, 1]
+    reg = RegistrationParams(drift_model="gp", drift_scales=(0.1, 0.3, 1.0))
+    rng = np.random.default_rng(0)
+    # metres and degrees of smooth drift along x, y and yaw
+    drift = np.stack([3.0 * np.sin(s / 120.0), 3.0 * np.cos(s / 150.0), np.radians(2.0) * np.sin(s / 100.0)], axis=1)
+    lever = np.zeros(2)
+
+    def closures(truth: np.ndarray) -> list:
+        return [(k, k - 100, truth[k] - truth[k - 100], None, lever, lever) for k in range(100, 300, 4)]
+
+    # closures that measure a drift of metres: the full amplitude, and the drift recovered
+    c, a = _solve_drift_gp(given, closures(drift + rng.normal(0, 0.2, drift.shape)), reg)
+    assert a == 1.0
+    d = c[:, 0] - c[:, 0].mean()
+    assert np.corrcoef(d, drift[:, 0] - drift[:, 0].mean())[0, 1] > 0.9
+    # closures that measure only 0.3 m / 0.5 degree of white noise: a small drift, the frames hardly moved
+    c, a = _solve_drift_gp(given, closures(rng.normal(0, 1, drift.shape) * [0.3, 0.3, np.radians(0.5)]), reg)
+    assert a < 1.0
+    assert np.abs(c[:, :2]).max() < 0.5
+
+
+def test_one_run_of_false_matches_is_not_a_drift():
+    from roadgraph._posegraph import _solve_drift_gp
+    from roadgraph.drive import RegistrationParams
+
+    given = _line_poses(300)
+    rng = np.random.default_rng(1)
+    lever = np.zeros(2)
+    # five revisits of 20 frames each, 0.3 m / 0.5 degree of white noise, one of them matched 4 m off
+    cl = []
+    for s0 in (100, 140, 180, 220, 260):
+        for k in range(s0, s0 + 20):
+            m = rng.normal(0, 1, 3) * [0.3, 0.3, np.radians(0.5)] + ([4.0, 0.0, 0.0] if s0 == 180 else 0.0)
+            cl.append((k, k - 100, m, None, lever, lever))
+    c, a = _solve_drift_gp(given, cl, RegistrationParams(drift_model="gp"))
+    # read as 20 independent measurements, the false revisit chooses a larger drift
+    _, a_independent = _solve_drift_gp(given, cl, RegistrationParams(drift_model="gp", closure_bias_m=0.0, closure_bias_deg=0.0))
+    assert a == 0.1 < a_independent
+    assert np.median(np.abs(c[:, :2])) < 0.3
+
+
+def test_a_closure_the_drift_prior_rules_out_is_not_fused():
+    b = MapBuilder(registration={"drift_model": "gp", "gate_sigmas": 3.0})
+    b._given = [tuple(p) for p in _line_poses(300)]
+    lever = np.zeros(2)
+    jump = np.array([7.0, 0.0, 0.0])
+    # 14 frames (70 m) apart two poses differ by 1.9 m (1 sigma) under 3 m of drift over 150 m:
+    # 7 m is a false match; 200 frames apart the drifts are independent and 7 m is plausible
+    assert not b._plausible((20, 6, jump, None, lever, lever))
+    assert b._plausible((206, 6, jump, None, lever, lever))
+    assert b._plausible((20, 6, jump / 7.0, None, lever, lever))
+    # across a straight road only the offset across it counts
+    assert b._plausible((20, 6, jump, np.array([0.0, 1.0]), lever, lever))
+    # after a solve that chose a tenth of the drift, 2.5 m is too much even far apart
+    b._drift_scale = 0.1
+    assert not b._plausible((206, 6, jump / 2.8, None, lever, lever))
+    assert MapBuilder(registration={"gate_sigmas": 0.0})._plausible((20, 6, jump, None, lever, lever))
 
 
 def _parallel_world(spacing: float, count: int) -> tuple[np.ndarray, np.ndarray]:

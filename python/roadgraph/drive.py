@@ -47,13 +47,12 @@ from typing import Any
 
 import cv2
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.linalg import spsolve
 
 from ._defaults import LAYOUT_SIZE
 from ._fs import write_bytes_atomic
+from ._posegraph import _lever, _solve_drift_gp, _solve_pose_graph, _window_closures
 from .data.io import read_input
-from .graph import Graph
+from .graph import Graph, _NodesEdges
 from .graphio import GraphFile, graphml_bytes
 from .imaging import draw_graph
 from .maps import merge_tile_graphs
@@ -190,7 +189,7 @@ def metric_frame(poses: Any, frame_m: float = FRAME_M, grid_m: float = 100.0) ->
 
 # ---------------------------------------------------------------- metric graph
 @dataclass
-class MetricGraph:
+class MetricGraph(_NodesEdges):
     """A road graph in world metres with observation counts.
 
     Attributes
@@ -211,16 +210,7 @@ class MetricGraph:
     node_counts: np.ndarray
     crs: str | None = None
 
-    @property
-    def num_nodes(self) -> int:
-        return int(len(self.nodes_m))
-
-    @property
-    def num_edges(self) -> int:
-        return int(len(self.edges))
-
-    def degrees(self) -> np.ndarray:
-        return np.bincount(self.edges.ravel(), minlength=self.num_nodes).astype(np.int64)
+    _NODES = "nodes_m"  # num_nodes, num_edges, degrees(): graph._NodesEdges
 
     def __repr__(self) -> str:
         return f"MetricGraph(num_nodes={self.num_nodes}, num_edges={self.num_edges})"
@@ -459,15 +449,30 @@ class RegistrationParams:
     matched older map parts is a loop closure (this frame's correction against the one of the
     frame that first saw the matched place); the corrections of all frames are solved for
     and the world repainted from them, so a place seen by several passes lands at the mean of
-    their poses. ``drift_model``: ``"walk"`` (default: least squares with odometry terms
+    their poses. ``drift_model``: ``"gp"`` (default: the posterior mean of a Gaussian process
+    along the distance driven, covariance ``(a prior)^2 exp(-(ds / drift_length_m)^2)`` plus
+    ``noise_m`` / ``noise_deg`` white, closures Cauchy-weighted at ``robust_k`` sigmas over
+    ``robust_iterations`` reweightings) or ``"walk"`` (least squares with odometry terms
     ``c_k - c_(k-1) = 0`` of ``odometry_m`` / ``odometry_deg`` per 5 m driven, a prior
-    ``c_k = 0`` of ``prior_m`` / ``prior_deg``) or ``"gp"`` (the posterior mean of a Gaussian
-    process along the distance driven, covariance ``prior^2 exp(-(ds / drift_length_m)^2)``
-    plus ``noise_m`` / ``noise_deg`` white); loop closures weigh ``closure_m`` /
-    ``closure_deg``, robustly (Huber for ``"walk"``, Cauchy of scale ``robust_k`` sigmas over
-    ``robust_iterations`` reweightings for ``"gp"``). ``optimize_every``: solve and repaint
-    every this many frames as well (0: at :meth:`MapBuilder.graph` only); ``repaint_m``: a
-    frame is repainted when its pose moved more than this (and a third of a world pixel)."""
+    ``c_k = 0`` of ``prior_m`` / ``prior_deg``, closures Huber-weighted); loop closures weigh
+    ``closure_m`` / ``closure_deg``. ``drift_scales``: the amplitudes ``a`` (fractions of the
+    prior) the ``"gp"`` model chooses from, the one under which the closures are most likely
+    (marginal likelihood; closures that measure only white noise choose a small drift, which
+    moves the frames little); for that choice the closures of one revisit (consecutive frames
+    against nearby references) share an error of ``closure_bias_m`` / ``closure_bias_deg``
+    (a false match repeated by the next frames is one piece of evidence, not many).
+    ``gate_sigmas``: a closure beyond this many sigmas of what the drift prior (at the chosen
+    amplitude) allows for two frames ``ds`` apart along the drive is not fused: the frame keeps
+    its predicted pose and the correction state stays (never under ``gate_min_m`` /
+    ``gate_min_deg``; 0: off); ``gate_keep``: the pose graph still weighs it. ``delayed``:
+    register against a layer of the world holding only the frames at least ``min_age`` older
+    (at the registration resolution), not against cells they saw first that newer frames have
+    voted on too. ``optimize_every``: solve and repaint every this many frames as well (0: at
+    :meth:`MapBuilder.graph` only), over the last ``solve_window`` frames (the older ones keep
+    their corrections; 0: all); :meth:`MapBuilder.graph` solves all of them. ``repaint_m``: a
+    frame is repainted when its pose moved more than this (and a third of a world pixel).
+    The defaults were chosen on validation drives (docs/experiments.md, "The drift: closures
+    of better quality")."""
 
     window_m: float = 8.0
     window_deg: float = 3.0
@@ -491,15 +496,24 @@ class RegistrationParams:
     prior_m: float = 3.0
     prior_deg: float = 2.0
     closure_m: float = 0.5
-    closure_deg: float = 0.5
-    drift_model: str = "walk"
-    optimize_every: int = 0
+    closure_deg: float = 2.0
+    drift_model: str = "gp"
+    optimize_every: int = 50
     robust_k: float = 2.0
     repaint_m: float = 0.0
     robust_iterations: int = 6
     drift_length_m: float = 150.0
     noise_m: float = 0.1
     noise_deg: float = 0.1
+    drift_scales: tuple[float, ...] = (0.1, 0.3, 1.0)
+    gate_sigmas: float = 3.0
+    gate_min_m: float = 1.5
+    gate_min_deg: float = 1.0
+    gate_keep: bool = True
+    delayed: bool = True
+    solve_window: int = 400
+    closure_bias_m: float = 2.0
+    closure_bias_deg: float = 2.0
 
     def validate(self) -> RegistrationParams:
         """``self``, or a ValueError naming the first setting out of range."""
@@ -534,10 +548,17 @@ class RegistrationParams:
             ("drift_length_m", self.drift_length_m > 0),
             ("noise_m", self.noise_m >= 0),
             ("noise_deg", self.noise_deg >= 0),
+            ("gate_sigmas", self.gate_sigmas >= 0),
+            ("solve_window", int(self.solve_window) >= 0),
+            ("closure_bias_m", self.closure_bias_m >= 0),
+            ("closure_bias_deg", self.closure_bias_deg >= 0),
+            ("gate_min_m", self.gate_min_m >= 0),
+            ("gate_min_deg", self.gate_min_deg >= 0),
+            ("drift_scales", len(self.drift_scales) >= 1 and all(0 < float(a) <= 1 for a in self.drift_scales)),
         ]
         for name, ok in checks:
             v = getattr(self, name)
-            if not ok or (not isinstance(v, str) and not math.isfinite(float(v))):
+            if not ok or (isinstance(v, (int, float)) and not math.isfinite(float(v))):
                 raise ValueError(f"registration: {name} out of range, got {v!r}")
         return self
 
@@ -634,6 +655,12 @@ class MapBuilder:
         self.hit, self.miss, self.limit = float(hit), float(miss), float(limit)
         self.road_width = float(road_width)
         self._grid = _Grid(res, int(chunk))
+        # registration layer: the frames older than min_age only, at the registration
+        # resolution (chunks of the same world extent as the grid's)
+        f = max(1, int(self.reg.factor))
+        delayed = self.register and self.reg.delayed and int(chunk) % f == 0
+        self._rgrid: _Grid | None = _Grid(res * f, int(chunk) // f) if delayed else None
+        self._delay: list[tuple[int, np.ndarray]] = []  # frames not yet old enough for it
         self._tiles: dict[tuple[int, int], Graph | None] = {}
         self._dirty: set[tuple[int, int]] = set()
         self._corr = np.zeros(3)
@@ -647,6 +674,7 @@ class MapBuilder:
         self._closures: list[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]] = []
         self._evidence: list[tuple[bool, np.ndarray]] = []  # each frame's evidence, for a repaint
         self._solved = 0  # loop closures the current world was painted with
+        self._drift_scale = 1.0  # the drift amplitude (a fraction of the prior) the last "gp" solve chose
         self._chunk_frames: dict[tuple[int, int], list[int]] = {}  # the frames that painted each chunk
         self._last_match: tuple[int, np.ndarray | None, np.ndarray | None] = (-1, None, None)
 
@@ -654,6 +682,8 @@ class MapBuilder:
     def __setstate__(self, state: dict[str, Any]) -> None:
         # a state written before the pose graph: no kept evidence, so no repaint (optimize off)
         self.__dict__.update(state)
+        if "_rgrid" not in state:  # a state written before the registration layer
+            self._rgrid, self._delay = None, []
         if "_closures" not in state:
             self._closures, self._evidence, self._solved, self._chunk_frames = [], [], 0, {}
             self._last_match = (-1, None, None)
@@ -683,9 +713,10 @@ class MapBuilder:
         return len(self._given)
 
     def memory_bytes(self) -> int:
-        """Bytes held by the world grid (after fusing the frames waiting for their parse)."""
+        """Bytes held by the world grid and the registration layer (after fusing the frames
+        waiting for their parse)."""
         self._flush()
-        return self._grid.nbytes()
+        return self._grid.nbytes() + (self._rgrid.nbytes() if self._rgrid is not None else 0)
 
     def save_state(self, path: str | os.PathLike) -> None:
         """Pickle the builder (grid, tile graphs, correction, poses) to ``path`` atomically."""
@@ -801,30 +832,45 @@ class MapBuilder:
             t = self._register(p, pose)
             t = self._confirmed(t)
             if t is not None:
-                ok = True
-                pose = pose + t
                 r = self.reg
-                self._corr = self._corr + r.gain * t
+                measured = pose + t
                 ref, across, q = self._last_match
-                if r.optimize and 0 <= ref < len(self._fused) and q is not None:
+                closure = None
+                if 0 <= ref < len(self._fused) and q is not None:
                     # a loop closure: where this frame puts the matched place minus where the
                     # reference frame put it, as fused (a correction (dx, dy, dyaw) of frame j
                     # moves a point q by (dx, dy) + dyaw J (q - position_j))
                     k = len(self._fused)
                     lk, lr = _lever(q, given), _lever(q, self._given[ref])
-                    ck, cr = pose - given, np.asarray(self._fused[ref]) - np.asarray(self._given[ref])
+                    ck, cr = measured - given, np.asarray(self._fused[ref]) - np.asarray(self._given[ref])
                     meas = np.r_[ck[:2] + ck[2] * lk - cr[:2] - cr[2] * lr, ck[2] - cr[2]]
                     a = None if across is None else np.asarray(across, np.float64)
-                    self._closures.append((k, ref, meas, a, lk, lr))
+                    closure = (k, ref, meas, a, lk, lr)
+                # a closure the drift prior makes unlikely (two frames this far apart along the
+                # drive differ by more than gate_sigmas of it) is kept for the pose graph to weigh,
+                # but the frame is fused at its predicted pose and the correction state stays:
+                # one false match does not run away
+                ok = closure is None or self._plausible(closure)
+                if ok:
+                    pose = measured
+                    self._corr = self._corr + r.gain * t
+                if r.optimize and closure is not None and (ok or r.gate_keep):
+                    self._closures.append(closure)
         self._corr *= 1.0 - self.reg.leak
         self.registered.append(ok)
         if self.register and self.reg.optimize:
             self._store(p)
         self._paint(p, pose, len(self._fused))
         self._fused.append((float(pose[0]), float(pose[1]), float(pose[2])))
+        if self._rgrid is not None:
+            # the registration layer holds the frames at least min_age older than the next one
+            self._delay.append((len(self._fused) - 1, p))
+            while self._delay and self._delay[0][0] <= len(self._fused) - max(0, int(self.reg.min_age)):
+                j, pj = self._delay.pop(0)
+                self._paint(pj, np.asarray(self._fused[j]), j, grid=self._rgrid)
         ev = int(self.reg.optimize_every)
         if ev > 0 and len(self._fused) % ev == 0:
-            self._optimize()
+            self._optimize(int(self.reg.solve_window))
         return pose
 
     def _store(self, p: np.ndarray) -> None:
@@ -857,7 +903,11 @@ class MapBuilder:
         self._flush()
         return self._optimize()
 
-    def _optimize(self) -> bool:
+    def _optimize(self, window: int = 0) -> bool:
+        """Solve and repaint; ``window > 0``: only the last ``window`` frames are solved for (the
+        older ones keep their corrections: closures to them are measurements of the newer frame
+        alone, and the window's first frames are held near their corrections), so that the
+        periodic solves of a long drive cost a bounded amount of work."""
         if (
             not (self.register and self.reg.optimize)
             or len(self._closures) == self._solved
@@ -865,11 +915,17 @@ class MapBuilder:
         ):
             return False
         given = self.given_poses[: len(self._fused)]  # frames waiting for their parse are not fused yet
+        n = len(given)
+        lo = max(0, n - int(window)) if window > 0 else 0
+        c = np.asarray(self._fused, np.float64) - given
+        closures = self._closures if lo == 0 else _window_closures(self._closures, c, lo)
         if self.reg.drift_model == "gp":
-            c = _solve_drift_gp(given, self._closures, self.reg)
+            cw, self._drift_scale = _solve_drift_gp(given[lo:], closures, self.reg)
         else:
-            c = _solve_pose_graph(given, self._closures, self.reg, self.frame_m)
-        self._solved = len(self._closures)
+            cw = _solve_pose_graph(given[lo:], closures, self.reg, self.frame_m)
+        c[lo:] = cw
+        if lo == 0:
+            self._solved = len(self._closures)
         # repaint what moved: the chunks under the old and new footprints of every frame whose
         # pose changed (by more than a third of a pixel at the footprint's far edge), and in
         # those chunks every frame that covered them, in frame order
@@ -891,15 +947,41 @@ class MapBuilder:
         for key in keys:
             frames.update(self._chunk_frames.pop(key, []))
         self._grid.clear(keys)
+        if self._rgrid is not None:
+            self._rgrid.clear(keys)
+        waiting = self._delay[0][0] if self._delay else len(self._fused)  # frames not in the registration layer yet
         for k in moved:
             self._fused[k] = (float(new[k, 0]), float(new[k, 1]), float(new[k, 2]))
         for k in sorted(frames):
-            self._paint(self._stored(k), np.asarray(self._fused[k]), k, keys)
+            ev = self._stored(k)
+            self._paint(ev, np.asarray(self._fused[k]), k, keys)
+            if self._rgrid is not None and k < waiting:
+                self._paint(ev, np.asarray(self._fused[k]), k, keys, grid=self._rgrid)
         for ci, cj in keys:
             self._mark_dirty((ci * cch, cj * cch, cch, cch))
         self._corr = c[-1].copy()
         self._graph = None
         return True
+
+    def _plausible(self, closure: tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]) -> bool:
+        """Whether a loop closure lies within ``gate_sigmas`` of what the drift prior allows for
+        two frames ``ds`` apart along the drive: per axis ``sqrt(2 (a prior)^2 (1 - exp(-(ds /
+        drift_length_m)^2)) + 2 noise^2 + closure^2)`` (``a``: the amplitude the last ``"gp"``
+        solve chose, 1 before; never under ``gate_min_m`` / ``gate_min_deg``)."""
+        r = self.reg
+        if r.gate_sigmas <= 0:
+            return True
+        k, ref, meas, across, _, _ = closure
+        g = np.asarray(self._given[ref : k + 1], np.float64)
+        ds = float(np.hypot(*(g[1:, :2] - g[:-1, :2]).T).sum()) if len(g) > 1 else 0.0
+        a = float(getattr(self, "_drift_scale", 1.0))
+        f = 2.0 * (1.0 - math.exp(-((ds / r.drift_length_m) ** 2)))
+        sm = math.sqrt((a * r.prior_m) ** 2 * f + 2 * r.noise_m**2 + r.closure_m**2)
+        sd = math.sqrt((a * r.prior_deg) ** 2 * f + 2 * r.noise_deg**2 + r.closure_deg**2)
+        gm = max(r.gate_min_m, r.gate_sigmas * sm)
+        gd = math.radians(max(r.gate_min_deg, r.gate_sigmas * sd))
+        d = float(abs(across @ meas[:2])) if across is not None else math.hypot(float(meas[0]), float(meas[1]))
+        return d <= gm and abs(float(meas[2])) <= gd
 
     def _confirmed(self, t: np.ndarray | None) -> np.ndarray | None:
         """``t``, or None while a jump (an offset over ``confirm_m``) waits for the next frame
@@ -915,8 +997,12 @@ class MapBuilder:
         self._last_t = t
         return None
 
-    def _paint(self, p: np.ndarray, pose: np.ndarray, index: int, only: set[tuple[int, int]] | None = None) -> None:
-        res = self._grid.res
+    def _paint(
+        self, p: np.ndarray, pose: np.ndarray, index: int, only: set[tuple[int, int]] | None = None, grid: _Grid | None = None
+    ) -> None:
+        """Add a frame's evidence to the world grid (or to ``grid``: the registration layer)."""
+        g = self._grid if grid is None else grid
+        res = g.res
         box = self._bbox(pose, res)
         # outside the frame -1: a pixel counts as seen when at least half its interpolation
         # support lies inside (a road pixel) or all of it (background)
@@ -926,7 +1012,9 @@ class MapBuilder:
         road = covered & (q >= 0)
         ev = q * np.where(road, np.float32(2 * self.hit), np.float32(2 * self.miss))
         ev[~covered] = 0
-        touched = self._grid.add(box[0], box[1], ev, covered, road, self.limit, index, only)
+        touched = g.add(box[0], box[1], ev, covered, road, self.limit, index, only)
+        if grid is not None:
+            return
         if self.register and self.reg.optimize:
             for key in touched:
                 self._chunk_frames.setdefault(key, []).append(index)
@@ -956,11 +1044,22 @@ class MapBuilder:
         big = self._grid.read("logodds", (i0 - m) * f, (j0 - m) * f, (w + 2 * m) * f, (h + 2 * m) * f)
         first = self._grid.read("first", (i0 - m) * f, (j0 - m) * f, (w + 2 * m) * f, (h + 2 * m) * f)
         old = first <= len(self._fused) - max(0, int(r.min_age))
-        world: np.ndarray = np.where(old, np.tanh(big / 2.0), 0.0).astype(np.float32)
-        seen: np.ndarray = old.astype(np.float32)
-        if f > 1:
-            world = cv2.resize(world, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
-            seen = cv2.resize(seen, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
+        world: np.ndarray
+        seen: np.ndarray
+        if self._rgrid is not None:
+            # what the frames at least min_age older said, and only they (the world grid's
+            # cells first seen by them carry the later frames' votes as well, which share
+            # this frame's pose error and would pull the match toward it)
+            rlo = self._rgrid.read("logodds", i0 - m, j0 - m, w + 2 * m, h + 2 * m)
+            rcov = self._rgrid.read("cover", i0 - m, j0 - m, w + 2 * m, h + 2 * m) > 0
+            world = np.where(rcov, np.tanh(rlo / 2.0), 0.0).astype(np.float32)
+            seen = rcov.astype(np.float32)
+        else:
+            world = np.where(old, np.tanh(big / 2.0), 0.0).astype(np.float32)
+            seen = old.astype(np.float32)
+            if f > 1:
+                world = cv2.resize(world, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
+                seen = cv2.resize(seen, (w + 2 * m, h + 2 * m), interpolation=cv2.INTER_AREA)
         frame_ev = (2.0 * p - 1.0).astype(np.float32)
         yaws = np.linspace(-1.0, 1.0, max(1, int(r.yaw_steps))) * math.radians(r.window_deg) if r.yaw_steps > 1 else np.zeros(1)
         mid = len(yaws) // 2
@@ -1120,147 +1219,6 @@ class MapBuilder:
         j = np.floor(-pts[..., 1] / res).astype(np.int64).ravel()
         v = self._grid.lookup("hits", i, j).reshape(len(edges), len(t))
         return np.median(v, axis=1).astype(np.int64)
-
-
-def _lever(q: np.ndarray, pose: Any) -> np.ndarray:
-    """How a point ``q`` (2,) moves per radian of yaw of a frame at ``pose``: J (q - position)."""
-    return np.array([-(q[1] - pose[1]), q[0] - pose[0]], np.float64)
-
-
-def _solve_pose_graph(
-    given: np.ndarray,
-    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
-    reg: RegistrationParams,
-    frame_m: float,
-) -> np.ndarray:
-    """Corrections (N, 3) float64 of the frames at ``given`` (N, 3): the pose graph of
-    :meth:`MapBuilder.optimize` (sparse least squares, a few Huber reweightings)."""
-    n = len(given)
-    so = np.array([reg.odometry_m, reg.odometry_m, math.radians(reg.odometry_deg)])
-    sprior = np.array([reg.prior_m, reg.prior_m, math.radians(reg.prior_deg)])
-    rows: list[np.ndarray] = []
-    cols: list[np.ndarray] = []
-    vals: list[np.ndarray] = []
-    rhs: list[np.ndarray] = []
-    sig: list[np.ndarray] = []
-    robust: list[np.ndarray] = []
-    r0 = 0
-    # prior
-    for d in range(3):
-        k = np.arange(n)
-        rows.append(r0 + k)
-        cols.append(3 * k + d)
-        vals.append(np.ones(n))
-        rhs.append(np.zeros(n))
-        sig.append(np.full(n, sprior[d]))
-        robust.append(np.zeros(n, bool))
-        r0 += n
-    # odometry, per 5 m driven
-    if n > 1:
-        step = np.hypot(*(given[1:, :2] - given[:-1, :2]).T)
-        scale = np.maximum(1.0, step / (frame_m / 8.0))
-        k = np.arange(1, n)
-        for d in range(3):
-            rows += [r0 + k - 1, r0 + k - 1]
-            cols += [3 * k + d, 3 * (k - 1) + d]
-            vals += [np.ones(n - 1), -np.ones(n - 1)]
-            rhs.append(np.zeros(n - 1))
-            sig.append(so[d] * scale)
-            robust.append(np.zeros(n - 1, bool))
-            r0 += n - 1
-    # loop closures
-    (cr, cc, cv), cb, cs, m = _closure_rows(closures, reg)
-    cr = [r0 + r for r in cr]
-    r0 += m
-    if cr:
-        rows.append(np.asarray(cr))
-        cols.append(np.asarray(cc))
-        vals.append(np.asarray(cv, np.float64))
-        rhs.append(np.asarray(cb, np.float64))
-        sig.append(np.asarray(cs, np.float64))
-        robust.append(np.ones(len(cb), bool))
-    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, 3 * n))
-    b = np.concatenate(rhs)
-    s = np.concatenate(sig)
-    rob = np.concatenate(robust)
-    w = 1.0 / s**2
-    x = np.zeros(3 * n)
-    for _ in range(4):
-        AtW = A.T.multiply(w).tocsr()
-        x = spsolve((AtW @ A).tocsc(), AtW @ b)
-        res = np.abs(A @ x - b) / s
-        hub = np.where(res > 2.0, 2.0 / np.maximum(res, 1e-12), 1.0)  # Huber at 2 sigma
-        w = np.where(rob, hub, 1.0) / s**2
-    return np.asarray(x, np.float64).reshape(n, 3)
-
-
-def _closure_rows(
-    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]], reg: RegistrationParams
-) -> tuple[Any, np.ndarray, np.ndarray, int]:
-    """The loop closures as linear measurements ``H c = y`` of the stacked corrections
-    ``c = (x_0, y_0, yaw_0, x_1, ...)``: H (M, 3N) sparse rows, y (M,), sigma (M,), and M."""
-    cr: list[int] = []
-    cc: list[int] = []
-    cv: list[float] = []
-    cb: list[float] = []
-    cs: list[float] = []
-    r0 = 0
-    for kc, i, meas, across, lk, li in closures:
-        dirs = [np.array([1.0, 0.0]), np.array([0.0, 1.0])] if across is None else [across]
-        for a in dirs:
-            for j, w, lev in ((kc, 1.0, lk), (i, -1.0, li)):
-                cr += [r0, r0, r0]
-                cc += [3 * j, 3 * j + 1, 3 * j + 2]
-                cv += [w * a[0], w * a[1], w * float(a @ lev)]
-            cb.append(float(a @ meas[:2]))
-            cs.append(reg.closure_m)
-            r0 += 1
-        cr += [r0, r0]
-        cc += [3 * kc + 2, 3 * i + 2]
-        cv += [1.0, -1.0]
-        cb.append(float(meas[2]))
-        cs.append(math.radians(reg.closure_deg))
-        r0 += 1
-    return (cr, cc, cv), np.asarray(cb, np.float64), np.asarray(cs, np.float64), r0
-
-
-def _solve_drift_gp(
-    given: np.ndarray,
-    closures: Sequence[tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]],
-    reg: RegistrationParams,
-) -> np.ndarray:
-    """Corrections (N, 3) float64: the posterior mean of the drift given the loop closures,
-    the drift a Gaussian process along the distance driven ``s`` with covariance
-    ``prior^2 exp(-(ds / drift_length_m)^2)`` per axis (cut where it falls under 1e-4, a
-    sparse matrix) plus ``noise^2`` white; Huber-robust (reweighted at 2 sigma)."""
-    n = len(given)
-    if not closures:
-        return np.zeros((n, 3))
-    (cr, cc, cv), y, sig, m = _closure_rows(closures, reg)
-    H = sp.csr_matrix((np.asarray(cv, np.float64), (np.asarray(cr), np.asarray(cc))), shape=(m, 3 * n))
-    dist = np.r_[0.0, np.cumsum(np.hypot(*(given[1:, :2] - given[:-1, :2]).T))]
-    L = float(reg.drift_length_m)
-    cut = L * math.sqrt(math.log(1e4))
-    lo = np.searchsorted(dist, dist - cut, side="left")
-    hi = np.searchsorted(dist, dist + cut, side="right")
-    kr = np.repeat(np.arange(n), hi - lo)
-    kc = np.concatenate([np.arange(a, b) for a, b in zip(lo.tolist(), hi.tolist())])
-    kv = np.exp(-(((dist[kr] - dist[kc]) / L) ** 2))
-    var = np.array([reg.prior_m**2, reg.prior_m**2, math.radians(reg.prior_deg) ** 2])
-    nug = np.array([reg.noise_m**2, reg.noise_m**2, math.radians(reg.noise_deg) ** 2])
-    rows = np.concatenate([3 * kr + d for d in range(3)])
-    cols = np.concatenate([3 * kc + d for d in range(3)])
-    vals = np.concatenate([var[d] * kv + nug[d] * (kr == kc) for d in range(3)])
-    P = sp.csr_matrix((vals, (rows, cols)), shape=(3 * n, 3 * n))
-    PHt = (P @ H.T).tocsc()
-    S = (H @ PHt).tocsc()
-    w = np.ones(m)
-    for _ in range(int(reg.robust_iterations)):
-        alpha = spsolve((S + sp.diags(sig**2 / np.maximum(w, 1e-6))).tocsc(), y)
-        c = PHt @ alpha
-        res = np.abs(H @ c - y) / sig
-        w = 1.0 / (1.0 + (res / reg.robust_k) ** 2)  # Cauchy: a far-off closure loses its say
-    return np.asarray(c, np.float64).reshape(n, 3)
 
 
 def _parse(method: Any, frames: np.ndarray, kwargs: Mapping[str, Any]) -> list[Graph]:
