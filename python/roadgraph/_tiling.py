@@ -378,16 +378,8 @@ def merge_tile_graphs(
         not on their own road (0, the default: never; :func:`parse_map` uses
         :data:`NEURAL_HEAL_RADIUS` for every method but ``"classic"``).
     """
-    opts = MapOptions(
-        tile=tile,
-        overlap=overlap,
-        fuse_radius=fuse_radius,
-        join_radius=join_radius,
-        simplify_tol=simplify_tol,
-        dedup_radius=dedup_radius,
-        bridge_radius=bridge_radius,
-        heal_radius=heal_radius,
-    )
+    given = locals()  # the signature's merge options, validated by MapOptions
+    opts = MapOptions(**{k: given[k] for k in ("tile", "overlap", *MERGE_DEFAULTS)})
     origins = np.asarray(origins, dtype=np.int64).reshape(-1, 2)
     c = _Collector()
     c.add(origins, GraphBatch.from_graphs(graphs))
