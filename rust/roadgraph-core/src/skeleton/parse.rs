@@ -5,7 +5,7 @@ use rayon::prelude::*;
 
 use super::params::ClassicParams;
 use super::polyline::dist;
-use super::width::{count_nonzero, road_width_from};
+use super::width::estimate_width;
 use super::work::Work;
 use crate::image::check_image;
 use crate::{Error, Graph, Result};
@@ -75,10 +75,10 @@ fn finish(mut work: Work, mask: Option<&[u8]>, p: &ClassicParams) -> Graph {
 }
 
 /// Parse one road mask (nonzero = road) with the classic parser: thinning
-/// ([`crate::thin`]), the road width estimate of [`road_width_from`], then the rules of
+/// ([`crate::thin`]), the road width estimate of [`super::road_width_from`], then the rules of
 /// [`graph_from_skeleton`].
 /// The skeleton of an ego layout or any image parsed whole: the hairs of a ragged wide road
-/// are pruned before the width is estimated (see [`estimate_width`]).
+/// are pruned before the width is estimated (see [`super::width::estimate_width`]).
 pub fn parse_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Graph> {
     Ok(Staged::new(mask, width, height, p)?.finish(p))
 }
@@ -89,30 +89,6 @@ pub fn parse_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -
 pub fn parse_map_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Graph> {
     Ok(Staged::build(mask, width, height, p, None, false)?.finish(p))
 }
-
-/// The road width estimate of [`road_width_from`] for a traced skeleton of `mask`; with
-/// `hairs`, a skeleton with more than [`HAIRY_TIPS`] tips first loses the hairs of a ragged
-/// road border ([`Work::prune_hairs`]): a wide road's centre line with a hair to every bump of
-/// its border, whose pixels, counted as road length, would shrink the estimate below what
-/// prunes them.
-pub(super) fn estimate_width(mask: &[u8], width: usize, height: usize, work: &mut Work, hairs: bool) -> f32 {
-    let area = count_nonzero(mask);
-    if hairs && work.tips > HAIRY_TIPS {
-        let dist = super::width::chamfer(mask, width, height);
-        if work.prune_hairs(&dist, HAIR_FACTOR) > 0 {
-            let (len, tips) = work.kept_len_and_tips();
-            work.skel_len = len;
-            work.tips = tips;
-        }
-    }
-    road_width_from(area, work.skel_len, work.tips)
-}
-
-/// Skeletons with more tips than this are checked for the hairs of a ragged road border
-/// ([`Work::prune_hairs`]) before the road width is estimated.
-pub(super) const HAIRY_TIPS: usize = 16;
-/// A hair is at most this times its junction's distance to the background long (plus 2 px).
-const HAIR_FACTOR: f32 = 1.5;
 
 /// A dead end of the classic parser's graph (degree 1, not a border exit): its position and
 /// the unit direction in which its road leaves it (pointing out of the road's end).

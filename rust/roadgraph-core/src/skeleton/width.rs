@@ -20,6 +20,41 @@ pub(super) fn count_nonzero(buf: &[u8]) -> usize {
     n + chunks.remainder().iter().filter(|&&v| v != 0).count()
 }
 
+/// Skeletons with more tips than this are checked for the hairs of a ragged road border
+/// ([`super::work::Work::prune_hairs`]) before the road width is estimated.
+const HAIRY_TIPS: usize = 16;
+/// A hair is at most this times its junction's distance to the background long (plus 2 px).
+const HAIR_FACTOR: f32 = 1.5;
+/// The hairs are pruned only where the width estimated without them is more than this times
+/// the estimate with them.
+const HAIR_REGROW: f32 = 1.25;
+
+/// The road width estimate of [`road_width_from`] for a traced skeleton of `mask`; with
+/// `hairs`, a skeleton with more than [`HAIRY_TIPS`] tips first loses the hairs of a ragged
+/// road border ([`super::work::Work::prune_hairs`]) where without them the estimate grows by more than
+/// [`HAIR_REGROW`]: a wide road's centre line with a hair to every bump of its border, whose
+/// pixels, counted as road length, would shrink the estimate below what prunes them.
+pub(super) fn estimate_width(mask: &[u8], width: usize, height: usize, work: &mut super::work::Work, hairs: bool) -> f32 {
+    let area = count_nonzero(mask);
+    let w = road_width_from(area, work.skel_len, work.tips);
+    if !hairs || work.tips <= HAIRY_TIPS {
+        return w;
+    }
+    let mut bare = work.clone();
+    if bare.prune_hairs(&chamfer(mask, width, height), HAIR_FACTOR) == 0 {
+        return w;
+    }
+    let (len, tips) = bare.kept_len_and_tips();
+    let without = road_width_from(area, len, tips);
+    if without <= HAIR_REGROW * w {
+        return w; // a few short spurs of a noisy thin road: the clean-up's spur rule prunes them
+    }
+    bare.skel_len = len;
+    bare.tips = tips;
+    *work = bare;
+    without
+}
+
 /// Chamfer distances (3-4 weights: 3 per step along an axis, 4 diagonally) from each road
 /// pixel of `mask` to the nearest background pixel or the image's outside, 0 off the road;
 /// divided by 3 they are Euclidean distances within about 8 %.
@@ -97,11 +132,11 @@ pub fn road_width_of(mask: &[u8], skel: &[u8], width: usize, height: usize) -> R
     check_image("mask", mask, width, height)?;
     check_image("skeleton", skel, width, height)?;
     let (len, tips) = length_and_tips(skel, width, height);
-    if tips <= super::parse::HAIRY_TIPS {
+    if tips <= HAIRY_TIPS {
         return Ok(road_width_from(count_nonzero(mask), len, tips));
     }
     let mut work = super::work::Work::trace(skel, width, height, 1.0);
-    Ok(super::parse::estimate_width(mask, width, height, &mut work, true))
+    Ok(estimate_width(mask, width, height, &mut work, true))
 }
 
 /// [`road_width_of`] for a batch of `n` masks and their skeletons `(n, height, width)`,

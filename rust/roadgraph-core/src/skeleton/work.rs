@@ -46,6 +46,7 @@ impl Branch {
 }
 
 /// The multigraph of nodes and branches built from a skeleton, cleaned up in place.
+#[derive(Clone)]
 pub(super) struct Work {
     pub(super) nodes: Vec<Node>,
     pub(super) branches: Vec<Branch>,
