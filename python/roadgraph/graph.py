@@ -501,6 +501,10 @@ class GraphBatch(Sequence[Graph]):
     takes and returns, kept packed from a parser to the map merge (no graph object per image
     on the way).
 
+    The arrays are trusted (made by the Rust core, :meth:`from_graphs` or a vectorised
+    decoder); a batch is a read-only :class:`~collections.abc.Sequence` of :class:`Graph`
+    (``batch[k]`` is graph ``k``, its arrays views of the batch's).
+
     Parameters
     ----------
     nodes : ndarray (M, 2) float32
@@ -514,10 +518,6 @@ class GraphBatch(Sequence[Graph]):
         Graph ``k`` owns ``edges[edge_offsets[k]:edge_offsets[k + 1]]``.
     sizes : ndarray (B, 2) int64
         Each graph's ``(width, height)``.
-
-    The arrays are trusted (made by the Rust core, :meth:`from_graphs` or a vectorised
-    decoder); a batch is a read-only :class:`~collections.abc.Sequence` of :class:`Graph`
-    (``batch[k]`` is graph ``k``, its arrays views of the batch's).
 
     Examples
     --------
