@@ -163,3 +163,31 @@ def test_replace_takes_stages_and_names_a_wrong_value():
         p.replace(clean=False)
     with pytest.raises(TypeError, match="unknown stage"):
         p.replace(cleaning=Clean(False))
+
+
+def test_a_network_parses_a_map_at_its_layouts_scale():
+    import os
+
+    import cv2
+
+    from roadgraph import osm
+    from roadgraph.pipeline import LAYOUT_MPP
+
+    fix = os.path.join(os.path.dirname(__file__), "fixtures", "helsinki-small.osm.pbf")
+    r = osm.read(fix).rasterize(0.6, 3.6)  # coarser than the 0.3125 m/px layouts
+    h, w = r.image.shape
+    got = rg.Parser(method="ae", metres_per_pixel=0.6).parse_map(r.image)
+    assert (got.width, got.height) == (w, h)  # in the caller's pixels
+    assert got.num_nodes and got.nodes[:, 0].max() < w and got.nodes[:, 1].max() < h
+    # the same as resampling by hand to the layouts' scale and scaling the graph back
+    f = 0.6 / LAYOUT_MPP
+    up = (cv2.resize(r.image.astype(np.float32), (round(w * f), round(h * f)), interpolation=cv2.INTER_LINEAR) >= 0.5).view(
+        np.uint8
+    )
+    ref = rg.Parser(method="ae").parse_map(up)
+    assert got.num_nodes == ref.num_nodes and np.array_equal(got.edges, ref.edges)
+    np.testing.assert_allclose(got.nodes, ref.nodes * np.array([w / up.shape[1], h / up.shape[0]]), atol=1e-3)
+    # near the layouts' scale the map is parsed as it is
+    near = osm.read(fix).rasterize(0.3, 7.0)
+    a = rg.Parser(method="ae", metres_per_pixel=0.3).parse_map(near.image)
+    assert a == rg.Parser(method="ae").parse_map(near.image)

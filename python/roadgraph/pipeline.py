@@ -656,6 +656,9 @@ class Parser:
             restored = restored_batch[0]
             map, opts = restored, MapOptions.of(opts, soft=restored.dtype.kind == "f")
             p = p.replace(restore=Restore(False))
+        scale = None
+        if p.parsing.network and p.domain.normalize == "auto" and p.domain.metres_per_pixel is not None:
+            map, scale = _to_layout_scale(map, p.domain.metres_per_pixel, opts.soft)
         if p.parsing.network and p.domain.normalize == "auto" and p.domain.width is None:
             w = _map_width(map, opts.soft)
             if w > 0:  # a map without road in its centre: the tiles are measured one by one
@@ -676,9 +679,48 @@ class Parser:
                 exact_kw["clean"] = p.clean.params if p.clean.params is not None else False
             exact_kw.update(strips)
             g = parse_map_resolved(map, p, opts, classic=True, exact_kwargs=exact_kw)
+        if scale is not None:  # back to the caller's pixels
+            (fx, fy), (w0, h0) = scale
+            g = Graph._trusted(np.ascontiguousarray(g.nodes * np.array([fx, fy], np.float32)), g.edges, w0, h0)
         if p.simplify.tol > 0:
             g = simplify_batch([g], p.simplify.tol)[0]
         return g
+
+
+#: The ground resolution of the layouts the networks were trained on (m/px): the extent of the
+#: OSM patches over their size (:data:`roadgraph.osm.PATCH_DEFAULTS`, 40 m at 128 px).
+LAYOUT_MPP = float(PATCH_DEFAULTS["extent_m"]) / float(PATCH_DEFAULTS["size"])
+
+#: :meth:`Parser.parse_map` with a network resamples a map whose given resolution lies more
+#: than this factor from :data:`LAYOUT_MPP` either way (Helsinki at 0.6 m/px, the auto-encoder:
+#: APLS 0.880 as it is, 0.930 resampled; 0.938 at 0.3125 m/px).
+MAP_SCALE_TOLERANCE = 1.25
+
+
+def _to_layout_scale(map: Any, mpp: float, soft: bool | None) -> tuple[Any, Any]:
+    """``map`` resampled to :data:`LAYOUT_MPP` when ``mpp`` lies more than
+    :data:`MAP_SCALE_TOLERANCE` from it, with ``((fx, fy), (width, height))``: the factors
+    that take its pixels back to the map's, and the map's size (None: left as it is). A map
+    read by windows is left as it is, with a :class:`~roadgraph.domain.DomainWarning`."""
+    f = float(mpp) / LAYOUT_MPP
+    if 1.0 / MAP_SCALE_TOLERANCE <= f <= MAP_SCALE_TOLERANCE:
+        return map, None
+    if hasattr(map, "read_rows"):
+        warnings.warn(
+            f"parse_map: the map's {mpp:g} m/px is not the {LAYOUT_MPP:g} m/px the networks were trained at, and a map "
+            "read by windows is not resampled here; resample it first (e.g. gdalwarp -tr) for the best result",
+            DomainWarning,
+            stacklevel=4,
+        )
+        return map, None
+    m, prob = _map_input(map, soft)
+    h, w = m.shape if prob is None else prob.shape
+    nw, nh = max(1, int(round(w * f))), max(1, int(round(h * f)))
+    if prob is not None:
+        out: np.ndarray = np.clip(cv2.resize(prob, (nw, nh), interpolation=cv2.INTER_LINEAR), 0.0, 1.0)
+    else:
+        out = (cv2.resize((m != 0).astype(np.float32), (nw, nh), interpolation=cv2.INTER_LINEAR) >= 0.5).view(np.uint8)
+    return out, ((w / nw, h / nh), (w, h))
 
 
 #: A network's input may cover this many times the ground of its training layouts before

@@ -189,7 +189,12 @@ def register(sub) -> None:
         action="store_true",
         help="classic: parse by tiles and merge the tile graphs (the old path) instead of the seamless whole-map parse by strips",
     )
-    p.add_argument("--metres-per-pixel", type=float, default=None, help="scale stored in GRAPH.json for eval-map")
+    p.add_argument(
+        "--metres-per-pixel",
+        type=float,
+        default=None,
+        help="the map's scale: stored in GRAPH.json for eval-map; a network (--method ae / supervised) parses the map resampled to its layouts' 0.3125 m/px",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_input_args(p)
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
@@ -406,6 +411,8 @@ def _parse_map(args: argparse.Namespace) -> int:
     kwargs.update(restore_kwargs(args.restore))
     if args.normalize == "off":
         kwargs["normalize"] = False
+    if args.metres_per_pixel is not None and args.method != "classic":
+        kwargs["metres_per_pixel"] = args.metres_per_pixel  # the networks' map is resampled to their layouts' scale
     soft = None if source is not None else m.dtype == np.float32
     try:
         g = maps.parse_map(
