@@ -714,12 +714,14 @@ def _to_layout_scale(map: Any, mpp: float, soft: bool | None) -> tuple[Any, Any]
         )
         return map, None
     m, prob = _map_input(map, soft)
-    h, w = m.shape if prob is None else prob.shape
+    src: np.ndarray = prob if prob is not None else np.asarray(m)
+    h, w = src.shape
     nw, nh = max(1, int(round(w * f))), max(1, int(round(h * f)))
     if prob is not None:
         out: np.ndarray = np.clip(cv2.resize(prob, (nw, nh), interpolation=cv2.INTER_LINEAR), 0.0, 1.0)
     else:
-        out = (cv2.resize((m != 0).astype(np.float32), (nw, nh), interpolation=cv2.INTER_LINEAR) >= 0.5).view(np.uint8)
+        road = (src != 0).astype(np.float32)
+        out = (cv2.resize(road, (nw, nh), interpolation=cv2.INTER_LINEAR) >= 0.5).view(np.uint8)
     return out, ((w / nw, h / nh), (w, h))
 
 
