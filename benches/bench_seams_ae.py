@@ -59,14 +59,15 @@ def shifted(mask: np.ndarray, gt, s: int):
 
 
 def tile_graphs(m: np.ndarray, method: str, tile: int, overlap: int):
-    """The packed tile graphs of ``m`` (a :class:`roadgraph.maps._Collector`) and parse seconds."""
-    from roadgraph import maps
+    """The packed tile graphs of ``m`` (a ``roadgraph._tiling._Collector``) and parse seconds."""
+    import roadgraph as rg
+    from roadgraph import _tiling, maps
 
-    parser = maps._make_parser(method, {})
-    col = maps._Collector()
+    parser = rg.Parser(method=method)  # a tile parser: Parser(...)(tiles) parses a batch of tiles
+    col = _tiling._Collector()
     t0 = time.perf_counter()
     for origins, tiles in maps.iter_tiles(m, tile, overlap, maps.BATCH_SIZE):
-        col.add(origins, maps._parse_tiles(parser, tiles, False, tile))
+        col.add(origins, _tiling._parse_tiles(parser, tiles, False, tile))
     return col, time.perf_counter() - t0
 
 

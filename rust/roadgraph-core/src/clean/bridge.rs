@@ -3,7 +3,7 @@
 //! The ends are the classic parser's dead ends (degree 1, not border exits, after its spur
 //! pruning), each with the direction its road leaves it (from the skeleton, a few road
 //! widths back), and the two ends of each elongated piece of debris that has another piece
-//! of debris nearby ([`debris_ends`]: a road broken into dashes), pointing out along its
+//! of debris nearby (`debris_ends`: a road broken into dashes), pointing out along its
 //! main axis. Two rules, every length a multiple of the road width `w`:
 //!
 //! 1. **End to end.** Ends `a` and `b` at most `bridge_length * w` apart are joined when each
