@@ -78,7 +78,7 @@ fn finish(mut work: Work, mask: Option<&[u8]>, p: &ClassicParams) -> Graph {
 /// ([`crate::thin`]), the road width estimate of [`super::road_width_from`], then the rules of
 /// [`graph_from_skeleton`].
 /// The skeleton of an ego layout or any image parsed whole: the hairs of a ragged wide road
-/// are pruned before the width is estimated (see [`super::width::estimate_width`]).
+/// are pruned before the width is estimated (see `skeleton::width::estimate_width`).
 pub fn parse_mask(mask: &[u8], width: usize, height: usize, p: &ClassicParams) -> Result<Graph> {
     Ok(Staged::new(mask, width, height, p)?.finish(p))
 }
