@@ -118,7 +118,9 @@ def register(sub) -> None:
         p.add_argument(flag, type=float, default=default, help=what + ", px (default %(default)s)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint for --method ae / supervised")
     add_restore_arg(
-        p, "restore the whole map with the learned restorer first (any method; 'auto': only where it disagrees with the map)"
+        p,
+        "restore the whole map with the learned restorer first (any method; 'auto' leaves a map as it is: "
+        "on the Helsinki raster restoring lowered APLS)",
     )
     p.add_argument(
         "--normalize",

@@ -28,8 +28,9 @@ skeleton graph of its own input and repaired there (:func:`roadgraph.support.sup
 
 ``--restore [MODEL]`` (every method): the input first goes through the learned mask restorer
 (:func:`roadgraph.restore`), and the method parses the restored probability map
-(``--restore auto``: only where the restored mask disagrees with the input, see
-:data:`roadgraph.restoration.AUTO_IOU`).
+(``--restore auto``: behind the classic parser the vetted restoration, its removals and gap
+bridges, see :func:`roadgraph.restoration.vet_restoration`; behind a network only where the
+restored mask disagrees with the input, see :data:`roadgraph.restoration.AUTO_IOU`).
 
 ``--device`` (``auto``, ``cpu``, ``cuda``, ``cuda:N``; :mod:`roadgraph.cli._device`) is where
 ``--method ae`` / ``supervised`` runs its network (``auto``, the default: CUDA when available);
