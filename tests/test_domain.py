@@ -151,3 +151,26 @@ def test_wide_roads_parse_like_thin_ones_through_the_networks() -> None:
         off = rg.topology_labels(rg.Parser("ae", normalize=False).parse_batch(wide))
     agree_on, agree_off = np.mean(ref == got), np.mean(ref == off)
     assert agree_on >= 0.85 and agree_on > agree_off
+
+
+def test_the_classic_parser_reparses_wide_roads_from_their_graph_drawn_thinner():
+    from roadgraph.classic import ClassicParams, parse_batch_classic
+    from roadgraph.domain import CLASSIC_WIDTH, GRAPH_BEND_FACTOR, redraw_wide_classic
+    from roadgraph.imaging import draw_graph
+
+    b = rg.synth.generate(12, seed=5)
+    wide = rg.normalize_width(b.images, 24.0)
+    thin = rg.normalize_width(b.images, 7.0)
+    idx, drawn = redraw_wide_classic(np.concatenate([wide[:6], thin[:6]]), False)
+    assert idx.tolist() == list(range(6))  # the 24 px layouts only
+    first = parse_batch_classic(wide[:6], ClassicParams().replace(bend_factor=GRAPH_BEND_FACTOR))
+    assert all(np.array_equal(d, draw_graph(g, width=CLASSIC_WIDTH)) for d, g in zip(drawn, first))
+    got = rg.parse_batch(wide, rg.Parser.preset("fast"))
+    want = parse_batch_classic(redraw_wide_classic(wide, False)[1])
+    assert got == want
+    off = rg.parse_batch(wide, rg.Parser("classic", normalize=False))
+    assert off == parse_batch_classic(wide) and off != got
+    # better on these wide layouts (triplet F1 against the truth), thin ones left as they are
+    f1 = lambda gs: rg.metrics.triplet_scores(gs, b.graphs())["f1"]  # noqa: E731
+    assert f1(got) > f1(off)
+    assert rg.parse_batch(thin, rg.Parser.preset("fast")) == parse_batch_classic(thin)

@@ -57,6 +57,7 @@ import cv2
 import numpy as np
 
 from . import _native
+from ._params import ClassicParams
 from ._validate import is_soft
 from .classic import parse_batch_classic
 from .cleaning import CleanParams
@@ -70,6 +71,7 @@ __all__ = [
     "measure_widths",
     "redraw",
     "redraw_graph",
+    "redraw_wide_classic",
     "rescale",
     "framed_scale",
     "out_of_domain",
@@ -314,6 +316,61 @@ def redraw_graph(images: Any, width: float | Sequence[float]) -> np.ndarray:
         else:
             out[k] = drawn
     return out.reshape(np.shape(images)) if np.ndim(images) == 2 else out
+
+
+#: The road width (px at 128 px) the classic parser's own domain stage redraws wide roads at
+#: (:func:`redraw_wide_classic`).
+CLASSIC_WIDTH = 7.0
+#: A road wider than this times :data:`CLASSIC_WIDTH` (at the 128 px scale of its image) is
+#: redrawn for the classic parser.
+CLASSIC_WIDE_FACTOR = 1.8
+
+
+def redraw_wide_classic(images: np.ndarray, soft: bool, params: Any = None, clean: Any = True) -> tuple[np.ndarray, np.ndarray]:
+    """The classic parser's domain stage: which images have roads wider than
+    :data:`CLASSIC_WIDE_FACTOR` x :data:`CLASSIC_WIDTH` px at the 128 px scale, and their
+    classic graph (cleaning as given, curves kept to :data:`GRAPH_BEND_FACTOR` road widths)
+    drawn :data:`CLASSIC_WIDTH` px wide at that scale, for the classic parser to parse again.
+
+    The classic parser's rules are multiples of the road width, and on roads far wider than a
+    junction's reach it merges junctions that the same layout drawn thinner keeps apart. Chosen
+    on validation (``docs/experiments.md``, "A domain stage for the classic parser"): synthetic
+    layouts at 20 px, triplet F1 87.0 -> 92.1 %; OSM patches at 30 px, 86 -> 91 %; the
+    ``thick`` corruption of the OSM patches 80 -> 83 %; 4-12 px inputs unchanged.
+
+    Parameters
+    ----------
+    images : ndarray (n, h, w)
+        Masks (uint8, road nonzero) or probability maps (float32; ``soft``).
+    soft : bool
+        Whether ``images`` are probability maps.
+    params, clean
+        The classic parser's :class:`~roadgraph.classic.ClassicParams` (None: the defaults) and
+        its cleaning (as :func:`roadgraph.classic.parse_batch_classic` takes it).
+
+    Returns
+    -------
+    ``(index, drawn)``: int64 (k,) indices into ``images`` and uint8 (k, h, w) 0/1 masks.
+
+    Examples
+    --------
+    >>> import roadgraph as rg
+    >>> from roadgraph.domain import redraw_wide_classic
+    >>> x = rg.normalize_width(rg.synth.generate(2, seed=0).images, 24.0)
+    >>> idx, drawn = redraw_wide_classic(x, False)
+    >>> idx.tolist(), drawn.dtype.name
+    ([0, 1], 'uint8')
+    """
+    a = np.asarray(images)
+    scale = min(a.shape[-2:]) / 128.0
+    wid = measure_widths(a) / scale if len(a) else np.zeros(0)
+    idx = np.flatnonzero(wid > CLASSIC_WIDE_FACTOR * CLASSIC_WIDTH)
+    if not len(idx):
+        return idx, np.zeros((0,) + a.shape[1:], np.uint8)
+    first = (params if params is not None else ClassicParams()).replace(bend_factor=GRAPH_BEND_FACTOR)
+    graphs = parse_batch_classic(a[idx], first, clean=clean, _soft=soft)
+    drawn = np.stack([draw_graph(g, width=CLASSIC_WIDTH * scale) for g in graphs]).astype(np.uint8)
+    return idx, drawn
 
 
 def _skeleton_to_border(masks: np.ndarray, widths: np.ndarray) -> np.ndarray:

@@ -58,7 +58,16 @@ from ._tiling import MapOptions, _map_input
 from ._validate import as_input, check_float, check_int
 from .classic import parse_batch_classic
 from .cleaning import CleanParams
-from .domain import DomainWarning, check_normalize, measure_widths, out_of_domain, rescale, to_framed_domain, warn_outside
+from .domain import (
+    DomainWarning,
+    check_normalize,
+    measure_widths,
+    out_of_domain,
+    redraw_wide_classic,
+    rescale,
+    to_framed_domain,
+    warn_outside,
+)
 from .graph import LAYOUT_SIZE, Graph, GraphBatch, layout_defects, simplify_batch
 from .osm import PATCH_DEFAULTS
 from .restoration import AUTO_IOU, AUTO_WHOLE_IOU, agreement, restore, restorer_domain, vet_restoration
@@ -597,7 +606,19 @@ class Parser:
         settings = dict(p.settings)
         if not p.network:
             clean: Any = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
-            return GraphBatch.from_graphs(parse_batch_classic(x, p.classic, clean=clean, _soft=soft, _packed=True, **settings))
+            batch = GraphBatch.from_graphs(parse_batch_classic(x, p.classic, clean=clean, _soft=soft, _packed=True, **settings))
+            if self.domain.normalize != "auto" or isinstance(x, (list, tuple)):
+                return batch
+            # the classic parser's own domain stage: roads far wider than its rules' reach are
+            # parsed again from their graph drawn thinner (roadgraph.domain.redraw_wide_classic)
+            params = (p.classic or ClassicParams()).replace(**{k: v for k, v in settings.items() if k != "thinning"})
+            idx, drawn = redraw_wide_classic(np.asarray(x), soft, params, clean)
+            if not len(idx):
+                return batch
+            graphs = batch.graphs()
+            for i, g in zip(idx.tolist(), parse_batch_classic(drawn, p.classic, clean=clean, _soft=False, **settings)):
+                graphs[i] = g
+            return GraphBatch.from_graphs(graphs)
         from .model.inference import model_domain, parse_batch_ae  # deferred: torch
 
         if self.clean.enabled is not None:
