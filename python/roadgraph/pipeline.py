@@ -163,6 +163,12 @@ class Clean:
                 raise TypeError(f"clean params: expected a CleanParams, got {type(self.params).__name__}")
             object.__setattr__(self, "params", self.params.validate())
 
+    @property
+    def classic(self) -> Any:
+        """The ``clean`` argument of :func:`roadgraph.classic.parse_batch_classic`: the
+        parameters when given, else whether cleaning is on (the classic parser's default: on)."""
+        return self.params if self.params is not None else (self.enabled is not False)
+
 
 @dataclass(frozen=True)
 class Restore:
@@ -530,7 +536,7 @@ class Parser:
             params, clean, settings = None, True, {}
         else:
             params, settings = p.classic, dict(p.settings)
-            clean = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
+            clean = self.clean.classic
         if isinstance(x, (list, tuple)):
             return [parse_batch_classic(np.asarray(a)[None], params, clean=clean, _soft=soft, **settings)[0] for a in x]
         return parse_batch_classic(x, params, clean=clean, _soft=soft, **settings)
@@ -605,7 +611,7 @@ class Parser:
         p = self.parsing
         settings = dict(p.settings)
         if not p.network:
-            clean: Any = self.clean.params if self.clean.params is not None else (self.clean.enabled is not False)
+            clean: Any = self.clean.classic
             batch = GraphBatch.from_graphs(parse_batch_classic(x, p.classic, clean=clean, _soft=soft, _packed=True, **settings))
             if self.domain.normalize != "auto" or isinstance(x, (list, tuple)):
                 return batch
