@@ -55,8 +55,15 @@ def main(argv=None) -> int:
         help="also score on ego patches of this OSM extract against their exact ground truth",
     )
     ap.add_argument("--osm-n", type=int, default=1000)
+    ap.add_argument(
+        "--normalize",
+        choices=("auto", "off"),
+        default="auto",
+        help="the classic parser's domain stage (auto: on, as rg.parse; off: normalize=False, no width measure)",
+    )
     args = ap.parse_args(argv)
 
+    import roadgraph as rg
     from roadgraph import parse_batch
     from roadgraph.data.io import read_labels, read_mask
     from roadgraph.metrics import evaluate_topology
@@ -68,7 +75,8 @@ def main(argv=None) -> int:
 
     # warm-up, then repeats interleaved (ours batched, reference per layout) so that both
     # pipelines see the same machine load
-    parse_batch(images, method="classic")
+    ours_parser = rg.Parser("classic", normalize="auto" if args.normalize == "auto" else False)
+    parse_batch(images, ours_parser)
     reference_graph(images[0])
     # each of our samples is `inner` consecutive batched calls, so that a sample lasts about
     # as long as a reference sample and both average over the same kind of machine noise
@@ -76,7 +84,7 @@ def main(argv=None) -> int:
     for _ in range(args.repeats):
         t0 = time.perf_counter()
         for _ in range(args.inner):
-            ours = parse_batch(images, method="classic")
+            ours = parse_batch(images, ours_parser)
         t_ours.append((time.perf_counter() - t0) / (n * args.inner))
         t0 = time.perf_counter()
         ref = [reference_graph(m) for m in images]
