@@ -174,3 +174,12 @@ def test_the_classic_parser_reparses_wide_roads_from_their_graph_drawn_thinner()
     f1 = lambda gs: rg.metrics.triplet_scores(gs, b.graphs())["f1"]  # noqa: E731
     assert f1(got) > f1(off)
     assert rg.parse_batch(thin, rg.Parser.preset("fast")) == parse_batch_classic(thin)
+
+
+def test_redraw_wide_classic_takes_a_batch():
+    from roadgraph.domain import redraw_wide_classic
+
+    idx, drawn = redraw_wide_classic(np.zeros((0, 64, 64), np.uint8), False)
+    assert idx.shape == (0,) and drawn.shape == (0, 64, 64)
+    with pytest.raises(ValueError, match=r"images: expected a batch \(n, h, w\)"):
+        redraw_wide_classic(np.zeros((64, 64), np.uint8), False)

@@ -174,3 +174,15 @@ def test_size_defaults_to_the_frame_holding_the_nodes():
     g = Graph([[395, 20]], [], 300, 300)  # a given size is kept
     assert (g.width, g.height) == (300, 300)
     assert Graph(nodes=[[1, 2], [3, 4]], edges=[[0, 1]], width=50).height == 128
+
+
+def test_layout_defects_names_a_bad_margin():
+    from roadgraph.graph import layout_defects
+
+    g = Graph([[0, 64], [60, 64]], [[0, 1]], 128, 128)
+    assert layout_defects([g, g], [4.0, 100.0]).tolist() == [1, 0]
+    assert layout_defects([]).tolist() == []
+    with pytest.raises(ValueError, match="margin: expected one finite number or 2"):
+        layout_defects([g, g], [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="margin"):
+        layout_defects([g], float("nan"))

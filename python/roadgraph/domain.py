@@ -362,6 +362,8 @@ def redraw_wide_classic(images: np.ndarray, soft: bool, params: Any = None, clea
     ([0, 1], 'uint8')
     """
     a = np.asarray(images)
+    if a.ndim != 3:
+        raise ValueError(f"images: expected a batch (n, h, w), got shape {a.shape}")
     scale = min(a.shape[-2:]) / 128.0
     wid = measure_widths(a) / scale if len(a) else np.zeros(0)
     idx = np.flatnonzero(wid > CLASSIC_WIDE_FACTOR * CLASSIC_WIDTH)

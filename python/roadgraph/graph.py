@@ -484,7 +484,10 @@ def layout_defects(graphs: Sequence[Graph] | GraphBatch, margin: Any = 4.0) -> n
     deg = np.bincount(gl.ravel(), minlength=m)
     w = sizes[:, 0].astype(np.float64)[owner]
     h = sizes[:, 1].astype(np.float64)[owner]
-    mg = np.broadcast_to(np.asarray(margin, np.float64), (n,))[owner]
+    mg_all = np.asarray(margin, np.float64)
+    if mg_all.ndim > 1 or (mg_all.ndim == 1 and len(mg_all) != n) or not np.all(np.isfinite(mg_all)):
+        raise ValueError(f"margin: expected one finite number or {n} (one per graph), got shape {mg_all.shape}")
+    mg = np.broadcast_to(mg_all, (n,))[owner]
     x, y = nodes[:, 0].astype(np.float64), nodes[:, 1].astype(np.float64)
     border = (x < mg) | (y < mg) | (x > w - 1 - mg) | (y > h - 1 - mg)
     inner = np.bincount(owner[(deg == 1) & ~border], minlength=n)
